@@ -1,0 +1,24 @@
+"""skfem_contact: dynamic frictionless contact of elastic bodies for scikit-fem.
+
+Implements Huh & Kwak (1991), "Constrained variational approach for dynamic
+analysis of elastic contact problems", Finite Elements in Analysis and Design
+10:125-136: a floating frame with mean-axis constraints, check-point gaps
+linearised per step, a quadratic time element with velocity jumps, and a
+linear complementarity problem per step solved as convex QPs (qpsolvers) and
+cross-checked against our own Lemke.
+"""
+from . import lcp
+from .bodies import ElasticBody
+from .contact import Contact
+from .errors import (LCPError, RayTermination, SimulationError, SkfemContactError,
+                     SolverNotFound, StabilityError)
+from .materials import Material
+from .obstacles import ImplicitSurface, RigidDisk, RigidPlane
+from .scene import Scene
+from .simulate import Result, evolve, prepare, simulate
+from .timestep import TimeElement
+
+__all__ = ["Material", "ElasticBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
+           "Result", "TimeElement", "lcp", "LCPError", "RayTermination", "SimulationError",
+           "SkfemContactError", "SolverNotFound", "StabilityError"]
+__version__ = "0.1.0"

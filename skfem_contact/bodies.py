@@ -1,0 +1,298 @@
+"""Elastic bodies: a scikit-fem mesh plus material, model, supports and loads.
+
+Symbols of the paper (Huh & Kwak 1991) and their names here:
+
+=============  ==========================  ===================================
+paper          code                        meaning
+=============  ==========================  ===================================
+``K``          ``body.K``                  stiffness, free DOFs, body frame
+``M``, ``M2``  ``body.M``                  mass (consistent or lumped)
+``M0``         ``body.M0``                 rigid mass ``diag(m, m, J_G)``
+``M1``         ``body.M1``                 mean-axis rows ``Phi^T M``
+``r0``         ``body.r0``                 node positions relative to the COM
+``V``          deformation vector          free DOFs, relative to the frame
+``U_G``        rigid increments            ``(x_G, y_G, theta)`` over a step
+=============  ==========================  ===================================
+"""
+from functools import cached_property
+
+import numpy as np
+import scipy.sparse as sp
+from skfem import Basis, ElementVector, FacetBasis, asm
+
+from . import forms
+from .materials import Material, check_model
+
+_AXES = {"x": 0, "y": 1, "r": 0, "z": 1}
+
+
+def _vector2(name, value):
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be two finite numbers, got {value!r}")
+    return arr
+
+
+def _components(name, comps):
+    comps = "xy" if comps in (None, "all") else comps
+    try:
+        return sorted({_AXES[c] for c in comps})
+    except (KeyError, TypeError):
+        raise ValueError(f"{name}: components must be a string of 'x', 'y' (or 'r', 'z'), "
+                         f"got {comps!r}") from None
+
+
+def boundary_facets(mesh, surface, argname="surface"):
+    """Facet indices of ``surface``: a boundary name, an index array, or None (all)."""
+    if surface is None:
+        return mesh.boundary_facets()
+    if isinstance(surface, str):
+        names = sorted((mesh.boundaries or {}).keys())
+        if surface not in names:
+            raise ValueError(f"{argname}: unknown boundary name {surface!r}; "
+                             f"the mesh has {names}")
+        return np.asarray(mesh.boundaries[surface])
+    facets = np.asarray(surface, dtype=np.int64).reshape(-1)
+    if facets.size == 0 or facets.min() < 0 or facets.max() >= mesh.facets.shape[1]:
+        raise ValueError(f"{argname}: facet indices out of range")
+    return facets
+
+
+class ElasticBody:
+    """A 2D linear elastic body on a scikit-fem mesh.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        Any 2D mesh (``MeshQuad1``, ``MeshTri1``, ...), coordinates in m. For
+        ``model="axisymmetric"`` the coordinates are (r, z) with r >= 0.
+    material : Material
+    model : {"plane_stress", "plane_strain", "axisymmetric"}
+    thickness : float
+        Out-of-plane thickness, m (plane models only).
+    velocity : (2,) float
+        Initial translational velocity, m/s.
+    angular_velocity : float
+        Initial spin about the centre of mass, rad/s (plane models only).
+    mass : {"consistent", "lumped"}
+        Consistent mass, or HRZ-lumped (diagonal) mass.
+    supports : dict, optional
+        ``{boundary: components}``; components ``"xy"``, ``"x"`` or ``"y"``
+        (``"r"``, ``"z"`` for axisymmetric). A supported body has no rigid part.
+    body_force : (2,) float, optional
+        Constant force per volume, N/m^3, in the global frame.
+    tractions : dict, optional
+        ``{boundary: (tx, ty)}`` constant tractions, Pa, in the global frame.
+    rotation : {"auto", True, False}
+        Whether the floating frame may rotate. ``"auto"`` lets the scene decide.
+    name : str, optional
+
+    Examples
+    --------
+    >>> from skfem import MeshQuad
+    >>> import skfem_contact as sc
+    >>> mesh = MeshQuad.init_tensor([0.0, 0.04, 0.08], [0.0, 0.01])
+    >>> bar = sc.ElasticBody(mesh, sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+    ...                      model="plane_stress", thickness=0.02, velocity=(0.01, 0.0))
+    >>> round(bar.mass_total, 6)
+    0.1256
+    """
+
+    def __init__(self, mesh, material, model="plane_strain", thickness=1.0,
+                 velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
+                 supports=None, body_force=None, tractions=None, rotation="auto",
+                 name=None):
+        if not isinstance(material, Material):
+            raise ValueError(f"material must be a skfem_contact.Material, got {type(material)}")
+        if getattr(mesh, "dim", lambda: None)() != 2:
+            raise ValueError("mesh must be a 2D scikit-fem mesh")
+        self.mesh, self.material, self.model = mesh, material, check_model(model)
+        self.thickness = self._check_thickness(thickness)
+        self.velocity = _vector2("velocity", velocity)
+        self.angular_velocity = float(angular_velocity)
+        if not np.isfinite(self.angular_velocity):
+            raise ValueError(f"angular_velocity must be finite, got {angular_velocity!r}")
+        if model == "axisymmetric":
+            self._check_axisymmetric()
+        if mass not in ("consistent", "lumped"):
+            raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
+        self.mass_kind = mass
+        self.supports = {k: _components(f"supports[{k!r}]", c) for k, c in (supports or {}).items()}
+        for key in self.supports:
+            boundary_facets(mesh, key, argname="supports")
+        self.body_force = None if body_force is None else _vector2("body_force", body_force)
+        self.tractions = {k: _vector2(f"tractions[{k!r}]", v) for k, v in (tractions or {}).items()}
+        for key in self.tractions:
+            boundary_facets(mesh, key, argname="tractions")
+        if rotation not in ("auto", True, False):
+            raise ValueError(f"rotation must be 'auto', True or False, got {rotation!r}")
+        self.rotation = rotation
+        self.name = name
+
+    def _check_thickness(self, thickness):
+        t = float(thickness)
+        if not np.isfinite(t) or t <= 0.0:
+            raise ValueError(f"thickness must be a finite number > 0, got {thickness!r}")
+        return t
+
+    def _check_axisymmetric(self):
+        if self.mesh.p[0].min() < -1e-12 * self.size:
+            raise ValueError("mesh: an axisymmetric body needs r = x >= 0 everywhere")
+        if self.velocity[0] != 0.0 or self.angular_velocity != 0.0:
+            raise ValueError("velocity: an axisymmetric body can only move along the axis "
+                             "(velocity=(0, vz), angular_velocity=0)")
+
+    def __repr__(self):
+        return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
+                f"{self.mesh.p.shape[1]} nodes, mass={self.mass_kind!r})")
+
+    # -- geometry --------------------------------------------------------
+    @cached_property
+    def size(self):
+        """Diameter of the bounding box, m: the length scale for relative tolerances."""
+        return float(np.linalg.norm(self.mesh.p.max(axis=1) - self.mesh.p.min(axis=1)))
+
+    @cached_property
+    def h_min(self):
+        """Shortest edge (facet) length, m."""
+        e = self.mesh.p[:, self.mesh.facets[0]] - self.mesh.p[:, self.mesh.facets[1]]
+        return float(np.sqrt((e**2).sum(axis=0)).min())
+
+    @cached_property
+    def basis(self):
+        return Basis(self.mesh, ElementVector(self.mesh.elem()))
+
+    @cached_property
+    def node_dofs(self):
+        """(2, n_vertices) global DOF numbers of each mesh vertex."""
+        return self.basis.nodal_dofs
+
+    # -- assembled matrices on all DOFs ----------------------------------
+    @cached_property
+    def _lame(self):
+        return self.material.lame(self.model)
+
+    @cached_property
+    def K_full(self):
+        lam, mu = self._lame
+        return asm(forms.elasticity(lam, mu, self.model, self.thickness), self.basis).tocsr()
+
+    @cached_property
+    def M_full(self):
+        M = asm(forms.mass(self.material.rho, self.model, self.thickness), self.basis).tocsr()
+        if self.mass_kind == "consistent":
+            return M
+        return self._hrz_lumped(M)
+
+    def _hrz_lumped(self, M):
+        # HRZ keeps the total mass per component and stays positive for any element.
+        d = M.diagonal().copy()
+        for comp in range(2):
+            idx = self.basis.nodal_dofs[comp] if self.basis.N == 2 * self.mesh.p.shape[1] \
+                else np.arange(comp, self.basis.N, 2)
+            total = M[idx][:, idx].sum()
+            d[idx] *= total / d[idx].sum()
+        return sp.diags(d).tocsr()
+
+    @cached_property
+    def F_full(self):
+        """Constant external load vector (global frame), N; zeros without loads."""
+        F = np.zeros(self.basis.N)
+        if self.body_force is not None:
+            F += asm(forms.load(self.body_force, self.model, self.thickness), self.basis)
+        for key, trac in self.tractions.items():
+            fb = FacetBasis(self.mesh, self.basis.elem,
+                            facets=boundary_facets(self.mesh, key, "tractions"))
+            F += asm(forms.load(trac, self.model, self.thickness), fb)
+        return F
+
+    # -- supports and free DOFs ------------------------------------------
+    @cached_property
+    def fixed_dofs(self):
+        fixed = []
+        for key, comps in self.supports.items():
+            nodes = np.unique(self.mesh.facets[:, boundary_facets(self.mesh, key)])
+            fixed += [self.node_dofs[c, nodes] for c in comps]
+        if self.model == "axisymmetric":
+            # Gauss points never sit on the axis, so u_r = 0 there is imposed, not implied.
+            on_axis = np.nonzero(np.abs(self.mesh.p[0]) <= 1e-9 * self.size)[0]
+            fixed.append(self.node_dofs[0, on_axis])
+        return np.unique(np.concatenate(fixed)) if fixed else np.zeros(0, dtype=np.int64)
+
+    @cached_property
+    def free_dofs(self):
+        return np.setdiff1d(np.arange(self.basis.N), self.fixed_dofs)
+
+    @property
+    def supported(self):
+        """True if the body has supports, hence no rigid part."""
+        return bool(self.supports)
+
+    @cached_property
+    def K(self):
+        f = self.free_dofs
+        return self.K_full[f][:, f].tocsr()
+
+    @cached_property
+    def M(self):
+        f = self.free_dofs
+        return self.M_full[f][:, f].tocsr()
+
+    @cached_property
+    def F(self):
+        return self.F_full[self.free_dofs]
+
+    # -- mass properties and rigid modes ---------------------------------
+    @cached_property
+    def _translations(self):
+        """(N_all, 2) unit translation fields on all DOFs."""
+        T = np.zeros((self.basis.N, 2))
+        for c in range(2):
+            T[self.node_dofs[c], c] = 1.0
+            if self.basis.N != 2 * self.mesh.p.shape[1]:
+                T[c::2, c] = 1.0
+        return T
+
+    @cached_property
+    def mass_total(self):
+        """Total mass, kg (the whole circumference for axisymmetric bodies)."""
+        M = self.M_full
+        return float(self._translations[:, 0] @ (M @ self._translations[:, 0]))
+
+    @cached_property
+    def com(self):
+        """Reference centre of mass, m (global frame)."""
+        x = self.basis.doflocs
+        M = self.M_full
+        t = self._translations
+        return np.array([t[:, c] @ (M @ x[c]) for c in range(2)]) / self.mass_total \
+            if self.model != "axisymmetric" else np.array([0.0, t[:, 1] @ (M @ x[1]) / self.mass_total])
+
+    @cached_property
+    def r0(self):
+        """(2, n_vertices) vertex positions relative to the COM, body frame, m."""
+        return self.mesh.p - self.com[:, None]
+
+    def rigid_modes(self, labels):
+        """(n_free, k) rigid modes ``Phi`` on the free DOFs for rigid DOF ``labels``.
+
+        ``"x"``, ``"y"`` are unit translations; ``"theta"`` is the infinitesimal
+        rotation ``(-y0, x0)`` about the COM.
+        """
+        x = self.basis.doflocs - self.com[:, None]
+        cols = []
+        for lab in labels:
+            if lab == "theta":
+                rot = -x[1] * self._translations[:, 0] + x[0] * self._translations[:, 1]
+                cols.append(rot)
+            else:
+                cols.append(self._translations[:, _AXES[lab]])
+        return np.column_stack(cols)[self.free_dofs] if cols else np.zeros((self.free_dofs.size, 0))
+
+    def rigid_labels(self, rotation):
+        """The rigid DOFs this body carries: none if supported, the axis if axisymmetric."""
+        if self.supported:
+            return ()
+        if self.model == "axisymmetric":
+            return ("y",)
+        return ("x", "y", "theta") if rotation else ("x", "y")

@@ -1,0 +1,177 @@
+"""Contact geometry: check points, closest points on segments, gap rows.
+
+The paper (eqs 47-50) linearises the gap of check point ``j`` at the pose of
+``t_i``, with the paper's sign: ``G <= 0`` admissible, ``G > 0`` penetrating,
+
+    G_j = D_G_j U_G + D_j V + G_0_j.
+
+Names here: ``G0`` is ``G_0`` (the gap of the undeformed surfaces, placed
+rigidly at ``t_i``), ``D`` the deformation rows and ``DG`` the rigid rows
+``D_G``. A row is assembled from *entries* ``(body, vertex, weight)``: the
+check point enters with weight -1 and the target point on a segment of the
+other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
+``n`` is the outward normal of the target surface, so that
+
+    G_j = n . (x_target - x_check)  +  n . (u_target - u_check).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bodies import ElasticBody, boundary_facets
+
+
+def rotation_matrix(theta):
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def outward_normals(mesh, facets):
+    """(2, n) outward unit normals of boundary ``facets`` (reference frame)."""
+    p = mesh.p
+    a, b = p[:, mesh.facets[0, facets]], p[:, mesh.facets[1, facets]]
+    t = b - a
+    n = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
+    centroid = p[:, mesh.t[:, mesh.f2t[0, facets]]].mean(axis=1)
+    flip = np.sum(n * (0.5 * (a + b) - centroid), axis=0) < 0.0
+    n[:, flip] *= -1.0
+    return n
+
+
+def vertex_normals(mesh, facets, vertices):
+    """(2, n) unit normals at ``vertices``: the mean of adjacent facet normals."""
+    fn = outward_normals(mesh, facets)
+    acc = np.zeros((2, mesh.p.shape[1]))
+    for k in range(2):
+        np.add.at(acc, (slice(None), mesh.facets[k, facets]), fn)
+    acc = acc[:, vertices]
+    return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
+
+
+class Contact:
+    """Unbonded frictionless contact: check points on ``a`` against surface ``b``.
+
+    Parameters
+    ----------
+    a : ElasticBody
+        The body that carries the check points (the vertices of ``surface_a``).
+    b : ElasticBody or obstacle
+        The target: its ``surface_b`` segments, or a rigid obstacle.
+    surface_a, surface_b : str or array of int, optional
+        Boundary names (``mesh.with_boundaries``) or facet indices; ``None``
+        means the whole boundary.
+    name : str, optional
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> steel = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
+    >>> b1 = sc.ElasticBody(bar(0.08, 0.01, 4), steel, model="plane_stress", thickness=0.02)
+    >>> b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.08, 0.0)), steel,
+    ...                     model="plane_stress", thickness=0.02)
+    >>> c = sc.Contact(b1, b2, surface_a="right", surface_b="left")
+    >>> c.check_vertices.size
+    2
+    """
+
+    def __init__(self, a, b, surface_a=None, surface_b=None, name=None):
+        if not isinstance(a, ElasticBody):
+            raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
+        if a is b:
+            raise ValueError("b must differ from a (self-contact is not supported)")
+        self.a, self.b, self.name = a, b, name
+        self.facets_a = boundary_facets(a.mesh, surface_a, "surface_a")
+        self.check_vertices = np.unique(a.mesh.facets[:, self.facets_a])
+        self.check_normals = vertex_normals(a.mesh, self.facets_a, self.check_vertices)
+        self.elastic_target = isinstance(b, ElasticBody)
+        if self.elastic_target:
+            self.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
+            self.segments = b.mesh.facets[:, self.facets_b]
+            self.segment_normals = outward_normals(b.mesh, self.facets_b)
+        elif not hasattr(b, "rows"):
+            raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")
+        elif surface_b is not None:
+            raise ValueError("surface_b is only meaningful when b is an elastic body")
+
+    def __repr__(self):
+        return f"Contact({self.a!r} -> {self.b!r}, {self.check_vertices.size} check points)"
+
+
+@dataclass
+class Rows:
+    """Linearised gap rows of one contact at one pose.
+
+    ``entries`` is a list of ``(body, vertices, weights, normals_body_frame,
+    lever_arms)``; row ``j`` of entry ``e`` contributes
+    ``weights[j] * normals[j] . v(vertices[j])`` to ``D_j V`` and
+    ``weights[j] * n_j . alpha(lever[j]) U_G`` to ``D_G_j U_G``.
+    """
+
+    G0: np.ndarray          # (m,) gap of the rigidly placed undeformed surfaces, m
+    normal: np.ndarray      # (m, 2) global unit normal
+    entries: list
+    check: np.ndarray       # (m,) index into Contact.check_vertices
+    rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
+
+    def __post_init__(self):
+        if self.rate is None:
+            self.rate = np.zeros(self.G0.size)
+
+    @property
+    def size(self):
+        return self.G0.size
+
+
+def _placed(body, pose, vertices):
+    """Global positions and global lever arms of ``vertices`` at ``pose = (X, theta)``."""
+    X, theta = pose
+    lever = rotation_matrix(theta) @ body.r0[:, vertices]
+    return X[:, None] + lever, lever
+
+
+def _closest_segments(P, A, B, seg_normals, check_normals, tol):
+    """Per point: the best segment, its xi and signed gap, or -1 where none faces it."""
+    t = B - A                                        # (2, s)
+    L2 = (t**2).sum(axis=0)
+    rel = P[:, :, None] - A[:, None, :]              # (2, m, s)
+    xi = np.einsum("kms,ks->ms", rel, t) / L2
+    inside = (xi >= -tol) & (xi <= 1.0 + tol)
+    xi = np.clip(xi, 0.0, 1.0)
+    foot = A[:, None, :] + xi[None] * t[:, None, :]
+    gap = np.einsum("kms,ks->ms", foot - P[:, :, None], seg_normals)  # G = n.(x_b - x_a)
+    dist = np.where(inside, np.abs(gap), np.inf)
+    best = dist.min(axis=1, keepdims=True)
+    # Corner ties: among equally close segments take the one facing the check point.
+    facing = np.einsum("km,ks->ms", check_normals, seg_normals)
+    tied = dist <= best + tol * np.sqrt(L2.max())
+    choice = np.argmin(np.where(tied, facing, np.inf), axis=1)
+    rows = np.arange(P.shape[1])
+    ok = np.isfinite(best[:, 0])
+    return np.where(ok, choice, -1), xi[rows, choice], gap[rows, choice]
+
+
+def elastic_rows(contact, pose_a, pose_b, tol=1e-9):
+    """Rows of a contact between two elastic bodies at the given poses."""
+    a, b = contact.a, contact.b
+    P, lever_a = _placed(a, pose_a, contact.check_vertices)
+    Xb, theta_b = pose_b
+    Rb = rotation_matrix(theta_b)
+    A, _ = _placed(b, pose_b, contact.segments[0])
+    B, _ = _placed(b, pose_b, contact.segments[1])
+    seg_n = Rb @ contact.segment_normals
+    chk_n = rotation_matrix(pose_a[1]) @ contact.check_normals
+    seg, xi, gap = _closest_segments(P, A, B, seg_n, chk_n, tol)
+    keep = np.nonzero(seg >= 0)[0]
+    seg, xi, gap = seg[keep], xi[keep], gap[keep]
+    n = seg_n[:, seg].T
+    n_a = n @ rotation_matrix(pose_a[1])             # rows: R_a^T n
+    n_b = n @ Rb
+    ends = contact.segments[:, seg]
+    foot = A[:, seg] + xi * (B[:, seg] - A[:, seg])
+    lever_b = foot - Xb[:, None]
+    m = keep.size
+    entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
+               (b, ends[0], 1.0 - xi, n_b, lever_b.T),
+               (b, ends[1], xi, n_b, lever_b.T)]
+    return Rows(G0=gap, normal=n, entries=entries, check=keep)

@@ -1,0 +1,29 @@
+"""The package's exceptions, one line each (qpsolvers style)."""
+
+
+class SkfemContactError(Exception):
+    """Base class of every error raised by skfem_contact."""
+
+
+class LCPError(SkfemContactError):
+    """A complementarity solver found no acceptable solution."""
+
+
+class RayTermination(LCPError):
+    """Lemke's method ended on a secondary ray: the LCP has no solution it can reach."""
+
+
+class SolverNotFound(LCPError):
+    """The requested LCP/QP backend is not installed or unknown."""
+
+
+class StabilityError(ValueError):
+    """The time step violates the stability limit of a conditionally stable (beta, gamma)."""
+
+
+class SimulationError(SkfemContactError):
+    """A step could not be completed; ``.result`` holds everything computed before it."""
+
+    def __init__(self, message, result=None):
+        super().__init__(message)
+        self.result = result

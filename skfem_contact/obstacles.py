@@ -1,0 +1,122 @@
+"""Rigid obstacles as implicit surfaces ``g(x)`` with their gradient.
+
+The paper's sign: ``g <= 0`` is admissible and ``g > 0`` penetrates the
+obstacle. A check point ``a_j`` placed rigidly at ``t_i`` gives the row
+
+    G_j = g(a_j)/|grad g| + grad g/|grad g| . du_j + (rate of the obstacle) tau,
+
+so gaps stay in length units. An obstacle may translate with a constant
+``velocity``; its motion enters as a known gap rate.
+"""
+import numpy as np
+
+from .bodies import _vector2
+from .contact import Rows, _placed
+
+
+class ImplicitSurface:
+    """A rigid obstacle ``{x : g(x) > 0}`` given by ``g`` and ``grad g``.
+
+    Parameters
+    ----------
+    g : callable
+        ``g(x)`` for points ``x`` of shape (2, n), returning (n,); positive inside
+        the obstacle (penetration), m.
+    grad : callable
+        ``grad(x)`` returning (2, n).
+    velocity : (2,) float
+        Constant translation velocity of the obstacle, m/s.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> wall = ImplicitSurface(lambda x: x[0] - 1.0, lambda x: np.vstack([np.ones(x.shape[1]),
+    ...                        np.zeros(x.shape[1])]))
+    >>> float(wall.g(np.array([[0.5], [0.0]]))[0])
+    -0.5
+    """
+
+    def __init__(self, g, grad, velocity=(0.0, 0.0)):
+        if not (callable(g) and callable(grad)):
+            raise ValueError("g and grad must be callables of x with shape (2, n)")
+        self.g, self.grad = g, grad
+        self.velocity = _vector2("velocity", velocity)
+
+    def _at(self, x, t):
+        """``(G0, n)``: normalised gap and outward unit normal at points ``x``, time ``t``."""
+        xs = x - (self.velocity * t)[:, None]
+        grad = np.asarray(self.grad(xs), dtype=float)
+        norm = np.linalg.norm(grad, axis=0)
+        if np.any(norm == 0.0) or not np.all(np.isfinite(norm)):
+            raise ValueError("grad: the gradient of g must be finite and nonzero at check points")
+        return np.asarray(self.g(xs), dtype=float) / norm, -(grad / norm)
+
+    def rows(self, contact, pose_a, t=0.0):
+        """Gap rows of the check points of ``contact`` against this obstacle."""
+        from .contact import rotation_matrix
+        body = contact.a
+        x, lever = _placed(body, pose_a, contact.check_vertices)
+        G0, n = self._at(x, t)
+        m = G0.size
+        n_body = n.T @ rotation_matrix(pose_a[1])
+        entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
+        return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
+                    rate=n.T @ self.velocity)
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+
+class RigidPlane(ImplicitSurface):
+    """A rigid half-plane; ``normal`` points out of the obstacle.
+
+    Examples
+    --------
+    >>> plane = RigidPlane(point=(0.0, -5.0), normal=(0.0, 1.0))
+    >>> float(plane.g(np.array([[0.0], [-5.5]]))[0])
+    0.5
+    """
+
+    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0)):
+        self.point = _vector2("point", point)
+        n = _vector2("normal", normal)
+        if np.linalg.norm(n) == 0.0:
+            raise ValueError("normal must be nonzero")
+        self.normal = n / np.linalg.norm(n)
+        super().__init__(lambda x: self.normal @ (self.point[:, None] - x),
+                         lambda x: -np.repeat(self.normal[:, None], x.shape[1], axis=1),
+                         velocity)
+
+    def __repr__(self):
+        return f"RigidPlane(point={tuple(self.point)}, normal={tuple(self.normal)})"
+
+
+class RigidDisk(ImplicitSurface):
+    """A rigid disk; the body stays outside it, or inside it with ``inside=True``.
+
+    Examples
+    --------
+    >>> disk = RigidDisk(center=(0.0, 0.0), radius=1.0)
+    >>> float(disk.g(np.array([[0.5], [0.0]]))[0])
+    0.5
+    """
+
+    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0)):
+        self.center = _vector2("center", center)
+        self.radius = float(radius)
+        if not np.isfinite(self.radius) or self.radius <= 0.0:
+            raise ValueError(f"radius must be a finite number > 0, got {radius!r}")
+        self.inside = bool(inside)
+        sign = -1.0 if inside else 1.0
+
+        def g(x):
+            return sign * (self.radius - np.linalg.norm(x - self.center[:, None], axis=0))
+
+        def grad(x):
+            d = x - self.center[:, None]
+            return -sign * d / np.linalg.norm(d, axis=0)
+
+        super().__init__(g, grad, velocity)
+
+    def __repr__(self):
+        return f"RigidDisk(center={tuple(self.center)}, radius={self.radius}, inside={self.inside})"

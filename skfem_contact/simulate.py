@@ -1,0 +1,211 @@
+"""The driver: ``evolve`` (a generator of steps) and ``simulate`` (to ``t_end``)."""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import LCPError, SimulationError
+from .lcp import available_solvers
+from .scene import Scene
+from .step import State, Stepper
+from .system import System, body_diagnostics, linearize
+from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, omega_max
+
+
+@dataclass
+class Result:
+    """Histories of a run; index 0 is t = 0 and index ``i`` is after step ``i``.
+
+    Attributes
+    ----------
+    t : (n+1,) s
+    contact_force : (n+1, n_contacts) N, total normal force ``sum P`` of each contact
+        over the step ending at ``t[i]``: the W-weighted force of the time element
+    force_time : (n+1,) s, where each ``contact_force`` sample sits in time: the
+        centroid of W, ``t[i] - (1 - theta1) dt`` (the step midpoint for gamma = 1/2)
+    impulse : (n+1, n_contacts) N s, velocity-jump impulses ``sum S`` at the step's start
+    energy : dict of (n+1,) J: ``kinetic``, ``strain``, ``potential`` (minus the work
+        of the external loads) and ``total`` (their sum, conserved without contact)
+    com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
+    rotation : (n+1, n_bodies) rad
+    penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
+    residual : (n+1,) relative complementarity residual of each step (0 without LCP)
+    solver : list of str, which solver answered each step ("" without LCP)
+    stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ...
+    """
+
+    t: np.ndarray
+    force_time: np.ndarray
+    contact_force: np.ndarray
+    impulse: np.ndarray
+    energy: dict
+    com_position: np.ndarray
+    com_velocity: np.ndarray
+    rotation: np.ndarray
+    penetration: np.ndarray
+    residual: np.ndarray
+    crosscheck: np.ndarray
+    solver: list
+    stats: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+
+class _Recorder:
+    """Collects one row of histories per step."""
+
+    def __init__(self, system):
+        self.system = system
+        self.rows = []
+
+    def add(self, state, report, geom, n_contacts):
+        sysm = self.system
+        diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
+        pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
+        force, imp = np.zeros(n_contacts), np.zeros(n_contacts)
+        if report is not None and report.P.size:
+            np.add.at(force, report.contact_of_row, report.P)
+            np.add.at(imp, report.contact_of_row, report.S)
+        self.rows.append(dict(
+            t=state.t, force=force, impulse=imp, com=[d[0] for d in diag], vcom=[d[1] for d in diag],
+            kinetic=sum(d[2] for d in diag), strain=sum(d[3] for d in diag), potential=-state.work,
+            theta=state.theta.copy(), pen=pen,
+            residual=report.residual if report else 0.0, solver=report.solver if report else "",
+            crosscheck=report.crosscheck if report else 0.0,
+            lcp=bool(report and report.lcp_solved), jump=bool(report and np.any(report.S > 0)),
+            fell_back=bool(report and report.fell_back)))
+
+    def result(self, info, wall, te):
+        r = self.rows
+        t = np.array([x["t"] for x in r])
+        force_time = np.maximum(t - (1.0 - te.theta1) * te.dt, 0.0)
+        energy = {k: np.array([x[k] for x in r]) for k in ("kinetic", "strain", "potential")}
+        energy["total"] = energy["kinetic"] + energy["strain"] + energy["potential"]
+        stats = dict(steps=len(r) - 1, lcp_solves=sum(x["lcp"] for x in r),
+                     impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
+                     max_residual=max(x["residual"] for x in r), wall_time=wall)
+        return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
+                      impulse=np.array([x["impulse"] for x in r]), energy=energy,
+                      com_position=np.array([x["com"] for x in r]),
+                      com_velocity=np.array([x["vcom"] for x in r]),
+                      rotation=np.array([x["theta"] for x in r]),
+                      penetration=np.array([x["pen"] for x in r]),
+                      residual=np.array([x["residual"] for x in r]),
+                      crosscheck=np.array([x["crosscheck"] for x in r]),
+                      solver=[x["solver"] for x in r], stats=stats, info=info)
+
+
+def _check_solver(solver):
+    if solver not in available_solvers():
+        raise ValueError(f"solver must be one of the installed solvers {available_solvers()}, "
+                         f"got {solver!r}")
+
+
+def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp", tol=1e-8,
+            crosscheck=False, jumps=True):
+    """Validate inputs, assemble the system, guard stability; return ``(stepper, state)``."""
+    if not isinstance(scene, Scene):
+        raise ValueError(f"scene must be a skfem_contact.Scene, got {type(scene)}")
+    te = TimeElement(dt=float(dt), beta=float(beta), gamma=float(gamma))
+    _check_solver(solver)
+    if not (np.isfinite(tol) and 0.0 < tol < 1.0):
+        raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
+    system = System(scene)
+    info = dict(dt=te.dt, beta=te.beta, gamma=te.gamma, omega_dt_limit=te.omega_dt_limit,
+                labels=system.labels)
+    if not te.unconditionally_stable:
+        wmax = max(omega_max(b.K, b.M) for b in scene.bodies)
+        info["omega_max_dt"] = te.check_stable(wmax)
+    Vdot, Udot = system.initial_velocities()
+    X = np.array([b.com for b in scene.bodies])
+    state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
+                  theta=np.zeros(len(scene.bodies)))
+    geom = linearize(system, state.X, state.theta, state.t)
+    _check_overlap(scene, geom)
+    stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps)
+    stepper.info = info
+    return stepper, state, geom
+
+
+def _check_overlap(scene, geom):
+    G0 = geom.G0
+    h = min(b.h_min for b in scene.bodies)
+    if G0.size and G0.max() > 1e-9 * h:
+        raise ValueError(f"scene: bodies overlap at t = 0 by {G0.max():.3g} m "
+                         f"(more than round-off, 1e-9 of the smallest element {h:.3g} m)")
+
+
+def evolve(stepper, state, geom):
+    """Generate ``(state, report, geom)`` step after step, without end.
+
+    ``geom`` is the linearisation at the new state, used by the next step.
+    Stop it whenever a condition is met (the bodies separate, say).
+    """
+    while True:
+        try:
+            state, report = stepper.step(state, geom)
+        except LCPError as err:
+            raise SimulationError(f"step {state.step + 1} (t = {state.t:.6g} s -> "
+                                  f"{state.t + stepper.te.dt:.6g} s) failed: {err}") from err
+        geom = linearize(stepper.system, state.X, state.theta, state.t)
+        yield state, report, geom
+
+
+def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp",
+             tol=1e-8, crosscheck=False, jumps=True, callback=None):
+    """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
+
+    Parameters
+    ----------
+    scene : Scene
+    dt, t_end : float
+        Step size and end time, s.
+    beta, gamma : float
+        The time element's W-moments (paper eqs 96-97). The default 0.5, 0.5 is
+        the trapezoidal rule, unconditionally stable; the paper's 0.25, 0.5 is
+        stable only for ``omega_max dt <= 4`` and is refused beyond that.
+    solver : str
+        ``"osqp"`` (default), ``"lemke"``, or any installed qpsolvers backend.
+    tol : float
+        Relative complementarity residual every step must reach.
+    crosscheck : bool
+        Also solve every LCP with Lemke and record the relative difference.
+    jumps : bool
+        Velocity jumps at impact (switch off only for comparison).
+    callback : callable, optional
+        ``callback(state, report)`` after each step; return False to stop.
+
+    Returns
+    -------
+    Result
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> steel = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
+    >>> b1 = sc.ElasticBody(bar(0.08, 0.01, 4), steel, model="plane_stress",
+    ...                     thickness=0.02, velocity=(0.01, 0.0))
+    >>> b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.08, 0.0)), steel,
+    ...                     model="plane_stress", thickness=0.02)
+    >>> scene = sc.Scene([b1, b2], contacts=[sc.Contact(b1, b2, "right", "left")])
+    >>> res = sc.simulate(scene, dt=2e-6, t_end=1e-4)
+    >>> bool(38.0 < res.contact_force[5:12, 0].mean() < 42.0)
+    True
+    """
+    if not (np.isfinite(t_end) and t_end > 0.0):
+        raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
+    stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps)
+    n = int(np.ceil(t_end / stepper.te.dt - 1e-9))
+    rec = _Recorder(stepper.system)
+    rec.add(state, None, geom, len(scene.contacts))
+    start = time.perf_counter()
+    try:
+        for k, (state, report, geom) in zip(range(n), evolve(stepper, state, geom)):
+            rec.add(state, report, geom, len(scene.contacts))
+            if callback is not None and callback(state, report) is False:
+                break
+    except SimulationError as err:
+        err.result = rec.result(stepper.info, time.perf_counter() - start, stepper.te)
+        raise
+    stepper.info["operator_builds"] = stepper.operator_builds
+    return rec.result(stepper.info, time.perf_counter() - start, stepper.te)

@@ -1,0 +1,181 @@
+"""One step of the method: predictor, the two complementarity problems, update.
+
+Per step (paper eqs 80-104, restated in ``docs``): with ``D``, ``D_G`` and
+``G_0`` linearised at ``t_i``,
+
+    G3    = Q11 P + Q12 S + G3p                    (end gap; G3p: no contact)
+    Gdot3 = (2/dt) G3 + C S + r,   r = -(2/dt) G(0) - Gdot(0-)
+
+with the Delassus matrix ``C = D_G M0^{-1} D_G^T + D Mc^{-1} D^T`` and
+``-Q11 = dt^2/2 D_G M0^{-1} D_G^T + D M* D^T``, both symmetric PSD. ``P`` (the
+W-weighted contact force over the step, N) solves the LCP ``-G3 >= 0`` given
+``S``; the impulses ``S`` (N s, at ``tau = 0``) solve the LCP ``Gdot3 >= 0`` on
+the closed set ``A = {G3 = 0}``; the closed set is iterated to consistency,
+taking it from the solver's answer rather than from a gap tolerance.
+"""
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .errors import LCPError
+from .lcp import lemke, solve_lcp
+from .system import ConstrainedSolver
+
+
+@dataclass(frozen=True)
+class State:
+    """The state at ``t_i``: deformations, velocities, poses, external work."""
+
+    t: float
+    V: np.ndarray        # deformation, body frames, m
+    Vdot: np.ndarray     # deformation velocity, m/s
+    Udot: np.ndarray     # rigid velocities (m/s, rad/s)
+    X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
+    theta: np.ndarray    # (n_bodies,) frame rotations, rad
+    work: float = 0.0    # work of the external loads since t = 0, J
+    step: int = 0
+
+
+@dataclass
+class StepReport:
+    """What one step did: forces, impulses and the checks on them."""
+
+    P: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    S: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contact_of_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    lcp_solved: bool = False
+    residual: float = 0.0
+    solver: str = ""
+    fell_back: bool = False
+    iterations: int = 0
+    crosscheck: float = 0.0
+    closed_set_iterations: int = 0
+
+
+@dataclass
+class Operators:
+    """Condensed contact operators for one ``(D, D_G)``, reused while they hold."""
+
+    D: object
+    DG: np.ndarray
+    W: np.ndarray        # M* D^T
+    Y: np.ndarray        # Mc^{-1} D^T
+    Ws: np.ndarray       # M* [K* - (2 gamma + 1)/4 K] Mc^{-1} D^T
+    Q11: np.ndarray
+    Q12: np.ndarray
+    C: np.ndarray        # Delassus matrix
+    M0iDGt: np.ndarray   # M0^{-1} D_G^T
+
+    def matches(self, D, DG):
+        if D.shape != self.D.shape or DG.shape != self.DG.shape:
+            return False
+        if not (np.array_equal(D.indptr, self.D.indptr) and np.array_equal(D.indices, self.D.indices)):
+            return False
+        scale = max(np.abs(self.D.data).max(initial=0.0), np.abs(self.DG).max(initial=0.0), 1e-300)
+        return (np.allclose(D.data, self.D.data, rtol=0.0, atol=1e-13 * scale)
+                and np.allclose(DG, self.DG, rtol=0.0, atol=1e-13 * scale))
+
+
+class Stepper:
+    """Advances a :class:`State` by one step of size ``te.dt``."""
+
+    def __init__(self, system, te, solver="osqp", tol=1e-8, crosscheck=False, jumps=True):
+        self.system, self.te = system, te
+        self.solver, self.tol, self.crosscheck, self.jumps = solver, tol, crosscheck, jumps
+        self.Kstar = te.kstar(system.K, system.M)
+        self.kss = ConstrainedSolver(self.Kstar, system.M1T)
+        self.mss = ConstrainedSolver(system.M, system.M1T)
+        self._ops = None
+        self.operator_builds = 0
+
+    # -- operators ---------------------------------------------------------
+    def operators(self, D, DG):
+        if self._ops is not None and self._ops.matches(D, DG):
+            return self._ops
+        te, sysm = self.te, self.system
+        Dt = D.T.toarray()
+        W, Y = self.kss.solve(Dt), self.mss.solve(Dt)
+        Ws = self.kss.solve(self.Kstar @ Y - te.velocity_coef * (sysm.K @ Y))
+        M0iDGt = sysm.M0inv @ DG.T
+        A0 = DG @ M0iDGt
+        dt = te.dt
+        Q11 = -0.5 * dt**2 * A0 - D @ W
+        self._ops = Operators(D=D, DG=DG, W=W, Y=Y, Ws=Ws, Q11=0.5 * (Q11 + Q11.T),
+                              Q12=-dt * A0 - dt * (D @ Ws), C=_sym(A0 + D @ Y), M0iDGt=M0iDGt)
+        self.operator_builds += 1
+        return self._ops
+
+    # -- LCPs ----------------------------------------------------------------
+    def _lcp(self, M, q, report):
+        sol = solve_lcp(M, q, solver=self.solver, tol=self.tol)
+        report.solver = sol.solver if not report.solver else report.solver
+        report.fell_back |= sol.fell_back
+        report.iterations += max(sol.iterations, 0)
+        report.residual = max(report.residual, sol.residual)
+        if self.crosscheck and sol.solver != "lemke":
+            ref = lemke(M, q, tol=self.tol)
+            scale = max(np.abs(ref.z).max(initial=0.0), 1e-300)
+            report.crosscheck = max(report.crosscheck, np.abs(sol.z - ref.z).max(initial=0.0) / scale)
+        return sol
+
+    def _contact(self, ops, G3p, r, report):
+        m = G3p.size
+        S, closed = np.zeros(m), np.zeros(m, dtype=bool)
+        for it in range(m + 3):
+            solP = self._lcp(-ops.Q11, -(G3p + ops.Q12 @ S), report)
+            if np.array_equal(solP.active, closed) or not self.jumps:
+                report.closed_set_iterations = it + 1
+                return solP.z, S
+            closed = solP.active
+            S = np.zeros(m)
+            if closed.any():
+                S[closed] = self._lcp(ops.C[np.ix_(closed, closed)], r[closed], report).z
+        raise LCPError(f"the closed set did not settle after {m + 3} iterations")
+
+    # -- the step --------------------------------------------------------------
+    def predictor(self, state, FV, FG):
+        te, sysm = self.te, self.system
+        f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV)
+        return self.kss.solve(f0), te.dt * state.Udot + 0.5 * te.dt**2 * (sysm.M0inv @ FG)
+
+    def step(self, state, geom):
+        """Return ``(new_state, report)`` for the step from ``state`` with rows ``geom``."""
+        te, sysm = self.te, self.system
+        dt = te.dt
+        FV, FG = sysm.loads(state.theta)
+        V3, U3 = self.predictor(state, FV, FG)
+        G0, D, DG = geom.G0, geom.D, geom.DG
+        report = StepReport(P=np.zeros(G0.size), S=np.zeros(G0.size),
+                            contact_of_row=geom.contact_of_row)
+        Vdot_p, Udot_p = state.Vdot, state.Udot
+        if G0.size:
+            G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt
+            if G3p.max() > 0.0:
+                ops = self.operators(D, DG)
+                Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
+                # A round-off penetration at the start is P's to remove: letting the
+                # impulse remove it too over-corrects and the closed set never settles.
+                r = -(2.0 / dt) * np.minimum(D @ state.V + G0, 0.0) - Gdot_minus
+                P, S = self._contact(ops, G3p, r, report)
+                report.P, report.S, report.lcp_solved = P, S, True
+                Vdot_p = state.Vdot - ops.Y @ S
+                Udot_p = state.Udot - ops.M0iDGt @ S
+                V3 = V3 - ops.W @ P - dt * (ops.Ws @ S)
+                U3 = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
+        return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
+
+    def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
+        te, sysm = self.te, self.system
+        X, theta = state.X.copy(), state.theta.copy()
+        for i, lab in enumerate(sysm.labels):
+            u = dict(zip(lab, U3[sysm.uslice(i)]))
+            X[i] += [u.get("x", 0.0), u.get("y", 0.0)]
+            theta[i] += u.get("theta", 0.0)
+        work = state.work + FG @ U3 + FV @ (V3 - state.V)
+        return replace(state, t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
+                       Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
+                       step=state.step + 1)
+
+
+def _sym(A):
+    return 0.5 * (A + A.T)

@@ -1,0 +1,208 @@
+"""The assembled block system of a scene, and its constrained solves.
+
+The unknowns of all bodies are stacked: the deformation ``V`` (free DOFs, each
+body in its own frame) and the rigid increments ``U_G``. Each free body adds
+mean-axis rows ``M1 = Phi^T M`` (eqs 62-63) with multipliers; the constrained
+inverse of eq. (94),
+
+    M* = A^{-1} - A^{-1} M1^T [M1 A^{-1} M1^T]^{-1} M1 A^{-1},
+
+is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
+``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .contact import rotation_matrix
+
+
+class ConstrainedSolver:
+    """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``."""
+
+    def __init__(self, A, M1T):
+        A = A.tocsc()
+        if A.nnz == A.shape[0] and (A - sp.diags(A.diagonal())).nnz == 0:
+            d = A.diagonal()
+            self._solve = lambda b: b / (d if b.ndim == 1 else d[:, None])
+        else:
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")
+            self._solve = lu.solve
+        self.M1T = M1T
+        self.Z = self._solve(M1T) if M1T.shape[1] else M1T
+        self.S = sla.cho_factor(M1T.T @ self.Z) if M1T.shape[1] else None
+
+    def solve(self, b):
+        y = self._solve(b)
+        if self.S is None:
+            return y
+        return y - self.Z @ sla.cho_solve(self.S, self.M1T.T @ y)
+
+
+class System:
+    """Block-diagonal K, M, Phi, M0 and loads of a scene, with DOF offsets."""
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.bodies = scene.bodies
+        self.labels = scene.rigid_labels()
+        nv = [b.free_dofs.size for b in self.bodies]
+        nu = [len(lab) for lab in self.labels]
+        self.voff = np.concatenate([[0], np.cumsum(nv)]).astype(int)
+        self.uoff = np.concatenate([[0], np.cumsum(nu)]).astype(int)
+        self.K = sp.block_diag([b.K for b in self.bodies]).tocsr()
+        self.M = sp.block_diag([b.M for b in self.bodies]).tocsr()
+        self.Phi = sp.block_diag([sp.csr_matrix(b.rigid_modes(lab))
+                                  for b, lab in zip(self.bodies, self.labels)]).toarray() \
+            if self.n_rigid else np.zeros((self.n_dofs, 0))
+        self.M1T = self.M @ self.Phi
+        self.M0 = self.Phi.T @ self.M1T
+        self.M0inv = np.linalg.inv(self.M0) if self.n_rigid else self.M0
+        self._free_maps = [self._free_map(b) for b in self.bodies]
+
+    @property
+    def n_dofs(self):
+        return int(self.voff[-1])
+
+    @property
+    def n_rigid(self):
+        return int(self.uoff[-1])
+
+    def vslice(self, i):
+        return slice(self.voff[i], self.voff[i + 1])
+
+    def uslice(self, i):
+        return slice(self.uoff[i], self.uoff[i + 1])
+
+    @staticmethod
+    def _free_map(body):
+        """Full DOF number -> position among free DOFs (-1 if fixed)."""
+        m = -np.ones(body.basis.N, dtype=np.int64)
+        m[body.free_dofs] = np.arange(body.free_dofs.size)
+        return m
+
+    # -- initial state ------------------------------------------------------
+    def initial_velocities(self):
+        """``(Vdot, Udot)`` at t = 0 from each body's velocity and spin."""
+        Vdot, Udot = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
+        for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
+            rigid = {"x": b.velocity[0], "y": b.velocity[1], "theta": b.angular_velocity}
+            Udot[self.uslice(i)] = [rigid[k] for k in lab]
+            # what the frame does not carry is deformation velocity
+            rest = {k: v for k, v in rigid.items() if k not in lab and v != 0.0}
+            if rest:
+                modes = b.rigid_modes(tuple(rest))
+                Vdot[self.vslice(i)] = modes @ np.array(list(rest.values()))
+        return Vdot, Udot
+
+    # -- loads ---------------------------------------------------------------
+    def loads(self, thetas):
+        """``(F_V, F_G)`` at the given rotations: deformation loads in body frames, rigid loads."""
+        FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
+        g = self.scene.gravity
+        for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
+            F = b.F_full
+            if g is not None:
+                F = F + b.M_full @ (b._translations @ g)
+            if not np.any(F):
+                continue
+            Rt = rotation_matrix(-thetas[i])
+            Fb = F.copy()
+            Fb[0::2], Fb[1::2] = Rt @ np.vstack([F[0::2], F[1::2]])
+            fv = Fb[b.free_dofs]
+            FV[self.vslice(i)] = fv
+            if lab:
+                Fg = np.array([F[0::2].sum(), F[1::2].sum()])
+                modes = b.rigid_modes(lab)
+                vals = {"x": Fg[0], "y": Fg[1]}
+                FG[self.uslice(i)] = [vals[k] if k in vals else modes[:, j] @ fv
+                                      for j, k in enumerate(lab)]
+        return FV, FG
+
+    # -- contact rows -> matrices -------------------------------------------
+    def gap_matrices(self, rows):
+        """``(D, D_G)``: sparse deformation rows and dense rigid rows of ``rows``."""
+        m = rows.size
+        I, J, X = [], [], []
+        DG = np.zeros((m, self.n_rigid))
+        r = np.arange(m)
+        for body, verts, w, nb, lever in rows.entries:
+            if all(body is not b for b in self.bodies):
+                continue                      # a rigid obstacle has no DOFs
+            i = self.scene.index(body)
+            fmap = self._free_maps[i]
+            for c in range(2):
+                dof = fmap[body.node_dofs[c, verts]]
+                ok = dof >= 0
+                I.append(r[ok]); J.append(dof[ok] + self.voff[i]); X.append((w * nb[:, c])[ok])
+            self._rigid_rows(DG, i, w, rows.normal, lever)
+        D = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
+                          shape=(m, self.n_dofs)) if I else sp.csr_matrix((m, self.n_dofs))
+        return D, DG
+
+    def _rigid_rows(self, DG, i, w, normal, lever):
+        """Add ``w n . alpha(lever)`` to the rigid columns of body ``i``."""
+        for j, lab in enumerate(self.labels[i]):
+            col = self.uoff[i] + j
+            if lab == "x":
+                DG[:, col] += w * normal[:, 0]
+            elif lab == "y":
+                DG[:, col] += w * normal[:, 1]
+            else:
+                DG[:, col] += w * (-lever[:, 1] * normal[:, 0] + lever[:, 0] * normal[:, 1])
+
+
+@dataclass
+class Geometry:
+    """The gap rows of all contacts at one pose, stacked: ``G = D_G U_G + D V + G0 + rate tau``."""
+
+    G0: np.ndarray
+    D: sp.csr_matrix
+    DG: np.ndarray
+    rate: np.ndarray
+    contact_of_row: np.ndarray
+
+    @property
+    def size(self):
+        return self.G0.size
+
+
+def linearize(system, X, theta, t=0.0):
+    """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``."""
+    from .contact import elastic_rows
+    scene = system.scene
+    G0, Ds, DGs, cid, rate = [], [], [], [], []
+    for k, c in enumerate(scene.contacts):
+        ia = scene.index(c.a)
+        if c.elastic_target:
+            ib = scene.index(c.b)
+            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]))
+        else:
+            rows = c.b.rows(c, (X[ia], theta[ia]), t)
+        D, DG = system.gap_matrices(rows)
+        G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
+        cid.append(np.full(rows.size, k))
+    if not G0:
+        return Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
+                        np.zeros((0, system.n_rigid)), np.zeros(0), np.zeros(0, dtype=int))
+    return Geometry(np.concatenate(G0), sp.vstack(Ds).tocsr(), np.vstack(DGs),
+                    np.concatenate(rate), np.concatenate(cid))
+
+
+def body_diagnostics(system, i, state):
+    """COM position and velocity, kinetic and strain energy of body ``i`` at ``state``."""
+    b, lab = system.bodies[i], system.labels[i]
+    v, vd = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
+    ud = dict(zip(lab, state.Udot[system.uslice(i)]))
+    M, K = b.M, b.K
+    T = b._translations[b.free_dofs]
+    R = rotation_matrix(state.theta[i])
+    com = state.X[i] + R @ (T.T @ (M @ v)) / b.mass_total
+    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (T.T @ (M @ vd)) / b.mass_total
+    Udot = state.Udot[system.uslice(i)]
+    M0 = system.M0[system.uslice(i), system.uslice(i)]
+    kinetic = 0.5 * vd @ (M @ vd) + 0.5 * Udot @ (M0 @ Udot)
+    return com, vcom, kinetic, 0.5 * v @ (K @ v)

@@ -1,0 +1,149 @@
+"""The paper's quadratic time element (eqs 70-75, 95-104) and its stability.
+
+Over a step ``tau in [0, dt]`` the displacement is quadratic through ``V1, V2, V3``
+at ``tau = 0, dt/2, dt``; the initial velocity eliminates ``V2`` and a weight
+``W(eta)`` gives two moments, ``beta = <eta (1+eta)/2>`` and
+``gamma = <eta + 1/2>``. Expanding the weighted residual (our derivation, checked
+by the tests) gives a constant acceleration ``a`` over the step with
+
+    M a + K (V1 + theta1 dt Vdot1 + theta2 dt^2/2 a) = F*,
+    theta1 = (gamma + 1/2)/2,   theta2 = (beta + gamma/2 + 1/4)/2,
+
+which is the single-step scheme SS22, spectrally Newmark with
+``beta_N = theta2/2`` and ``gamma_N = theta1``. In the paper's notation
+
+    K* = 1/2 [(2/dt)^2 M + (beta + gamma/2 + 1/4) K] = (2/dt^2) M + theta2 K   (95)
+    K* V3 = F* + (K* - K) V1 + dt [K* - (2 gamma + 1)/4 K] Vdot1           (102)
+    Vdot3 = 2 (V3 - V1)/dt - Vdot1                                           (end slope)
+
+``beta = gamma = 1/2`` is the trapezoidal rule (average acceleration):
+unconditionally stable and energy conserving, the default here. The paper's
+``beta = 1/4, gamma = 1/2`` is ``beta_N = 3/16``: stable only for
+``omega_max dt <= 4``.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse.linalg as spla
+
+from .errors import StabilityError
+
+#: The default (trapezoidal, unconditionally stable) time parameters.
+DEFAULT_BETA, DEFAULT_GAMMA = 0.5, 0.5
+#: The paper's pair, conditionally stable.
+PAPER_BETA, PAPER_GAMMA = 0.25, 0.5
+
+
+@dataclass(frozen=True)
+class TimeElement:
+    """The W-moment parameters of the time element for one step size.
+
+    Parameters
+    ----------
+    dt : float
+        Step size, s.
+    beta, gamma : float
+        The paper's W-moments (eqs 96-97). ``gamma >= 1/2`` is required.
+
+    Examples
+    --------
+    >>> te = TimeElement(dt=2e-6, beta=0.25, gamma=0.5)
+    >>> te.theta1, te.theta2, te.omega_dt_limit
+    (0.5, 0.375, 4.0)
+    """
+
+    dt: float
+    beta: float = DEFAULT_BETA
+    gamma: float = DEFAULT_GAMMA
+
+    def __post_init__(self):
+        for name in ("dt", "beta", "gamma"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)!r}")
+        if self.dt <= 0.0:
+            raise ValueError(f"dt must be > 0, got {self.dt!r}")
+        if self.gamma < 0.5:
+            raise ValueError(f"gamma must be >= 0.5 (gamma < 0.5 gives negative numerical "
+                             f"damping, unstable for any dt), got {self.gamma!r}")
+        if self.theta2 < 0.0:
+            raise ValueError(f"beta must satisfy beta + gamma/2 + 1/4 >= 0, got beta={self.beta!r}")
+
+    @property
+    def theta1(self):
+        """SS22 ``theta1 = (gamma + 1/2)/2`` (Newmark's gamma)."""
+        return (self.gamma + 0.5) / 2.0
+
+    @property
+    def theta2(self):
+        """SS22 ``theta2 = (beta + gamma/2 + 1/4)/2`` (twice Newmark's beta)."""
+        return (self.beta + self.gamma / 2.0 + 0.25) / 2.0
+
+    @property
+    def mass_coef(self):
+        """Coefficient of M in K*: ``2/dt^2``."""
+        return 2.0 / self.dt**2
+
+    @property
+    def velocity_coef(self):
+        """``(2 gamma + 1)/4`` in eq. (102)."""
+        return (2.0 * self.gamma + 1.0) / 4.0
+
+    @property
+    def unconditionally_stable(self):
+        return self.theta2 >= self.theta1
+
+    @property
+    def omega_dt_limit(self):
+        """Largest stable ``omega dt``: ``sqrt(2/(theta1 - theta2))``, inf if unconditional."""
+        if self.unconditionally_stable:
+            return np.inf
+        return float(np.sqrt(2.0 / (self.theta1 - self.theta2)))
+
+    def kstar(self, K, M):
+        """The effective matrix ``K* = (2/dt^2) M + theta2 K`` (eq. 95)."""
+        return (self.mass_coef * M + self.theta2 * K).tocsc()
+
+    def rhs(self, K, Kstar_times, V1, Vdot1, F):
+        """Right-hand side of eq. (102) given ``Kstar_times(x) = K* x``."""
+        dt = self.dt
+        return (F + Kstar_times(V1) - K @ V1
+                + dt * (Kstar_times(Vdot1) - self.velocity_coef * (K @ Vdot1)))
+
+    def end_velocity(self, V3, V1, Vdot1):
+        """Slope of the quadratic at ``tau = dt``: ``2 (V3 - V1)/dt - Vdot1``."""
+        return 2.0 * (V3 - V1) / self.dt - Vdot1
+
+    def amplification(self, omega_dt):
+        """2x2 amplification matrix of a single mode, state ``(u, dt*v)``."""
+        w2 = omega_dt**2
+        den = 1.0 + self.theta2 * w2 / 2.0
+        a_u, a_v = -w2 / den, -self.theta1 * w2 / den   # dt^2 a = a_u u + a_v (dt v)
+        return np.array([[1.0 + a_u / 2.0, 1.0 + a_v / 2.0], [a_u, 1.0 + a_v]])
+
+    def check_stable(self, omega_max):
+        """Raise :class:`StabilityError` if ``omega_max dt`` exceeds the limit."""
+        limit = self.omega_dt_limit
+        wdt = omega_max * self.dt
+        if wdt > limit:
+            raise StabilityError(
+                f"(beta, gamma) = ({self.beta}, {self.gamma}) is only conditionally stable: "
+                f"omega_max*dt = {wdt:.4g} exceeds its limit {limit:.4g}. Use dt <= "
+                f"{limit / omega_max:.4g} s, or the unconditionally stable "
+                f"beta=0.5, gamma=0.5 (the default).")
+        return wdt
+
+
+def omega_max(K, M):
+    """Largest natural frequency of ``(K, M)``, rad/s, by shift-free Lanczos.
+
+    ``M`` must be symmetric positive definite; ``K`` symmetric PSD.
+    """
+    if K.shape[0] == 0:
+        return 0.0
+    if K.shape[0] <= 400:
+        from scipy.linalg import eigh
+        return float(np.sqrt(max(eigh(K.toarray(), M.toarray(), eigvals_only=True)[-1], 0.0)))
+    lu = spla.splu(M.tocsc())
+    op = spla.LinearOperator(K.shape, matvec=lambda x: lu.solve(K @ x))
+    lam = spla.eigs(op, k=1, which="LM", tol=1e-4, return_eigenvectors=False)
+    return float(np.sqrt(max(lam.real[0], 0.0)))
