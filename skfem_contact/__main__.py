@@ -55,15 +55,83 @@ def paper_bars(out):
     return rows
 
 
+def paper_sphere(out, refinements=(0.06, 0.03, 0.015)):
+    """Table 1 and Fig. 6: the sphere on a rigid plane against Hertz."""
+    import numpy as np
+    from . import meshes, paper
+    conv = refinements[1]
+    mesh_paper = meshes.half_disk_paper(paper.SPHERE["R"])
+    graded = {h: meshes.half_disk(paper.SPHERE["R"], h_contact=h) for h in refinements}
+    rows, curves = [], {}
+    for v0 in sorted(paper.TABLE1):
+        hs = refinements if v0 == 3.0 else (conv,)
+        res, row = paper.run_sphere(mesh_paper, v0, "paper")
+        rows.append(row)
+        for h in hs:
+            res, row = paper.run_sphere(graded[h], v0, f"graded h={h:g}")
+            row["h_contact"] = h
+            rows.append(row)
+            if h == conv:
+                curves[v0] = res
+    _print_table1(rows, conv)
+    if out:
+        _plot_fig6(curves, os.path.join(out, "sphere_impact.png"))
+    return rows
+
+
+def _print_table1(rows, conv):
+    print("\nElastic sphere on a rigid plane (paper Table 1). Peak force: moving average over "
+          "T/40 (pointwise peak in brackets); duration: force above 1e-3 of the peak.")
+    cols = "v0 | Hertz F | paper F | ours, paper mesh | ours, converged | Hertz T | paper T | ours, paper mesh | ours, converged"
+    print(cols + "\n" + "-" * len(cols))
+    for v0 in sorted({r["v0"] for r in rows}):
+        p = next(r for r in rows if r["v0"] == v0 and r["mesh"] == "paper")
+        c = next(r for r in rows if r["v0"] == v0 and r.get("h_contact") == conv)
+        print(f"{v0:3g} | {c['hertz_max_force']:7.2f} | {c['paper_max_force']:7.2f} | "
+              f"{p['max_force']:7.2f} [{p['max_force_pointwise']:.2f}] | "
+              f"{c['max_force']:7.2f} [{c['max_force_pointwise']:.2f}] | {c['hertz_duration']:.3f} | "
+              f"{c['paper_duration']:.3f} | {p['duration']:.3f} | {c['duration']:.3f}")
+    print("\nConvergence and distance to Hertz (graded half-disks, nodes on the true sphere):")
+    for r in rows:
+        if "h_contact" in r:
+            print(f"  v0={r['v0']:3g} h_contact={r['h_contact']:<6g} {r['elements']:5d} elements, dt={r['dt']:g}: "
+                  f"F={r['max_force']:.3f} ({100 * (r['max_force'] / r['hertz_max_force'] - 1):+.1f}% vs Hertz), "
+                  f"T={r['duration']:.4f} ({100 * (r['duration'] / r['hertz_duration'] - 1):+.1f}%), "
+                  f"QP-Lemke {r['qp_lemke_max_diff']:.1e}")
+
+
+def _plot_fig6(curves, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from . import paper
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for v0, res in curves.items():
+        ax = axes[1] if v0 == 3.0 else axes[0]
+        line, = ax.plot(res.force_time, res.contact_force[:, 0], lw=1.2, label=f"v0={v0:g}, FE")
+        t = np.linspace(0.0, res.t[-1], 800)
+        ax.plot(t, paper.hertz_history(v0, t), "--", color=line.get_color(), label=f"v0={v0:g}, Hertz")
+    for ax in axes:
+        ax.set_xlabel("time")
+        ax.set_ylabel("contact force")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Elastic sphere on a rigid plane (Huh & Kwak 1991, Fig. 6)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def cmd_paper(args):
     out = args.out
     if out:
         os.makedirs(out, exist_ok=True)
-    summary = {"bar_impact": paper_bars(out)}
+    summary = {"bar_impact": paper_bars(out), "sphere_impact": paper_sphere(out)}
     if out:
         with open(os.path.join(out, "summary.json"), "w") as fh:
             json.dump(summary, fh, indent=2, default=float)
-        print(f"wrote {out}/summary.json and {out}/bar_impact.png")
+        print(f"wrote {out}/summary.json, {out}/bar_impact.png and {out}/sphere_impact.png")
     return summary
 
 
@@ -71,7 +139,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m skfem_contact",
                                      description="Huh & Kwak (1991) dynamic contact for scikit-fem")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("paper", help="reproduce the paper's examples (Fig. 4)")
+    p = sub.add_parser("paper", help="reproduce the paper's examples (Fig. 4, Table 1, Fig. 6)")
     p.add_argument("--out", default="paper_out", help="output folder (default: paper_out)")
     p.set_defaults(func=cmd_paper)
     args = parser.parse_args(argv)

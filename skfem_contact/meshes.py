@@ -94,7 +94,9 @@ def bar(length, height, nx, ny=1, origin=(0.0, 0.0)):
     nx, ny = _count("nx", nx), _count("ny", ny)
     x0, y0 = _point("origin", origin)
     x1, y1 = x0 + length, y0 + height
-    mesh = skfem.MeshQuad1.init_tensor(np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1))
+    grid = skfem.MeshQuad1.init_tensor(np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1))
+    # init_tensor numbers its quads clockwise; reverse them so every Jacobian is positive
+    mesh = skfem.MeshQuad1(grid.p, grid.t[[0, 3, 2, 1]])
     # A facet midpoint off a side is at least half an element away from it, so
     # a quarter element separates the sides robustly whatever the round-off.
     tx, ty = 0.25 * length / nx, 0.25 * height / ny
@@ -197,8 +199,9 @@ def _paper_grid(rows, layers):
     grid = ((1 - v) * axis + v * outer + (1 - u) * low + u * high
             - (1 - u) * (1 - v) * axis[0] - u * (1 - v) * axis[-1]
             - (1 - u) * v * outer[0] - u * v * outer[-1])
-    # The Coons blend is exact on the edges only up to round-off: pin them.
-    grid[:, 0], grid[:, -1], grid[0], grid[-1] = axis[:, 0], outer[:, 0], low[0], high[0]
+    # The Coons blend is exact on the edges only up to round-off: pin them,
+    # the axis last since cos(-pi/2) = 6e-17 would put the poles off r = 0.
+    grid[0], grid[-1], grid[:, -1], grid[:, 0] = low[0], high[0], outer[:, 0], axis[:, 0]
     return grid
 
 
@@ -278,11 +281,6 @@ class _Sizing:
         if h > self.h_max or self.slope == 0:
             return np.inf
         return self.zone + max(0.0, h - self.h_min) / self.slope
-
-    def scaled(self, factor):
-        """The size field ``factor * h`` (same zone, steeper slope)."""
-        return _Sizing(factor * self.h_min, factor * self.h_max, 1.0 + factor * self.slope,
-                       self.zone, self.origin)
 
 
 class _HalfDisk:
@@ -383,19 +381,24 @@ def _distmesh(size, dom, fixed, seed=0, maxiter=3000):
     return _clean_triangulation(p, _inside_triangles(p, dom), dom)
 
 
-def _clean_triangulation(p, t, dom):
-    """Drop unused nodes, orient triangles counter-clockwise and snap the boundary."""
-    used, t = np.unique(t, return_inverse=True)
-    p, t = p[:, used], t.reshape(3, -1)
+def _finish_half_disk(cls, p, t, dom):
+    """Counter-clockwise mesh with "axis"/"surface" boundaries and its surface nodes on the circle."""
+    t = t.copy()
     flip = _corner_dets(p, t)[0][0] < 0
-    t[1:, flip] = t[2:0:-1, flip]
-    # sort_t=False: skfem would otherwise sort each column and lose the orientation
-    mesh = _with_half_disk_boundaries(skfem.MeshTri1(p, t, sort_t=False), dom.c)
+    t[:, flip] = t[::-1, flip]
+    # sort_t=False: skfem would otherwise sort each triangle's nodes and lose the orientation
+    mesh = _with_half_disk_boundaries(cls(p, t, sort_t=False), dom.c)
     mesh = _snap_surface(mesh, dom.c, dom.R)
     if _corner_dets(mesh.p, mesh.t)[0].min() <= 0:
-        raise RuntimeError("half_disk: the triangulation has a degenerate element; "
+        raise RuntimeError("half_disk: an element degenerated; "
                            "try a slightly different h_contact or growth")
     return mesh
+
+
+def _clean_triangulation(p, t, dom):
+    """Drop the nodes no triangle uses and finish the mesh."""
+    used, t = np.unique(t, return_inverse=True)
+    return _finish_half_disk(skfem.MeshTri1, p[:, used], t.reshape(3, -1), dom)
 
 
 def _split_into_quads(mesh, dom):
@@ -452,26 +455,29 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
               kind="quad", *, growth=1.2, zone=None, refine=0):
     """Half disk graded towards a contact point, for axisymmetric sphere impact.
 
-    The size field is ``h = h_contact`` within ``zone`` of the contact point,
-    then grows by the factor ``growth`` per element layer up to ``h_far``.  A
-    triangulation following it is made with DistMesh (Persson & Strang 2004);
-    for ``kind="quad"`` it is made at twice that size and every triangle is
-    split into three quads (vertex, two edge midpoints, centroid), whose
-    interior nodes are then moved to improve the corner angles.  New surface
-    nodes are always put on the true circle, since a faceted sphere behaves
-    like a cone in contact.
+    The target edge length is ``h_contact`` within ``zone`` of the contact
+    point, then grows linearly with the distance (geometrically from layer to
+    layer) up to ``h_far``.  A triangulation following it is made with
+    DistMesh (Persson & Strang 2004).  For ``kind="quad"`` the triangulation
+    is made at twice that size and every triangle is cut into three quads
+    (vertex, two edge midpoints, centroid), whose interior nodes are then
+    moved to improve the corner angles.  Surface nodes always lie on the
+    true circle, those of refinements included, since a faceted sphere
+    behaves like a cone in contact.
 
     Parameters
     ----------
     radius : float
         Sphere radius R (length unit of the caller), > 0.
     h_contact : float
-        Element edge length near the contact point, 0 < h_contact < R; for
-        quads it is the spacing of the surface nodes there.
+        Element edge length near the contact point, 0 < h_contact < R: the
+        spacing of the surface nodes there (quads cut from a triangle have
+        edges of about h and 0.58 h).
     h_far : float, optional
         Largest element edge length, >= h_contact.  Default R / 6.
     contact_point : (float, float), optional
-        Centre of the refinement, in the closed half disk.  Default the
+        Centre of the refinement (absolute coordinates, not relative to
+        ``center``), in the closed half disk.  Default the
         bottom pole ``center + (0, -R)``, where a sphere moving in -y first
         touches a plane.  A point on the boundary becomes a node.
     center : (float, float)
@@ -479,7 +485,10 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     kind : {"quad", "tri"}
         All bilinear quads (MeshQuad1) or all linear triangles (MeshTri1).
     growth : float, keyword-only
-        Size ratio between successive element layers, in [1, 2]; 1.2 by default.
+        Size ratio between neighbouring triangles of the triangulation, in
+        [1, 2]; 1.2 by default.  Quads come in threes from one triangle, so
+        neighbouring quads also differ by about ``growth`` and the size grows
+        by ``growth`` every two quad layers.
     zone : float, keyword-only
         Radius of the uniformly fine disk around the contact point, >= 0.
         Default 0.15 R (2.9 x the Hertz radius a = 0.26 of the examples).
@@ -494,7 +503,11 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     -------
     skfem.MeshQuad1 or skfem.MeshTri1
         Boundaries ``"axis"`` (r = 0 exactly) and ``"surface"`` (every node
-        on the circle).  The mesh is deterministic (fixed random seed).
+        on the circle), counter-clockwise elements.  The mesh is deterministic
+        (fixed random seed).  For R = 5 the default has about 2500 quads with
+        11 surface nodes within 0.26 of the pole; the corner angles stay
+        within about 35-140 degrees for quads and 35-95 for triangles
+        (see :func:`mesh_quality`).
 
     Raises
     ------
@@ -502,6 +515,9 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         For a non-positive size, h_far < h_contact, growth outside [1, 2],
         an unknown kind, a negative refine or a contact point outside the
         half disk.
+    RuntimeError
+        If the triangulation came out with a degenerate element (not seen in
+        practice; the check guards the Jacobians the caller relies on).
 
     Examples
     --------
@@ -516,18 +532,18 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         radius, h_contact, h_far, growth, zone, kind, refine, center)
     dom = _HalfDisk(center, radius)
     cp = _contact_node(contact_point, dom)
-    size = _Sizing(h_contact, h_far, growth, zone, cp)
     fixed = np.unique(np.array([dom.c + [0.0, -radius], dom.c + [0.0, radius], cp]), axis=0).T
     if kind == "tri":
-        mesh = _distmesh(size, dom, fixed)
+        mesh = _distmesh(_Sizing(h_contact, h_far, growth, zone, cp), dom, fixed)
     else:
-        tri = _distmesh(size.scaled(2.0), dom, fixed)
+        # Triangles twice as large, each cut into three quads of edge ~h
+        tri = _distmesh(_Sizing(2 * h_contact, 2 * h_far, growth, zone, cp), dom, fixed)
         p, t = _split_into_quads(tri, dom)
-        mesh = skfem.MeshQuad1(p, t)
-        free = np.setdiff1d(np.arange(p.shape[1]), mesh.boundary_nodes())
-        mesh = _with_half_disk_boundaries(skfem.MeshQuad1(_optimize_quads(p, t, free), t), center)
+        free = np.setdiff1d(np.arange(p.shape[1]), skfem.MeshQuad1(p, t).boundary_nodes())
+        mesh = _finish_half_disk(skfem.MeshQuad1, _optimize_quads(p, t, free), t, dom)
     for _ in range(refine):
-        mesh = _snap_surface(mesh.refined(), center, radius)
+        fine = mesh.refined()  # skfem re-sorts refined triangles, so re-orient them
+        mesh = _finish_half_disk(type(mesh), fine.p, fine.t, dom)
     return mesh
 
 

@@ -136,7 +136,11 @@ def moving_average(t, f, window):
 
 
 def sphere_metrics(res, v0, p=SPHERE):
-    """Peak force (smoothed over T/40 and pointwise) and the first episode's duration."""
+    """Peak force (smoothed over T/40 and pointwise) and the first episode's duration.
+
+    The episode runs from the start of the first step that carries force to the
+    end of the last step above ``1e-3`` of the peak.
+    """
     t, F = res.t, res.contact_force[:, 0]
     F_h, T_h, _ = hertz(v0, p)
     thresh = 1e-3 * F.max()
@@ -146,7 +150,7 @@ def sphere_metrics(res, v0, p=SPHERE):
     k1 = off[0] if off.size else F.size - 1
     smooth = moving_average(t, F, T_h / 40.0)
     return dict(max_force=float(smooth[:k1 + 1].max()), max_force_pointwise=float(F[:k1 + 1].max()),
-                duration=float(t[k1] - t[k0 - 1]), complete=bool(off.size))
+                duration=float(t[k1 - 1] - t[k0 - 1]), complete=bool(off.size))
 
 
 def run_sphere(mesh, v0, label, dt=None, solver="osqp", crosscheck=True, p=SPHERE):
@@ -168,3 +172,16 @@ def run_sphere(mesh, v0, label, dt=None, solver="osqp", crosscheck=True, p=SPHER
                max_residual=float(res.residual.max()), max_penetration=float(res.penetration.max()),
                lcp_solves=res.stats["lcp_solves"], wall_time=time.perf_counter() - start)
     return res, row
+
+
+def hertz_history(v0, t, p=SPHERE):
+    """Hertz's quasi-static force history ``F(t)``, N: ``m d'' = -k d^1.5`` integrated exactly."""
+    from scipy.integrate import solve_ivp
+    Es = p["E"] / (1.0 - p["nu"] ** 2)
+    k = 4.0 / 3.0 * Es * np.sqrt(p["R"])
+    m = p["rho"] * 4.0 / 3.0 * np.pi * p["R"] ** 3
+    _, T, _ = hertz(v0, p)
+    sol = solve_ivp(lambda _, y: [y[1], -k / m * max(y[0], 0.0) ** 1.5], (0.0, 1.2 * T),
+                    [0.0, v0], dense_output=True, rtol=1e-10, atol=1e-14, max_step=T / 200)
+    d = sol.sol(np.clip(t, 0.0, 1.2 * T))[0]
+    return np.where((t >= 0.0) & (d > 0.0), k * np.maximum(d, 0.0) ** 1.5, 0.0)

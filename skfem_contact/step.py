@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import LCPError
-from .lcp import lemke, solve_lcp
+from .lcp import solve_lcp
 from .system import ConstrainedSolver
 
 
@@ -106,31 +106,66 @@ class Stepper:
         return self._ops
 
     # -- LCPs ----------------------------------------------------------------
-    def _lcp(self, M, q, report):
-        sol = solve_lcp(M, q, solver=self.solver, tol=self.tol)
-        report.solver = sol.solver if not report.solver else report.solver
-        report.fell_back |= sol.fell_back
-        report.iterations += max(sol.iterations, 0)
-        report.residual = max(report.residual, sol.residual)
-        if self.crosscheck and sol.solver != "lemke":
-            ref = lemke(M, q, tol=self.tol)
-            scale = max(np.abs(ref.z).max(initial=0.0), 1e-300)
-            report.crosscheck = max(report.crosscheck, np.abs(sol.z - ref.z).max(initial=0.0) / scale)
+    def _lcp(self, M, q, report, solver=None):
+        sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol)
+        if solver is None:
+            report.solver = sol.solver if not report.solver else report.solver
+            report.fell_back |= sol.fell_back
+            report.iterations += max(sol.iterations, 0)
+            report.residual = max(report.residual, sol.residual)
         return sol
 
-    def _contact(self, ops, G3p, r, report):
-        m = G3p.size
+    def _crosscheck(self, ops, G3p, r, rows, P, S, report):
+        """Solve the same step with Lemke; record the largest difference in force units.
+
+        Impulses count as ``S/dt``; the difference is relative to the step's
+        largest force, so round-off impulses of 1e-15 N s do not register.
+        """
+        if self.solver == "lemke":
+            return
+        Pl, Sl = self._closed_set(ops, G3p, r, StepReport(), rows, solver="lemke")
+        dt = self.te.dt
+        scale = max(np.abs(P).max(initial=0.0), np.abs(S).max(initial=0.0) / dt,
+                    np.abs(Pl).max(initial=0.0), 1e-300)
+        diff = max(np.abs(P - Pl).max(initial=0.0), np.abs(S - Sl).max(initial=0.0) / dt)
+        report.crosscheck = max(report.crosscheck, diff / scale)
+
+    def _closed_set(self, ops, G3p, r, report, rows, solver=None):
+        """``(P, S)`` on the candidate ``rows``, with a consistent closed set."""
+        Q11, Q12 = ops.Q11[np.ix_(rows, rows)], ops.Q12[np.ix_(rows, rows)]
+        m = rows.size
         S, closed = np.zeros(m), np.zeros(m, dtype=bool)
         for it in range(m + 3):
-            solP = self._lcp(-ops.Q11, -(G3p + ops.Q12 @ S), report)
+            solP = self._lcp(-Q11, -(G3p[rows] + Q12 @ S), report, solver)
             if np.array_equal(solP.active, closed) or not self.jumps:
-                report.closed_set_iterations = it + 1
+                report.closed_set_iterations += it + 1
                 return solP.z, S
             closed = solP.active
             S = np.zeros(m)
             if closed.any():
-                S[closed] = self._lcp(ops.C[np.ix_(closed, closed)], r[closed], report).z
+                S[closed] = self._lcp(ops.C[np.ix_(rows[closed], rows[closed])],
+                                      r[rows][closed], report, solver).z
         raise LCPError(f"the closed set did not settle after {m + 3} iterations")
+
+    def _contact(self, ops, G3p, r, G_start, report):
+        """``(P, S)`` on all rows: solve on the rows that can touch, add any that then do.
+
+        Far-open rows only dilute the LCP (their large gaps set the residual's
+        scale), so they join only if the solution would make them penetrate.
+        """
+        cand = (G3p > 0.0) | (G_start >= 0.0)
+        P, S = np.zeros(G3p.size), np.zeros(G3p.size)
+        while True:
+            rows = np.nonzero(cand)[0]
+            P[:], S[:] = 0.0, 0.0
+            P[rows], S[rows] = self._closed_set(ops, G3p, r, report, rows)
+            G3 = ops.Q11[:, rows] @ P[rows] + ops.Q12[:, rows] @ S[rows] + G3p
+            late = ~cand & (G3 > 0.0)
+            if not late.any():
+                if self.crosscheck:
+                    self._crosscheck(ops, G3p, r, rows, P[rows], S[rows], report)
+                return P, S
+            cand |= late
 
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):
@@ -156,7 +191,7 @@ class Stepper:
                 # A round-off penetration at the start is P's to remove: letting the
                 # impulse remove it too over-corrects and the closed set never settles.
                 r = -(2.0 / dt) * np.minimum(D @ state.V + G0, 0.0) - Gdot_minus
-                P, S = self._contact(ops, G3p, r, report)
+                P, S = self._contact(ops, G3p, r, D @ state.V + G0, report)
                 report.P, report.S, report.lcp_solved = P, S, True
                 Vdot_p = state.Vdot - ops.Y @ S
                 Udot_p = state.Udot - ops.M0iDGt @ S

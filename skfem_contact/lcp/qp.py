@@ -121,9 +121,13 @@ def solve_qp_lcp(M, q, solver, tol=1e-8, options=None):
         first = sol.residual
         if found and not sol.found:
             note = f"{solver} reported success but residual is {first:.3g}"
-        if not sol.found:
-            sol = make_solution(M, q, _active_set_polish(Ms, qs, x) * zs, tol,
-                                solver, iterations=iters, polished=True)
+        # Always polish: the residual is relative to max|q|, so far-open rows with
+        # large gaps can hide a 1e-4 error in a small force that the exact
+        # active-set solve removes.
+        polished = make_solution(M, q, _active_set_polish(Ms, qs, x) * zs, tol,
+                                 solver, iterations=iters, polished=True)
+        if polished.residual <= sol.residual:
+            sol = polished
         if sol.found:
             sol.first_residual, sol.message = first, note
             sol.time = time.perf_counter() - t0
