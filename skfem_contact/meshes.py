@@ -74,8 +74,9 @@ def bar(length, height, nx, ny=1, origin=(0.0, 0.0)):
     Returns
     -------
     skfem.MeshQuad1
-        ``nx * ny`` elements, ``(nx + 1) * (ny + 1)`` nodes, named boundaries
-        ``"left"``, ``"right"``, ``"bottom"`` and ``"top"``.
+        ``nx * ny`` elements numbered counter-clockwise (positive Jacobians),
+        ``(nx + 1) * (ny + 1)`` nodes, named boundaries ``"left"``,
+        ``"right"``, ``"bottom"`` and ``"top"``.
 
     Raises
     ------
@@ -96,7 +97,7 @@ def bar(length, height, nx, ny=1, origin=(0.0, 0.0)):
     x1, y1 = x0 + length, y0 + height
     grid = skfem.MeshQuad1.init_tensor(np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1))
     # init_tensor numbers its quads clockwise; reverse them so every Jacobian is positive
-    mesh = skfem.MeshQuad1(grid.p, grid.t[[0, 3, 2, 1]])
+    mesh = skfem.MeshQuad1(grid.p, np.ascontiguousarray(grid.t[[0, 3, 2, 1]]))
     # A facet midpoint off a side is at least half an element away from it, so
     # a quarter element separates the sides robustly whatever the round-off.
     tx, ty = 0.25 * length / nx, 0.25 * height / ny
@@ -305,6 +306,7 @@ class _HalfDisk:
 
 
 def _hex_lattice(lo, hi, s):
+    """Equilateral lattice of spacing ``s`` covering the box [lo, hi], shape (2, n)."""
     x = np.arange(lo[0], hi[0] + s, s)
     y = np.arange(lo[1], hi[1] + s, s * np.sqrt(3) / 2)
     X, Y = np.meshgrid(x, y)
@@ -336,11 +338,13 @@ def _seed_points(size, dom, rng):
 
 
 def _inside_triangles(p, dom):
+    """Delaunay triangles of ``p`` whose centroid lies in the domain, shape (3, m)."""
     t = Delaunay(p.T).simplices.T
     return t[:, dom.sdist(p[:, t].mean(axis=1)) < 0]
 
 
 def _edges(t):
+    """Unique edges (2, n) of triangles ``t`` (3, m)."""
     e = np.sort(np.hstack([t[[0, 1]], t[[1, 2]], t[[2, 0]]]), axis=0).astype(np.int64)
     n = e.max() + 1
     key = np.unique(e[0] * n + e[1])  # 1D keys sort far faster than unique(axis=1)
@@ -387,7 +391,8 @@ def _finish_half_disk(cls, p, t, dom):
     flip = _corner_dets(p, t)[0][0] < 0
     t[:, flip] = t[::-1, flip]
     # sort_t=False: skfem would otherwise sort each triangle's nodes and lose the orientation
-    mesh = _with_half_disk_boundaries(cls(p, t, sort_t=False), dom.c)
+    mesh = _with_half_disk_boundaries(cls(np.ascontiguousarray(p), np.ascontiguousarray(t),
+                                          sort_t=False), dom.c)
     mesh = _snap_surface(mesh, dom.c, dom.R)
     if _corner_dets(mesh.p, mesh.t)[0].min() <= 0:
         raise RuntimeError("half_disk: an element degenerated; "
@@ -421,18 +426,19 @@ def _check_half_disk_args(radius, h_contact, h_far, growth, zone, kind, refine, 
     radius = _positive("radius", radius)
     h_contact = _positive("h_contact", h_contact)
     h_far = radius / 6 if h_far is None else _positive("h_far", h_far)
-    zone = 0.15 * radius if zone is None else float(zone)
+    zone = 0.15 * radius if zone is None else zone
     if h_contact >= radius:
         raise ValueError(f"h_contact must be smaller than radius={radius}, got {h_contact!r}")
     if h_far < h_contact:
         raise ValueError(f"h_far must be >= h_contact={h_contact}, got {h_far!r}")
     if isinstance(growth, bool) or not isinstance(growth, Real) or not 1.0 <= growth <= 2.0:
         raise ValueError(f"growth must be a number in [1, 2], got {growth!r}")
-    if not np.isfinite(zone) or zone < 0:
+    if isinstance(zone, bool) or not isinstance(zone, Real) or not 0 <= zone < np.inf:
         raise ValueError(f"zone must be a finite number >= 0, got {zone!r}")
     if kind not in ("quad", "tri"):
         raise ValueError(f"kind must be 'quad' or 'tri', got {kind!r}")
-    return radius, h_contact, h_far, float(growth), zone, _count("refine", refine, 0), _point("center", center)
+    return (radius, h_contact, h_far, float(growth), float(zone), _count("refine", refine, 0),
+            _point("center", center))
 
 
 def _contact_node(contact_point, dom):
@@ -479,7 +485,8 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         Centre of the refinement (absolute coordinates, not relative to
         ``center``), in the closed half disk.  Default the
         bottom pole ``center + (0, -R)``, where a sphere moving in -y first
-        touches a plane.  A point on the boundary becomes a node.
+        touches a plane.  It becomes a node (snapped exactly onto the circle
+        or the axis when within 1e-9 R of it).
     center : (float, float)
         Sphere centre (r, z); the axis is the line x = center[0].
     kind : {"quad", "tri"}
@@ -539,7 +546,7 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         # Triangles twice as large, each cut into three quads of edge ~h
         tri = _distmesh(_Sizing(2 * h_contact, 2 * h_far, growth, zone, cp), dom, fixed)
         p, t = _split_into_quads(tri, dom)
-        free = np.setdiff1d(np.arange(p.shape[1]), skfem.MeshQuad1(p, t).boundary_nodes())
+        free = np.setdiff1d(np.arange(p.shape[1]), skfem.MeshQuad1(np.ascontiguousarray(p), np.ascontiguousarray(t)).boundary_nodes())
         mesh = _finish_half_disk(skfem.MeshQuad1, _optimize_quads(p, t, free), t, dom)
     for _ in range(refine):
         fine = mesh.refined()  # skfem re-sorts refined triangles, so re-orient them

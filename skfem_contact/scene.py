@@ -66,37 +66,40 @@ class Scene:
         return [(b.com.copy(), 0.0) for b in self.bodies]
 
     # -- effects -----------------------------------------------------------
-    def _collinear_axis(self):
-        """The common axis of every velocity, load and contact normal, or None."""
-        vecs = [b.velocity for b in self.bodies]
-        vecs += [b.body_force for b in self.bodies if b.body_force is not None]
-        vecs += [t for b in self.bodies for t in b.tractions.values()]
-        if self.gravity is not None:
-            vecs.append(self.gravity)
+    def _initial_rows(self):
         poses = self.initial_poses()
         for c in self.contacts:
             if c.elastic_target:
-                rows = elastic_rows(c, poses[self.index(c.a)], poses[self.index(c.b)])
+                yield c, elastic_rows(c, poses[self.index(c.a)], poses[self.index(c.b)])
             else:
-                rows = c.b.rows(c, poses[self.index(c.a)], 0.0)
-            vecs += list(rows.normal)
+                yield c, c.b.rows(c, poses[self.index(c.a)], 0.0)
+
+    def _collinear_line(self):
+        """``(point, axis)`` of a line that carries every COM, velocity, load and
+        contact normal, about which every body and every contact point is
+        mirror-symmetric; None if there is none. Such a scene cannot make torque."""
+        vecs = [b.velocity for b in self.bodies]
+        vecs += [b.body_force for b in self.bodies if b.body_force is not None]
+        vecs += [t for b in self.bodies for t in b.tractions.values()]
+        vecs += [self.gravity] if self.gravity is not None else []
+        rows = list(self._initial_rows())
+        vecs += [n for _, r in rows for n in r.normal]
         vecs = [v for v in vecs if np.linalg.norm(v) > 0.0]
         if not vecs:
             return None
         axis = vecs[0] / np.linalg.norm(vecs[0])
         perp = np.array([-axis[1], axis[0]])
-        if all(abs(perp @ v) <= 1e-12 * np.linalg.norm(v) for v in vecs):
-            return axis
+        if any(abs(perp @ v) > 1e-12 * np.linalg.norm(v) for v in vecs):
+            return None
+        point = self.bodies[0].com
+        size = max(b.size for b in self.bodies)
+        if any(abs(perp @ (b.com - point)) > 1e-9 * size for b in self.bodies):
+            return None
+        points = [b.mesh.p for b in self.bodies if not b.supported]
+        points += [c.a.mesh.p[:, c.check_vertices[r.check]] for c, r in rows]
+        if all(_mirror_symmetric(p, point, axis, 1e-9 * size) for p in points):
+            return point, axis
         return None
-
-    def _symmetric_about(self, body, axis):
-        tol = 1e-9 * body.size
-        if not _mirror_symmetric(body.mesh.p, body.com, axis, tol):
-            return False
-        surfaces = [c.check_vertices for c in self.contacts if c.a is body]
-        surfaces += [np.unique(c.segments) for c in self.contacts
-                     if c.elastic_target and c.b is body]
-        return all(_mirror_symmetric(body.mesh.p[:, s], body.com, axis, tol) for s in surfaces)
 
     def rotation_reason(self, body):
         """``(on, why)``: whether ``body`` carries a rotational rigid DOF."""
@@ -108,10 +111,9 @@ class Scene:
             return bool(body.rotation), f"rotation={body.rotation} set by the user"
         if body.angular_velocity != 0.0:
             return True, "initial spin"
-        axis = self._collinear_axis()
-        if axis is not None and self._symmetric_about(body, axis):
-            return False, ("collinear scene: velocities, loads and contact normals share one "
-                           "axis and the body is mirror-symmetric about it, so no torque arises")
+        if self._collinear_line() is not None:
+            return False, ("collinear scene: COMs, velocities, loads and contact normals share "
+                           "one line and everything is mirror-symmetric about it: no torque")
         return True, "off-axis forces can act"
 
     def rigid_labels(self):

@@ -28,6 +28,7 @@ class Result:
         of the external loads) and ``total`` (their sum, conserved without contact)
     com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
     rotation : (n+1, n_bodies) rad
+    angular_velocity : (n+1, n_bodies) rad/s, spin of each floating frame
     penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
     residual : (n+1,) relative complementarity residual of each step (0 without LCP)
     solver : list of str, which solver answered each step ("" without LCP)
@@ -42,6 +43,7 @@ class Result:
     com_position: np.ndarray
     com_velocity: np.ndarray
     rotation: np.ndarray
+    angular_velocity: np.ndarray
     penetration: np.ndarray
     residual: np.ndarray
     crosscheck: np.ndarray
@@ -68,7 +70,7 @@ class _Recorder:
         self.rows.append(dict(
             t=state.t, force=force, impulse=imp, com=[d[0] for d in diag], vcom=[d[1] for d in diag],
             kinetic=sum(d[2] for d in diag), strain=sum(d[3] for d in diag), potential=-state.work,
-            theta=state.theta.copy(), pen=pen,
+            theta=state.theta.copy(), omega=sysm.spins(state.Udot), pen=pen,
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
             lcp=bool(report and report.lcp_solved), jump=bool(report and np.any(report.S > 0)),
@@ -88,6 +90,7 @@ class _Recorder:
                       com_position=np.array([x["com"] for x in r]),
                       com_velocity=np.array([x["vcom"] for x in r]),
                       rotation=np.array([x["theta"] for x in r]),
+                      angular_velocity=np.array([x["omega"] for x in r]),
                       penetration=np.array([x["pen"] for x in r]),
                       residual=np.array([x["residual"] for x in r]),
                       crosscheck=np.array([x["crosscheck"] for x in r]),

@@ -98,6 +98,11 @@ class System:
                 Vdot[self.vslice(i)] = modes @ np.array(list(rest.values()))
         return Vdot, Udot
 
+    def spins(self, Udot):
+        """(n_bodies,) frame angular velocities, rad/s (0 without a rotational DOF)."""
+        return np.array([dict(zip(lab, Udot[self.uslice(i)])).get("theta", 0.0)
+                         for i, lab in enumerate(self.labels)])
+
     # -- loads ---------------------------------------------------------------
     def loads(self, thetas):
         """``(F_V, F_G)`` at the given rotations: deformation loads in body frames, rigid loads."""

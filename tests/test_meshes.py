@@ -231,11 +231,12 @@ def test_graded_sizes_follow_the_size_field(which, request):
     assert np.max(np.maximum(ratio, 1 / ratio)) < 1.5
 
 
-@pytest.mark.parametrize("which, lo, hi", [("graded_quad", 30, 150), ("graded_tri", 30, 110)])
+@pytest.mark.parametrize("which, lo, hi", [("graded_quad", 33, 142), ("graded_tri", 30, 110)])
 def test_graded_quality(which, lo, hi, request):
     q = mesh_quality(request.getfixturevalue(which))
+    # quads straight from the triangle split reach ~145 degrees; the optimiser brings them to ~136
     assert q["min_angle"] > lo and q["max_angle"] < hi
-    assert q["min_scaled_jacobian"] > 0.45
+    assert q["min_scaled_jacobian"] > 0.5
     assert q["max_size_ratio"] < 1.5
 
 
@@ -327,6 +328,7 @@ def test_mesh_quality_of_a_square_grid_and_the_paper_mesh(paper):
     # the two cells at the block's arc corners have one angle of 180 - 180/26 degrees
     assert qp["max_angle"] == pytest.approx(180 - 180 / 26)
     assert qp["min_scaled_jacobian"] > 0.1
+    assert qp["min_angle"] > 25  # the Coons patch alone has 16.7 degrees at the poles
 
 
 def test_docstring_examples_run():
