@@ -142,6 +142,9 @@ def main(argv=None):
     p = sub.add_parser("paper", help="reproduce the paper's examples (Fig. 4, Table 1, Fig. 6)")
     p.add_argument("--out", default="paper_out", help="output folder (default: paper_out)")
     p.set_defaults(func=cmd_paper)
+    from . import bench, study
+    study.register(sub)
+    bench.register(sub)
     args = parser.parse_args(argv)
     args.func(args)
     return 0

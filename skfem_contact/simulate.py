@@ -8,7 +8,7 @@ from .errors import LCPError, SimulationError
 from .lcp import available_solvers
 from .scene import Scene
 from .step import State, Stepper
-from .system import System, body_diagnostics, linearize
+from .system import System, body_diagnostics, body_fields, linearize
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, omega_max
 
 
@@ -33,6 +33,10 @@ class Result:
     residual : (n+1,) relative complementarity residual of each step (0 without LCP)
     solver : list of str, which solver answered each step ("" without LCP)
     stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ...
+    fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
+        ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
+        m/s, global frame, rigid motion included) and ``contact`` (per contact, a
+        dict of ``vertices`` of body ``a`` and their forces ``P``, N)
     """
 
     t: np.ndarray
@@ -50,17 +54,41 @@ class Result:
     solver: list
     stats: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
+    fields: list = field(default_factory=list)
+    scene: object = None
+
+    def save(self, path):
+        """Write the histories to ``path`` (see :func:`skfem_contact.io.save`)."""
+        from .io import save
+        return save(self, path)
 
 
 class _Recorder:
     """Collects one row of histories per step."""
 
-    def __init__(self, system):
+    def __init__(self, system, fields_every=None):
         self.system = system
         self.rows = []
+        self.fields_every = fields_every
+        self.fields = []
+
+    def snapshot(self, state, report, geom):
+        sysm = self.system
+        disp, vel = zip(*[body_fields(sysm, i, state) for i in range(len(sysm.bodies))])
+        contact = []
+        for k, c in enumerate(sysm.scene.contacts):
+            rows = np.nonzero(geom.contact_of_row == k)[0] if report is None else \
+                np.nonzero(report.contact_of_row == k)[0]
+            P = report.P[rows] if report is not None and report.P.size else np.zeros(rows.size)
+            contact.append(dict(vertices=c.check_vertices[geom.check[rows]] if report is None
+                                else c.check_vertices[report.check[rows]], P=P))
+        self.fields.append(dict(t=state.t, step=state.step, displacement=list(disp),
+                                velocity=list(vel), contact=contact))
 
     def add(self, state, report, geom, n_contacts):
         sysm = self.system
+        if self.fields_every and state.step % self.fields_every == 0:
+            self.snapshot(state, report, geom)
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
         force, imp = np.zeros(n_contacts), np.zeros(n_contacts)
@@ -94,7 +122,8 @@ class _Recorder:
                       penetration=np.array([x["pen"] for x in r]),
                       residual=np.array([x["residual"] for x in r]),
                       crosscheck=np.array([x["crosscheck"] for x in r]),
-                      solver=[x["solver"] for x in r], stats=stats, info=info)
+                      solver=[x["solver"] for x in r], stats=stats, info=info,
+                      fields=self.fields, scene=self.system.scene)
 
 
 def _check_solver(solver):
@@ -104,7 +133,7 @@ def _check_solver(solver):
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp", tol=1e-8,
-            crosscheck=False, jumps=True):
+            crosscheck=False, jumps=True, solver_options=None):
     """Validate inputs, assemble the system, guard stability; return ``(stepper, state)``."""
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfem_contact.Scene, got {type(scene)}")
@@ -124,7 +153,8 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp", to
                   theta=np.zeros(len(scene.bodies)))
     geom = linearize(system, state.X, state.theta, state.t)
     _check_overlap(scene, geom)
-    stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps)
+    stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps,
+                      solver_options=solver_options)
     stepper.info = info
     return stepper, state, geom
 
@@ -154,7 +184,8 @@ def evolve(stepper, state, geom):
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp",
-             tol=1e-8, crosscheck=False, jumps=True, callback=None):
+             tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
+             solver_options=None):
     """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
 
     Parameters
@@ -170,12 +201,17 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
         ``"osqp"`` (default), ``"lemke"``, or any installed qpsolvers backend.
     tol : float
         Relative complementarity residual every step must reach.
+    solver_options : dict, optional
+        Passed to the QP backend (e.g. OSQP's ``eps_abs``), overriding our defaults.
     crosscheck : bool
         Also solve every LCP with Lemke and record the relative difference.
     jumps : bool
         Velocity jumps at impact (switch off only for comparison).
     callback : callable, optional
         ``callback(state, report)`` after each step; return False to stop.
+    fields_every : int, optional
+        Record displacement, velocity and contact-force snapshots every this
+        many steps (in ``res.fields``), for plots and ParaView export.
 
     Returns
     -------
@@ -197,9 +233,12 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     """
     if not (np.isfinite(t_end) and t_end > 0.0):
         raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
-    stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps)
+    stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps,
+                                   solver_options)
     n = int(np.ceil(t_end / stepper.te.dt - 1e-9))
-    rec = _Recorder(stepper.system)
+    if fields_every is not None and (int(fields_every) != fields_every or fields_every < 1):
+        raise ValueError(f"fields_every must be a whole number >= 1, got {fields_every!r}")
+    rec = _Recorder(stepper.system, fields_every)
     rec.add(state, None, geom, len(scene.contacts))
     start = time.perf_counter()
     try:

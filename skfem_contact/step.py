@@ -43,6 +43,7 @@ class StepReport:
     P: np.ndarray = field(default_factory=lambda: np.zeros(0))
     S: np.ndarray = field(default_factory=lambda: np.zeros(0))
     contact_of_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    check: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     lcp_solved: bool = False
     residual: float = 0.0
     solver: str = ""
@@ -79,8 +80,10 @@ class Operators:
 class Stepper:
     """Advances a :class:`State` by one step of size ``te.dt``."""
 
-    def __init__(self, system, te, solver="osqp", tol=1e-8, crosscheck=False, jumps=True):
+    def __init__(self, system, te, solver="osqp", tol=1e-8, crosscheck=False, jumps=True,
+                 solver_options=None):
         self.system, self.te = system, te
+        self.solver_options = solver_options
         self.solver, self.tol, self.crosscheck, self.jumps = solver, tol, crosscheck, jumps
         self.Kstar = te.kstar(system.K, system.M)
         self.kss = ConstrainedSolver(self.Kstar, system.M1T)
@@ -107,7 +110,8 @@ class Stepper:
 
     # -- LCPs ----------------------------------------------------------------
     def _lcp(self, M, q, report, solver=None):
-        sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol)
+        sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol,
+                        options=None if solver else self.solver_options)
         if solver is None:
             report.solver = sol.solver if not report.solver else report.solver
             report.fell_back |= sol.fell_back
@@ -181,7 +185,7 @@ class Stepper:
         V3, U3 = self.predictor(state, FV, FG)
         G0, D, DG = geom.G0, geom.D, geom.DG
         report = StepReport(P=np.zeros(G0.size), S=np.zeros(G0.size),
-                            contact_of_row=geom.contact_of_row)
+                            contact_of_row=geom.contact_of_row, check=geom.check)
         Vdot_p, Udot_p = state.Vdot, state.Udot
         if G0.size:
             G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt

@@ -169,6 +169,7 @@ class Geometry:
     DG: np.ndarray
     rate: np.ndarray
     contact_of_row: np.ndarray
+    check: np.ndarray        # per row: index into its contact's check_vertices
 
     @property
     def size(self):
@@ -179,7 +180,7 @@ def linearize(system, X, theta, t=0.0):
     """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``."""
     from .contact import elastic_rows
     scene = system.scene
-    G0, Ds, DGs, cid, rate = [], [], [], [], []
+    G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
         if c.elastic_target:
@@ -190,11 +191,13 @@ def linearize(system, X, theta, t=0.0):
         D, DG = system.gap_matrices(rows)
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
+        chk.append(rows.check)
     if not G0:
+        empty = np.zeros(0, dtype=int)
         return Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
-                        np.zeros((0, system.n_rigid)), np.zeros(0), np.zeros(0, dtype=int))
+                        np.zeros((0, system.n_rigid)), np.zeros(0), empty, empty)
     return Geometry(np.concatenate(G0), sp.vstack(Ds).tocsr(), np.vstack(DGs),
-                    np.concatenate(rate), np.concatenate(cid))
+                    np.concatenate(rate), np.concatenate(cid), np.concatenate(chk))
 
 
 def body_diagnostics(system, i, state):
@@ -211,3 +214,22 @@ def body_diagnostics(system, i, state):
     M0 = system.M0[system.uslice(i), system.uslice(i)]
     kinetic = 0.5 * vd @ (M @ vd) + 0.5 * Udot @ (M0 @ Udot)
     return com, vcom, kinetic, 0.5 * v @ (K @ v)
+
+
+def body_fields(system, i, state):
+    """Global nodal displacement and velocity of body ``i``, each (2, n_vertices).
+
+    The displacement is measured from the reference mesh, rigid motion included:
+    ``x = X_G + R(theta) (r0 + v)``.
+    """
+    b, lab = system.bodies[i], system.labels[i]
+    full_v, full_vd = np.zeros(b.basis.N), np.zeros(b.basis.N)
+    full_v[b.free_dofs], full_vd[b.free_dofs] = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
+    v, vd = full_v[b.node_dofs], full_vd[b.node_dofs]
+    R = rotation_matrix(state.theta[i])
+    rel = R @ (b.r0 + v)
+    ud = dict(zip(lab, state.Udot[system.uslice(i)]))
+    omega = ud.get("theta", 0.0)
+    vel = (np.array([ud.get("x", 0.0), ud.get("y", 0.0)])[:, None]
+           + omega * np.array([-rel[1], rel[0]]) + R @ vd)
+    return state.X[i][:, None] + rel - b.mesh.p, vel
