@@ -1,9 +1,13 @@
 """The driver: ``evolve`` (a generator of steps) and ``simulate`` (to ``t_end``)."""
+import os
+import sys
 import time
 from dataclasses import dataclass, field
+from itertools import islice
 
 import numpy as np
 
+from . import checkpoint as ckpt
 from .errors import LCPError, SimulationError
 from .lcp import available_solvers
 from .scene import Scene
@@ -101,7 +105,7 @@ class _Recorder:
             theta=state.theta.copy(), omega=sysm.spins(state.Udot), pen=pen,
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
-            lcp=bool(report and report.lcp_solved), jump=bool(report and np.any(report.S > 0)),
+            lcp=bool(report and report.lcp_solved), jump=bool(report and report.jumped),
             fell_back=bool(report and report.fell_back)))
 
     def result(self, info, wall, te):
@@ -185,7 +189,7 @@ def evolve(stepper, state, geom):
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp",
              tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
-             solver_options=None):
+             solver_options=None, checkpoint=None, every=100, resume=False, progress=None):
     """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
 
     Parameters
@@ -212,6 +216,12 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     fields_every : int, optional
         Record displacement, velocity and contact-force snapshots every this
         many steps (in ``res.fields``), for plots and ParaView export.
+    checkpoint : path, optional
+        Write the state and histories there every ``every`` steps and at the end,
+        atomically. With ``resume=True`` an existing checkpoint is continued.
+    progress : bool, optional
+        A progress line on stderr; by default only when stderr is a terminal
+        and not under pytest.
 
     Returns
     -------
@@ -233,21 +243,71 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     """
     if not (np.isfinite(t_end) and t_end > 0.0):
         raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
+    _check_count("fields_every", fields_every)
+    _check_count("every", every)
     stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps,
                                    solver_options)
     n = int(np.ceil(t_end / stepper.te.dt - 1e-9))
-    if fields_every is not None and (int(fields_every) != fields_every or fields_every < 1):
-        raise ValueError(f"fields_every must be a whole number >= 1, got {fields_every!r}")
     rec = _Recorder(stepper.system, fields_every)
-    rec.add(state, None, geom, len(scene.contacts))
+    fp = None
+    if checkpoint is not None:
+        fp = ckpt.fingerprint(scene, stepper.info, (solver, tol, jumps, fields_every))
+    if resume and checkpoint is not None and os.path.exists(checkpoint):
+        payload = ckpt.read(checkpoint, fp)
+        state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
+        geom = linearize(stepper.system, state.X, state.theta, state.t)
+    else:
+        rec.add(state, None, geom, len(scene.contacts))
+    bar = _Progress(n, progress)
     start = time.perf_counter()
     try:
-        for k, (state, report, geom) in zip(range(n), evolve(stepper, state, geom)):
+        for state, report, geom in islice(evolve(stepper, state, geom), max(n - state.step, 0)):
             rec.add(state, report, geom, len(scene.contacts))
+            bar.update(state, report)
+            if checkpoint is not None and state.step % every == 0:
+                ckpt.write(checkpoint, dict(fingerprint=fp, state=state, rows=rec.rows, fields=rec.fields))
             if callback is not None and callback(state, report) is False:
                 break
     except SimulationError as err:
         err.result = rec.result(stepper.info, time.perf_counter() - start, stepper.te)
         raise
+    finally:
+        bar.close()
+    if checkpoint is not None:
+        ckpt.write(checkpoint, dict(fingerprint=fp, state=state, rows=rec.rows, fields=rec.fields))
     stepper.info["operator_builds"] = stepper.operator_builds
     return rec.result(stepper.info, time.perf_counter() - start, stepper.te)
+
+
+def _check_count(name, value):
+    if value is not None and (int(value) != value or value < 1):
+        raise ValueError(f"{name} must be a whole number >= 1, got {value!r}")
+
+
+class _Progress:
+    """A one-line progress report on stderr: steps per second, time reached, contacts."""
+
+    def __init__(self, n, enabled):
+        if enabled is None:
+            enabled = sys.stderr.isatty() and "PYTEST_CURRENT_TEST" not in os.environ
+        self.n, self.enabled = n, bool(enabled)
+        self.t0 = self.last = time.perf_counter()
+        self.k0 = None
+
+    def update(self, state, report):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        self.k0 = state.step - 1 if self.k0 is None else self.k0
+        if now - self.last < 0.5 and state.step < self.n:
+            return
+        self.last = now
+        rate = (state.step - self.k0) / max(now - self.t0, 1e-9)
+        active = int(np.count_nonzero(report.P > 0)) if report.P.size else 0
+        sys.stderr.write(f"\r  step {state.step}/{self.n}  t = {state.t:.5g} s  "
+                         f"{rate:.0f} steps/s  {active} active check points   ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")

@@ -45,6 +45,7 @@ class StepReport:
     contact_of_row: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     check: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     lcp_solved: bool = False
+    jumped: bool = False
     residual: float = 0.0
     solver: str = ""
     fell_back: bool = False
@@ -120,19 +121,23 @@ class Stepper:
         return sol
 
     def _crosscheck(self, ops, G3p, r, rows, P, S, report):
-        """Solve the same step with Lemke; record the largest difference in force units.
+        """Solve the same step with Lemke; record the relative difference of the outcome.
 
-        Impulses count as ``S/dt``; the difference is relative to the step's
-        largest force, so round-off impulses of 1e-15 N s do not register.
+        The outcome is what the multipliers do to the motion, ``W P + dt Ws S``
+        and the rigid and velocity-jump terms: unique for these PSD LCPs even
+        where redundant constraints make ``P`` itself non-unique.
         """
         if self.solver == "lemke":
             return
         Pl, Sl = self._closed_set(ops, G3p, r, StepReport(), rows, solver="lemke")
+        a, b = self._outcome(ops, rows, P, S), self._outcome(ops, rows, Pl, Sl)
+        scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1e-300)
+        report.crosscheck = max(report.crosscheck, np.abs(a - b).max(initial=0.0) / scale)
+
+    def _outcome(self, ops, rows, P, S):
         dt = self.te.dt
-        scale = max(np.abs(P).max(initial=0.0), np.abs(S).max(initial=0.0) / dt,
-                    np.abs(Pl).max(initial=0.0), 1e-300)
-        diff = max(np.abs(P - Pl).max(initial=0.0), np.abs(S - Sl).max(initial=0.0) / dt)
-        report.crosscheck = max(report.crosscheck, diff / scale)
+        W, Ws, Y, R = ops.W[:, rows], ops.Ws[:, rows], ops.Y[:, rows], ops.M0iDGt[:, rows]
+        return np.concatenate([W @ P + dt * (Ws @ S), R @ (dt * S + 0.5 * dt**2 * P), dt * (Y @ S)])
 
     def _closed_set(self, ops, G3p, r, report, rows, solver=None):
         """``(P, S)`` on the candidate ``rows``, with a consistent closed set."""
@@ -197,6 +202,9 @@ class Stepper:
                 r = -(2.0 / dt) * np.minimum(D @ state.V + G0, 0.0) - Gdot_minus
                 P, S = self._contact(ops, G3p, r, D @ state.V + G0, report)
                 report.P, report.S, report.lcp_solved = P, S, True
+                # impulses that change no approach speed beyond round-off do not count
+                report.jumped = bool(np.abs(ops.C @ S).max(initial=0.0)
+                                     > 1e-9 * max(np.abs(Gdot_minus).max(initial=0.0), 1e-300))
                 Vdot_p = state.Vdot - ops.Y @ S
                 Udot_p = state.Udot - ops.M0iDGt @ S
                 V3 = V3 - ops.W @ P - dt * (ops.Ws @ S)

@@ -253,7 +253,9 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options):
     try:
         sol = _run(M, q, fallback, tol, None)
     except LCPError as err:
-        raise first_err from err
+        both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
+        both.residual = first_res
+        raise both from err
     sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
     sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
     return sol

@@ -1,0 +1,100 @@
+"""The solver layer says when it fails; long runs checkpoint and resume exactly."""
+import os
+import pickle
+
+import numpy as np
+import pytest
+
+import skfem_contact as sc
+from skfem_contact import checkpoint, paper
+
+
+def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
+    """OSQP crippled to one iteration: its answer is detected as inaccurate, Lemke answers."""
+    res = sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=1e-4, crosscheck=True,
+                      solver_options={"max_iter": 1, "eps_abs": 1.0, "eps_rel": 1.0})
+    ref = sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=1e-4, solver="lemke")
+    assert res.residual.max() <= 1e-8
+    assert np.abs(res.contact_force - ref.contact_force).max() <= 1e-8 * ref.contact_force.max()
+    # every answer either came from the polished QP or from the recorded fallback
+    answered = {s for s in res.solver if s}
+    assert answered <= {"osqp", "lemke"}
+    assert res.stats["fallbacks"] == sum(s == "lemke" for s in res.solver)
+
+
+def test_a_backend_that_fails_falls_back_and_the_result_says_so():
+    """Duplicated constraints make -Q11 singular: quadprog refuses it, Lemke answers."""
+    pytest.importorskip("quadprog")
+    from skfem_contact.meshes import bar
+    blk = sc.ElasticBody(bar(1.0, 0.5, 8, 4), sc.Material(E=1000.0, nu=0.3, rho=1.0),
+                         velocity=(0.0, -1.0))
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    scene = sc.Scene([blk], contacts=[sc.Contact(blk, floor, "bottom"), sc.Contact(blk, floor, "bottom")])
+    res = sc.simulate(scene, dt=2e-3, t_end=0.1, solver="quadprog", crosscheck=True)
+    ref = sc.simulate(scene, dt=2e-3, t_end=0.1, solver="osqp")
+    assert res.stats["lcp_solves"] > 0 and res.stats["fallbacks"] == res.stats["lcp_solves"]
+    assert {s for s in res.solver if s} == {"lemke"}
+    # the split between duplicates is not unique, the motion is
+    assert np.allclose(res.com_position, ref.com_position, rtol=0, atol=1e-12)
+    assert res.crosscheck.max() <= 1e-10
+
+
+def test_both_solvers_failing_stops_with_a_clear_error_and_keeps_the_history():
+    with pytest.raises(sc.SimulationError) as err:
+        sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-4, tol=1e-300)
+    msg = str(err.value)
+    assert "step 1 " in msg and "t = 0 s" in msg and "residual" in msg
+    res = err.value.result
+    assert res is not None and res.t.size == 1 and res.t[0] == 0.0   # the state before step 1
+
+
+def _bars(**kw):
+    return sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=1e-4, **kw)
+
+
+def test_resumed_run_equals_uninterrupted_run(tmp_path):
+    path = tmp_path / "run.ckpt"
+    full = _bars()
+    stop_at = 37
+
+    def interrupt(state, report):
+        if state.step == stop_at:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _bars(checkpoint=path, every=10, callback=interrupt)
+    with open(path, "rb") as fh:
+        assert pickle.load(fh)["state"].step == 30
+    resumed = _bars(checkpoint=path, every=10, resume=True)
+    assert resumed.t.size == full.t.size
+    for a, b in ((resumed.contact_force, full.contact_force), (resumed.com_position, full.com_position),
+                 (resumed.energy["total"], full.energy["total"])):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+
+
+def test_a_write_killed_midway_leaves_the_old_checkpoint(tmp_path, monkeypatch):
+    path = tmp_path / "run.ckpt"
+    sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=2e-5, checkpoint=path, every=10)
+    before = path.read_bytes()
+
+    def dying_dump(obj, fh, protocol=None):
+        fh.write(b"partial garbage")
+        raise OSError("killed")
+
+    monkeypatch.setattr(checkpoint.pickle, "dump", dying_dump)
+    with pytest.raises(OSError):
+        sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=4e-5, checkpoint=path, every=10)
+    assert path.read_bytes() == before
+
+
+def test_checkpoint_of_another_scene_is_refused(tmp_path):
+    path = tmp_path / "run.ckpt"
+    sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-5, checkpoint=path)
+    with pytest.raises(ValueError, match="checkpoint"):
+        sc.simulate(paper.bar_scene(8), dt=2e-6, t_end=1e-5, checkpoint=path, resume=True)
+
+
+@pytest.mark.parametrize("name,value", [("every", 0), ("fields_every", 1.5)])
+def test_counts_are_checked(name, value):
+    with pytest.raises(ValueError, match=name):
+        sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-5, **{name: value})
