@@ -8,7 +8,7 @@ linear complementarity problem per step solved as convex QPs (qpsolvers) and
 cross-checked against our own Lemke.
 """
 from . import lcp
-from .bodies import ElasticBody
+from .bodies import ElasticBody, RigidBody
 from .contact import Contact
 from .errors import (LCPError, RayTermination, SimulationError, SkfemContactError,
                      SolverNotFound, StabilityError)
@@ -18,7 +18,7 @@ from .scene import Scene
 from .simulate import Result, evolve, prepare, simulate
 from .timestep import TimeElement
 
-__all__ = ["Material", "ElasticBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
+__all__ = ["Material", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
            "Result", "TimeElement", "lcp", "LCPError", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError"]
 __version__ = "0.1.0"

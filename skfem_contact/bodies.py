@@ -273,8 +273,10 @@ class ElasticBody:
         """(2, n_vertices) vertex positions relative to the COM, body frame, m."""
         return self.mesh.p - self.com[:, None]
 
-    def rigid_modes(self, labels):
-        """(n_free, k) rigid modes ``Phi`` on the free DOFs for rigid DOF ``labels``.
+    deformable = True
+
+    def rigid_modes(self, labels, free=True):
+        """(n, k) rigid modes ``Phi`` for rigid DOF ``labels``, on the free DOFs or all.
 
         ``"x"``, ``"y"`` are unit translations; ``"theta"`` is the infinitesimal
         rotation ``(-y0, x0)`` about the COM.
@@ -287,7 +289,13 @@ class ElasticBody:
                 cols.append(rot)
             else:
                 cols.append(self._translations[:, _AXES[lab]])
-        return np.column_stack(cols)[self.free_dofs] if cols else np.zeros((self.free_dofs.size, 0))
+        Phi = np.column_stack(cols) if cols else np.zeros((self.basis.N, 0))
+        return Phi[self.free_dofs] if free else Phi
+
+    def rigid_mass(self, labels):
+        """``M0 = Phi^T M Phi`` over all DOFs: ``diag(m, m, J_G)`` for the given labels."""
+        Phi = self.rigid_modes(labels, free=False)
+        return Phi.T @ (self.M_full @ Phi)
 
     def rigid_labels(self, rotation):
         """The rigid DOFs this body carries: none if supported, the axis if axisymmetric."""
@@ -296,3 +304,52 @@ class ElasticBody:
         if self.model == "axisymmetric":
             return ("y",)
         return ("x", "y", "theta") if rotation else ("x", "y")
+
+
+class RigidBody(ElasticBody):
+    """A body with no deformation DOFs: only its rigid motion and ``M0``.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        The body's shape (used for its mass properties and its surface), m.
+    density : float, optional
+        kg/m^3; or give ``mass`` (kg) instead and the density follows from the area.
+    mass : float, optional
+    model, thickness, velocity, angular_velocity, rotation, name
+        As for :class:`ElasticBody`.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> hammer = sc.RigidBody(bar(0.1, 0.1, 1, 1), mass=2.0, model="plane_stress",
+    ...                       thickness=0.1, velocity=(1.0, 0.0))
+    >>> round(hammer.mass_total, 12)
+    2.0
+    """
+
+    deformable = False
+
+    def __init__(self, mesh, density=None, mass=None, model="plane_strain", thickness=1.0,
+                 velocity=(0.0, 0.0), angular_velocity=0.0, rotation="auto", name=None):
+        if (density is None) == (mass is None):
+            raise ValueError("give exactly one of density (kg/m^3) and mass (kg)")
+        rho = 1.0 if density is None else density
+        super().__init__(mesh, Material(E=1.0, nu=0.0, rho=rho), model=model, thickness=thickness,
+                         velocity=velocity, angular_velocity=angular_velocity, rotation=rotation,
+                         name=name)
+        if mass is not None:
+            mass = float(mass)
+            if not np.isfinite(mass) or mass <= 0.0:
+                raise ValueError(f"mass must be a finite number > 0, got {mass!r}")
+            self.material = Material(E=1.0, nu=0.0, rho=mass / self.mass_total)
+            for key in ("M_full", "mass_total", "com", "r0"):
+                self.__dict__.pop(key, None)
+
+    @cached_property
+    def free_dofs(self):
+        return np.zeros(0, dtype=np.int64)
+
+    def __repr__(self):
+        return f"RigidBody({self.name or type(self.mesh).__name__}, m={self.mass_total:.4g} kg)"

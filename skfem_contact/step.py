@@ -54,19 +54,44 @@ class StepReport:
     closed_set_iterations: int = 0
 
 
-@dataclass
 class Operators:
-    """Condensed contact operators for one ``(D, D_G)``, reused while they hold."""
+    """Condensed contact operators for one ``(D, D_G)``, reused while they hold.
 
-    D: object
-    DG: np.ndarray
-    W: np.ndarray        # M* D^T
-    Y: np.ndarray        # Mc^{-1} D^T
-    Ws: np.ndarray       # M* [K* - (2 gamma + 1)/4 K] Mc^{-1} D^T
-    Q11: np.ndarray
-    Q12: np.ndarray
-    C: np.ndarray        # Delassus matrix
-    M0iDGt: np.ndarray   # M0^{-1} D_G^T
+    ``W = M* D^T`` and ``-Q11`` are built at once (one constrained solve per
+    row). The jump operators ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C``
+    are built on the first impact only; ``Q12`` is applied to vectors, never
+    formed: ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
+    """
+
+    def __init__(self, stepper, D, DG):
+        te, sysm = stepper.te, stepper.system
+        self.stepper, self.D, self.DG = stepper, D, DG
+        self.W = stepper.kss.solve(D.T.toarray())
+        self.M0iDGt = sysm.M0inv @ DG.T
+        self.A0 = DG @ self.M0iDGt
+        Q11 = -0.5 * te.dt**2 * self.A0 - D @ self.W
+        self.Q11 = _sym(Q11)
+        self._Y = None
+
+    @property
+    def Y(self):
+        if self._Y is None:
+            self._Y = self.stepper.mss.solve(self.D.T.toarray())
+            self.C = _sym(self.A0 + self.D @ self._Y)
+        return self._Y
+
+    def B(self, x):
+        st = self.stepper
+        return st.Kstar @ x - st.te.velocity_coef * (st.system.K @ x)
+
+    def q12(self, S):
+        """``Q12 S``: the end-gap change caused by the impulses ``S``."""
+        dt = self.stepper.te.dt
+        return -dt * (self.A0 @ S) - dt * (self.W.T @ self.B(self.Y @ S))
+
+    def jump_displacement(self, S):
+        """``dt M* B Y S``: the deformation change of the impulses over the step."""
+        return self.stepper.te.dt * self.stepper.kss.solve(self.B(self.Y @ S))
 
     def matches(self, D, DG):
         if D.shape != self.D.shape or DG.shape != self.DG.shape:
@@ -94,19 +119,9 @@ class Stepper:
 
     # -- operators ---------------------------------------------------------
     def operators(self, D, DG):
-        if self._ops is not None and self._ops.matches(D, DG):
-            return self._ops
-        te, sysm = self.te, self.system
-        Dt = D.T.toarray()
-        W, Y = self.kss.solve(Dt), self.mss.solve(Dt)
-        Ws = self.kss.solve(self.Kstar @ Y - te.velocity_coef * (sysm.K @ Y))
-        M0iDGt = sysm.M0inv @ DG.T
-        A0 = DG @ M0iDGt
-        dt = te.dt
-        Q11 = -0.5 * dt**2 * A0 - D @ W
-        self._ops = Operators(D=D, DG=DG, W=W, Y=Y, Ws=Ws, Q11=0.5 * (Q11 + Q11.T),
-                              Q12=-dt * A0 - dt * (D @ Ws), C=_sym(A0 + D @ Y), M0iDGt=M0iDGt)
-        self.operator_builds += 1
+        if self._ops is None or not self._ops.matches(D, DG):
+            self._ops = Operators(self, D, DG)
+            self.operator_builds += 1
         return self._ops
 
     # -- LCPs ----------------------------------------------------------------
@@ -123,7 +138,7 @@ class Stepper:
     def _crosscheck(self, ops, G3p, r, rows, P, S, report):
         """Solve the same step with Lemke; record the relative difference of the outcome.
 
-        The outcome is what the multipliers do to the motion, ``W P + dt Ws S``
+        The outcome is what the multipliers do to the motion, ``W P + dt M* B Y S``
         and the rigid and velocity-jump terms: unique for these PSD LCPs even
         where redundant constraints make ``P`` itself non-unique.
         """
@@ -136,22 +151,33 @@ class Stepper:
 
     def _outcome(self, ops, rows, P, S):
         dt = self.te.dt
-        W, Ws, Y, R = ops.W[:, rows], ops.Ws[:, rows], ops.Y[:, rows], ops.M0iDGt[:, rows]
-        return np.concatenate([W @ P + dt * (Ws @ S), R @ (dt * S + 0.5 * dt**2 * P), dt * (Y @ S)])
+        Pf, Sf = np.zeros(ops.W.shape[1]), np.zeros(ops.W.shape[1])
+        Pf[rows], Sf[rows] = P, S
+        motion = ops.W @ Pf + (ops.jump_displacement(Sf) if Sf.any() else 0.0)
+        return np.concatenate([motion, ops.M0iDGt @ (dt * Sf + 0.5 * dt**2 * Pf),
+                               dt * (ops.Y @ Sf) if Sf.any() else np.zeros(ops.W.shape[0])])
 
     def _closed_set(self, ops, G3p, r, report, rows, solver=None):
         """``(P, S)`` on the candidate ``rows``, with a consistent closed set."""
-        Q11, Q12 = ops.Q11[np.ix_(rows, rows)], ops.Q12[np.ix_(rows, rows)]
+        Q11 = ops.Q11[np.ix_(rows, rows)]
         m = rows.size
         S, closed = np.zeros(m), np.zeros(m, dtype=bool)
+        S_full = np.zeros(G3p.size)
         for it in range(m + 3):
-            solP = self._lcp(-Q11, -(G3p[rows] + Q12 @ S), report, solver)
-            if np.array_equal(solP.active, closed) or not self.jumps:
+            S_full[rows] = S
+            shift = ops.q12(S_full)[rows] if S.any() else 0.0
+            solP = self._lcp(-Q11, -(G3p[rows] + shift), report, solver)
+            # closed: G3 = 0 in the answer, whether or not P > 0 there (redundant
+            # constraints close with P = 0 on one copy); exact to round-off, since
+            # every accepted answer is an exact active-set solution
+            now = solP.active | (np.abs(solP.w) <= 1e-12 * np.abs(solP.w).max(initial=0.0))
+            if np.array_equal(now, closed) or not self.jumps:
                 report.closed_set_iterations += it + 1
                 return solP.z, S
-            closed = solP.active
+            closed = now
             S = np.zeros(m)
             if closed.any():
+                ops.Y  # builds C on the first impact
                 S[closed] = self._lcp(ops.C[np.ix_(rows[closed], rows[closed])],
                                       r[rows][closed], report, solver).z
         raise LCPError(f"the closed set did not settle after {m + 3} iterations")
@@ -168,7 +194,7 @@ class Stepper:
             rows = np.nonzero(cand)[0]
             P[:], S[:] = 0.0, 0.0
             P[rows], S[rows] = self._closed_set(ops, G3p, r, report, rows)
-            G3 = ops.Q11[:, rows] @ P[rows] + ops.Q12[:, rows] @ S[rows] + G3p
+            G3 = ops.Q11[:, rows] @ P[rows] + (ops.q12(S) if S.any() else 0.0) + G3p
             late = ~cand & (G3 > 0.0)
             if not late.any():
                 if self.crosscheck:
@@ -203,12 +229,15 @@ class Stepper:
                 P, S = self._contact(ops, G3p, r, D @ state.V + G0, report)
                 report.P, report.S, report.lcp_solved = P, S, True
                 # impulses that change no approach speed beyond round-off do not count
-                report.jumped = bool(np.abs(ops.C @ S).max(initial=0.0)
-                                     > 1e-9 * max(np.abs(Gdot_minus).max(initial=0.0), 1e-300))
-                Vdot_p = state.Vdot - ops.Y @ S
-                Udot_p = state.Udot - ops.M0iDGt @ S
-                V3 = V3 - ops.W @ P - dt * (ops.Ws @ S)
+                V3 = V3 - ops.W @ P
                 U3 = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
+                if S.any():
+                    # impulses that change no approach speed beyond round-off do not count
+                    report.jumped = bool(np.abs(ops.C @ S).max()
+                                         > 1e-9 * max(np.abs(Gdot_minus).max(initial=0.0), 1e-300))
+                    Vdot_p = state.Vdot - ops.Y @ S
+                    Udot_p = state.Udot - ops.M0iDGt @ S
+                    V3 = V3 - ops.jump_displacement(S)
         return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):

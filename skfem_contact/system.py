@@ -25,7 +25,9 @@ class ConstrainedSolver:
 
     def __init__(self, A, M1T):
         A = A.tocsc()
-        if A.nnz == A.shape[0] and (A - sp.diags(A.diagonal())).nnz == 0:
+        if A.shape[0] == 0:
+            self._solve = lambda b: b
+        elif A.nnz == A.shape[0] and (A - sp.diags(A.diagonal())).nnz == 0:
             d = A.diagonal()
             self._solve = lambda b: b / (d if b.ndim == 1 else d[:, None])
         else:
@@ -53,15 +55,21 @@ class System:
         nu = [len(lab) for lab in self.labels]
         self.voff = np.concatenate([[0], np.cumsum(nv)]).astype(int)
         self.uoff = np.concatenate([[0], np.cumsum(nu)]).astype(int)
-        self.K = sp.block_diag([b.K for b in self.bodies]).tocsr()
-        self.M = sp.block_diag([b.M for b in self.bodies]).tocsr()
-        self.Phi = sp.block_diag([sp.csr_matrix(b.rigid_modes(lab))
-                                  for b, lab in zip(self.bodies, self.labels)]).toarray() \
-            if self.n_rigid else np.zeros((self.n_dofs, 0))
-        self.M1T = self.M @ self.Phi
-        self.M0 = self.Phi.T @ self.M1T
+        self.K = _block_diag([b.K for b in self.bodies])
+        self.M = _block_diag([b.M for b in self.bodies])
+        self.Phi = np.zeros((self.n_dofs, self.n_rigid))
+        for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
+            self.Phi[self.vslice(i), self.uslice(i)] = b.rigid_modes(lab)
+        # mean-axis rows only where a deformable body carries a frame
+        self.mean_axis = np.concatenate([[b.deformable] * len(lab) for b, lab in
+                                         zip(self.bodies, self.labels)]).astype(bool) \
+            if self.n_rigid else np.zeros(0, dtype=bool)
+        self.M1T = self.M @ self.Phi[:, self.mean_axis]
+        self.M0 = sla.block_diag(*[b.rigid_mass(lab) for b, lab in zip(self.bodies, self.labels)]) \
+            if self.n_rigid else np.zeros((0, 0))
         self.M0inv = np.linalg.inv(self.M0) if self.n_rigid else self.M0
         self._free_maps = [self._free_map(b) for b in self.bodies]
+        self._global_loads = [self._global_load(b) for b in self.bodies]
 
     @property
     def n_dofs(self):
@@ -104,26 +112,27 @@ class System:
                          for i, lab in enumerate(self.labels)])
 
     # -- loads ---------------------------------------------------------------
+    def _global_load(self, body):
+        """Constant external load on all DOFs of ``body`` (global frame), or None."""
+        F = body.F_full
+        if self.scene.gravity is not None:
+            F = F + body.M_full @ (body._translations @ self.scene.gravity)
+        return F if np.any(F) else None
+
     def loads(self, thetas):
         """``(F_V, F_G)`` at the given rotations: deformation loads in body frames, rigid loads."""
         FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
-        g = self.scene.gravity
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
-            F = b.F_full
-            if g is not None:
-                F = F + b.M_full @ (b._translations @ g)
-            if not np.any(F):
+            F = self._global_loads[i]
+            if F is None:
                 continue
-            Rt = rotation_matrix(-thetas[i])
             Fb = F.copy()
-            Fb[0::2], Fb[1::2] = Rt @ np.vstack([F[0::2], F[1::2]])
-            fv = Fb[b.free_dofs]
-            FV[self.vslice(i)] = fv
+            Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
+            FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
-                Fg = np.array([F[0::2].sum(), F[1::2].sum()])
-                modes = b.rigid_modes(lab)
-                vals = {"x": Fg[0], "y": Fg[1]}
-                FG[self.uslice(i)] = [vals[k] if k in vals else modes[:, j] @ fv
+                resultant = {"x": F[0::2].sum(), "y": F[1::2].sum()}
+                modes = b.rigid_modes(lab, free=False)
+                FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
                                       for j, k in enumerate(lab)]
         return FV, FG
 
@@ -174,6 +183,12 @@ class Geometry:
     @property
     def size(self):
         return self.G0.size
+
+
+def _block_diag(mats):
+    """Sparse block diagonal; 0 x 0 blocks (rigid bodies) simply add nothing."""
+    mats = [m for m in mats if m.shape[0]]
+    return sp.block_diag(mats).tocsr() if mats else sp.csr_matrix((0, 0))
 
 
 def linearize(system, X, theta, t=0.0):
