@@ -1,7 +1,392 @@
-"""The 'bench' command (to be written)."""
+"""The 'bench' command: what contact costs per step, and which LCP solver is fastest.
+
+    OMP_NUM_THREADS=1 python -m skfem_contact bench [--json FILE] [--sizes 1e3,1e4,1e5]
+                                                    [--steps 20] [--lcp] [--profile N]
+
+A benchmark script, not a test. The model is a square elastic block
+(plane strain, floating frame) resting on a RigidPlane under gravity: from
+t = 0 every node of its bottom face is in contact and the step solves the
+complementarity problems every step. The *plain* model is the same mesh and
+the same ``K*`` without the Contact (the block falls freely): the predictor
+and the update only. For each size it reports the setup (``prepare``:
+assembly, factorisations; the first step: contact operators) separately
+from the median time per step over ``--steps`` steps after warm-up, their
+ratio, the time of one sparse solve with the factorised ``K*``, and the
+exponent ``p`` of ``time ~ DOFs^p`` fitted on log-log.
+
+``--lcp`` adds the LCP table: the median full-call time of ``solve_lcp``
+(scaling, backend, exact active-set polish, residual check, any fallback)
+for Lemke and each installed qpsolvers backend, on the LCPs that an actual
+step of the block solves, with 10, 50 and 200 unknowns (bottom nodes), both
+as captured (every row in contact) and with a planted half-active solution
+on the same matrix.
+
+``OMP_NUM_THREADS`` is pinned to 1 here; numpy is already imported by the
+package by then, so start the command with ``OMP_NUM_THREADS=1`` (a warning
+says so otherwise).
+"""
+import os
+import sys
+
+_OMP_AT_START = os.environ.get("OMP_NUM_THREADS")
+_NUMPY_PRELOADED = "numpy" in sys.modules
+os.environ["OMP_NUM_THREADS"] = "1"
+
+#: Material of the bench block (plane strain), SI.
+BLOCK = dict(E=1.0e4, nu=0.3, rho=1.0, side=1.0, gravity=9.81)
+LCP_SIZES = (10, 50, 200)
+
+
+def pin_threads(stream=None):
+    """Set ``OMP_NUM_THREADS=1``; warn when numpy was imported under another value.
+
+    Returns the warning text, or "" when the setting is in force.
+    """
+    os.environ["OMP_NUM_THREADS"] = "1"
+    if _NUMPY_PRELOADED and _OMP_AT_START != "1":
+        msg = (f"bench: numpy was imported before OMP_NUM_THREADS could be pinned "
+               f"(it was {_OMP_AT_START!r}); BLAS may run several threads. Start with "
+               f"OMP_NUM_THREADS=1 python -m skfem_contact bench")
+        try:
+            from threadpoolctl import threadpool_limits
+            threadpool_limits(1)
+            msg += " (threadpoolctl limited the loaded BLAS to 1 thread)"
+        except ImportError:
+            pass
+        print(msg, file=stream or sys.stderr)
+        return msg
+    return ""
+
+
+# ------------------------------------------------------------------ model
+def block_nx(dofs):
+    """Elements per side of the square block with about ``dofs`` DOFs: 2 (nx + 1)^2."""
+    return max(2, int(round((dofs / 2.0) ** 0.5)) - 1)
+
+
+def block_scene(nx, ny=None, contact=True, width=None):
+    """The block (``nx`` x ``ny`` quads) on the plane y = 0 under gravity; no Contact if not ``contact``."""
+    import skfem_contact as sc
+    from .meshes import bar
+    ny = nx if ny is None else ny
+    width = BLOCK["side"] if width is None else width
+    body = sc.ElasticBody(bar(width, width * ny / nx, nx, ny),
+                          sc.Material(E=BLOCK["E"], nu=BLOCK["nu"], rho=BLOCK["rho"]),
+                          model="plane_strain", name="block")
+    plane = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    contacts = [sc.Contact(body, plane, surface_a="bottom")] if contact else []
+    return sc.Scene([body], contacts=contacts, gravity=(0.0, -BLOCK["gravity"]))
+
+
+def block_dt():
+    """One hundredth of the wave transit time of the block: it stays pressed on the plane
+    for about 200 steps (the sudden load's force first falls to zero at 2 H / c)."""
+    c = (BLOCK["E"] / BLOCK["rho"]) ** 0.5
+    return BLOCK["side"] / c / 100.0
+
+
+def _median(x):
+    import numpy as np
+    return float(np.median(x)) if len(x) else float("nan")
+
+
+def time_steps(scene, dt, steps, warmup=3, profile=None):
+    """Prepare ``scene`` and time ``warmup + steps`` steps of :func:`skfem_contact.evolve`.
+
+    Returns a dict: ``prepare_s``, ``first_step_s``, ``warmup_s`` (list),
+    ``median_step_s``, ``min_step_s``, ``step_s`` (list), ``lcp_steps``,
+    ``active_rows_min``, ``impulse_steps``, ``operator_builds``, and the
+    stepper (key ``_stepper``, for the solve timings; dropped from the JSON).
+    """
+    import time
+
+    import skfem_contact as sc
+    t0 = time.perf_counter()
+    stepper, state, geom = sc.prepare(scene, dt)
+    prepare_s = time.perf_counter() - t0
+    gen = sc.evolve(stepper, state, geom)
+    times, lcp, active, jumps = [], 0, [], 0
+    for k in range(warmup + steps):
+        timed = k >= warmup
+        if timed and profile is not None:
+            profile.enable()
+        t0 = time.perf_counter()
+        state, report, geom = next(gen)
+        times.append(time.perf_counter() - t0)
+        if timed and profile is not None:
+            profile.disable()
+        if timed:
+            lcp += bool(report.lcp_solved)
+            active.append(int((report.P > 0).sum()) if report.P.size else 0)
+            jumps += bool(report.S.size and (report.S > 0).any())
+    return dict(prepare_s=prepare_s, first_step_s=times[0], warmup_s=times[1:warmup],
+                setup_s=prepare_s + times[0], median_step_s=_median(times[warmup:]),
+                min_step_s=min(times[warmup:]), step_s=times[warmup:], lcp_steps=lcp,
+                active_rows_min=min(active) if active else 0, impulse_steps=jumps,
+                operator_builds=getattr(stepper, "operator_builds", None), _stepper=stepper)
+
+
+def time_solves(stepper, repeats=7):
+    """Median time of one solve with the factorised ``K*``: the LU solve, and the
+    mean-axis constrained solve (eq. 94) that the predictor applies."""
+    import time
+
+    import numpy as np
+    n = stepper.Kstar.shape[0]
+    b = np.random.default_rng(0).standard_normal(n)
+    kss = stepper.kss
+    raw = getattr(kss, "_solve", None)
+    if raw is None:   # the solver's internals changed: factorise K* the same way
+        import scipy.sparse.linalg as spla
+        raw = spla.splu(stepper.Kstar.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
+    out = {}
+    for name, f in (("kstar_solve_s", raw), ("constrained_solve_s", kss.solve)):
+        f(b)
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            f(b)
+            ts.append(time.perf_counter() - t0)
+        out[name] = _median(ts)
+    return out
+
+
+def bench_size(target, steps=20, warmup=3, profile=None):
+    """Contact and plain step timings of the block with about ``target`` DOFs."""
+    nx = block_nx(target)
+    dt = block_dt()
+    contact = time_steps(block_scene(nx), dt, steps, warmup, profile=profile)
+    plain = time_steps(block_scene(nx, contact=False), dt, steps, warmup)
+    solves = time_solves(contact.pop("_stepper"))
+    st = plain.pop("_stepper")
+    return dict(target_dofs=int(float(target)), nx=nx, dofs=int(st.Kstar.shape[0]),
+                contact_rows=nx + 1, dt=dt, steps=steps, warmup=warmup, contact=contact,
+                plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"], **solves)
+
+
+def fit_exponent(x, y):
+    """Slope of ``log y`` against ``log x`` (nan with fewer than two points)."""
+    import numpy as np
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.size < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+# -------------------------------------------------------------------- LCPs
+def capture_lcps(m):
+    """The LCPs ``(M, q)`` that one contact step of a block with ``m`` bottom nodes solves.
+
+    ``solve_lcp`` as seen by the stepper is wrapped for one step; the first
+    captured problem of size ``m`` is the force LCP ``(-Q11, -G3p)``. Falls
+    back to a random PSD matrix (and says so) if nothing of size ``m`` came by.
+    """
+    import numpy as np
+
+    import skfem_contact as sc
+    from . import step as step_mod
+    ny = max(2, min(m - 1, 20))
+    scene = block_scene(m - 1, ny=ny)
+    stepper, state, geom = sc.prepare(scene, block_dt())
+    seen = []
+    orig = step_mod.solve_lcp
+
+    def spy(M, q, *a, **kw):
+        seen.append((np.array(M, float), np.array(q, float)))
+        return orig(M, q, *a, **kw)
+
+    step_mod.solve_lcp = spy
+    try:
+        next(sc.evolve(stepper, state, geom))
+    finally:
+        step_mod.solve_lcp = orig
+    for M, q in seen:
+        if q.size == m:
+            return M, q, "block step: -Q11, -G3p"
+    rng = np.random.default_rng(m)
+    A = rng.standard_normal((m, m))
+    return A @ A.T / m, -rng.random(m), "random PSD (no step LCP captured)"
+
+
+def planted(M, seed=0):
+    """``q`` with a known half-active solution on ``M``: ``w = M z + q``, z, w >= 0, z.w = 0."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    m = M.shape[0]
+    act = rng.random(m) < 0.5
+    scale = float(np.abs(np.diag(M)).mean())
+    z = np.where(act, rng.uniform(0.5, 1.5, m), 0.0)
+    w = np.where(act, 0.0, rng.uniform(0.5, 1.5, m) * scale)
+    return w - M @ z
+
+
+def lcp_solvers():
+    """Lemke, each installed qpsolvers backend, and OSQP at looser tolerances."""
+    from .lcp import available_solvers
+    out = [(s, None) for s in available_solvers()]
+    if "osqp" in available_solvers():
+        out += [("osqp", {"eps_abs": e, "eps_rel": e}) for e in (1e-4, 1e-6)]
+    return out
+
+
+def bench_lcp(sizes=LCP_SIZES, repeats=None):
+    """Rows of median ``solve_lcp`` call times and residuals per (size, problem, solver)."""
+    import time
+
+    import numpy as np
+
+    from .errors import SkfemContactError
+    from .lcp import lcp_residual, solve_lcp
+    rows = []
+    for m in sizes:
+        M, q_step, source = capture_lcps(m)
+        reps = repeats or (15 if m <= 50 else 5)
+        for prob, q in (("as captured", q_step), ("planted half-active", planted(M))):
+            for solver, opts in lcp_solvers():
+                name = solver if opts is None else f"{solver} eps={opts['eps_abs']:g}"
+                row = dict(n=m, problem=prob, source=source, solver=name)
+                try:
+                    ts = []
+                    for _ in range(reps):
+                        t0 = time.perf_counter()
+                        sol = solve_lcp(M, q, solver=solver, options=opts)
+                        ts.append(time.perf_counter() - t0)
+                except (SkfemContactError, ValueError) as err:
+                    row.update(status=f"failed: {err}", median_s=float("nan"))
+                    rows.append(row)
+                    continue
+                row.update(status="ok", median_s=_median(ts), min_s=min(ts),
+                           residual=float(lcp_residual(M, q, sol.z)),
+                           raw_residual=float(sol.first_residual), answered_by=sol.solver,
+                           fell_back=bool(sol.fell_back), polished=bool(sol.polished),
+                           active=int(sol.active.sum()), iterations=int(sol.iterations))
+                rows.append(row)
+    return rows
+
+
+# ----------------------------------------------------------------- report
+def _ms(x):
+    return f"{1e3 * x:9.3f}"
+
+
+def step_table(res):
+    cols = ("  DOFs  rows | setup s (prepare + 1st step) | contact ms/step | plain ms/step | "
+            "ratio | K* solve ms | constr. solve ms | LCP steps | min active | op. builds")
+    lines = [cols, "-" * len(cols)]
+    for r in res["sizes"]:
+        c, p = r["contact"], r["plain"]
+        lines.append(f"{r['dofs']:6d} {r['contact_rows']:5d} | {c['setup_s']:7.3f} "
+                     f"({c['prepare_s']:.3f} + {c['first_step_s']:.3f})"
+                     f"{'':>7s}| {_ms(c['median_step_s'])}       | {_ms(p['median_step_s'])}     | "
+                     f"{r['ratio']:5.2f} | {_ms(r['kstar_solve_s'])}   | {_ms(r['constrained_solve_s'])}"
+                     f"        | {c['lcp_steps']:3d}/{r['steps']:<3d}    | {c['active_rows_min']:6d}     | "
+                     f"{c['operator_builds']}")
+    e = res["exponents"]
+    lines.append(f"time per step ~ DOFs^p: contact p = {e['contact']:.2f}, plain p = {e['plain']:.2f}, "
+                 f"K* solve p = {e['kstar_solve']:.2f} (plain setup: "
+                 + ", ".join(f"{r['plain']['setup_s']:.3f} s" for r in res["sizes"]) + ")")
+    return "\n".join(lines)
+
+
+def lcp_table(rows):
+    head = (f"{'n':>4} | {'problem':20} | {'solver':16} | {'median ms':>9} | {'residual':>8} | "
+            f"{'raw resid.':>10} | {'answered by':11} | active")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r["status"] != "ok":
+            lines.append(f"{r['n']:4d} | {r['problem']:20} | {r['solver']:16} | {r['status']}")
+            continue
+        lines.append(f"{r['n']:4d} | {r['problem']:20} | {r['solver']:16} | {_ms(r['median_s'])} | "
+                     f"{r['residual']:8.1e} | {r['raw_residual']:10.1e} | "
+                     f"{r['answered_by'] + (' (fb)' if r['fell_back'] else ''):11} | {r['active']}")
+    return "\n".join(lines)
+
+
+def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=False,
+              profile=0, stream=None):
+    """Run the benchmark and return its result dict (what ``--json`` writes)."""
+    import platform
+
+    import numpy as np
+    import scipy
+    stream = stream or sys.stdout
+    note = pin_threads()
+    res = dict(meta=dict(python=platform.python_version(), numpy=np.__version__,
+                         scipy=scipy.__version__, machine=platform.machine(),
+                         cpus=os.cpu_count(), omp_num_threads_at_start=_OMP_AT_START,
+                         thread_warning=note, model=dict(BLOCK, dt=block_dt()),
+                         steps=steps, warmup=warmup),
+               sizes=[], exponents={}, lcp=[])
+    if not lcp_only:
+        prof = None
+        for k, target in enumerate(sizes):
+            if profile and k == len(sizes) - 1:
+                import cProfile
+                prof = cProfile.Profile()
+            r = bench_size(target, steps=steps, warmup=warmup, profile=prof)
+            res["sizes"].append(r)
+            print(f"bench: {r['dofs']} DOFs: contact {1e3 * r['contact']['median_step_s']:.3f} ms/step, "
+                  f"plain {1e3 * r['plain']['median_step_s']:.3f} ms/step", file=stream, flush=True)
+        d = [r["dofs"] for r in res["sizes"]]
+        res["exponents"] = {k: fit_exponent(d, [r[k]["median_step_s"] for r in res["sizes"]])
+                            for k in ("contact", "plain")}
+        res["exponents"]["kstar_solve"] = fit_exponent(d, [r["kstar_solve_s"] for r in res["sizes"]])
+        print("\nBlock on a rigid plane under gravity, contact on the whole bottom face; "
+              f"median of {steps} steps after {warmup} warm-up steps\n" + step_table(res),
+              file=stream)
+        if prof is not None:
+            import io
+            import pstats
+            buf = io.StringIO()
+            st = pstats.Stats(prof, stream=buf)
+            st.sort_stats("tottime").print_stats(profile)
+            st.sort_stats("cumulative").print_stats(profile)
+            res["profile"] = buf.getvalue()
+            print(f"\ncProfile of the {steps} timed contact steps at {res['sizes'][-1]['dofs']} DOFs:\n"
+                  + buf.getvalue(), file=stream)
+    if lcp or lcp_only:
+        res["lcp"] = bench_lcp()
+        print("\nsolve_lcp full-call time (scaling, backend, polish, check, fallback) on "
+              "the block's LCPs\n" + lcp_table(res["lcp"]), file=stream)
+    return res
+
+
+def _sizes(text):
+    try:
+        out = [float(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise SystemExit(f"bench: --sizes must be numbers separated by commas, got {text!r}") from None
+    if not out or min(out) < 8:
+        raise SystemExit(f"bench: --sizes must list DOF counts >= 8, got {text!r}")
+    return out
+
+
+def cmd_bench(args):
+    import json
+    if args.steps < 1 or args.warmup < 1:
+        raise SystemExit("bench: --steps and --warmup must be >= 1 (the first step builds "
+                         "the contact operators and is reported as setup)")
+    res = run_bench(sizes=_sizes(args.sizes), steps=args.steps, warmup=args.warmup,
+                    lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=2, default=float)
+        print(f"bench: wrote {args.json}")
+    return res
 
 
 def register(subparsers):
     """Add the 'bench' subcommand to the CLI's subparsers."""
-    p = subparsers.add_parser("bench", help="(not written yet)")
-    p.set_defaults(func=lambda args: print("bench: not written yet"))
+    p = subparsers.add_parser(
+        "bench", help="benchmark: time per step with and without contact, LCP solvers",
+        description="Time the step of a block pressed on a rigid plane (contact every step) "
+                    "against the same model without contact. Start with OMP_NUM_THREADS=1.")
+    p.add_argument("--json", default=None, metavar="FILE", help="also write the results as JSON")
+    p.add_argument("--sizes", default="1e3,1e4,1e5", help="approximate DOF counts (default 1e3,1e4,1e5)")
+    p.add_argument("--steps", type=int, default=20, help="timed steps per size (default 20)")
+    p.add_argument("--warmup", type=int, default=3, help="untimed steps first (default 3)")
+    p.add_argument("--lcp", action="store_true", help="also time solve_lcp per backend (10/50/200 unknowns)")
+    p.add_argument("--lcp-only", action="store_true", help="only the LCP table")
+    p.add_argument("--profile", type=int, default=0, metavar="N",
+                   help="cProfile the timed contact steps of the largest size; print the top N")
+    p.set_defaults(func=cmd_bench)

@@ -153,6 +153,11 @@ class ElasticBody:
         return float(np.linalg.norm(self.mesh.p.max(axis=1) - self.mesh.p.min(axis=1)))
 
     @cached_property
+    def radius(self):
+        """Largest distance of a vertex from the COM, m."""
+        return float(np.sqrt((self.r0**2).sum(axis=0)).max())
+
+    @cached_property
     def h_min(self):
         """Shortest edge (facet) length, m."""
         e = self.mesh.p[:, self.mesh.facets[0]] - self.mesh.p[:, self.mesh.facets[1]]

@@ -1,5 +1,610 @@
-"""Saving and loading results (to be completed)."""
+"""Saving, loading and exporting results: NPZ + CSV histories, VTU/PVD and XDMF fields.
+
+Functions
+---------
+save, load
+    The histories of a :class:`~skfem_contact.Result` as NPZ (exact round trip)
+    with a CSV of the scalar series beside it.
+deformation
+    Rigid placement and deformation of a body at a field snapshot.
+nodal_stress
+    Small-strain stress of the deformation, projected to the vertices.
+contact_pressure
+    Nodal contact force over the tributary area at the check vertices.
+export_vtk
+    One VTU per body per snapshot and a ``.pvd`` collection for ParaView.
+export_xdmf
+    One XDMF/HDF5 time series of all bodies (needs h5py).
+
+meshio is imported only by the exporters, h5py only by :func:`export_xdmf`.
+"""
+import json
+import os
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+import scipy.sparse.linalg as spla
+from skfem import (Basis, BilinearForm, ElementQuad1, ElementTriP1, LinearForm, MeshQuad1,
+                   MeshTri1, asm)
+
+from .contact import rotation_matrix
+
+__all__ = ["save", "load", "deformation", "nodal_stress", "contact_pressure", "export_vtk",
+           "export_xdmf"]
+
+FORMAT = 1
+_ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
+           "rotation", "angular_velocity", "penetration", "residual", "crosscheck")
+
+
+# ----------------------------------------------------------------- NPZ / CSV
+def _npz_path(path, must_exist=False):
+    path = Path(path)
+    if path.suffix != ".npz":
+        raise ValueError(f"path must end in .npz, got {str(path)!r}")
+    if must_exist and not path.is_file():
+        raise ValueError(f"path: no such file {str(path)!r}")
+    if not must_exist and not path.parent.is_dir():
+        raise ValueError(f"path: the folder {str(path.parent)!r} does not exist")
+    return path
+
+
+def _json_default(obj):
+    # numpy scalars and arrays sneak into stats and info; JSON wants plain Python
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def _field_arrays(fields):
+    """Snapshots as flat arrays; ragged per-contact rows are concatenated with offsets."""
+    if not fields:
+        return {}
+    out = {"fields_t": np.array([f["t"] for f in fields], dtype=float),
+           "fields_step": np.array([f["step"] for f in fields], dtype=np.int64)}
+    for i in range(len(fields[0]["displacement"])):
+        out[f"fields_displacement_{i}"] = np.array([f["displacement"][i] for f in fields])
+        out[f"fields_velocity_{i}"] = np.array([f["velocity"][i] for f in fields])
+    for k in range(len(fields[0]["contact"])):
+        rows = [f["contact"][k] for f in fields]
+        sizes = [len(r["vertices"]) for r in rows]
+        out[f"fields_contact_{k}_offsets"] = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        out[f"fields_contact_{k}_vertices"] = np.concatenate(
+            [np.asarray(r["vertices"], dtype=np.int64) for r in rows])
+        out[f"fields_contact_{k}_P"] = np.concatenate([np.asarray(r["P"], dtype=float) for r in rows])
+    return out
+
+
+def _fields_from(data, meta):
+    if not meta["n_snapshots"]:
+        return []
+    fields = []
+    for s in range(meta["n_snapshots"]):
+        contact = []
+        for k in range(meta["n_contacts"]):
+            a, b = data[f"fields_contact_{k}_offsets"][s:s + 2]
+            contact.append(dict(vertices=data[f"fields_contact_{k}_vertices"][a:b],
+                                P=data[f"fields_contact_{k}_P"][a:b]))
+        fields.append(dict(
+            t=float(data["fields_t"][s]), step=int(data["fields_step"][s]),
+            displacement=[data[f"fields_displacement_{i}"][s] for i in range(meta["n_bodies"])],
+            velocity=[data[f"fields_velocity_{i}"][s] for i in range(meta["n_bodies"])],
+            contact=contact))
+    return fields
+
+
+def csv_columns(result):
+    """``(names, columns)`` of the scalar series that :func:`save` writes to CSV.
+
+    Per contact ``k``: ``force_k`` (N), ``impulse_k`` (N s); per body ``i``:
+    ``com_x_i``, ``com_y_i`` (m), ``vcom_x_i``, ``vcom_y_i`` (m/s), ``rotation_i``
+    (rad), ``angular_velocity_i`` (rad/s); and ``t``, ``force_time`` (s),
+    ``energy_*`` (J), ``penetration`` (m), ``residual``.
+    """
+    cols = {"t": result.t, "force_time": result.force_time}
+    for k in range(result.contact_force.shape[1]):
+        cols[f"force_{k}"] = result.contact_force[:, k]
+        cols[f"impulse_{k}"] = result.impulse[:, k]
+    for key, val in result.energy.items():
+        cols[f"energy_{key}"] = val
+    cols["penetration"], cols["residual"] = result.penetration, result.residual
+    for i in range(result.com_position.shape[1]):
+        for c, ax in enumerate("xy"):
+            cols[f"com_{ax}_{i}"] = result.com_position[:, i, c]
+        for c, ax in enumerate("xy"):
+            cols[f"vcom_{ax}_{i}"] = result.com_velocity[:, i, c]
+        cols[f"rotation_{i}"] = result.rotation[:, i]
+        cols[f"angular_velocity_{i}"] = result.angular_velocity[:, i]
+    return list(cols), np.column_stack(list(cols.values()))
 
 
 def save(result, path):
-    raise NotImplementedError("skfem_contact.io.save is not written yet")
+    """Write the histories of ``result`` to ``path`` (NPZ) and a CSV beside it.
+
+    Parameters
+    ----------
+    result : Result
+        From :func:`skfem_contact.simulate`.
+    path : str or pathlib.Path
+        File name ending in ``.npz``, in an existing folder. The CSV goes to
+        ``path.with_suffix(".csv")``: one header line of comma-separated names
+        (see :func:`csv_columns`), then one row per recorded step, SI units.
+
+    Returns
+    -------
+    (pathlib.Path, pathlib.Path)
+        The NPZ and CSV files written.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` does not end in ``.npz`` or its folder does not exist.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.io import load, save
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5)
+    >>> npz, csv = save(res, pathlib.Path(tempfile.mkdtemp()) / "bars.npz")
+    >>> bool((load(npz).contact_force == res.contact_force).all())
+    True
+    """
+    path = _npz_path(path)
+    meta = dict(format=FORMAT, energy_keys=list(result.energy),
+                n_bodies=int(result.com_position.shape[1]),
+                n_contacts=int(result.contact_force.shape[1]), n_snapshots=len(result.fields))
+    arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
+    arrays.update({f"energy_{k}": np.asarray(v) for k, v in result.energy.items()})
+    arrays["solver"] = np.array(result.solver, dtype=str)
+    arrays.update(_field_arrays(result.fields))
+    arrays["stats"] = np.array(json.dumps(result.stats, default=_json_default))
+    arrays["info"] = np.array(json.dumps(result.info, default=_json_default))
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(path, **arrays)
+    names, table = csv_columns(result)
+    csv = path.with_suffix(".csv")
+    np.savetxt(csv, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+    return path, csv
+
+
+def load(path):
+    """Read a file written by :func:`save` back into a :class:`~skfem_contact.Result`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        An existing ``.npz`` file.
+
+    Returns
+    -------
+    Result
+        Arrays equal to the saved ones bit for bit, ``fields`` if they were
+        recorded, and ``scene=None`` (a scene is code, not data): plots and
+        exports that need meshes want the in-memory result of ``simulate``.
+
+    Raises
+    ------
+    ValueError
+        If ``path`` is missing, does not end in ``.npz`` or was not written by :func:`save`.
+
+    Examples
+    --------
+    See :func:`save`.
+    """
+    from .simulate import Result
+    path = _npz_path(path, must_exist=True)
+    with np.load(path, allow_pickle=False) as data:
+        if "meta" not in data.files:
+            raise ValueError(f"path: {str(path)!r} was not written by skfem_contact.io.save")
+        meta = json.loads(str(data["meta"]))
+        info = json.loads(str(data["info"]))
+        if "labels" in info:   # JSON turned the label tuples into lists
+            info["labels"] = [tuple(lab) for lab in info["labels"]]
+        return Result(**{name: data[name] for name in _ARRAYS},
+                      energy={k: data[f"energy_{k}"] for k in meta["energy_keys"]},
+                      solver=[str(s) for s in data["solver"]],
+                      stats=json.loads(str(data["stats"])), info=info,
+                      fields=_fields_from(data, meta), scene=None)
+
+
+# ------------------------------------------------------------ field helpers
+def _need_scene(result, what):
+    if getattr(result, "scene", None) is None:
+        raise ValueError(f"result: {what} needs result.scene (meshes and models), which only the "
+                         "in-memory result of simulate() has; load() cannot restore it")
+    return result.scene
+
+
+def _need_fields(result, what):
+    if not result.fields:
+        raise ValueError(f"result: {what} needs field snapshots, but result.fields is empty; "
+                         "run simulate(..., fields_every=N) to record one every N steps")
+    return result.fields
+
+
+def _snapshot(result, k):
+    fields = _need_fields(result, "this")
+    if not (isinstance(k, (int, np.integer)) and -len(fields) <= k < len(fields)):
+        raise ValueError(f"k must be a snapshot index in [0, {len(fields)}), got {k!r}")
+    return fields[k]
+
+
+def _labels(result, i):
+    labels = result.info.get("labels") or result.scene.rigid_labels()
+    return labels[i]
+
+
+def deformation(result, k, i):
+    """Rigid placement and deformation of body ``i`` at snapshot ``k``.
+
+    The frame carries the rigid motion: ``x = X + R(theta) r0 + R(theta) v``.
+    ``X`` is the recorded COM on the frame's translational DOFs (the mean-axis
+    rows make them coincide), ``theta`` the recorded rotation.
+
+    Parameters
+    ----------
+    result : Result
+        With ``scene`` and ``fields`` (``simulate(..., fields_every=N)``).
+    k, i : int
+        Snapshot and body index.
+
+    Returns
+    -------
+    (rigid, deformed, theta)
+        ``rigid`` (2, n_vertices) the rigidly placed reference vertices, m;
+        ``deformed`` (2, n_vertices) the deformation ``R v``, global frame, m;
+        ``theta`` the frame rotation, rad.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> body = sc.ElasticBody(bar(1.0, 0.2, 4), sc.Material(E=1e3, nu=0.3, rho=1.0),
+    ...                       angular_velocity=2.0)
+    >>> res = sc.simulate(sc.Scene([body]), dt=0.01, t_end=0.5, fields_every=25)
+    >>> rigid, dv, theta = deformation(res, -1, 0)
+    >>> round(theta, 6), bool(abs(dv).max() < 1e-12)
+    (1.0, True)
+    """
+    scene = _need_scene(result, "deformation")
+    snap = _snapshot(result, k)
+    body, labels = scene.bodies[i], _labels(result, i)
+    theta = float(result.rotation[snap["step"], i])
+    X = body.com.copy()
+    for c, lab in enumerate("xy"):
+        if lab in labels:
+            X[c] = result.com_position[snap["step"], i, c]
+    rigid = X[:, None] + rotation_matrix(theta) @ body.r0
+    return rigid, body.mesh.p + snap["displacement"][i] - rigid, theta
+
+
+def _linear_mesh(mesh):
+    """The vertex-only (P1/Q1) mesh of ``mesh``: snapshots hold vertex values only."""
+    corners = mesh.t.shape[0]
+    if corners not in (3, 4) or mesh.p.shape[0] != 2:
+        raise ValueError("mesh: only 2D triangle and quadrilateral meshes can be exported")
+    cls = MeshTri1 if corners == 3 else MeshQuad1
+    return cls(np.ascontiguousarray(mesh.p), np.ascontiguousarray(mesh.t[:corners]))
+
+
+class _Projector:
+    """L2 projection of quadrature-point fields onto vertex values, one LU per body."""
+
+    def __init__(self, body):
+        mesh = _linear_mesh(body.mesh)
+        self.scalar = Basis(mesh, ElementQuad1() if mesh.t.shape[0] == 4 else ElementTriP1())
+        self.lu = spla.splu(asm(BilinearForm(lambda u, v, w: u * v), self.scalar).tocsc())
+        self.body = body
+
+    def grad_and_value(self, v):
+        """Gradient ``(2, 2, nel, nqp)`` and value ``(2, nel, nqp)`` of a vertex field (2, n)."""
+        gx, gy = (self.scalar.interpolate(v[c]) for c in range(2))
+        return np.array([gx.grad, gy.grad]), np.array([np.asarray(gx), np.asarray(gy)])
+
+    def project(self, values):
+        f = asm(LinearForm(lambda v, w: w["s"] * v), self.scalar, s=values)
+        return self.lu.solve(f)
+
+
+def _stress_qp(body, grad, value, x):
+    """Stress components (xx, yy, xy, zz) at quadrature points, body frame, Pa."""
+    lam, mu = body.material.lame(body.model)
+    exx, eyy = grad[0, 0], grad[1, 1]
+    exy = 0.5 * (grad[0, 1] + grad[1, 0])
+    # axisymmetric: the hoop strain u_r / r is the third normal strain; the
+    # plane models have e_zz = 0 (strain) or s_zz = 0 (stress, lambda reduced)
+    ezz = value[0] / x[0] if body.model == "axisymmetric" else 0.0 * exx
+    tr = exx + eyy + ezz
+    szz = lam * tr + 2 * mu * ezz if body.model != "plane_stress" else 0.0 * exx
+    return np.array([lam * tr + 2 * mu * exx, lam * tr + 2 * mu * eyy, 2 * mu * exy, szz])
+
+
+def _von_mises(s):
+    sxx, syy, sxy, szz = s
+    return np.sqrt(0.5 * ((sxx - syy) ** 2 + (syy - szz) ** 2 + (szz - sxx) ** 2) + 3 * sxy ** 2)
+
+
+def nodal_stress(result, k, i, projector=None):
+    """Small-strain stress of body ``i`` at snapshot ``k``, projected to the vertices.
+
+    The strain is that of the deformation ``v`` in the body frame (the rigid
+    motion removed, see :func:`deformation`), so a rigid rotation of any size
+    gives zero stress. The stress of the body's model (plane stress, plane
+    strain, or axisymmetric with the hoop strain ``u_r / r``) is L2-projected
+    onto the P1/Q1 vertex basis and rotated to the global frame.
+
+    Parameters
+    ----------
+    result : Result
+        With ``scene`` and ``fields``.
+    k, i : int
+        Snapshot and body index.
+
+    Returns
+    -------
+    dict of (n_vertices,) arrays, Pa
+        ``xx``, ``yy``, ``xy`` (global frame; ``r``, ``z`` for axisymmetric),
+        ``zz`` (out of plane, the hoop stress for axisymmetric) and ``von_mises``.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> body = sc.ElasticBody(bar(1.0, 0.2, 4), sc.Material(E=1e3, nu=0.3, rho=1.0),
+    ...                       angular_velocity=2.0)
+    >>> res = sc.simulate(sc.Scene([body]), dt=0.01, t_end=0.5, fields_every=25)
+    >>> bool(nodal_stress(res, -1, 0)["von_mises"].max() < 1e-9)
+    True
+    """
+    _, dv, theta = deformation(result, k, i)
+    body = result.scene.bodies[i]
+    proj = projector or _Projector(body)
+    R = rotation_matrix(theta)
+    grad, value = proj.grad_and_value(R.T @ dv)       # body-frame deformation v
+    x = np.asarray(proj.scalar.global_coordinates())
+    sxx, syy, sxy, szz = (proj.project(s) for s in _stress_qp(body, grad, value, x))
+    # rotate the in-plane tensor back to the global frame: R s R^T
+    S = np.einsum("ab,bcn,dc->adn", R, np.array([[sxx, sxy], [sxy, syy]]), R)
+    out = dict(xx=S[0, 0], yy=S[1, 1], xy=S[0, 1], zz=szz)
+    out["von_mises"] = _von_mises((out["xx"], out["yy"], out["xy"], out["zz"]))
+    return out
+
+
+def tributary_areas(contact):
+    """Per check vertex of ``contact``, the area its nodal force acts on, m^2.
+
+    ``int phi_j dA`` over the contact facets of body ``a`` (reference geometry):
+    half of each adjacent facet's length times the thickness, or for an
+    axisymmetric body ``2 pi L (2 r_j + r_other) / 6`` per adjacent facet.
+    """
+    body = contact.a
+    ends = body.mesh.facets[:, contact.facets_a]
+    p = body.mesh.p
+    L = np.linalg.norm(p[:, ends[1]] - p[:, ends[0]], axis=0)
+    area = np.zeros(p.shape[1])
+    for me, other in ((0, 1), (1, 0)):
+        if body.model == "axisymmetric":
+            share = 2 * np.pi * L * (2 * p[0, ends[me]] + p[0, ends[other]]) / 6
+        else:
+            share = body.thickness * L / 2
+        np.add.at(area, ends[me], share)
+    return area[contact.check_vertices]
+
+
+def contact_pressure(result, k, i):
+    """Contact pressure at the check vertices of body ``i`` at snapshot ``k``, Pa.
+
+    The nodal contact force ``P`` of every contact whose check points lie on
+    body ``i``, divided by the vertex's tributary area (:func:`tributary_areas`);
+    zero at every other vertex. ``P`` is the W-weighted force of the step that
+    ends at the snapshot.
+
+    Returns
+    -------
+    (n_vertices,) ndarray
+
+    Examples
+    --------
+    >>> from skfem_contact.paper import bar_scene
+    >>> import skfem_contact as sc
+    >>> res = sc.simulate(bar_scene(8), dt=1e-6, t_end=2e-5, fields_every=10)
+    >>> p = contact_pressure(res, 1, 0)     # bar 1 at 10 us: about 40.2 N / 2e-4 m^2
+    >>> round(float(p.max()) / 1e5, 1)
+    2.0
+    """
+    scene = _need_scene(result, "contact pressure")
+    snap = _snapshot(result, k)
+    body = scene.bodies[i]
+    pressure = np.zeros(body.mesh.p.shape[1])
+    for c, rows in zip(scene.contacts, snap["contact"]):
+        if c.a is not body or len(rows["vertices"]) == 0:
+            continue
+        area = dict(zip(c.check_vertices.tolist(), tributary_areas(c)))
+        verts = np.asarray(rows["vertices"], dtype=np.int64)
+        np.add.at(pressure, verts, np.asarray(rows["P"]) / np.array([area[v] for v in verts]))
+    return pressure
+
+
+# ------------------------------------------------------------------- export
+def _meshio():
+    try:
+        import meshio
+    except ImportError as err:
+        raise ImportError("exporting fields needs meshio: pip install meshio") from err
+    return meshio
+
+
+def _pad3(a):
+    """(2, n) -> (n, 3): VTK vectors have three components."""
+    return np.column_stack([a.T, np.zeros(a.shape[1])])
+
+
+def _point_data(result, k, i, projector):
+    snap = result.fields[k]
+    s = nodal_stress(result, k, i, projector)
+    return {"displacement": _pad3(snap["displacement"][i]), "velocity": _pad3(snap["velocity"][i]),
+            "von_mises": s["von_mises"], "stress_xx": s["xx"], "stress_yy": s["yy"],
+            "stress_xy": s["xy"], "stress_zz": s["zz"],
+            "contact_pressure": contact_pressure(result, k, i)}
+
+
+def _cells(mesh):
+    lin = _linear_mesh(mesh)
+    return [("quad" if lin.t.shape[0] == 4 else "triangle", lin.t.T.astype(np.int64))]
+
+
+def _folder(folder):
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"folder: {str(folder)!r} exists and is not a folder")
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _write_pvd(path, entries):
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">', "<Collection>"]
+    lines += [f'<DataSet timestep="{t:.17g}" group="" part="{part}" name={quoteattr(name)} '
+              f'file={quoteattr(file)}/>' for t, part, name, file in entries]
+    lines += ["</Collection>", "</VTKFile>", ""]
+    path.write_text("\n".join(lines))
+
+
+def export_vtk(result, folder, basename="run"):
+    """Write the deformed meshes of every body at every snapshot for ParaView.
+
+    Files: ``{basename}_{body}_{snapshot}.vtu`` (``body`` is the body's index,
+    ``snapshot`` zero-padded) and ``{basename}.pvd``, a collection listing
+    every VTU with its time and with the body as its part, so ParaView opens
+    the whole run as one time series with a block per body. The points are the
+    deformed vertices (z = 0). Point data: ``displacement`` and ``velocity``
+    (global, rigid motion included, 3 components, m and m/s), ``stress_xx``,
+    ``stress_yy``, ``stress_xy``, ``stress_zz`` and ``von_mises``
+    (:func:`nodal_stress`, Pa) and ``contact_pressure`` (:func:`contact_pressure`, Pa).
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    folder : str or pathlib.Path
+        Created if missing.
+    basename : str
+        Prefix of the file names.
+
+    Returns
+    -------
+    pathlib.Path
+        The ``.pvd`` file.
+
+    Raises
+    ------
+    ValueError
+        Without snapshots, without a scene (a loaded result), or if ``folder``
+        is an existing file.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> export_vtk(res, tempfile.mkdtemp()).name
+    'run.pvd'
+    """
+    meshio = _meshio()
+    scene = _need_scene(result, "export_vtk")
+    fields = _need_fields(result, "export_vtk")
+    if not isinstance(basename, str) or not basename or "/" in basename:
+        raise ValueError(f"basename must be a non-empty file name prefix, got {basename!r}")
+    folder = _folder(folder)
+    width = len(str(len(fields) - 1))
+    entries = []
+    for i, body in enumerate(scene.bodies):
+        proj, cells = _Projector(body), _cells(body.mesh)
+        for k, snap in enumerate(fields):
+            name = f"{basename}_{i}_{k:0{width}d}.vtu"
+            points = _pad3(body.mesh.p + snap["displacement"][i])
+            meshio.write(folder / name, meshio.Mesh(points, cells,
+                                                    point_data=_point_data(result, k, i, proj)))
+            entries.append((snap["t"], i, body.name or f"body {i}", name))
+    pvd = folder / f"{basename}.pvd"
+    _write_pvd(pvd, sorted(entries, key=lambda e: (e[0], e[1])))
+    return pvd
+
+
+def _merged(scene):
+    """All bodies as one reference mesh: points, cells by type, and vertex offsets."""
+    offsets = np.concatenate([[0], np.cumsum([b.mesh.p.shape[1] for b in scene.bodies])])
+    points = np.vstack([_pad3(b.mesh.p) for b in scene.bodies])
+    cells = [(kind, conn + off) for b, off in zip(scene.bodies, offsets)
+             for kind, conn in _cells(b.mesh)]
+    return points, cells, offsets
+
+
+def export_xdmf(result, path):
+    """Write every snapshot of all bodies as one XDMF time series (with its HDF5 file).
+
+    The bodies are merged into one mesh in the reference configuration; the
+    point data are those of :func:`export_vtk` plus ``body`` (the body index).
+    In ParaView apply *Warp By Vector* with ``displacement`` to see the motion.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    path : str or pathlib.Path
+        File name ending in ``.xdmf``; the ``.h5`` goes beside it.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ImportError
+        If h5py is missing (``pip install skfem-contact[xdmf]``).
+    ValueError
+        Without snapshots or scene, or on a bad ``path``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> export_xdmf(res, pathlib.Path(tempfile.mkdtemp()) / "bars.xdmf").suffix  # doctest: +SKIP
+    '.xdmf'
+    """
+    try:
+        import h5py  # noqa: F401  (meshio's XDMF writer imports it itself, late)
+    except ImportError as err:
+        raise ImportError("export_xdmf needs h5py: pip install skfem-contact[xdmf]") from err
+    meshio = _meshio()
+    scene = _need_scene(result, "export_xdmf")
+    fields = _need_fields(result, "export_xdmf")
+    path = Path(path)
+    if path.suffix != ".xdmf" or not path.parent.is_dir():
+        raise ValueError(f"path must end in .xdmf and sit in an existing folder, got {str(path)!r}")
+    points, cells, offsets = _merged(scene)
+    body_id = np.repeat(np.arange(len(scene.bodies)), np.diff(offsets)).astype(float)
+    projectors = [_Projector(b) for b in scene.bodies]
+    path = path.resolve()
+    # meshio 5.3 opens the .h5 relative to the working directory, not beside the .xdmf
+    cwd = os.getcwd()
+    os.chdir(path.parent)
+    try:
+        with meshio.xdmf.TimeSeriesWriter(path.name) as writer:
+            writer.write_points_cells(points, cells)
+            for k, snap in enumerate(fields):
+                parts = [_point_data(result, k, i, projectors[i]) for i in range(len(scene.bodies))]
+                data = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+                data["body"] = body_id
+                writer.write_data(snap["t"], point_data=data)
+    finally:
+        os.chdir(cwd)
+    return path

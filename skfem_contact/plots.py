@@ -1,5 +1,27 @@
-"""Matplotlib figures of results. Import matplotlib lazily so the core never needs a display."""
+"""Matplotlib figures of results. Import matplotlib lazily so the core never needs a display.
+
+Functions
+---------
+plot_contact_force, plot_energy
+    Histories: contact force (with an exact reference) and energies.
+check_point_gaps, plot_gaps
+    Gap of every check point of a contact at each field snapshot.
+plot_check_points
+    Contact force of every check point at each field snapshot.
+plot_snapshot, animate
+    The deformed bodies, the contact pressure and the obstacles at a snapshot,
+    and a GIF (or PNG frames) of all snapshots.
+"""
+from pathlib import Path
+
 import numpy as np
+
+from .contact import _closest_segments, rotation_matrix
+from .io import _need_fields, _need_scene, _snapshot, contact_pressure, deformation
+from .obstacles import RigidDisk, RigidPlane
+
+__all__ = ["plot_contact_force", "plot_energy", "check_point_gaps", "plot_gaps",
+           "plot_check_points", "plot_snapshot", "animate"]
 
 
 def _axes(ax):
@@ -7,6 +29,10 @@ def _axes(ax):
         import matplotlib.pyplot as plt
         _, ax = plt.subplots(figsize=(7, 4))
     return ax
+
+
+def _unit(time_unit):
+    return {1e-6: "us", 1e-3: "ms", 1.0: "s"}.get(time_unit, f"{time_unit:g} s")
 
 
 def plot_contact_force(results, labels=None, exact=None, contact=0, ax=None, time_unit=1e-6):
@@ -31,8 +57,7 @@ def plot_contact_force(results, labels=None, exact=None, contact=0, ax=None, tim
     if exact is not None:
         t = np.linspace(0.0, max(r.t[-1] for r in results), 2000)
         ax.plot(t / time_unit, exact(t), "k-", lw=1.5, label="exact")
-    unit = {1e-6: "us", 1e-3: "ms", 1.0: "s"}.get(time_unit, f"{time_unit:g} s")
-    ax.set_xlabel(f"time [{unit}]")
+    ax.set_xlabel(f"time [{_unit(time_unit)}]")
     ax.set_ylabel("contact force [N]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -49,3 +74,420 @@ def plot_energy(res, ax=None):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return ax
+
+
+# -------------------------------------------------------------- check points
+def _contact(scene, contact):
+    if not (isinstance(contact, (int, np.integer)) and 0 <= contact < len(scene.contacts)):
+        raise ValueError(f"contact must be an index in [0, {len(scene.contacts)}), got {contact!r}")
+    return scene.contacts[contact]
+
+
+def _placed(result, k, body):
+    """Deformed vertices (2, n) of ``body`` at snapshot ``k`` and its frame rotation."""
+    i = result.scene.index(body)
+    snap = result.fields[k]
+    return body.mesh.p + snap["displacement"][i], float(result.rotation[snap["step"], i])
+
+
+def _deformed_normals(ref_normals, ref_a, ref_b, a, b):
+    """Outward normals of deformed segments: the reference side, the deformed direction."""
+    t_ref, t = ref_b - ref_a, b - a
+    side = np.sign(ref_normals[0] * t_ref[1] - ref_normals[1] * t_ref[0])
+    return side * np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
+
+
+def _gaps_at(result, k, c):
+    """The nonlinear gap ``G`` (m, > 0 penetrates) of every check point of ``c`` at snapshot ``k``."""
+    x_all, theta = _placed(result, k, c.a)
+    x = x_all[:, c.check_vertices]
+    if not c.elastic_target:
+        xs = x - (c.b.velocity * result.fields[k]["t"])[:, None]
+        return np.asarray(c.b.g(xs)) / np.linalg.norm(c.b.grad(xs), axis=0)
+    xb, _ = _placed(result, k, c.b)
+    p_b, (i0, i1) = c.b.mesh.p, c.segments
+    A, B = xb[:, i0], xb[:, i1]
+    normals = _deformed_normals(c.segment_normals, p_b[:, i0], p_b[:, i1], A, B)
+    seg, _, gap = _closest_segments(x, A, B, normals, rotation_matrix(theta) @ c.check_normals, 1e-9)
+    return np.where(seg >= 0, gap, np.nan)
+
+
+def check_point_gaps(result, contact=0):
+    """Gap of every check point of a contact at every field snapshot.
+
+    The gap is measured on the deformed configuration of the snapshot (not the
+    step's linearisation), with the library's sign: ``G <= 0`` is open and
+    ``G > 0`` penetrates, in m. A check point that faces no segment of an
+    elastic target gets NaN.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    contact : int
+        Index of the contact in the scene.
+
+    Returns
+    -------
+    (t, vertices, gaps)
+        Snapshot times (n_snap,) s, the check vertices (n_check,) of body
+        ``a``, and the gaps (n_snap, n_check) m.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> t, verts, G = check_point_gaps(res)
+    >>> G.shape, bool(abs(G).max() < 1e-9)
+    ((3, 2), True)
+    """
+    scene = _need_scene(result, "check_point_gaps")
+    fields = _need_fields(result, "check_point_gaps")
+    c = _contact(scene, contact)
+    gaps = np.array([_gaps_at(result, k, c) for k in range(len(fields))])
+    return np.array([f["t"] for f in fields]), c.check_vertices.copy(), gaps
+
+
+def _colour_lines(ax, t, curves, order, cmap="viridis"):
+    """One line per column, coloured by its rank in ``order`` (dark = first)."""
+    import matplotlib
+    rank = np.empty(order.size, dtype=int)
+    rank[np.argsort(order, kind="stable")] = np.arange(order.size)
+    colours = matplotlib.colormaps[cmap](rank / max(order.size - 1, 1))
+    for j in range(curves.shape[1]):
+        ax.plot(t, curves[:, j], color=colours[j], lw=1.0)
+
+
+def _closeness(gaps):
+    """Per check point, its gap at the first snapshot (NaN last): what orders the colours."""
+    g0 = gaps[0] if gaps.size else np.zeros(0)
+    return np.where(np.isnan(g0), -np.inf, -g0)
+
+
+def plot_gaps(result, contact=0, ax=None, time_unit=1.0):
+    """Gap of every check point of a contact against time (one line each).
+
+    Lines are coloured by the initial gap (dark: closest to contact); the dashed line is ``G = 0``. See :func:`check_point_gaps`.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    contact : int
+    ax : matplotlib Axes, optional
+    time_unit : float
+        Seconds per unit on the time axis.
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> len(plot_gaps(res).lines)       # two check points and the zero line
+    3
+    """
+    t, _, gaps = check_point_gaps(result, contact)
+    ax = _axes(ax)
+    _colour_lines(ax, t / time_unit, gaps, _closeness(gaps))
+    ax.axhline(0.0, color="k", ls="--", lw=0.8)
+    ax.set_xlabel(f"time [{_unit(time_unit)}]")
+    ax.set_ylabel("gap G [m]  (< 0 open, > 0 penetrating)")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_check_points(result, contact=0, ax=None, time_unit=1.0):
+    """Contact force of each check point against time, from the field snapshots.
+
+    One line per check point that carries force in at least one snapshot,
+    coloured by its initial gap (dark: closest to contact); ``P`` is the
+    W-weighted nodal force of the step that ends at each snapshot.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    contact : int
+    ax : matplotlib Axes, optional
+    time_unit : float
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=4e-5, fields_every=2)
+    >>> len(plot_check_points(res).lines)
+    2
+    """
+    scene = _need_scene(result, "plot_check_points")
+    fields = _need_fields(result, "plot_check_points")
+    c = _contact(scene, contact)
+    where = {v: j for j, v in enumerate(c.check_vertices.tolist())}
+    P = np.zeros((len(fields), c.check_vertices.size))
+    for k, f in enumerate(fields):
+        rows = f["contact"][contact]
+        cols = [where[int(v)] for v in rows["vertices"]]
+        P[k, cols] = rows["P"]
+    loaded = np.any(P > 0.0, axis=0)
+    order = _closeness(check_point_gaps(result, contact)[2])[loaded]
+    ax = _axes(ax)
+    t = np.array([f["t"] for f in fields]) / time_unit
+    _colour_lines(ax, t, P[:, loaded], order)
+    ax.set_xlabel(f"time [{_unit(time_unit)}]")
+    ax.set_ylabel("check-point force P [N]")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+# ----------------------------------------------------------------- snapshots
+def _shape(result, k, i, scale):
+    """Vertices of body ``i`` at snapshot ``k`` with the deformation (not the rigid motion) scaled."""
+    rigid, dv, _ = deformation(result, k, i)
+    return rigid + scale * dv
+
+
+def _view(result, k, scale):
+    """``(xmin, xmax, ymin, ymax)`` around the bodies and the nearby parts of obstacles."""
+    pts = [_shape(result, k, i, scale) for i in range(len(result.scene.bodies))]
+    pts = np.hstack(pts)
+    lo, hi = pts.min(axis=1), pts.max(axis=1)
+    centre, size = 0.5 * (lo + hi), max(np.ptp(pts, axis=1).max(), 1e-300)
+    t = result.fields[k]["t"]
+    for ob in _obstacles(result.scene):
+        if isinstance(ob, RigidPlane):
+            q = ob.point + ob.velocity * t
+            near = [centre - ob.normal * (ob.normal @ (centre - q))]
+        elif isinstance(ob, RigidDisk) and ob.radius <= 2 * size:
+            c = ob.center + ob.velocity * t
+            near = [c - ob.radius, c + ob.radius]
+        else:
+            continue
+        lo, hi = np.minimum(lo, np.min(near, axis=0)), np.maximum(hi, np.max(near, axis=0))
+    pad = 0.08 * max(np.ptp(np.vstack([lo, hi]), axis=0).max(), 1e-300)
+    return lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad
+
+
+def _obstacles(scene):
+    seen = {}
+    for c in scene.contacts:
+        if not c.elastic_target:
+            seen.setdefault(id(c.b), c.b)
+    return list(seen.values())
+
+
+def _draw_plane(ax, plane, t, view):
+    """The plane's trace across the view, and a thin shaded strip on the obstacle side."""
+    q = plane.point + plane.velocity * t
+    tangent = np.array([-plane.normal[1], plane.normal[0]])
+    span = np.hypot(view[1] - view[0], view[3] - view[2])
+    ends = np.array([q - span * tangent, q + span * tangent])
+    depth = 0.04 * span * plane.normal
+    ax.fill(*np.array([ends[0], ends[1], ends[1] - depth, ends[0] - depth]).T,
+            color="0.75", zorder=0)
+    ax.plot(ends[:, 0], ends[:, 1], color="k", lw=1.5)
+
+
+def _draw_disk(ax, disk, t):
+    from matplotlib.patches import Circle
+    centre = disk.center + disk.velocity * t
+    ax.add_patch(Circle(centre, disk.radius, facecolor="none" if disk.inside else "0.75",
+                        edgecolor="k", lw=1.5, zorder=0))
+
+
+def _draw_implicit(ax, surface, t, view):
+    x, y = np.meshgrid(np.linspace(view[0], view[1], 200), np.linspace(view[2], view[3], 200))
+    pts = np.vstack([x.ravel(), y.ravel()]) - (surface.velocity * t)[:, None]
+    ax.contour(x, y, np.asarray(surface.g(pts)).reshape(x.shape), levels=[0.0], colors="k")
+
+
+def _draw_obstacles(ax, scene, t, view):
+    for ob in _obstacles(scene):
+        if isinstance(ob, RigidPlane):
+            _draw_plane(ax, ob, t, view)
+        elif isinstance(ob, RigidDisk):
+            _draw_disk(ax, ob, t)
+        else:
+            _draw_implicit(ax, ob, t, view)
+
+
+def _draw_body(ax, body, x):
+    from matplotlib.collections import PolyCollection
+    corners = 3 if body.mesh.t.shape[0] in (3, 6) else 4
+    polys = np.transpose(x[:, body.mesh.t[:corners]], (2, 1, 0))
+    ax.add_collection(PolyCollection(polys, facecolors="#cfe0f3", edgecolors="#30506e",
+                                     linewidths=0.4))
+
+
+def _pressure_points(result, k, scale):
+    """``(xy (2, m), p (m,))`` of every check vertex with positive pressure at snapshot ``k``."""
+    xy, p = [], []
+    for i in range(len(result.scene.bodies)):
+        pres = contact_pressure(result, k, i)
+        on = np.nonzero(pres > 0.0)[0]
+        xy.append(_shape(result, k, i, scale)[:, on])
+        p.append(pres[on])
+    return np.hstack(xy), np.concatenate(p)
+
+
+def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, colorbar=True):
+    """The deformed bodies at field snapshot ``k``, their contact pressure and the obstacles.
+
+    Every body is drawn as its elements at ``X + R (r0 + scale v)``: ``scale``
+    magnifies the deformation ``v`` but not the rigid motion. Check vertices
+    under pressure (:func:`skfem_contact.io.contact_pressure`) are coloured
+    markers; a RigidPlane is a line with a shaded strip on its solid side, a
+    RigidDisk a circle, any other ImplicitSurface the contour ``g = 0``.
+    With ``scale != 1`` a face pressed on an obstacle is drawn off it (a gap for
+    ``scale > 1``, an overlap below 1): only ``scale = 1`` is the true geometry.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    k : int
+        Snapshot index (negative counts from the end).
+    ax : matplotlib Axes, optional
+    scale : float
+        Deformation magnification, > 0.
+    view : (xmin, xmax, ymin, ymax), optional
+        Axis limits, m; default: around the bodies and nearby obstacles.
+    pressure_max : float, optional
+        Top of the pressure colour scale, Pa; default: this snapshot's maximum.
+    colorbar : bool
+        Add a colour bar when any vertex is under pressure.
+
+    Returns
+    -------
+    matplotlib Axes
+        One PolyCollection per body, then one PathCollection of pressure
+        markers if any vertex is under pressure.
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> len(plot_snapshot(res, 1, scale=1e4).collections)   # two bars and the markers
+    3
+    """
+    _need_scene(result, "plot_snapshot")
+    snap = _snapshot(result, k)
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be a finite number > 0, got {scale!r}")
+    ax = _axes(ax)
+    view = view or _view(result, k, scale)
+    _draw_obstacles(ax, result.scene, snap["t"], view)
+    for i, body in enumerate(result.scene.bodies):
+        _draw_body(ax, body, _shape(result, k, i, scale))
+    xy, p = _pressure_points(result, k, scale)
+    if p.size:
+        dots = ax.scatter(xy[0], xy[1], c=p, cmap="inferno", vmin=0.0,
+                          vmax=pressure_max or p.max(), s=18, zorder=3, edgecolors="k",
+                          linewidths=0.3)
+        if colorbar:
+            ax.figure.colorbar(dots, ax=ax, label="contact pressure [Pa]", shrink=0.8)
+    ax.set_xlim(view[0], view[1])
+    ax.set_ylim(view[2], view[3])
+    ax.set_aspect("equal")
+    ax.set_title(f"t = {snap['t']:.4g} s" + (f", deformation x{scale:g}" if scale != 1 else ""))
+    return ax
+
+
+def _union_view(result, scale):
+    views = np.array([_view(result, k, scale) for k in range(len(result.fields))])
+    return views[:, 0].min(), views[:, 1].max(), views[:, 2].min(), views[:, 3].max()
+
+
+def _have_pillow():
+    try:
+        import PIL  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def animate(result, path, fps=20, scale=1.0, dpi=100):
+    """All field snapshots as a GIF (with Pillow) or as PNG frames (without it).
+
+    Every frame is :func:`plot_snapshot` with the same view and pressure scale.
+
+    Parameters
+    ----------
+    result : Result
+        The in-memory result of ``simulate(..., fields_every=N)``.
+    path : str or pathlib.Path
+        The GIF to write. Without Pillow the frames go to the folder
+        ``path.with_suffix("")`` as ``frame_0000.png``, ...
+    fps : float
+        Frames per second of the GIF, > 0.
+    scale : float
+        Deformation magnification (see :func:`plot_snapshot`).
+    dpi : int
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``[path]``, or the PNG frames.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
+    >>> animate(res, pathlib.Path(tempfile.mkdtemp()) / "bars.gif")[0].suffix
+    '.gif'
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    _need_scene(result, "animate")
+    fields = _need_fields(result, "animate")
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise ValueError(f"path: the folder {str(path.parent)!r} does not exist")
+    view = _union_view(result, scale)
+    pmax = max([_pressure_points(result, k, scale)[1].max(initial=0.0)
+                for k in range(len(fields))]) or 1.0
+    fig, ax = plt.subplots(figsize=(7, 5))
+    fig.colorbar(ScalarMappable(Normalize(0.0, pmax), "inferno"), ax=ax,
+                 label="contact pressure [Pa]", shrink=0.8)
+
+    def frame(k):
+        ax.clear()
+        plot_snapshot(result, k, ax=ax, scale=scale, view=view, pressure_max=pmax, colorbar=False)
+
+    try:
+        if _have_pillow():
+            from matplotlib.animation import PillowWriter
+            writer = PillowWriter(fps=fps)
+            with writer.saving(fig, str(path), dpi):
+                for k in range(len(fields)):
+                    frame(k)
+                    writer.grab_frame()
+            return [path]
+        folder = path.with_suffix("")
+        folder.mkdir(exist_ok=True)
+        files = []
+        for k in range(len(fields)):
+            frame(k)
+            files.append(folder / f"frame_{k:04d}.png")
+            fig.savefig(files[-1], dpi=dpi)
+        return files
+    finally:
+        plt.close(fig)

@@ -12,7 +12,7 @@ from .errors import LCPError, SimulationError
 from .lcp import available_solvers
 from .scene import Scene
 from .step import State, Stepper
-from .system import System, body_diagnostics, body_fields, linearize
+from .system import System, body_diagnostics, body_fields, linearize, speed_bounds
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, omega_max
 
 
@@ -106,7 +106,8 @@ class _Recorder:
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
             lcp=bool(report and report.lcp_solved), jump=bool(report and report.jumped),
-            fell_back=bool(report and report.fell_back)))
+            fell_back=bool(report and report.fell_back),
+            dropped=report.jumps_dropped if report else 0))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -116,6 +117,7 @@ class _Recorder:
         energy["total"] = energy["kinetic"] + energy["strain"] + energy["potential"]
         stats = dict(steps=len(r) - 1, lcp_solves=sum(x["lcp"] for x in r),
                      impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
+                     jumps_dropped=sum(x["dropped"] for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
         return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                       impulse=np.array([x["impulse"] for x in r]), energy=energy,
@@ -171,11 +173,13 @@ def _check_overlap(scene, geom):
                          f"(more than round-off, 1e-9 of the smallest element {h:.3g} m)")
 
 
-def evolve(stepper, state, geom):
+def evolve(stepper, state, geom, search="broad"):
     """Generate ``(state, report, geom)`` step after step, without end.
 
     ``geom`` is the linearisation at the new state, used by the next step.
-    Stop it whenever a condition is met (the bodies separate, say).
+    Stop it whenever a condition is met (the bodies separate, say). With
+    ``search="broad"`` contacts that cannot close within the next step (three
+    times their bodies' speed bound times dt) are not linearised at all.
     """
     while True:
         try:
@@ -183,13 +187,36 @@ def evolve(stepper, state, geom):
         except LCPError as err:
             raise SimulationError(f"step {state.step + 1} (t = {state.t:.6g} s -> "
                                   f"{state.t + stepper.te.dt:.6g} s) failed: {err}") from err
-        geom = linearize(stepper.system, state.X, state.theta, state.t)
+        geom = linearize(stepper.system, state.X, state.theta, state.t,
+                         reach=_reach(stepper, state) if search == "broad" else None)
         yield state, report, geom
+
+
+def _reach(stepper, state):
+    """Per contact, how far a check point could travel relative to its target in a step."""
+    sysm, dt = stepper.system, stepper.te.dt
+    speed = speed_bounds(sysm, state)
+    # the broad phase places the undeformed surfaces, so the deformation counts too
+    deform = [np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
+              for i in range(len(sysm.bodies))]
+    g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
+    out = []
+    for c in sysm.scene.contacts:
+        ia = sysm.scene.index(c.a)
+        v, d = speed[ia], deform[ia]
+        if c.elastic_target:
+            ib = sysm.scene.index(c.b)
+            v, d = v + speed[ib], d + deform[ib]
+        else:
+            v += np.linalg.norm(c.b.velocity)
+        out.append(3.0 * (v * dt + g * dt**2) + d + 1e-9 * c.a.size)
+    return out
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp",
              tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
-             solver_options=None, checkpoint=None, every=100, resume=False, progress=None):
+             solver_options=None, checkpoint=None, every=100, resume=False, progress=None,
+             search="broad"):
     """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
 
     Parameters
@@ -222,6 +249,9 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     progress : bool, optional
         A progress line on stderr; by default only when stderr is a terminal
         and not under pytest.
+    search : {"broad", "all"}
+        Contact search: skip contacts that cannot close within a step, or
+        linearise every contact every step (for comparison).
 
     Returns
     -------
@@ -243,6 +273,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     """
     if not (np.isfinite(t_end) and t_end > 0.0):
         raise ValueError(f"t_end must be a finite number > 0, got {t_end!r}")
+    if search not in ("broad", "all"):
+        raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     _check_count("fields_every", fields_every)
     _check_count("every", every)
     stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps,
@@ -261,7 +293,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     bar = _Progress(n, progress)
     start = time.perf_counter()
     try:
-        for state, report, geom in islice(evolve(stepper, state, geom), max(n - state.step, 0)):
+        steps = evolve(stepper, state, geom, search)
+        for state, report, geom in islice(steps, max(n - state.step, 0)):
             rec.add(state, report, geom, len(scene.contacts))
             bar.update(state, report)
             if checkpoint is not None and state.step % every == 0:

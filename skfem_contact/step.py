@@ -52,6 +52,7 @@ class StepReport:
     iterations: int = 0
     crosscheck: float = 0.0
     closed_set_iterations: int = 0
+    jumps_dropped: int = 0
 
 
 class Operators:
@@ -158,29 +159,49 @@ class Stepper:
                                dt * (ops.Y @ Sf) if Sf.any() else np.zeros(ops.W.shape[0])])
 
     def _closed_set(self, ops, G3p, r, report, rows, solver=None):
-        """``(P, S)`` on the candidate ``rows``, with a consistent closed set."""
-        Q11 = ops.Q11[np.ix_(rows, rows)]
+        """``(P, S)`` on the candidate ``rows``, with a consistent closed set.
+
+        The closed set ``A = {G3 = 0}`` is iterated: P given S, then S on A.
+        A point that closes late in the step can make this cycle: its impulse,
+        applied at ``tau = 0``, reopens the gap it was computed for, and no
+        ``(P, S)`` satisfies both conditions. Then such points lose their
+        impulse (``report.jumps_dropped``) and the force ``P`` closes them.
+        """
         m = rows.size
-        S, closed = np.zeros(m), np.zeros(m, dtype=bool)
-        S_full = np.zeros(G3p.size)
-        for it in range(m + 3):
-            S_full[rows] = S
-            shift = ops.q12(S_full)[rows] if S.any() else 0.0
-            solP = self._lcp(-Q11, -(G3p[rows] + shift), report, solver)
-            # closed: G3 = 0 in the answer, whether or not P > 0 there (redundant
-            # constraints close with P = 0 on one copy); exact to round-off, since
-            # every accepted answer is an exact active-set solution
-            now = solP.active | (np.abs(solP.w) <= 1e-12 * np.abs(solP.w).max(initial=0.0))
-            if np.array_equal(now, closed) or not self.jumps:
+        closed, seen = np.zeros(m, dtype=bool), set()
+        keep = np.ones(m, dtype=bool)          # points still allowed an impulse
+        S = np.zeros(m)
+        for it in range(4 * m + 4):
+            P, w = self._solve_P(ops, G3p, rows, S, report, solver)
+            now = (P > 0.0) | (np.abs(w) <= 1e-12 * np.abs(w).max(initial=0.0))
+            if not self.jumps or np.array_equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
-                return solP.z, S
-            closed = now
-            S = np.zeros(m)
-            if closed.any():
-                ops.Y  # builds C on the first impact
-                S[closed] = self._lcp(ops.C[np.ix_(rows[closed], rows[closed])],
-                                      r[rows][closed], report, solver).z
-        raise LCPError(f"the closed set did not settle after {m + 3} iterations")
+                return P, S
+            key = (now & keep).tobytes()
+            if key in seen:                    # a cycle: drop impulses that reopen gaps
+                reopened = closed & ~now
+                keep &= ~(reopened if reopened.any() else closed)
+                report.jumps_dropped += int(np.count_nonzero(reopened if reopened.any() else closed))
+                seen.clear()
+            seen.add(key)
+            closed = now & keep
+            S = self._solve_S(ops, r, rows, closed, report, solver)
+        raise LCPError(f"the closed set did not settle after {4 * m + 4} iterations")
+
+    def _solve_P(self, ops, G3p, rows, S, report, solver):
+        S_full = np.zeros(G3p.size)
+        S_full[rows] = S
+        shift = ops.q12(S_full)[rows] if S.any() else 0.0
+        sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], -(G3p[rows] + shift), report, solver)
+        return sol.z, sol.w
+
+    def _solve_S(self, ops, r, rows, closed, report, solver):
+        S = np.zeros(rows.size)
+        if closed.any():
+            ops.Y  # builds C on the first impact
+            idx = rows[closed]
+            S[closed] = self._lcp(ops.C[np.ix_(idx, idx)], r[idx], report, solver).z
+        return S
 
     def _contact(self, ops, G3p, r, G_start, report):
         """``(P, S)`` on all rows: solve on the rows that can touch, add any that then do.

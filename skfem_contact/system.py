@@ -191,13 +191,43 @@ def _block_diag(mats):
     return sp.block_diag(mats).tocsr() if mats else sp.csr_matrix((0, 0))
 
 
-def linearize(system, X, theta, t=0.0):
-    """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``."""
+def speed_bounds(system, state):
+    """(n_bodies,) bound on the speed of any point of each body, m/s."""
+    out = np.zeros(len(system.bodies))
+    for i, (b, lab) in enumerate(zip(system.bodies, system.labels)):
+        ud = dict(zip(lab, state.Udot[system.uslice(i)]))
+        vd = state.Vdot[system.vslice(i)]
+        out[i] = (np.hypot(ud.get("x", 0.0), ud.get("y", 0.0)) + abs(ud.get("theta", 0.0)) * b.radius
+                  + np.sqrt(2.0) * np.abs(vd).max(initial=0.0))
+    return out
+
+
+def _far_apart(c, scene, X, theta, t, reach):
+    """Broad phase: True if no check point of ``c`` can reach its target within ``reach``."""
+    from .contact import _placed
+    ia = scene.index(c.a)
+    P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
+    if not c.elastic_target:
+        return bool(c.b._at(P, t)[0].max() < -reach)
+    ib = scene.index(c.b)
+    Q, _ = _placed(c.b, (X[ib], theta[ib]), np.unique(c.segments))
+    return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
+                np.any(Q.min(axis=1) - reach > P.max(axis=1)))
+
+
+def linearize(system, X, theta, t=0.0, reach=None):
+    """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``.
+
+    With ``reach`` (per contact, m) a broad phase leaves out the contacts
+    whose check points are all farther than that from their target.
+    """
     from .contact import elastic_rows
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
+        if reach is not None and _far_apart(c, scene, X, theta, t, reach[k]):
+            continue
         if c.elastic_target:
             ib = scene.index(c.b)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]))
