@@ -55,6 +55,35 @@ class StepReport:
     jumps_dropped: int = 0
 
 
+class Mobility:
+    """Responses ``x_j`` to unit loads on single DOFs, each computed once.
+
+    ``solve`` is a constrained solve (``M*`` or ``Mc^{-1}``); then
+    ``solve(D^T) = X[:, dofs] D[:, dofs]^T`` for any gap rows ``D``, so when
+    rotation or sliding changes ``D`` but not the DOFs it touches, the condensed
+    operators are rebuilt by products, without a single new solve.
+    """
+
+    def __init__(self, solve, n):
+        self.solve, self.n = solve, n
+        self.slot = -np.ones(n, dtype=np.int64)
+        self.X = np.zeros((n, 0))
+        self.solves = 0
+
+    def apply(self, D):
+        """``solve(D^T)``, (n, m)."""
+        D = D.tocsr()
+        dofs = np.unique(D.indices)          # the columns D touches
+        missing = dofs[self.slot[dofs] < 0]
+        if missing.size:
+            E = np.zeros((self.n, missing.size))
+            E[missing, np.arange(missing.size)] = 1.0
+            self.slot[missing] = self.X.shape[1] + np.arange(missing.size)
+            self.X = np.hstack([self.X, self.solve(E)])
+            self.solves += missing.size
+        return np.asarray((D[:, dofs] @ self.X[:, self.slot[dofs]].T).T)
+
+
 class Operators:
     """Condensed contact operators for one ``(D, D_G)``, reused while they hold.
 
@@ -67,7 +96,7 @@ class Operators:
     def __init__(self, stepper, D, DG):
         te, sysm = stepper.te, stepper.system
         self.stepper, self.D, self.DG = stepper, D, DG
-        self.W = stepper.kss.solve(D.T.toarray())
+        self.W = stepper.kmob.apply(D)
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
         Q11 = -0.5 * te.dt**2 * self.A0 - D @ self.W
@@ -77,7 +106,7 @@ class Operators:
     @property
     def Y(self):
         if self._Y is None:
-            self._Y = self.stepper.mss.solve(self.D.T.toarray())
+            self._Y = self.stepper.mmob.apply(self.D)
             self.C = _sym(self.A0 + self.D @ self._Y)
         return self._Y
 
@@ -115,6 +144,8 @@ class Stepper:
         self.Kstar = te.kstar(system.K, system.M)
         self.kss = ConstrainedSolver(self.Kstar, system.M1T)
         self.mss = ConstrainedSolver(system.M, system.M1T)
+        self.kmob = Mobility(self.kss.solve, system.n_dofs)
+        self.mmob = Mobility(self.mss.solve, system.n_dofs)
         self._ops = None
         self.operator_builds = 0
 
@@ -172,8 +203,8 @@ class Stepper:
         keep = np.ones(m, dtype=bool)          # points still allowed an impulse
         S = np.zeros(m)
         for it in range(4 * m + 4):
-            P, w = self._solve_P(ops, G3p, rows, S, report, solver)
-            now = (P > 0.0) | (np.abs(w) <= 1e-12 * np.abs(w).max(initial=0.0))
+            P, w, q = self._solve_P(ops, G3p, rows, S, report, solver)
+            now = (P > 0.0) | (np.abs(w) <= 1e-12 * np.abs(q).max(initial=0.0))
             if not self.jumps or np.array_equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
@@ -192,8 +223,9 @@ class Stepper:
         S_full = np.zeros(G3p.size)
         S_full[rows] = S
         shift = ops.q12(S_full)[rows] if S.any() else 0.0
-        sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], -(G3p[rows] + shift), report, solver)
-        return sol.z, sol.w
+        q = -(G3p[rows] + shift)
+        sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], q, report, solver)
+        return sol.z, sol.w, q
 
     def _solve_S(self, ops, r, rows, closed, report, solver):
         S = np.zeros(rows.size)
