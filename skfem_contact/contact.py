@@ -123,11 +123,23 @@ class Rows:
         return self.G0.size
 
 
-def _placed(body, pose, vertices):
-    """Global positions and global lever arms of ``vertices`` at ``pose = (X, theta)``."""
+def _placed(body, pose, vertices, v=None):
+    """Global positions and lever arms of ``vertices`` at ``pose = (X, theta)``.
+
+    ``v`` (2, n_vertices), the deformation in the body frame, places the deformed
+    vertices; without it the undeformed surface is placed rigidly.
+    """
     X, theta = pose
-    lever = rotation_matrix(theta) @ body.r0[:, vertices]
+    r = body.r0[:, vertices] if v is None else body.r0[:, vertices] + v[:, vertices]
+    lever = rotation_matrix(theta) @ r
     return X[:, None] + lever, lever
+
+
+def _segment_normals(A, B, reference):
+    """Unit normals of segments ``A -> B``, oriented like ``reference`` (outward)."""
+    t = B - A
+    n = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
+    return np.where(np.sum(n * reference, axis=0) < 0.0, -n, n)
 
 
 def _closest_segments(P, A, B, seg_normals, check_normals, tol):
@@ -151,15 +163,19 @@ def _closest_segments(P, A, B, seg_normals, check_normals, tol):
     return np.where(ok, choice, -1), xi[rows, choice], gap[rows, choice]
 
 
-def elastic_rows(contact, pose_a, pose_b, tol=1e-9):
-    """Rows of a contact between two elastic bodies at the given poses."""
+def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9):
+    """Rows of a contact between two elastic bodies at the given poses.
+
+    With the deformations ``v_a``, ``v_b`` the closest points, normals and
+    levers are those of the deformed surfaces, and ``G0`` is their gap.
+    """
     a, b = contact.a, contact.b
-    P, lever_a = _placed(a, pose_a, contact.check_vertices)
+    P, lever_a = _placed(a, pose_a, contact.check_vertices, v_a)
     Xb, theta_b = pose_b
     Rb = rotation_matrix(theta_b)
-    A, _ = _placed(b, pose_b, contact.segments[0])
-    B, _ = _placed(b, pose_b, contact.segments[1])
-    seg_n = Rb @ contact.segment_normals
+    A, _ = _placed(b, pose_b, contact.segments[0], v_b)
+    B, _ = _placed(b, pose_b, contact.segments[1], v_b)
+    seg_n = _segment_normals(A, B, Rb @ contact.segment_normals)
     chk_n = rotation_matrix(pose_a[1]) @ contact.check_normals
     seg, xi, gap = _closest_segments(P, A, B, seg_n, chk_n, tol)
     keep = np.nonzero(seg >= 0)[0]

@@ -51,11 +51,15 @@ class ImplicitSurface:
             raise ValueError("grad: the gradient of g must be finite and nonzero at check points")
         return np.asarray(self.g(xs), dtype=float) / norm, -(grad / norm)
 
-    def rows(self, contact, pose_a, t=0.0):
-        """Gap rows of the check points of ``contact`` against this obstacle."""
+    def rows(self, contact, pose_a, t=0.0, v=None):
+        """Gap rows of the check points of ``contact`` against this obstacle.
+
+        ``v`` (2, n_vertices), the body-frame deformation, places the deformed
+        check points; ``G0`` is then their gap.
+        """
         from .contact import rotation_matrix
         body = contact.a
-        x, lever = _placed(body, pose_a, contact.check_vertices)
+        x, lever = _placed(body, pose_a, contact.check_vertices, v)
         G0, n = self._at(x, t)
         m = G0.size
         n_body = n.T @ rotation_matrix(pose_a[1])

@@ -157,7 +157,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp", to
     X = np.array([b.com for b in scene.bodies])
     state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
                   theta=np.zeros(len(scene.bodies)))
-    geom = linearize(system, state.X, state.theta, state.t)
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V)
     _check_overlap(scene, geom)
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps,
                       solver_options=solver_options)
@@ -188,7 +188,7 @@ def evolve(stepper, state, geom, search="broad"):
             raise SimulationError(f"step {state.step + 1} (t = {state.t:.6g} s -> "
                                   f"{state.t + stepper.te.dt:.6g} s) failed: {err}") from err
         geom = linearize(stepper.system, state.X, state.theta, state.t,
-                         reach=_reach(stepper, state) if search == "broad" else None)
+                         reach=_reach(stepper, state) if search == "broad" else None, V=state.V)
         yield state, report, geom
 
 
@@ -287,7 +287,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
     if resume and checkpoint is not None and os.path.exists(checkpoint):
         payload = ckpt.read(checkpoint, fp)
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
-        geom = linearize(stepper.system, state.X, state.theta, state.t)
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
     else:
         rec.add(state, None, geom, len(scene.contacts))
     bar = _Progress(n, progress)

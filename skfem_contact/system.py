@@ -215,14 +215,34 @@ def _far_apart(c, scene, X, theta, t, reach):
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
 
 
-def linearize(system, X, theta, t=0.0, reach=None):
+def vertex_deformation(system, V):
+    """Per body, (2, n_vertices) deformation in its own frame (zeros where fixed)."""
+    out = []
+    for i, b in enumerate(system.bodies):
+        full = np.zeros(b.basis.N)
+        full[b.free_dofs] = V[system.vslice(i)]
+        out.append(full[b.node_dofs])
+    return out
+
+
+def linearize(system, X, theta, t=0.0, reach=None, V=None):
     """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``.
 
     With ``reach`` (per contact, m) a broad phase leaves out the contacts
     whose check points are all farther than that from their target.
+
+    Between two elastic bodies the undeformed surfaces are placed rigidly, as
+    in the paper, which keeps each force pair on one line (angular momentum).
+    Against a rigid obstacle, given the deformation ``V``, the deformed check
+    points are placed instead and ``G0 = G(V) - D V``, so that ``D V + G0`` is
+    the true gap at ``t_i``: the two differ at second order in the deformation,
+    but with undeformed levers the rotation column of ``D_G`` misses
+    ``omega x R v`` and an obstacle does work on a spinning body (+4.8 % energy
+    in a soft spinning bar hitting a wall).
     """
     from .contact import elastic_rows
     scene = system.scene
+    v = vertex_deformation(system, V) if V is not None else [None] * len(system.bodies)
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
@@ -232,8 +252,10 @@ def linearize(system, X, theta, t=0.0, reach=None):
             ib = scene.index(c.b)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]))
         else:
-            rows = c.b.rows(c, (X[ia], theta[ia]), t)
+            rows = c.b.rows(c, (X[ia], theta[ia]), t, v[ia])
         D, DG = system.gap_matrices(rows)
+        if V is not None and not c.elastic_target:
+            rows.G0 = rows.G0 - D @ V
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
