@@ -2,14 +2,14 @@
 
 Functions
 ---------
-save, load
+save, load, csv_columns
     The histories of a :class:`~skfem_contact.Result` as NPZ (exact round trip)
     with a CSV of the scalar series beside it.
 deformation
     Rigid placement and deformation of a body at a field snapshot.
 nodal_stress
     Small-strain stress of the deformation, projected to the vertices.
-contact_pressure
+tributary_areas, contact_pressure
     Nodal contact force over the tributary area at the check vertices.
 export_vtk
     One VTU per body per snapshot and a ``.pvd`` collection for ParaView.
@@ -30,8 +30,8 @@ from skfem import (Basis, BilinearForm, ElementQuad1, ElementTriP1, LinearForm, 
 
 from .contact import rotation_matrix
 
-__all__ = ["save", "load", "deformation", "nodal_stress", "contact_pressure", "export_vtk",
-           "export_xdmf"]
+__all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
+           "contact_pressure", "export_vtk", "export_xdmf"]
 
 FORMAT = 1
 _ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
@@ -227,8 +227,8 @@ def _need_fields(result, what):
     return result.fields
 
 
-def _snapshot(result, k):
-    fields = _need_fields(result, "this")
+def _snapshot(result, k, what="this"):
+    fields = _need_fields(result, what)
     if not (isinstance(k, (int, np.integer)) and -len(fields) <= k < len(fields)):
         raise ValueError(f"k must be a snapshot index in [0, {len(fields)}), got {k!r}")
     return fields[k]
@@ -272,7 +272,7 @@ def deformation(result, k, i):
     (1.0, True)
     """
     scene = _need_scene(result, "deformation")
-    snap = _snapshot(result, k)
+    snap = _snapshot(result, k, "deformation")
     body, labels = scene.bodies[i], _labels(result, i)
     theta = float(result.rotation[snap["step"], i])
     X = body.com.copy()
@@ -375,24 +375,81 @@ def nodal_stress(result, k, i, projector=None):
     return out
 
 
-def tributary_areas(contact):
+def _facet_shares(body, ends):
+    """``int phi dA`` of each end of each facet (2, n_facets), reference geometry, m^2."""
+    p = body.mesh.p
+    L = np.linalg.norm(p[:, ends[1]] - p[:, ends[0]], axis=0)
+    if body.model != "axisymmetric":
+        return np.vstack([body.thickness * L / 2] * 2)
+    r0, r1 = p[0, ends[0]], p[0, ends[1]]
+    return np.vstack([2 * np.pi * L * (2 * r0 + r1) / 6, 2 * np.pi * L * (2 * r1 + r0) / 6])
+
+
+def _patch_facets(body, facets, ends, loaded):
+    """(2, n_facets) mask: which facet ends belong to the contact patch of the ``loaded`` vertices.
+
+    A facet with both ends loaded is in the patch. A loaded vertex also takes
+    its other facets that continue the patch smoothly (normals within 45
+    degrees of the patch's), so the patch edge of a curved surface keeps its
+    full share while a corner does not take the side it is not pressed on;
+    a loaded vertex with no patch facet (a point contact) takes all its facets.
+    """
+    from .contact import outward_normals
+    n = outward_normals(body.mesh, facets)
+    both = loaded[ends[0]] & loaded[ends[1]]
+    patch_n = np.zeros((2, body.mesh.p.shape[1]))
+    for e in range(2):
+        np.add.at(patch_n, (slice(None), ends[e, both]), n[:, both])
+    has_patch = np.linalg.norm(patch_n, axis=0) > 0
+    unit = patch_n / np.maximum(np.linalg.norm(patch_n, axis=0), 1e-300)
+    take = np.zeros(ends.shape, dtype=bool)
+    for e in range(2):
+        j = ends[e]
+        smooth = np.sum(n * unit[:, j], axis=0) > np.cos(np.pi / 4)
+        take[e] = loaded[j] & (both | ~has_patch[j] | smooth)
+    return take
+
+
+def tributary_areas(contact, loaded=None):
     """Per check vertex of ``contact``, the area its nodal force acts on, m^2.
 
-    ``int phi_j dA`` over the contact facets of body ``a`` (reference geometry):
-    half of each adjacent facet's length times the thickness, or for an
-    axisymmetric body ``2 pi L (2 r_j + r_other) / 6`` per adjacent facet.
+    ``int phi_j dA`` over the contact facets of body ``a`` next to vertex ``j``
+    (reference geometry): half of each facet's length times the thickness, or
+    for an axisymmetric body ``2 pi L (2 r_j + r_other) / 6`` per facet.
+
+    Parameters
+    ----------
+    contact : Contact
+    loaded : (n_check,) bool, optional
+        Which check vertices carry force. Given, only the facets of the contact
+        patch count (see ``_patch_facets``): a bar's end pressed on a wall
+        gets the area of its end face, not of the sides that meet it there.
+
+    Returns
+    -------
+    (n_check,) ndarray
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.meshes import bar
+    >>> body = sc.ElasticBody(bar(1.0, 0.5, 2, 1), sc.Material(E=1.0, nu=0.0, rho=1.0),
+    ...                       thickness=2.0)
+    >>> c = sc.Contact(body, sc.RigidPlane(point=(1.0, 0.0), normal=(-1.0, 0.0)))
+    >>> right = body.mesh.p[0, c.check_vertices] == 1.0     # the end pressed on the wall
+    >>> float(tributary_areas(c).sum()), tributary_areas(c, right)[right].tolist()
+    (6.0, [0.5, 0.5])
     """
     body = contact.a
     ends = body.mesh.facets[:, contact.facets_a]
-    p = body.mesh.p
-    L = np.linalg.norm(p[:, ends[1]] - p[:, ends[0]], axis=0)
-    area = np.zeros(p.shape[1])
-    for me, other in ((0, 1), (1, 0)):
-        if body.model == "axisymmetric":
-            share = 2 * np.pi * L * (2 * p[0, ends[me]] + p[0, ends[other]]) / 6
-        else:
-            share = body.thickness * L / 2
-        np.add.at(area, ends[me], share)
+    shares = _facet_shares(body, ends)
+    if loaded is not None:
+        mask = np.zeros(body.mesh.p.shape[1], dtype=bool)
+        mask[contact.check_vertices[np.asarray(loaded, dtype=bool)]] = True
+        shares = shares * _patch_facets(body, contact.facets_a, ends, mask)
+    area = np.zeros(body.mesh.p.shape[1])
+    for e in range(2):
+        np.add.at(area, ends[e], shares[e])
     return area[contact.check_vertices]
 
 
@@ -400,9 +457,9 @@ def contact_pressure(result, k, i):
     """Contact pressure at the check vertices of body ``i`` at snapshot ``k``, Pa.
 
     The nodal contact force ``P`` of every contact whose check points lie on
-    body ``i``, divided by the vertex's tributary area (:func:`tributary_areas`);
-    zero at every other vertex. ``P`` is the W-weighted force of the step that
-    ends at the snapshot.
+    body ``i``, divided by the vertex's tributary area on the contact patch
+    (:func:`tributary_areas` with the loaded vertices); zero at every other
+    vertex. ``P`` is the W-weighted force of the step that ends at the snapshot.
 
     Returns
     -------
@@ -417,16 +474,19 @@ def contact_pressure(result, k, i):
     >>> round(float(p.max()) / 1e5, 1)
     2.0
     """
-    scene = _need_scene(result, "contact pressure")
-    snap = _snapshot(result, k)
+    scene = _need_scene(result, "contact_pressure")
+    snap = _snapshot(result, k, "contact_pressure")
     body = scene.bodies[i]
     pressure = np.zeros(body.mesh.p.shape[1])
     for c, rows in zip(scene.contacts, snap["contact"]):
         if c.a is not body or len(rows["vertices"]) == 0:
             continue
-        area = dict(zip(c.check_vertices.tolist(), tributary_areas(c)))
-        verts = np.asarray(rows["vertices"], dtype=np.int64)
-        np.add.at(pressure, verts, np.asarray(rows["P"]) / np.array([area[v] for v in verts]))
+        force = np.zeros(body.mesh.p.shape[1])
+        np.add.at(force, np.asarray(rows["vertices"], dtype=np.int64), np.asarray(rows["P"]))
+        f = force[c.check_vertices]
+        area = tributary_areas(c, loaded=f > 0.0)
+        on = f > 0.0
+        pressure[c.check_vertices[on]] += f[on] / area[on]
     return pressure
 
 
@@ -506,6 +566,8 @@ def export_vtk(result, folder, basename="run"):
     ValueError
         Without snapshots, without a scene (a loaded result), or if ``folder``
         is an existing file.
+    ImportError
+        If meshio is missing (``pip install meshio``).
 
     Examples
     --------
@@ -516,12 +578,12 @@ def export_vtk(result, folder, basename="run"):
     >>> export_vtk(res, tempfile.mkdtemp()).name
     'run.pvd'
     """
-    meshio = _meshio()
     scene = _need_scene(result, "export_vtk")
     fields = _need_fields(result, "export_vtk")
     if not isinstance(basename, str) or not basename or "/" in basename:
         raise ValueError(f"basename must be a non-empty file name prefix, got {basename!r}")
     folder = _folder(folder)
+    meshio = _meshio()
     width = len(str(len(fields) - 1))
     entries = []
     for i, body in enumerate(scene.bodies):
@@ -580,16 +642,16 @@ def export_xdmf(result, path):
     >>> export_xdmf(res, pathlib.Path(tempfile.mkdtemp()) / "bars.xdmf").suffix  # doctest: +SKIP
     '.xdmf'
     """
-    try:
-        import h5py  # noqa: F401  (meshio's XDMF writer imports it itself, late)
-    except ImportError as err:
-        raise ImportError("export_xdmf needs h5py: pip install skfem-contact[xdmf]") from err
-    meshio = _meshio()
     scene = _need_scene(result, "export_xdmf")
     fields = _need_fields(result, "export_xdmf")
     path = Path(path)
     if path.suffix != ".xdmf" or not path.parent.is_dir():
         raise ValueError(f"path must end in .xdmf and sit in an existing folder, got {str(path)!r}")
+    try:
+        import h5py  # noqa: F401  (meshio's XDMF writer imports it itself, late)
+    except ImportError as err:
+        raise ImportError("export_xdmf needs h5py: pip install skfem-contact[xdmf]") from err
+    meshio = _meshio()
     points, cells, offsets = _merged(scene)
     body_id = np.repeat(np.arange(len(scene.bodies)), np.diff(offsets)).astype(float)
     projectors = [_Projector(b) for b in scene.bodies]

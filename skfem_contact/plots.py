@@ -168,7 +168,8 @@ def _closeness(gaps):
 def plot_gaps(result, contact=0, ax=None, time_unit=1.0):
     """Gap of every check point of a contact against time (one line each).
 
-    Lines are coloured by the initial gap (dark: closest to contact); the dashed line is ``G = 0``. See :func:`check_point_gaps`.
+    Lines are coloured by the initial gap (dark: closest to contact); the
+    dashed line is ``G = 0``. See :func:`check_point_gaps`.
 
     Parameters
     ----------
@@ -383,7 +384,7 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     3
     """
     _need_scene(result, "plot_snapshot")
-    snap = _snapshot(result, k)
+    snap = _snapshot(result, k, "plot_snapshot")
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"scale must be a finite number > 0, got {scale!r}")
     ax = _axes(ax)
