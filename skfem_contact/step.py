@@ -209,10 +209,10 @@ class Stepper:
                 report.closed_set_iterations += it + 1
                 return P, S
             key = (now & keep).tobytes()
-            if key in seen:                    # a cycle: drop impulses that reopen gaps
-                reopened = closed & ~now
-                keep &= ~(reopened if reopened.any() else closed)
-                report.jumps_dropped += int(np.count_nonzero(reopened if reopened.any() else closed))
+            if key in seen:                    # a cycle: the flipping points lose their impulse
+                flip = (now & keep) ^ closed
+                keep &= ~flip
+                report.jumps_dropped += int(np.count_nonzero(flip))
                 seen.clear()
             seen.add(key)
             closed = now & keep

@@ -117,6 +117,8 @@ def solve_qp_lcp(M, q, solver, tol=1e-8, options=None):
     x, found, iters, note = _call_backend(Ms, qs, solver, options)
     first = float("nan")
     if x is not None:
+        # z >= 0 is the QP's bound: clip round-off below it (OSQP returns -4e-12)
+        x = np.maximum(x, 0.0)
         sol = make_solution(M, q, x * zs, tol, solver, iterations=iters)
         first = sol.residual
         if found and not sol.found:
@@ -124,7 +126,7 @@ def solve_qp_lcp(M, q, solver, tol=1e-8, options=None):
         # Always polish: the residual is relative to max|q|, so far-open rows with
         # large gaps can hide a 1e-4 error in a small force that the exact
         # active-set solve removes.
-        polished = make_solution(M, q, _active_set_polish(Ms, qs, x) * zs, tol,
+        polished = make_solution(M, q, np.maximum(_active_set_polish(Ms, qs, x), 0.0) * zs, tol,
                                  solver, iterations=iters, polished=True)
         if polished.residual <= sol.residual:
             sol = polished

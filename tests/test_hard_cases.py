@@ -1,0 +1,548 @@
+"""Hard scenes: every case checks the same invariants of a run.
+
+* nothing is NaN or inf;
+* the largest penetration is bounded relative to the element size ``h`` at the
+  contact: ``PEN_EXACT = 1e-9 h`` where the linearised gap is exact (translation
+  only, straight targets), plus ``ROT v_max dt`` (``rot=ROT``) where rotation,
+  sliding over the target's nodes or convex corners make the gap of ``t_i``
+  legitimately miss O(dt) of the motion (``v_max``: the fastest COM speed plus
+  spin x size over the run; observed at most 5e-3 v_max dt, corner on a node);
+* the total energy (kinetic + strain + potential of the constant loads) never
+  rises above its initial value by more than 0.1% of a natural energy of the
+  scene (``E0`` itself when it is not ~0);
+* QP and Lemke agree on every step (``res.crosscheck <= 1e-6``);
+* every step's complementarity residual is ``<= 1e-8``.
+
+Ten of these cases first failed with "the closed set did not settle": a late
+closing point's impulse reopened its own gap and the cycle guard dropped the
+wrong impulses. They are kept as regressions of that fix.
+"""
+import dataclasses
+
+import numpy as np
+import pytest
+import skfem
+
+import skfem_contact as sc
+from skfem_contact import meshes, paper
+from skfem_contact.meshes import bar
+
+PEN_EXACT = 1e-9          # x h: round-off only (observed <= 2e-14 h)
+ROT = 2e-2                # x v_max dt: rotation / sliding / corners (observed <= 5e-3)
+ENERGY_RISE = 1e-3        # x natural energy
+CROSSCHECK = 1e-6
+RESIDUAL = 1e-8
+
+
+P = paper.BARS
+STEEL = sc.Material(E=P["E"], nu=0.0, rho=P["rho"])
+BAR_KW = dict(model="plane_stress", thickness=P["thickness"])
+BAR_E0 = 0.5 * P["rho"] * P["L1"] * P["height"] * P["thickness"] * P["v0"] ** 2
+SOFT = sc.Material(E=1e4, nu=0.3, rho=1.0)
+FLOOR = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+G = (0.0, -9.81)
+
+
+# ---------------------------------------------------------------- helpers
+def finite(res):
+    arrays = [res.t, res.force_time, res.contact_force, res.impulse, res.com_position,
+              res.com_velocity, res.rotation, res.angular_velocity, res.penetration,
+              res.residual, res.crosscheck, *res.energy.values()]
+    return all(np.all(np.isfinite(a)) for a in arrays)
+
+
+def motion_dt(res):
+    """``v_max dt``: the largest distance a point travels in one step (COM speed + spin x size)."""
+    sizes = np.array([b.size for b in res.scene.bodies])
+    v = np.linalg.norm(res.com_velocity, axis=2).max() + (np.abs(res.angular_velocity) * sizes).max()
+    return v * res.info["dt"]
+
+
+def check(res, h, pen=None, energy_scale=None, label="", rot=None):
+    """Assert the invariants.
+
+    The penetration bound is ``pen`` (m) if given, else ``PEN_EXACT h``, plus
+    ``rot * v_max dt`` when ``rot`` is given (rotation, sliding, corners).
+    """
+    E = res.energy["total"]
+    scale = abs(E[0]) if energy_scale is None else energy_scale
+    bound = (PEN_EXACT * h if pen is None else pen) + (0.0 if rot is None else rot * motion_dt(res))
+    m = dict(pen_over_h=res.penetration.max() / h, pen_over_vdt=res.penetration.max() / motion_dt(res),
+             energy_rise=(E.max() - E[0]) / scale, crosscheck=res.crosscheck.max(),
+             residual=res.residual.max(), lcp=res.stats["lcp_solves"], steps=res.stats["steps"])
+    print(f"\n[{label}] " + ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
+                                    for k, v in m.items()))
+    assert finite(res), "NaN or inf in the result"
+    assert scale > 0.0
+    assert res.penetration.max() <= bound, (res.penetration.max(), bound)
+    assert E.max() - E[0] <= ENERGY_RISE * scale, m["energy_rise"]
+    assert res.crosscheck.max() <= CROSSCHECK, m["crosscheck"]
+    assert res.residual.max() <= RESIDUAL, m["residual"]
+    return m
+
+
+def run(scene, h, pen=None, energy_scale=None, label="", rot=None, **kw):
+    kw.setdefault("crosscheck", kw.get("solver", "osqp") != "lemke")
+    res = sc.simulate(scene, **kw)
+    check(res, h, pen, energy_scale, label, rot)
+    return res
+
+
+def rotated(mesh, angle, about):
+    """The mesh turned by ``angle`` about ``about`` (boundaries kept)."""
+    c, s = np.cos(angle), np.sin(angle)
+    about = np.asarray(about, float)[:, None]
+    return dataclasses.replace(mesh, doflocs=about + np.array([[c, -s], [s, c]]) @ (mesh.doflocs - about))
+
+
+def lifted(mesh, gap):
+    """The mesh moved up so that its lowest node sits at ``y = gap``."""
+    return mesh.translated((0.0, gap - mesh.p[1].min()))
+
+
+def graded_bar(xs, ys):
+    """A quad mesh on the tensor grid ``xs x ys`` with the boundaries of ``meshes.bar``."""
+    grid = skfem.MeshQuad1.init_tensor(np.asarray(xs, float), np.asarray(ys, float))
+    mesh = skfem.MeshQuad1(grid.p, np.ascontiguousarray(grid.t[[0, 3, 2, 1]]))
+    x0, x1, y0, y1 = xs[0], xs[-1], ys[0], ys[-1]
+    tol = 0.25 * min(np.diff(xs).min(), np.diff(ys).min())
+    return mesh.with_boundaries({"left": lambda x: np.abs(x[0] - x0) < tol,
+                                 "right": lambda x: np.abs(x[0] - x1) < tol,
+                                 "bottom": lambda x: np.abs(x[1] - y0) < tol,
+                                 "top": lambda x: np.abs(x[1] - y1) < tol})
+
+
+def closings(res, contact=0):
+    on = res.contact_force[:, contact] > 0.0
+    return int(np.sum(on[1:] & ~on[:-1]))
+
+
+def assert_same_run(a, b, rtol=1e-6, steps=None, energy_scale=None):
+    """Two runs of one scene (e.g. OSQP and Lemke) agree on the motion and the total forces
+    (per-row forces of redundant constraints need not), over the first ``steps`` steps."""
+    k = slice(0, None if steps is None else steps + 1)
+    size = max(body.size for body in a.scene.bodies)
+    floors = dict(com_position=1e-12 * size, com_velocity=1e-12 * size / a.info["dt"], rotation=1e-12)
+    for name, floor in floors.items():
+        x, y = getattr(a, name)[k], getattr(b, name)[k]
+        err = np.abs(x - y).max()
+        assert err <= rtol * np.abs(x).max() + floor, (name, err)
+    Fa, Fb = a.contact_force[k].sum(axis=1), b.contact_force[k].sum(axis=1)
+    assert np.abs(Fa - Fb).max() <= rtol * np.abs(Fa).max()
+    Ea, Eb = a.energy["total"][k], b.energy["total"][k]
+    assert np.abs(Ea - Eb).max() <= rtol * (np.abs(Ea).max() if energy_scale is None else energy_scale)
+
+
+# ------------------------------------------------------ impact speed and dt
+@pytest.fixture(scope="module")
+def sphere90():
+    """The paper's sphere (its 72-quad mesh) at v0 = 90, 30x the paper's highest 3.0.
+
+    Linear elasticity at this speed flattens the whole lower half (Hertz delta > R):
+    no physics, only numerical stability is tested.
+    """
+    scene = paper.sphere_scene(meshes.half_disk_paper(paper.SPHERE["R"]), 90.0)
+    return scene, scene.bodies[0]
+
+
+def test_sphere_at_30x_the_papers_highest_speed(sphere90):
+    scene, ball = sphere90
+    res = run(scene, ball.h_min, PEN_EXACT * ball.h_min, label="sphere v0=90",
+              dt=paper.SPHERE["dt"], t_end=0.3)
+    assert res.stats["lcp_solves"] > 50
+    assert res.com_velocity[-1, 0, 1] > 0.8 * 90.0            # it bounced off
+
+
+def test_sphere_at_30x_speed_whole_run_with_lemke(sphere90):
+    scene, ball = sphere90
+    kw = dict(dt=paper.SPHERE["dt"], t_end=0.3)
+    qp = sc.simulate(scene, crosscheck=False, **kw)
+    lk = run(scene, ball.h_min, PEN_EXACT * ball.h_min, label="sphere v0=90 lemke",
+             solver="lemke", **kw)
+    assert set(lk.solver) <= {"lemke", ""}
+    assert_same_run(qp, lk)
+
+
+@pytest.mark.parametrize("dt,t_end", [(2e-8, 5e-5), (4e-5, 4e-4)], ids=["dt/100", "dt*20"])
+def test_bars_at_extreme_steps(dt, t_end):
+    """The paper's bars (4 + 8 quads, paper dt = 2e-6 s) at 1/100 and 20x its step."""
+    h = P["L1"] / 4
+    res = run(paper.bar_scene(4), h, PEN_EXACT * h, BAR_E0, label=f"bars dt={dt}", dt=dt, t_end=t_end)
+    assert res.stats["lcp_solves"] >= 1
+    m = np.array([b.mass_total for b in paper.bar_scene(4).bodies])
+    p = (m[None, :, None] * res.com_velocity).sum(axis=1)[:, 0]
+    assert np.abs(p - m[0] * P["v0"]).max() <= 1e-9 * m[0] * P["v0"]
+
+
+def _graded_bars():
+    """Bar 1 (8 coarse quads) and bar 2 (15) with 8x finer quads within one coarse element of contact."""
+    hc = P["L1"] / 8
+    x1 = np.r_[np.linspace(0.0, P["L1"] - hc, 8), np.linspace(P["L1"] - hc, P["L1"], 9)[1:]]
+    x2 = np.r_[np.linspace(P["L1"], P["L1"] + hc, 9), np.linspace(P["L1"] + hc, P["L1"] + P["L2"], 16)[1:]]
+    ys = [0.0, P["height"]]
+    b1 = sc.ElasticBody(graded_bar(x1, ys), STEEL, velocity=(P["v0"], 0.0), **BAR_KW)
+    b2 = sc.ElasticBody(graded_bar(x2, ys), STEEL, **BAR_KW)
+    return sc.Scene([b1, b2], [sc.Contact(b1, b2, "right", "left")]), hc, hc / 8
+
+
+@pytest.mark.parametrize("fine_cfl", [
+    8.0, 1.0], ids=["cfl-coarse", "cfl-fine"])
+def test_mesh_refined_8x_at_the_contact(fine_cfl):
+    """At CFL 1 on the fine elements this once broke at 38 us, in the zero-gap interval."""
+    scene, hc, hf = _graded_bars()
+    dt = fine_cfl * hf / STEEL.wave_speed
+    res = run(scene, hf, PEN_EXACT * hf, BAR_E0, label=f"graded cfl_fine={fine_cfl}",
+              dt=dt, t_end=1e-4)
+    F = res.contact_force[:, 0]
+    plateau = F[(res.force_time > 6e-6) & (res.force_time < 25e-6)].mean()
+    assert plateau == pytest.approx(paper.bar_reference()[0], rel=0.02)
+
+
+# -------------------------------------------------------------- contrast
+def _pair(mat_a, mat_b, v=0.01, offset=0.0):
+    a = sc.ElasticBody(bar(1.0, 1.0, 2, 2), mat_a, velocity=(v, 0.0))
+    b = sc.ElasticBody(bar(1.0, 1.0, 2, 2, origin=(1.0, offset)), mat_b)
+    return sc.Scene([a, b], [sc.Contact(a, b, "right", "left")]), 0.5 * a.mass_total * v * v
+
+
+CONTRAST = {  # (E_a, rho_a, E_b, rho_b), dt from the slower / faster body's transit
+    "soft->stiff": ((1.0, 1.0, 1e6, 1.0), "slow"),
+    "stiff->soft": ((1e6, 1.0, 1.0, 1.0), "slow"),
+    "heavy->light": ((1.0, 1e6, 1.0, 1.0), "fast"),
+    "light->heavy": ((1.0, 1.0, 1.0, 1e6), "fast"),
+}
+
+
+@pytest.mark.parametrize("offset", [0.0, 0.5], ids=["aligned", "off-centre"])
+@pytest.mark.parametrize("case", [
+    "soft->stiff", "stiff->soft",
+    "heavy->light", "light->heavy"])
+def test_contrast(case, offset):
+    """E or rho differing by 1e6; the run covers two transits of the slow body (or 400 steps)."""
+    (Ea, ra, Eb, rb), which = CONTRAST[case]
+    scene, E0 = _pair(sc.Material(Ea, 0.3, ra), sc.Material(Eb, 0.3, rb), offset=offset)
+    c = np.sqrt([Ea / ra, Eb / rb])
+    T = 4.0 / (c.min() if which == "slow" else c.max())
+    h = 0.5
+    res = run(scene, h, None, E0, label=f"{case} offset={offset}", rot=ROT if offset else None,
+              dt=T / 200, t_end=2 * T)
+    assert res.stats["lcp_solves"] > 0
+
+
+# ------------------------------------------- many contacts closing at once
+@pytest.mark.parametrize("n,ny,vx", [(2, 2, 0.0), (8, 2, 0.3), (16, 4, 0.3)])
+def test_flat_block_lands_flat_on_a_plane(n, ny, vx):
+    """All n + 1 bottom nodes close in the same step; with vx the frame may rotate."""
+    blk = sc.ElasticBody(bar(1.0, 0.25, n, ny, origin=(0.0, 0.01)), SOFT, velocity=(vx, -1.0))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")])
+    h = 1.0 / n
+    res = run(scene, h, PEN_EXACT * h, label=f"flat {n}x{ny} vx={vx}", dt=1e-3, t_end=0.2)
+    assert res.com_velocity[-1, 0, 1] > 0.5                    # bounced
+    assert np.abs(res.rotation).max() <= 1e-12                 # no torque from a flat landing
+
+
+def test_flat_block_whole_run_with_lemke():
+    blk = sc.ElasticBody(bar(1.0, 0.25, 8, 2, origin=(0.0, 0.01)), SOFT, velocity=(0.3, -1.0))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")])
+    qp = sc.simulate(scene, dt=1e-3, t_end=0.2)
+    lk = run(scene, 1 / 8, PEN_EXACT / 8, label="flat lemke", dt=1e-3, t_end=0.2, solver="lemke")
+    assert_same_run(qp, lk)
+
+
+@pytest.mark.parametrize("n,shift", [(2, 0.0), (4, 0.0), (2, 0.185), (4, 0.092)])
+def test_block_lands_flat_on_a_free_block(n, shift):
+    """Node-on-node (shift 0) or between nodes (shift: off-centre, rotation)."""
+    top = sc.ElasticBody(bar(1.0, 0.25, n, 2, origin=(shift, 0.26)), SOFT, velocity=(0.0, -1.0))
+    bot = sc.ElasticBody(bar(1.5, 0.25, n + 2, 2, origin=(-0.25, 0.0)), SOFT)
+    scene = sc.Scene([top, bot], [sc.Contact(top, bot, "bottom", "top")])
+    h, dt = 0.5 / n, 1e-3
+    res = run(scene, h, None, 0.5 * top.mass_total, label=f"block on block n={n} shift={shift}",
+              rot=ROT if shift else None, dt=dt, t_end=0.2)
+    assert res.stats["lcp_solves"] > 0
+
+
+@pytest.mark.parametrize("n,shift", [(2, 0.0), (4, 0.0), (2, 0.1)])
+def test_two_pass_contact_redundant_constraints(n, shift):
+    """Contacts a->b and b->a: coincident nodes give duplicated rows (degenerate LCP).
+
+    Before bc6064a (closed set from G3 = 0) n = 4 failed: the P-LCP's active set is not
+    unique on duplicated rows (Lemke: a vertex with z = w = 0 on one copy, OSQP: a split),
+    the closed set followed round-off and QP and Lemke impulses differed (crosscheck 1.25,
+    whole-run energy 7%).
+    """
+    top = sc.ElasticBody(bar(0.5, 0.25, n, 2, origin=(shift, 0.25)), SOFT, velocity=(0.0, -1.0))
+    bot = sc.ElasticBody(bar(0.5, 0.25, n, 2), SOFT, supports={"bottom": "xy"})
+    scene = sc.Scene([top, bot], [sc.Contact(top, bot, "bottom", "top"),
+                                  sc.Contact(bot, top, "top", "bottom")])
+    h, dt = 0.5 / n, 1e-3
+    E0, rot = 0.5 * top.mass_total, ROT if shift else None
+    qp = run(scene, h, None, E0, label=f"two-pass n={n} shift={shift}", rot=rot, dt=dt, t_end=0.1)
+    lk = run(scene, h, None, E0, label=f"two-pass n={n} lemke", rot=rot, dt=dt, t_end=0.1,
+             solver="lemke")
+    assert_same_run(qp, lk)
+
+
+# ---------------------------------------------- contacts that keep changing
+@pytest.mark.parametrize("n", [2, 4])
+def test_grazing_block_slides_along_a_plane(n):
+    """Tangential speed 2, normal speed 1e-3: a grazing touch, then the block leaves."""
+    blk = sc.ElasticBody(bar(0.2, 0.1, n, 2), SOFT, velocity=(2.0, -1e-3))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")])
+    h = 0.2 / n
+    run(scene, h, PEN_EXACT * h, 0.5 * blk.mass_total * 4.0, label=f"graze plane n={n}",
+        dt=1e-3, t_end=0.5)
+
+
+def test_block_slides_along_a_plane_under_gravity():
+    blk = sc.ElasticBody(bar(0.2, 0.1, 2, 2), SOFT, velocity=(2.0, 0.0))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")], gravity=G)
+    res = run(scene, 0.1, PEN_EXACT * 0.1, 0.5 * blk.mass_total * 4.0, label="slide plane gravity",
+              dt=1e-3, t_end=0.5)
+    assert res.stats["lcp_solves"] == res.stats["steps"]
+    assert res.com_velocity[-1, 0, 0] == pytest.approx(2.0, rel=1e-9)     # frictionless
+
+
+@pytest.mark.parametrize("gravity", [None, G], ids=["graze", "gravity"])
+def test_block_slides_along_another_body(gravity):
+    """Check points cross the target's (deforming) nodes every ~100 steps."""
+    n = 3 if gravity is None else 2
+    top = sc.ElasticBody(bar(0.2, 0.1, n, 2, origin=(0.0, 0.1)), SOFT,
+                         velocity=(1.0, -1e-3 if gravity is None else 0.0))
+    bot = sc.ElasticBody(bar(1.5, 0.1, 13, 1, origin=(-0.05, 0.0)), SOFT, supports={"bottom": "xy"})
+    scene = sc.Scene([top, bot], [sc.Contact(top, bot, "bottom", "top")], gravity=gravity)
+    dt = 1e-3
+    # crossing a kink of the deformed target costs O(v dt x kink)
+    res = run(scene, 0.2 / n / 2, None, 0.5 * top.mass_total, label=f"slide body gravity={gravity}",
+              rot=ROT, dt=dt, t_end=1.0)
+    assert res.com_position[-1, 0, 0] > 0.9 + res.com_position[0, 0, 0]
+
+
+def test_chatter_stiff_block_bouncing_under_gravity():
+    """A small stiff block tossed up 1 cm/s: the contact opens and closes again and again."""
+    mat = sc.Material(E=1e6, nu=0.3, rho=1.0)
+    blk = sc.ElasticBody(bar(0.01, 0.01, 2, 2), mat, velocity=(0.0, 0.01))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")], gravity=G)
+    res = run(scene, 0.005, PEN_EXACT * 0.005, blk.mass_total * 9.81 * 0.01, label="chatter",
+              dt=1e-4, t_end=0.05)
+    assert closings(res) >= 5
+
+
+@pytest.mark.parametrize("n,gap", [(10, 5e-3), (6, 2e-3)])
+def test_vibrating_cantilever_tip_hits_a_wall(n, gap):
+    """A cantilever swinging down onto a plane ``gap`` below it, once per period."""
+    beam = sc.ElasticBody(bar(1.0, 0.1, n, 1), SOFT, supports={"left": "xy"}, velocity=(0.0, -0.1))
+    wall = sc.RigidPlane(point=(0.0, -gap), normal=(0.0, 1.0))
+    scene = sc.Scene([beam], [sc.Contact(beam, wall, surface_a="bottom")])
+    res = run(scene, 1.0 / n, PEN_EXACT / n, label=f"cantilever n={n}", dt=5e-3, t_end=3.0)
+    assert closings(res) >= 5
+
+
+@pytest.mark.parametrize("n1,cfl", [
+    (8, 0.1), (8, 0.5), (16, 0.25)])
+def test_bars_zero_force_zero_gap_interval(n1, cfl):
+    """After 2 L1/c the bars separate with zero gap and zero force: run through it to 3x."""
+    F_exact, T_exact = paper.bar_reference()
+    h = P["L1"] / n1
+    res = run(paper.bar_scene(n1), h, PEN_EXACT * h, BAR_E0, label=f"bars n1={n1} cfl={cfl}",
+              dt=paper.cfl_dt(n1, cfl), t_end=3 * T_exact)
+    assert res.com_velocity[-1, 1, 0] > 0.9 * P["v0"] / 2         # bar 2 carries the momentum on
+
+
+# ----------------------------------------------------------------- long runs
+# 10^4 steps with OSQP (+ Lemke cross-check) cost ~24 s (the QP setup dominates); the long
+# runs use Lemke for all 10^4 steps and check the first 10^3 against OSQP, cross-checked.
+def test_resting_block_for_10k_steps():
+    """A 2x2 block resting on a plane under gravity (exactly touching at t = 0)."""
+    blk = sc.ElasticBody(bar(0.1, 0.1, 2, 2), SOFT, model="plane_strain")
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")], gravity=G)
+    E = blk.mass_total * 9.81 * 0.1
+    res = run(scene, 0.05, None, E, label="rest 1e4 lemke", dt=1e-3, t_end=10.0, solver="lemke")
+    qp = run(scene, 0.05, None, E, label="rest 1e3 osqp", dt=1e-3, t_end=1.0)
+    assert_same_run(qp, res, steps=1000, energy_scale=E)
+    assert res.stats["steps"] == 10_000 and res.stats["lcp_solves"] == 10_000
+    # static sag of the COM: tiny and steady
+    assert abs(res.com_position[-1, 0, 1] - 0.05) <= 1e-4
+
+
+def test_ball_bouncing_for_10k_steps():
+    """The paper-mesh ball dropped 5% of R under gravity: ~40 bounces in 10^4 steps (Lemke)."""
+    R, drop = 1.0, 0.05
+    ball = sc.ElasticBody(meshes.half_disk_paper(R), sc.Material(E=1e5, nu=0.3, rho=1.0),
+                          model="axisymmetric")
+    floor = sc.RigidPlane(point=(0.0, -R - drop), normal=(0.0, 1.0))
+    scene = sc.Scene([ball], [sc.Contact(ball, floor, surface_a="surface")], gravity=G)
+    E = ball.mass_total * 9.81 * drop
+    res = run(scene, ball.h_min, None, E, label="ball 1e4 lemke", dt=1e-3, t_end=10.0, solver="lemke")
+    qp = run(scene, ball.h_min, None, E, label="ball 2e3 osqp", dt=1e-3, t_end=2.0)
+    assert_same_run(qp, res, steps=2000, energy_scale=E)
+    assert closings(res) >= 20
+
+
+# -------------------------------------------------------------- three bars
+@pytest.mark.parametrize("n,cfl", [(4, 1.0), (8, 0.3)])
+def test_three_bars_in_a_row(n, cfl):
+    """Bar 1 hits bars 2 + 3 at rest and exactly touching (n = 8 once cycled at step 99)."""
+    L = P["L1"]
+    bars = [sc.ElasticBody(bar(L, P["height"], n, origin=(i * L, 0.0)), STEEL,
+                           velocity=(P["v0"] if i == 0 else 0.0, 0.0), **BAR_KW) for i in range(3)]
+    scene = sc.Scene(bars, [sc.Contact(bars[0], bars[1], "right", "left"),
+                            sc.Contact(bars[1], bars[2], "right", "left")])
+    c = STEEL.wave_speed
+    h = L / n
+    res = run(scene, h, PEN_EXACT * h, BAR_E0, label=f"three bars n={n}", dt=cfl * h / c,
+              t_end=8 * L / c)
+    assert res.com_velocity[-1, 2, 0] > 0.9 * P["v0"]              # the last bar carries it away
+
+
+# ------------------------------------------------------- awkward geometry
+@pytest.mark.parametrize("dt", [1e-3, 2.5e-4])
+def test_tilted_block_hits_corner_first(dt):
+    m = lifted(rotated(bar(0.1, 0.1, 2, 2), np.pi / 6, (0.05, 0.05)), 1e-3)
+    blk = sc.ElasticBody(m, SOFT, velocity=(0.5, -1.0))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR)])          # every boundary node checks
+    res = run(scene, 0.05, None, 0.5 * blk.mass_total * 1.25, label=f"corner dt={dt}", rot=ROT,
+              dt=dt, t_end=0.2)
+    assert abs(res.angular_velocity[-1, 0]) > 1.0               # the corner impact spins it
+
+
+@pytest.mark.parametrize("dt", [1e-3, 2.5e-4])
+def test_spinning_block_lands_on_a_corner(dt):
+    blk = sc.ElasticBody(bar(0.1, 0.1, 2, 2, origin=(0.0, 0.03)), SOFT, velocity=(0.0, -1.0),
+                         angular_velocity=10.0)
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR)])
+    E0 = 0.5 * blk.mass_total * (1.0 + 100.0 * 0.1**2 / 6)
+    run(scene, 0.05, None, E0, label=f"spinning dt={dt}", rot=ROT, dt=dt, t_end=0.2)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 2.5e-4])
+def test_block_corner_hits_another_blocks_face_node(dt):
+    """A's corner lands exactly on a node of B's top; both contact directions are checked."""
+    A = sc.ElasticBody(lifted(rotated(bar(0.1, 0.1, 2, 2, origin=(0.05, 0.0)), np.pi / 4,
+                                      (0.1, 0.05)), 0.1 + 1e-3), SOFT, velocity=(0.0, -1.0))
+    B = sc.ElasticBody(bar(0.3, 0.1, 6, 2, origin=(-0.05, 0.0)), SOFT)
+    scene = sc.Scene([A, B], [sc.Contact(A, B, None, "top"), sc.Contact(B, A, "top", None)])
+    # a check point facing a convex corner sees one side's half-plane only
+    run(scene, 0.05, None, 0.5 * A.mass_total, label=f"corner on face dt={dt}", rot=ROT,
+        dt=dt, t_end=0.2)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 2.5e-4])
+def test_block_face_lands_on_another_blocks_corner(dt):
+    Bm = rotated(bar(0.1, 0.1, 2, 2), np.pi / 4, (0.05, 0.05))
+    B = sc.ElasticBody(Bm, SOFT)
+    A = sc.ElasticBody(bar(0.2, 0.05, 4, 1, origin=(-0.03, Bm.p[1].max() + 1e-3)), SOFT,
+                       velocity=(0.0, -1.0))
+    scene = sc.Scene([A, B], [sc.Contact(B, A, None, "bottom"), sc.Contact(A, B, "bottom", None)])
+    res = run(scene, 0.025, None, 0.5 * A.mass_total, label=f"face on corner dt={dt}", rot=ROT,
+              dt=dt, t_end=0.2)
+    assert abs(res.angular_velocity[-1, 0]) > 1.0               # off-centre: A tips over
+
+
+@pytest.mark.parametrize("gap", [1e-12, 0.0, -1e-12], ids=["gap", "touching", "overlap"])
+@pytest.mark.parametrize("n1", [4, 16])
+def test_bars_initial_gap_relative_1e_12(gap, n1):
+    """Bar 2 placed 1e-12 L1 away from, exactly at, or 1e-12 L1 into bar 1."""
+    L1 = P["L1"]
+    b1 = sc.ElasticBody(bar(L1, P["height"], n1), STEEL, velocity=(P["v0"], 0.0), **BAR_KW)
+    b2 = sc.ElasticBody(bar(P["L2"], P["height"], 2 * n1, origin=(L1 * (1 + gap), 0.0)), STEEL, **BAR_KW)
+    scene = sc.Scene([b1, b2], [sc.Contact(b1, b2, "right", "left")])
+    h = L1 / n1
+    # a round-off overlap at t = 0 may stay, but must not grow
+    pen = PEN_EXACT * h + max(-gap, 0.0) * L1 * (1 + 1e-6)
+    res = run(scene, h, pen, BAR_E0, label=f"bars gap={gap} n1={n1}", dt=paper.cfl_dt(n1), t_end=1e-4)
+    ref = sc.simulate(paper.bar_scene(n1), dt=paper.cfl_dt(n1), t_end=1e-4)
+    F, Fr = res.contact_force[:, 0], ref.contact_force[:, 0]
+    # 1e-12 L1 = 8e-14 m times the bar stiffness E A / h ~ 2e9 N/m: ~1e-5 of the force
+    assert np.abs(F - Fr).max() <= 1e-4 * Fr.max()
+
+
+@pytest.mark.parametrize("gap", [1e-12, 0.0, -1e-12], ids=["gap", "touching", "overlap"])
+@pytest.mark.parametrize("vy", [0.0, -0.1], ids=["rest", "tap"])
+def test_block_on_plane_initial_gap_relative_1e_12(gap, vy):
+    """A block under gravity starting 1e-12 L above, on, or into the plane; sliding sideways."""
+    L = 0.1
+    blk = sc.ElasticBody(bar(L, L, 2, 2, origin=(0.0, gap * L)), SOFT, velocity=(0.05, vy))
+    scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")], gravity=G)
+    h = L / 2
+    pen = PEN_EXACT * h + max(-gap, 0.0) * L * (1 + 1e-6)
+    run(scene, h, pen, blk.mass_total * 9.81 * L, label=f"block gap={gap} vy={vy}",
+        dt=1e-3, t_end=0.3)
+
+
+# --------------------------------------------------------------------- units
+def _scene_bars(L=1.0, E=1.0):
+    mat = sc.Material(E=P["E"] * E, nu=0.0, rho=P["rho"])
+    kw = dict(model="plane_stress", thickness=P["thickness"] * L)
+    b1 = sc.ElasticBody(bar(P["L1"] * L, P["height"] * L, 8), mat, velocity=(P["v0"] * np.sqrt(E), 0.0), **kw)
+    b2 = sc.ElasticBody(bar(P["L2"] * L, P["height"] * L, 16, origin=(P["L1"] * L, 0.0)), mat, **kw)
+    return sc.Scene([b1, b2], [sc.Contact(b1, b2, "right", "left")])
+
+
+def _scene_blocks(L=1.0, E=1.0):
+    """Off-centre block on a free block: rotation, two frames, between-node contact."""
+    mat = sc.Material(E=1e4 * E, nu=0.3, rho=1.0)
+    v = np.sqrt(E)
+    top = sc.ElasticBody(bar(1.0 * L, 0.25 * L, 2, 2, origin=(0.185 * L, 0.26 * L)), mat,
+                         model="plane_stress", thickness=0.1 * L, velocity=(0.0, -v))
+    bot = sc.ElasticBody(bar(1.5 * L, 0.25 * L, 4, 2, origin=(-0.25 * L, 0.0)), mat,
+                         model="plane_stress", thickness=0.1 * L)
+    return sc.Scene([top, bot], [sc.Contact(top, bot, "bottom", "top")])
+
+
+def _scene_sphere(L=1.0, E=1.0):
+    p = dict(paper.SPHERE, E=paper.SPHERE["E"] * E, R=paper.SPHERE["R"] * L)
+    return paper.sphere_scene(meshes.half_disk_paper(p["R"]), 3.0 * np.sqrt(E), p)
+
+
+UNIT_SCENES = {"bars": (_scene_bars, paper.cfl_dt(8), 1e-4, P["L1"] / 8),
+               "blocks": (_scene_blocks, 1e-3, 0.2, 0.125),
+               "sphere": (_scene_sphere, paper.SPHERE["dt"], 0.2, 0.5)}
+
+
+SCALES = {"1e6": (1e6, 1e-8), "2^20": (2.0**20, 1e-12)}
+
+
+@pytest.mark.parametrize("name,kind,scale", [
+    (name, kind, scale) for name in UNIT_SCENES for kind in ("length", "modulus")
+    for scale in (SCALES if name != "sphere" else ["1e6"])])
+def test_rescaled_units_scale_exactly(name, kind, scale):
+    """Lengths x s (times x s, forces x s^2, energies x s^3) or moduli x s (wave speed and
+    velocities x sqrt(s), times / sqrt(s), forces and energies x s).
+
+    With s = 2^20 every scaled number is exact in binary and the runs must agree to round-off
+    (1e-12). With s = 1e6 the coordinates are rounded differently (1e-16 of a node position
+    far from the origin, against displacements of 1e-7 of it per step): forces differ by up to
+    1.3e-9 (the bars), so the tolerance is 1e-8 rather than 1e-9.
+    """
+    make, dt, t_end, h = UNIT_SCENES[name]
+    s, rtol = SCALES[scale]
+    base_scene = make()
+    base = sc.simulate(base_scene, dt=dt, t_end=t_end, crosscheck=True)
+    if kind == "length":
+        scene, tsc, xsc = make(L=s), s, s
+        fsc = s**2                             # stress x area (thickness, or 2 pi r, scales too)
+    else:
+        scene, tsc, xsc, fsc = make(E=s), 1 / np.sqrt(s), 1.0, s
+    res = sc.simulate(scene, dt=dt * tsc, t_end=t_end * tsc, crosscheck=True)
+    check(base, h, label=f"units {name} base", rot=ROT)
+    check(res, h * xsc, label=f"units {name} {kind}", rot=ROT)
+    assert res.t.shape == base.t.shape
+    assert np.abs(res.t - tsc * base.t).max() <= 1e-12 * tsc * base.t[-1]
+    assert res.stats["lcp_solves"] == base.stats["lcp_solves"]
+    np.testing.assert_array_equal(res.contact_force > 0, base.contact_force > 0)   # same on/off steps
+
+    def same(a, b, floor=0.0):
+        err = np.abs(a - b).max()
+        assert err <= rtol * np.abs(b).max() + floor, err / max(np.abs(b).max(), 1e-300)
+
+    same(res.contact_force, fsc * base.contact_force)
+    # impulses relative to the force scale times dt (round-off impulses of 1e-20 N s exist)
+    same(res.impulse, fsc * tsc * base.impulse, rtol * fsc * np.abs(base.contact_force).max() * dt * tsc)
+    same(res.com_position, xsc * base.com_position)
+    vsc = xsc / tsc
+    same(res.com_velocity, vsc * base.com_velocity)
+    same(res.rotation, base.rotation, 1e-12)
+    # penetrations: exact up to a round-off floor of 1e-12 h
+    same(res.penetration, xsc * base.penetration, 1e-12 * h * xsc)
+    esc = fsc * xsc
+    same(res.energy["total"], esc * base.energy["total"])
