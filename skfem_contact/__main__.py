@@ -135,7 +135,21 @@ def cmd_paper(args):
     return summary
 
 
+def _pin_threads(argv):
+    """Re-run a timing command with ``OMP_NUM_THREADS=1`` if it was not set.
+
+    numpy is imported with the package, before a command could pin BLAS threads;
+    on 2 cores threaded BLAS doubled the step times.
+    """
+    if argv[:1] in (["bench"], ["study"]) and os.environ.get("OMP_NUM_THREADS") != "1":
+        os.environ["OMP_NUM_THREADS"] = "1"
+        os.execv(sys.executable, [sys.executable, "-m", "skfem_contact", *argv])
+
+
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if __name__ == "__main__":
+        _pin_threads(argv)
     parser = argparse.ArgumentParser(prog="python -m skfem_contact",
                                      description="Huh & Kwak (1991) dynamic contact for scikit-fem")
     sub = parser.add_subparsers(dest="command", required=True)

@@ -93,8 +93,13 @@ def _median(x):
 def time_steps(scene, dt, steps, warmup=3, profile=None):
     """Prepare ``scene`` and time ``warmup + steps`` steps of :func:`skfem_contact.evolve`.
 
+    With a ``cProfile.Profile`` as ``profile``, ``steps`` more steps run under it
+    afterwards (so the profiler's overhead stays out of the timings).
+
     Returns a dict: ``prepare_s``, ``first_step_s``, ``warmup_s`` (list),
-    ``median_step_s``, ``min_step_s``, ``step_s`` (list), ``lcp_steps``,
+    ``median_step_s``, ``mean_step_s``, ``min_step_s``, ``step_s`` (list),
+    ``impulse_steps`` (steps with any S > 0), ``median_step_cpu_s`` (process
+    CPU time, less sensitive to other load on the machine), ``lcp_steps``,
     ``active_rows_min``, ``impulse_steps``, ``operator_builds``, and the
     stepper (key ``_stepper``, for the solve timings; dropped from the JSON).
     """
@@ -105,23 +110,27 @@ def time_steps(scene, dt, steps, warmup=3, profile=None):
     stepper, state, geom = sc.prepare(scene, dt)
     prepare_s = time.perf_counter() - t0
     gen = sc.evolve(stepper, state, geom)
-    times, lcp, active, jumps = [], 0, [], 0
+    times, cpu, lcp, active, jumps = [], [], 0, [], 0
     for k in range(warmup + steps):
         timed = k >= warmup
-        if timed and profile is not None:
-            profile.enable()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         state, report, geom = next(gen)
         times.append(time.perf_counter() - t0)
-        if timed and profile is not None:
-            profile.disable()
+        cpu.append(time.process_time() - c0)
         if timed:
             lcp += bool(report.lcp_solved)
             active.append(int((report.P > 0).sum()) if report.P.size else 0)
             jumps += bool(report.S.size and (report.S > 0).any())
+    if profile is not None:    # as many steps again, under the profiler (not timed)
+        profile.enable()
+        for _ in range(steps):
+            next(gen)
+        profile.disable()
     return dict(prepare_s=prepare_s, first_step_s=times[0], warmup_s=times[1:warmup],
                 setup_s=prepare_s + times[0], median_step_s=_median(times[warmup:]),
-                min_step_s=min(times[warmup:]), step_s=times[warmup:], lcp_steps=lcp,
+                mean_step_s=sum(times[warmup:]) / steps,
+                min_step_s=min(times[warmup:]), step_s=times[warmup:],
+                median_step_cpu_s=_median(cpu[warmup:]), lcp_steps=lcp,
                 active_rows_min=min(active) if active else 0, impulse_steps=jumps,
                 operator_builds=getattr(stepper, "operator_builds", None), _stepper=stepper)
 
@@ -161,7 +170,8 @@ def bench_size(target, steps=20, warmup=3, profile=None):
     st = plain.pop("_stepper")
     return dict(target_dofs=int(float(target)), nx=nx, dofs=int(st.Kstar.shape[0]),
                 contact_rows=nx + 1, dt=dt, steps=steps, warmup=warmup, contact=contact,
-                plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"], **solves)
+                plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
+                cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"], **solves)
 
 
 def fit_exponent(x, y):
@@ -233,8 +243,6 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None):
     """Rows of median ``solve_lcp`` call times and residuals per (size, problem, solver)."""
     import time
 
-    import numpy as np
-
     from .errors import SkfemContactError
     from .lcp import lcp_residual, solve_lcp
     rows = []
@@ -270,21 +278,26 @@ def _ms(x):
 
 
 def step_table(res):
-    cols = ("  DOFs  rows | setup s (prepare + 1st step) | contact ms/step | plain ms/step | "
-            "ratio | K* solve ms | constr. solve ms | LCP steps | min active | op. builds")
-    lines = [cols, "-" * len(cols)]
+    heads = [("DOFs", 7), ("rows", 5), ("setup s = prepare + 1st step", 28),
+             ("contact ms/step (mean)", 22), ("plain ms/step (mean)", 20), ("ratio (CPU)", 12),
+             ("K* solve ms", 11), ("constr. solve ms", 16), ("LCP steps", 9), ("S>0 steps", 9),
+             ("min active", 10), ("op. builds", 10)]
+    lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
+    lines.append("-" * len(lines[0]))
     for r in res["sizes"]:
-        c, p = r["contact"], r["plain"]
-        lines.append(f"{r['dofs']:6d} {r['contact_rows']:5d} | {c['setup_s']:7.3f} "
-                     f"({c['prepare_s']:.3f} + {c['first_step_s']:.3f})"
-                     f"{'':>7s}| {_ms(c['median_step_s'])}       | {_ms(p['median_step_s'])}     | "
-                     f"{r['ratio']:5.2f} | {_ms(r['kstar_solve_s'])}   | {_ms(r['constrained_solve_s'])}"
-                     f"        | {c['lcp_steps']:3d}/{r['steps']:<3d}    | {c['active_rows_min']:6d}     | "
-                     f"{c['operator_builds']}")
+        c, p, n = r["contact"], r["plain"], r["steps"]
+        cells = [f"{r['dofs']}", f"{r['contact_rows']}",
+                 f"{c['setup_s']:.3f} = {c['prepare_s']:.3f} + {c['first_step_s']:.3f}",
+                 f"{1e3 * c['median_step_s']:.3f} ({1e3 * c['mean_step_s']:.3f})",
+                 f"{1e3 * p['median_step_s']:.3f} ({1e3 * p['mean_step_s']:.3f})",
+                 f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})", f"{1e3 * r['kstar_solve_s']:.3f}",
+                 f"{1e3 * r['constrained_solve_s']:.3f}", f"{c['lcp_steps']}/{n}",
+                 f"{c['impulse_steps']}/{n}", f"{c['active_rows_min']}", f"{c['operator_builds']}"]
+        lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
     e = res["exponents"]
     lines.append(f"time per step ~ DOFs^p: contact p = {e['contact']:.2f}, plain p = {e['plain']:.2f}, "
-                 f"K* solve p = {e['kstar_solve']:.2f} (plain setup: "
-                 + ", ".join(f"{r['plain']['setup_s']:.3f} s" for r in res["sizes"]) + ")")
+                 f"K* solve p = {e['kstar_solve']:.2f}; plain setup: "
+                 + ", ".join(f"{r['plain']['setup_s']:.3f} s" for r in res["sizes"]))
     return "\n".join(lines)
 
 
@@ -299,6 +312,11 @@ def lcp_table(rows):
         lines.append(f"{r['n']:4d} | {r['problem']:20} | {r['solver']:16} | {_ms(r['median_s'])} | "
                      f"{r['residual']:8.1e} | {r['raw_residual']:10.1e} | "
                      f"{r['answered_by'] + (' (fb)' if r['fell_back'] else ''):11} | {r['active']}")
+    ok = [r for r in rows if r["status"] == "ok"]
+    for key in dict.fromkeys((r["n"], r["problem"]) for r in ok):
+        best = sorted((r for r in ok if (r["n"], r["problem"]) == key), key=lambda r: r["median_s"])
+        lines.append(f"fastest, n={key[0]} {key[1]}: " + ", ".join(
+            f"{r['solver']} {1e3 * r['median_s']:.3f} ms" for r in best[:3]))
     return "\n".join(lines)
 
 
@@ -315,6 +333,7 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
                          scipy=scipy.__version__, machine=platform.machine(),
                          cpus=os.cpu_count(), omp_num_threads_at_start=_OMP_AT_START,
                          thread_warning=note, model=dict(BLOCK, dt=block_dt()),
+                         load_average_at_start=os.getloadavg()[0],
                          steps=steps, warmup=warmup),
                sizes=[], exponents={}, lcp=[])
     if not lcp_only:
@@ -342,10 +361,15 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
             st.sort_stats("tottime").print_stats(profile)
             st.sort_stats("cumulative").print_stats(profile)
             res["profile"] = buf.getvalue()
-            print(f"\ncProfile of the {steps} timed contact steps at {res['sizes'][-1]['dofs']} DOFs:\n"
+            print(f"\ncProfile of {steps} contact steps (after the timed ones) at {res['sizes'][-1]['dofs']} DOFs:\n"
                   + buf.getvalue(), file=stream)
     if lcp or lcp_only:
         res["lcp"] = bench_lcp()
+    res["meta"]["load_average_at_end"] = os.getloadavg()[0]
+    print(f"bench: 1-minute load average {res['meta']['load_average_at_start']:.2f} at the start, "
+          f"{res['meta']['load_average_at_end']:.2f} at the end ({os.cpu_count()} cores)",
+          file=stream)
+    if lcp or lcp_only:
         print("\nsolve_lcp full-call time (scaling, backend, polish, check, fallback) on "
               "the block's LCPs\n" + lcp_table(res["lcp"]), file=stream)
     return res
@@ -388,5 +412,5 @@ def register(subparsers):
     p.add_argument("--lcp", action="store_true", help="also time solve_lcp per backend (10/50/200 unknowns)")
     p.add_argument("--lcp-only", action="store_true", help="only the LCP table")
     p.add_argument("--profile", type=int, default=0, metavar="N",
-                   help="cProfile the timed contact steps of the largest size; print the top N")
+                   help="cProfile --steps more contact steps at the largest size; print the top N")
     p.set_defaults(func=cmd_bench)

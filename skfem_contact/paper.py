@@ -12,6 +12,7 @@ import numpy as np
 
 from .bodies import ElasticBody
 from .contact import Contact
+from .lcp import DEFAULT_SOLVER
 from .materials import Material
 from .meshes import bar
 from .scene import Scene
@@ -81,7 +82,7 @@ def bar_metrics(res, p=BARS):
                 min_energy_ratio=float(e.min() / e[0]), max_energy_ratio=float(e.max() / e[0]))
 
 
-def run_bars(n1, dt=None, beta=0.5, gamma=0.5, mass="consistent", solver="osqp", label=None,
+def run_bars(n1, dt=None, beta=0.5, gamma=0.5, mass="consistent", solver=DEFAULT_SOLVER, label=None,
              crosscheck=True, p=BARS):
     """Run the two-bar example and return ``(result, summary row)``."""
     dt = cfl_dt(n1) if dt is None else dt
@@ -153,7 +154,7 @@ def sphere_metrics(res, v0, p=SPHERE):
                 duration=float(t[k1 - 1] - t[k0 - 1]), complete=bool(off.size))
 
 
-def run_sphere(mesh, v0, label, dt=None, solver="osqp", crosscheck=True, p=SPHERE):
+def run_sphere(mesh, v0, label, dt=None, solver=DEFAULT_SOLVER, crosscheck=True, p=SPHERE):
     """Run the sphere impact; return ``(result, Table-1 row)``."""
     dt = p["dt"] if dt is None else dt
     F_h, T_h, _ = hertz(v0, p)

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import checkpoint as ckpt
 from .errors import LCPError, SimulationError
-from .lcp import available_solvers
+from .lcp import DEFAULT_SOLVER, available_solvers
 from .scene import Scene
 from .step import State, Stepper
 from .system import System, body_diagnostics, body_fields, linearize, speed_bounds
@@ -138,7 +138,7 @@ def _check_solver(solver):
                          f"got {solver!r}")
 
 
-def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp", tol=1e-8,
+def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
             crosscheck=False, jumps=True, solver_options=None):
     """Validate inputs, assemble the system, guard stability; return ``(stepper, state)``."""
     if not isinstance(scene, Scene):
@@ -213,7 +213,7 @@ def _reach(stepper, state):
     return out
 
 
-def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="osqp",
+def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,
              tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
              solver_options=None, checkpoint=None, every=100, resume=False, progress=None,
              search="broad"):
@@ -229,7 +229,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver="o
         the trapezoidal rule, unconditionally stable; the paper's 0.25, 0.5 is
         stable only for ``omega_max dt <= 4`` and is refused beyond that.
     solver : str
-        ``"osqp"`` (default), ``"lemke"``, or any installed qpsolvers backend.
+        ``"daqp"`` (default: the fastest exact backend we measured), ``"osqp"``,
+        ``"lemke"`` (our pivoting solver), or any installed qpsolvers backend.
     tol : float
         Relative complementarity residual every step must reach.
     solver_options : dict, optional

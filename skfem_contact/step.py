@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .errors import LCPError
-from .lcp import solve_lcp
+from .lcp import DEFAULT_SOLVER, solve_lcp
 from .system import ConstrainedSolver
 
 
@@ -136,7 +136,7 @@ class Operators:
 class Stepper:
     """Advances a :class:`State` by one step of size ``te.dt``."""
 
-    def __init__(self, system, te, solver="osqp", tol=1e-8, crosscheck=False, jumps=True,
+    def __init__(self, system, te, solver=DEFAULT_SOLVER, tol=1e-8, crosscheck=False, jumps=True,
                  solver_options=None):
         self.system, self.te = system, te
         self.solver_options = solver_options
@@ -216,7 +216,7 @@ class Stepper:
                 seen.clear()
             seen.add(key)
             closed = now & keep
-            S = self._solve_S(ops, r, rows, closed, report, solver)
+            S = self._solve_S(ops, r, rows, closed, P, report, solver)
         raise LCPError(f"the closed set did not settle after {4 * m + 4} iterations")
 
     def _solve_P(self, ops, G3p, rows, S, report, solver):
@@ -227,12 +227,24 @@ class Stepper:
         sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], q, report, solver)
         return sol.z, sol.w, q
 
-    def _solve_S(self, ops, r, rows, closed, report, solver):
+    def _solve_S(self, ops, r, rows, closed, P, report, solver):
+        """Impulses on the closed rows; round-off impulses are zero.
+
+        In resting contact the approach speeds ``-r`` are round-off (1e-22 N s
+        impulses were seen), yet each nonzero impulse costs a solve: an impulse
+        counts only if it changes an approach speed by more than 1e-10 of the
+        step's speed scale, the larger of ``|r|`` and ``dt C P``.
+        """
         S = np.zeros(rows.size)
-        if closed.any():
-            ops.Y  # builds C on the first impact
-            idx = rows[closed]
-            S[closed] = self._lcp(ops.C[np.ix_(idx, idx)], r[idx], report, solver).z
+        if not closed.any():
+            return S
+        ops.Y  # builds C on the first impact
+        idx = rows[closed]
+        C = ops.C[np.ix_(idx, idx)]
+        S[closed] = self._lcp(C, r[idx], report, solver).z
+        scale = max(np.abs(r[rows]).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
+        if np.abs(C @ S[closed]).max() <= 1e-10 * scale:
+            S[:] = 0.0
         return S
 
     def _contact(self, ops, G3p, r, G_start, report):
@@ -285,9 +297,7 @@ class Stepper:
                 V3 = V3 - ops.W @ P
                 U3 = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
                 if S.any():
-                    # impulses that change no approach speed beyond round-off do not count
-                    report.jumped = bool(np.abs(ops.C @ S).max()
-                                         > 1e-9 * max(np.abs(Gdot_minus).max(initial=0.0), 1e-300))
+                    report.jumped = True
                     Vdot_p = state.Vdot - ops.Y @ S
                     Udot_p = state.Udot - ops.M0iDGt @ S
                     V3 = V3 - ops.jump_displacement(S)

@@ -45,7 +45,7 @@ COLUMNS = ["id", "case", "family", "point", "n", "h", "elements", "dofs", "dt", 
            "beta", "gamma", "mass", "jumps", "solver", "eps", "status",
            "force_rms", "plateau_rms", "peak_error", "duration_error", "energy_drift",
            "max_penetration", "lcp_solves", "impulses", "fallbacks", "max_residual",
-           "wall_time", "repeats", "worker"]
+           "wall_time", "cpu_time", "repeats", "worker"]
 
 #: What each error column means (for the table legend and the plots).
 METRICS = {
@@ -91,7 +91,7 @@ def _worker_name():
 # -------------------------------------------------------------------- specs
 def _spec(case, family, point, **kw):
     s = dict(case=case, family=family, point=point, n=None, h=None, cfl=None, dt=None,
-             beta=0.5, gamma=0.5, mass="consistent", jumps=True, solver="osqp", eps=None)
+             beta=0.5, gamma=0.5, mass="consistent", jumps=True, solver="daqp", eps=None)
     s.update(kw)
     # plain Python scalars only (numpy floats would tie the specs to numpy when unpickled)
     return {k: (v.item() if hasattr(v, "item") else v) for k, v in s.items()}
@@ -156,8 +156,8 @@ def build_specs(quick=False, cases=CASES):
         if quick:
             specs += [_spec(S, "mesh refine, dt=1ms", "paper mesh" if h == "paper" else f"h={h:g}",
                             h=h, dt=1e-3) for h in ("paper", 0.12, 0.06)]
-            specs += [_spec(S, "paper beta=0.25", "paper mesh, dt=1ms", h="paper", dt=1e-3, beta=0.25),
-                      _spec(S, "paper beta=0.25", "h=0.12, dt=1ms", h=0.12, dt=1e-3, beta=0.25),
+            specs += [_spec(S, "paper beta=0.25, paper mesh", "dt=0.5ms", h="paper", dt=0.5e-3, beta=0.25),
+                      _spec(S, "paper beta=0.25, h=0.12", "dt=1ms", h=0.12, dt=1e-3, beta=0.25),
                       _spec(S, "jumps off, dt=1ms", "h=0.12", h=0.12, dt=1e-3, jumps=False),
                       _spec(S, "LCP solver, h=0.12 dt=1ms", "lemke", h=0.12, dt=1e-3, solver="lemke")]
         else:
@@ -166,9 +166,9 @@ def build_specs(quick=False, cases=CASES):
                             h=h, dt=dt) for h in ("paper", 0.12, 0.06, 0.03, 0.015)]
             specs += [_spec(S, "h=0.06, dt sweep", f"dt={d * 1e3:g}ms", h=0.06, dt=d)
                       for d in (2e-3, 1e-3, 0.5e-3, 0.25e-3)]
-            specs += [_spec(S, "paper beta=0.25", "paper mesh, dt=0.5ms", h="paper", dt=dt, beta=0.25),
-                      _spec(S, "paper beta=0.25", "h=0.06, dt=0.5ms", h=0.06, dt=dt, beta=0.25),
-                      _spec(S, "paper beta=0.25", "h=0.06, dt=0.075ms", h=0.06, dt=0.075e-3, beta=0.25)]
+            specs += [_spec(S, "paper beta=0.25, paper mesh", "dt=0.5ms", h="paper", dt=dt, beta=0.25),
+                      _spec(S, "paper beta=0.25, h=0.06", "dt=0.5ms", h=0.06, dt=dt, beta=0.25),
+                      _spec(S, "paper beta=0.25, h=0.06", "dt=0.075ms", h=0.06, dt=0.075e-3, beta=0.25)]
             specs += [_spec(S, "lumped mass, dt=0.5ms", f"h={h:g}", h=h, dt=dt, mass="lumped")
                       for h in (0.12, 0.06, 0.03)]
             specs += [_spec(S, "jumps off, dt=0.5ms", f"h={h:g}", h=h, dt=dt, jumps=False)
@@ -300,7 +300,7 @@ def run_spec(spec, min_time=0.3, max_repeats=3):
     row = {c: spec.get(c) for c in COLUMNS}
     row.update(worker=_worker_name(), status="ok", repeats=0)
     for c in ("force_rms", "plateau_rms", "peak_error", "duration_error", "energy_drift",
-              "max_penetration", "max_residual", "wall_time"):
+              "max_penetration", "max_residual", "wall_time", "cpu_time"):
         row[c] = float("nan")
     kwargs = dict(beta=spec["beta"], gamma=spec["gamma"], solver=spec["solver"],
                   jumps=spec["jumps"])
@@ -309,12 +309,13 @@ def run_spec(spec, min_time=0.3, max_repeats=3):
     try:
         make_scene, dt, t_end, cfl = _setup(spec)
         row.update(dt=dt, cfl=cfl)
-        best, res = np.inf, None
+        best, cpu, res = np.inf, np.inf, None
         while row["repeats"] < max_repeats:
             scene = make_scene()          # fresh: assembly is part of what simulate costs
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             res = simulate(scene, dt=dt, t_end=t_end, **kwargs)
             best = min(best, time.perf_counter() - start)
+            cpu = min(cpu, time.process_time() - start_cpu)
             row["repeats"] += 1
             if best * row["repeats"] >= min_time:
                 break
@@ -330,7 +331,7 @@ def run_spec(spec, min_time=0.3, max_repeats=3):
                dofs=int(sum(x.free_dofs.size for x in b)),
                steps=res.stats["steps"], lcp_solves=res.stats["lcp_solves"],
                impulses=res.stats["impulses"], fallbacks=res.stats["fallbacks"],
-               max_residual=float(res.residual.max()), wall_time=float(best))
+               max_residual=float(res.residual.max()), wall_time=float(best), cpu_time=float(cpu))
     row.update(_metrics(spec, res))
     return row
 
@@ -386,13 +387,20 @@ def run_study(specs, workers=None, scheduler=None, client=None, progress=print):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     workers = workers or min(2, os.cpu_count() or 1)
-    # spawned (not forked) workers import numpy afresh, after the variable is set
+    # spawned (not forked) workers import numpy afresh, with the variable already set
+    before = os.environ.get("OMP_NUM_THREADS")
     os.environ["OMP_NUM_THREADS"] = "1"
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_init_worker) as pool:
-        futures = {pool.submit(run_spec, specs[k]): k for k in order}
-        for count, fut in enumerate(as_completed(futures), 1):
-            done(futures[fut], fut.result(), count)
+    try:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                 mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(run_spec, specs[k]): k for k in order}
+            for count, fut in enumerate(as_completed(futures), 1):
+                done(futures[fut], fut.result(), count)
+    finally:
+        if before is None:
+            os.environ.pop("OMP_NUM_THREADS", None)
+        else:
+            os.environ["OMP_NUM_THREADS"] = before
     return rows
 
 
@@ -415,7 +423,8 @@ _TABLE = [("family", "family", str), ("point", "point", str), ("dofs", "DOFs", s
           ("max_penetration", "max pen. m", lambda x: _fmt(x, ".1e")),
           ("lcp_solves", "steps w/ LCP", str), ("fallbacks", "fallbacks", str),
           ("max_residual", "max residual", lambda x: _fmt(x, ".1e")),
-          ("wall_time", "wall s", lambda x: _fmt(x, ".3f"))]
+          ("wall_time", "wall s", lambda x: _fmt(x, ".3f")),
+          ("cpu_time", "CPU s", lambda x: _fmt(x, ".3f"))]
 
 
 def markdown_table(rows, case=None):
@@ -436,7 +445,7 @@ _TITLES = {"bars": "Two bars in longitudinal impact (exact: 40.2 N for 31.2 us)"
            "wall": "Bar on a rigid wall (exact: force 1 on [0, 2], energy kept)"}
 
 
-def write_outputs(rows, out, meta):
+def write_outputs(rows, out, meta, clock="wall"):
     """Write ``study.csv``, ``study.md`` and the figures to ``out``; return their paths."""
     import csv
     os.makedirs(out, exist_ok=True)
@@ -450,7 +459,9 @@ def write_outputs(rows, out, meta):
              f"Command: `{meta['command']}`  ", f"Runs: {len(rows)}, total {meta['runtime']:.1f} s "
              f"on {meta['workers']} ({meta['machine']}).", "",
              "Wall time is the `simulate` call only (assembly, factorisation and all steps; "
-             "not mesh or scene building), the fastest of up to three repeats for runs under 0.3 s.",
+             "not mesh or scene building), the fastest of up to three repeats for runs under 0.3 s; "
+             "CPU time is the worker's process time over the same call (less sensitive to other "
+             "load on the machine).",
              "", "Columns:", ""]
     lines += [f"- **{k}**: {v}" for k, v in METRICS.items()]
     lines += ["- **steps w/ LCP**: steps that solved a complementarity problem; **fallbacks**: "
@@ -470,7 +481,7 @@ def write_outputs(rows, out, meta):
         fh.write("\n".join(lines))
     for case in CASES:
         if any(r["case"] == case and r["status"] == "ok" for r in rows):
-            paths.append(plot_case(rows, case, os.path.join(out, f"wp_{case}.png")))
+            paths.append(plot_case(rows, case, os.path.join(out, f"wp_{case}.png"), clock))
     return paths
 
 
@@ -487,48 +498,91 @@ _PANELS = {
 }
 
 
-def plot_case(rows, case, path):
-    """Error against wall time, log-log, one line per sweep family; one panel per error."""
+def plot_case(rows, case, path, clock="wall"):
+    """Work-precision figure of one case: three error panels and the LCP solver costs.
+
+    Each error panel plots |error| against the wall (or CPU) time of ``simulate``,
+    log-log, one line per sweep family (points labelled with the swept value);
+    the fourth panel compares the solvers of the solver family, whose errors
+    coincide, by wall time.
+    """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
     sel = [r for r in rows if r["case"] == case and r["status"] == "ok"]
     families = list(dict.fromkeys(r["family"] for r in sel))
     markers = "osD^v<>ph*X"
-    panels = _PANELS[case]
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 5.6))
     cmap = plt.get_cmap("tab10")
-    for ax, (key, label) in zip(axes, panels):
+    fig, axes = plt.subplots(2, 2, figsize=(13.5, 10.5))
+    for ax, (key, label) in zip(axes.flat, _PANELS[case]):
         for j, fam in enumerate(families):
             pts = [r for r in sel if r["family"] == fam]
-            x = np.array([r["wall_time"] for r in pts])
+            x = np.array([r[f"{clock}_time"] for r in pts])
             y = np.abs(np.array([r[key] for r in pts], dtype=float))
             ok = np.isfinite(y) & (y > 0)
             if not ok.any():
                 continue
             solver = fam.startswith("LCP solver")
+            color = cmap(j % 10)
             ax.plot(x[ok], y[ok], ls="none" if solver else "-", marker=markers[j % len(markers)],
-                    color=cmap(j % 10), ms=7 if solver else 5, lw=1.3, label=fam,
-                    mfc="none" if solver else None)
-            for r, xi, yi, o in zip(pts, x, y, ok):
-                if o:
-                    ax.annotate(r["point"], (xi, yi), textcoords="offset points", xytext=(4, 3),
-                                fontsize=6.5, color=cmap(j % 10))
+                    color=color, ms=8 if solver else 5, lw=1.3, label=fam,
+                    mfc="none" if solver else color)
+            if solver:
+                continue    # their errors coincide; the fourth panel names them
+            placed = []    # label the ends, and the points in between that have room
+            idx = np.nonzero(ok)[0]
+            for k in [idx[0], idx[-1]] + list(idx[1:-1]):
+                p = (np.log10(x[k]), np.log10(y[k]))
+                if all(abs(p[0] - q[0]) > 0.12 or abs(p[1] - q[1]) > 0.08 for q in placed):
+                    placed.append(p)
+                    ax.annotate(pts[k]["point"], (x[k], y[k]), textcoords="offset points",
+                                xytext=(4, 3), fontsize=7, color=color)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("wall time of simulate, s")
+        for axis, lim in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            # 1-2-5 labels over short ranges, decades over long ones; no minor labels
+            wide = np.log10(lim[1] / lim[0]) > 3.0
+            axis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(f"{'wall' if clock == 'wall' else 'CPU'} time of simulate, s")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.25)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8.5,
-               frameon=False)
-    fig.suptitle(f"Work-precision: {_TITLES[case]}", fontsize=12)
-    nrow = -(-len(labels) // 4)
-    fig.tight_layout(rect=(0, 0.035 * nrow + 0.02, 1, 0.97))
-    fig.savefig(path, dpi=110)
+    _solver_panel(axes.flat[3], sel, case)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=9, frameon=False)
+    fig.suptitle(f"Work-precision: {_TITLES[case]}\n(errors in absolute value; "
+                 f"lower left is better)", fontsize=12)
+    nrow = -(-len(labels) // 3)
+    fig.tight_layout(rect=(0, 0.025 * nrow + 0.01, 1, 0.97))
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
+
+
+def _solver_panel(ax, sel, case):
+    """Horizontal bars: wall and CPU time of each solver of the solver family."""
+    import numpy as np
+    pts = [r for r in sel if r["family"].startswith("LCP solver")]
+    if not pts:
+        ax.set_axis_off()
+        return
+    y = np.arange(len(pts))
+    wall = [r["wall_time"] for r in pts]
+    cpu = [r["cpu_time"] for r in pts]
+    ax.barh(y + 0.2, wall, height=0.4, color="tab:blue", label="wall time")
+    ax.barh(y - 0.2, cpu, height=0.4, color="tab:gray", label="CPU time of the worker")
+    names = [r["point"] + (f"  ({r['fallbacks']} fallbacks)" if r["fallbacks"] else "") for r in pts]
+    ax.set_yticks(y, names, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("time of simulate, s")
+    err = max(abs(r["force_rms"] - pts[0]["force_rms"]) for r in pts)
+    ax.set_title(f"{pts[0]['family']}: the same errors (force RMS spread {err:.1e}),\n"
+                 f"different cost", fontsize=9)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(True, axis="x", alpha=0.25)
 
 
 # ------------------------------------------------------------------- CLI
@@ -551,6 +605,7 @@ def cmd_study(args):
         n = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
         where = f"{n} local worker process(es)" if n else "the parent process"
     print(f"study: {len(specs)} runs on {where}")
+    load0 = os.getloadavg()[0]
     start = time.perf_counter()
     try:
         rows = run_study(specs, workers=args.workers, client=client)
@@ -561,10 +616,13 @@ def cmd_study(args):
     cmd = "OMP_NUM_THREADS=1 python -m skfem_contact study" + (" --quick" if args.quick else "")
     if args.out != "study_out":
         cmd += f" --out {args.out}"
+    if args.clock != "wall":
+        cmd += f" --clock {args.clock}"
     meta = dict(quick=args.quick, command=cmd, runtime=runtime, workers=where,
                 machine=f"{platform.machine()}, {os.cpu_count()} cores, Python "
-                        f"{platform.python_version()}")
-    paths = write_outputs(rows, args.out, meta)
+                        f"{platform.python_version()}; 1-minute load average {load0:.2f} at "
+                        f"the start, {os.getloadavg()[0]:.2f} at the end")
+    paths = write_outputs(rows, args.out, meta, clock=args.clock)
     for case in CASES:
         if any(r["case"] == case for r in rows):
             print(f"\n{_TITLES[case]}\n" + markdown_table(rows, case))
@@ -585,4 +643,7 @@ def register(subparsers):
                    help="run on the Dask cluster at ADDRESS (needs skfem-contact[distributed])")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default min(2, cpus); 0 = in this process)")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="time axis of the figures: wall time (default) or the worker's CPU "
+                        "time (steadier on a machine shared with other work)")
     p.set_defaults(func=cmd_study)

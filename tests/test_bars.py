@@ -86,4 +86,4 @@ def test_penetration_and_residual_are_recorded_every_step(coarse_paper):
     n = res.t.size
     assert res.penetration.shape == (n,) and res.residual.shape == (n,) and len(res.solver) == n
     assert res.penetration.max() <= 1e-9 * 0.01
-    assert {s for s in res.solver if s} == {"osqp"}
+    assert {s for s in res.solver if s} == {sc.lcp.DEFAULT_SOLVER}

@@ -82,7 +82,7 @@ def check(res, h, pen=None, energy_scale=None, label="", rot=None):
 
 
 def run(scene, h, pen=None, energy_scale=None, label="", rot=None, **kw):
-    kw.setdefault("crosscheck", kw.get("solver", "osqp") != "lemke")
+    kw.setdefault("crosscheck", kw.get("solver", sc.lcp.DEFAULT_SOLVER) != "lemke")
     res = sc.simulate(scene, **kw)
     check(res, h, pen, energy_scale, label, rot)
     return res

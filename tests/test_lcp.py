@@ -238,7 +238,7 @@ def test_active_set_is_measured_in_scaled_units():
     M, q, _ = make_psd("full", 30, seed=12)
     M = 1e-8 * M
     sol = solve_lcp(M, q, solver="osqp", tol=1.0, fallback=None,
-                    options={"max_iter": 25, "polish": False, "eps_abs": 1e-3,
+                    options={"max_iter": 25, "polishing": False, "eps_abs": 1e-3,
                              "eps_rel": 1e-3})
     ws = np.max(np.abs(q))
     zs = ws / np.mean(np.diag(M))
@@ -378,7 +378,7 @@ def test_unreachable_tol_raises(solver):
 
 def _crippled(n=50, seed=21):
     M, q, w = make_psd("full", n, seed)
-    return M, q, w, {"max_iter": 1, "polish": False}
+    return M, q, w, {"max_iter": 1, "polishing": False}
 
 
 def test_crippled_osqp_raises_without_fallback():

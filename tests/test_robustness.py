@@ -12,7 +12,7 @@ from skfem_contact import checkpoint, paper
 def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
     """OSQP crippled to one iteration: its answer is detected as inaccurate, Lemke answers."""
     res = sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=1e-4, crosscheck=True,
-                      solver_options={"max_iter": 1, "eps_abs": 1.0, "eps_rel": 1.0})
+                      solver="osqp", solver_options={"max_iter": 1, "eps_abs": 1.0, "eps_rel": 1.0})
     ref = sc.simulate(paper.bar_scene(8), dt=paper.cfl_dt(8), t_end=1e-4, solver="lemke")
     assert res.residual.max() <= 1e-8
     assert np.abs(res.contact_force - ref.contact_force).max() <= 1e-8 * ref.contact_force.max()
@@ -41,7 +41,7 @@ def test_a_backend_that_fails_falls_back_and_the_result_says_so():
 
 def test_both_solvers_failing_stops_with_a_clear_error_and_keeps_the_history():
     with pytest.raises(sc.SimulationError) as err:
-        sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-4, tol=1e-300)
+        sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-4, tol=1e-300, solver="osqp")
     msg = str(err.value)
     assert "step 1 " in msg and "t = 0 s" in msg and "residual" in msg
     res = err.value.result

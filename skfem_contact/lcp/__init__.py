@@ -5,7 +5,7 @@ qpsolvers backend (symmetric PSD ``M``), checks every answer with the
 unit-free :func:`lcp_residual`, and falls back when an answer misses ``tol``.
 """
 
-from .core import LCPSolution, available_solvers, lcp_residual, solve_lcp
+from .core import DEFAULT_SOLVER, LCPSolution, available_solvers, lcp_residual, solve_lcp
 from .lemke import lemke
 
-__all__ = ["LCPSolution", "available_solvers", "lcp_residual", "lemke", "solve_lcp"]
+__all__ = ["DEFAULT_SOLVER", "LCPSolution", "available_solvers", "lcp_residual", "lemke", "solve_lcp"]

@@ -149,6 +149,12 @@ def trivial_solution(M, q, solver):
                        active=np.zeros(n, bool), first_residual=0.0)
 
 
+#: The default LCP solver of ``simulate``, chosen by measurement: on the real
+#: contact operators (block on a plane, 10/50/200 rows) daqp took 0.08/0.11/0.75 ms
+#: per call against OSQP's 0.46/0.68/3.85 ms, and its raw answer is already exact.
+DEFAULT_SOLVER = "daqp"
+
+
 def available_solvers():
     """Return ``"lemke"`` followed by the installed qpsolvers backends.
 

@@ -19,7 +19,7 @@ from .core import lcp_scales, make_solution
 # OSQP's own polish is off: OSQP 1.1 prints "Polishing not needed" from C on
 # every fully active problem, and our exact active-set polish below does the job.
 _DEFAULTS = {
-    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polish": False,
+    "osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "polishing": False,
              "max_iter": 100000},
     "piqp": {"eps_abs": 1e-10, "eps_rel": 1e-10},
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
