@@ -390,8 +390,13 @@ def cmd_bench(args):
     if args.steps < 1 or args.warmup < 1:
         raise SystemExit("bench: --steps and --warmup must be >= 1 (the first step builds "
                          "the contact operators and is reported as setup)")
-    res = run_bench(sizes=_sizes(args.sizes), steps=args.steps, warmup=args.warmup,
-                    lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile)
+    if args.effects:
+        from .effects_bench import print_effects, run_effects
+        res = {"effects": run_effects()}
+        print_effects(res["effects"])
+    else:
+        res = run_bench(sizes=_sizes(args.sizes), steps=args.steps, warmup=args.warmup,
+                        lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=2, default=float)
@@ -413,4 +418,6 @@ def register(subparsers):
     p.add_argument("--lcp-only", action="store_true", help="only the LCP table")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile --steps more contact steps at the largest size; print the top N")
+    p.add_argument("--effects", action="store_true",
+                   help="instead: one line per effect, the time its switch saves")
     p.set_defaults(func=cmd_bench)

@@ -124,6 +124,8 @@ class Operators:
         return self.stepper.te.dt * self.stepper.kss.solve(self.B(self.Y @ S))
 
     def matches(self, D, DG):
+        if D is self.D and DG is self.DG:
+            return True
         if D.shape != self.D.shape or DG.shape != self.DG.shape:
             return False
         if not (np.array_equal(D.indptr, self.D.indptr) and np.array_equal(D.indices, self.D.indices)):
@@ -216,7 +218,11 @@ class Stepper:
                 seen.clear()
             seen.add(key)
             closed = now & keep
-            S = self._solve_S(ops, r, rows, closed, P, report, solver)
+            S_before, S = S, self._solve_S(ops, r, rows, closed, P, report, solver)
+            if not S.any() and not S_before.any():
+                # no impulse before or now: the P problem would repeat itself exactly
+                report.closed_set_iterations += it + 1
+                return P, S
         raise LCPError(f"the closed set did not settle after {4 * m + 4} iterations")
 
     def _solve_P(self, ops, G3p, rows, S, report, solver):
@@ -241,8 +247,10 @@ class Stepper:
         ops.Y  # builds C on the first impact
         idx = rows[closed]
         C = ops.C[np.ix_(idx, idx)]
-        S[closed] = self._lcp(C, r[idx], report, solver).z
         scale = max(np.abs(r[rows]).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
+        if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
+            return S
+        S[closed] = self._lcp(C, r[idx], report, solver).z
         if np.abs(C @ S[closed]).max() <= 1e-10 * scale:
             S[:] = 0.0
         return S

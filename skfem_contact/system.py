@@ -70,6 +70,7 @@ class System:
         self.M0inv = np.linalg.inv(self.M0) if self.n_rigid else self.M0
         self._free_maps = [self._free_map(b) for b in self.bodies]
         self._global_loads = [self._global_load(b) for b in self.bodies]
+        self._gap_cache = {}
 
     @property
     def n_dofs(self):
@@ -126,8 +127,10 @@ class System:
             F = self._global_loads[i]
             if F is None:
                 continue
-            Fb = F.copy()
-            Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
+            Fb = F
+            if thetas[i] != 0.0:
+                Fb = F.copy()
+                Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
             FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
                 resultant = {"x": F[0::2].sum(), "y": F[1::2].sum()}
@@ -137,8 +140,22 @@ class System:
         return FV, FG
 
     # -- contact rows -> matrices -------------------------------------------
-    def gap_matrices(self, rows):
-        """``(D, D_G)``: sparse deformation rows and dense rigid rows of ``rows``."""
+    def gap_matrices(self, rows, key=None):
+        """``(D, D_G)``: sparse deformation rows and dense rigid rows of ``rows``.
+
+        With a ``key`` (the contact's index) the matrices of the last call are
+        returned again, the same objects, when the rows' entries are unchanged:
+        a non-rotating body on a plane keeps its ``D`` and the operators built
+        on it are recognised at once.
+        """
+        if key is not None:
+            sig = [(id(e[0]), e[1], e[2], e[3], e[4]) for e in rows.entries]
+            last = self._gap_cache.get(key)
+            if last is not None and _same_entries(last[0], sig):
+                return last[1], last[2]
+            D, DG = self.gap_matrices(rows)
+            self._gap_cache[key] = (sig, D, DG)
+            return D, DG
         m = rows.size
         I, J, X = [], [], []
         DG = np.zeros((m, self.n_rigid))
@@ -183,6 +200,16 @@ class Geometry:
     @property
     def size(self):
         return self.G0.size
+
+
+def _same_entries(a, b):
+    if len(a) != len(b):
+        return False
+    for ea, eb in zip(a, b):
+        if ea[0] != eb[0] or any(x.shape != y.shape or not np.array_equal(x, y)
+                                 for x, y in zip(ea[1:], eb[1:])):
+            return False
+    return True
 
 
 def _block_diag(mats):
@@ -253,7 +280,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]))
         else:
             rows = c.b.rows(c, (X[ia], theta[ia]), t, v[ia])
-        D, DG = system.gap_matrices(rows)
+        D, DG = system.gap_matrices(rows, key=k)
         if V is not None and not c.elastic_target:
             rows.G0 = rows.G0 - D @ V
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
@@ -263,8 +290,20 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
         empty = np.zeros(0, dtype=int)
         return Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
                         np.zeros((0, system.n_rigid)), np.zeros(0), empty, empty)
-    return Geometry(np.concatenate(G0), sp.vstack(Ds).tocsr(), np.vstack(DGs),
-                    np.concatenate(rate), np.concatenate(cid), np.concatenate(chk))
+    D, DG = _stacked(system, Ds, DGs)
+    return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
+                    np.concatenate(chk))
+
+
+def _stacked(system, Ds, DGs):
+    """Stack the contacts' rows; the same objects again while every part is unchanged."""
+    ids = tuple(map(id, Ds)) + tuple(map(id, DGs))
+    last = system._gap_cache.get("stacked")
+    if last is not None and last[0] == ids:
+        return last[1], last[2]
+    out = (Ds[0], DGs[0]) if len(Ds) == 1 else (sp.vstack(Ds).tocsr(), np.vstack(DGs))
+    system._gap_cache["stacked"] = (ids, *out, Ds, DGs)    # keep the parts alive: ids stay valid
+    return out
 
 
 def body_diagnostics(system, i, state):

@@ -106,8 +106,7 @@ class TimeElement:
     def rhs(self, K, Kstar_times, V1, Vdot1, F):
         """Right-hand side of eq. (102) given ``Kstar_times(x) = K* x``."""
         dt = self.dt
-        return (F + Kstar_times(V1) - K @ V1
-                + dt * (Kstar_times(Vdot1) - self.velocity_coef * (K @ Vdot1)))
+        return F + Kstar_times(V1 + dt * Vdot1) - K @ (V1 + dt * self.velocity_coef * Vdot1)
 
     def end_velocity(self, V3, V1, Vdot1):
         """Slope of the quadratic at ``tau = dt``: ``2 (V3 - V1)/dt - Vdot1``."""
