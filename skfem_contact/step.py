@@ -205,8 +205,10 @@ class Stepper:
         keep = np.ones(m, dtype=bool)          # points still allowed an impulse
         S = np.zeros(m)
         for it in range(4 * m + 4):
-            P, w, q = self._solve_P(ops, G3p, rows, S, report, solver)
-            now = (P > 0.0) | (np.abs(w) <= 1e-12 * np.abs(q).max(initial=0.0))
+            P, w, q, active = self._solve_P(ops, G3p, rows, S, report, solver)
+            # a point is closed where P is basic (not round-off above zero, as some
+            # backends return) or where G3 = 0 to round-off with P = 0
+            now = active | (np.abs(w) <= 1e-12 * np.abs(q).max(initial=0.0))
             if not self.jumps or np.array_equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
@@ -231,7 +233,7 @@ class Stepper:
         shift = ops.q12(S_full)[rows] if S.any() else 0.0
         q = -(G3p[rows] + shift)
         sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], q, report, solver)
-        return sol.z, sol.w, q
+        return sol.z, sol.w, q, sol.active
 
     def _solve_S(self, ops, r, rows, closed, P, report, solver):
         """Impulses on the closed rows; round-off impulses are zero.
