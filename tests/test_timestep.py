@@ -76,3 +76,15 @@ def test_default_is_unconditionally_stable():
 def test_gamma_below_half_refused():
     with pytest.raises(ValueError, match="gamma"):
         TimeElement(dt=1e-3, beta=0.25, gamma=0.4)
+
+
+def test_the_limit_itself_is_unstable_and_refused():
+    """At omega dt = 4 the amplification has a double eigenvalue -1: linear growth."""
+    te = TimeElement(dt=1.0, beta=0.25, gamma=0.5)
+    A = te.amplification(4.0)
+    assert np.allclose(np.linalg.eigvals(A), [-1.0, -1.0])
+    growth = np.linalg.norm(np.linalg.matrix_power(A, 1000), 2)
+    assert growth > 100                     # grows linearly, not bounded
+    with pytest.raises(sc.StabilityError, match="reaches or exceeds"):
+        te.check_stable(4.0)
+    te.check_stable(4.0 * (1 - 1e-6))
