@@ -16,9 +16,11 @@ taking it from the solver's answer rather than from a gap tolerance.
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.linalg as sla
 
 from .errors import LCPError
 from .lcp import DEFAULT_SOLVER, solve_lcp
+from .lcp.core import make_solution
 from .system import ConstrainedSolver
 
 
@@ -232,8 +234,42 @@ class Stepper:
         S_full[rows] = S
         shift = ops.q12(S_full)[rows] if S.any() else 0.0
         q = -(G3p[rows] + shift)
-        sol = self._lcp(-ops.Q11[np.ix_(rows, rows)], q, report, solver)
+        M = -ops.Q11[np.ix_(rows, rows)]
+        sol = self._warm_start(ops, rows, M, q, report) if solver is None else None
+        if sol is None:
+            sol = self._lcp(M, q, report, solver)
+            if solver is None:
+                self._last_active = (ops, rows.copy(), sol.active.copy())
         return sol.z, sol.w, q, sol.active
+
+    def _warm_start(self, ops, rows, M, q, report):
+        """Persistent contact: try last step's active set with a kept factor.
+
+        An exact active-set solve, accepted only if it is an LCP solution to
+        ``tol`` (the step's ``solver`` then reads "warm"); otherwise the backend
+        runs. While ``-Q11`` and the active set hold, no QP is set up at all.
+        """
+        last = getattr(self, "_last_active", None)
+        if last is None or last[0] is not ops or not np.array_equal(last[1], rows):
+            return None
+        A = last[2]
+        if not A.any():
+            return None
+        key = A.tobytes()
+        if getattr(ops, "_warm_key", None) != key:
+            try:
+                ops._warm_factor = sla.cho_factor(M[np.ix_(A, A)])
+            except np.linalg.LinAlgError:
+                return None
+            ops._warm_key = key
+        z = np.zeros(q.size)
+        z[A] = sla.cho_solve(ops._warm_factor, -q[A])
+        sol = make_solution(M, q, np.maximum(z, 0.0), self.tol, "warm")
+        if not sol.found or not np.array_equal(sol.active, A):
+            return None
+        report.solver = report.solver or sol.solver
+        report.residual = max(report.residual, sol.residual)
+        return sol
 
     def _solve_S(self, ops, r, rows, closed, P, report, solver):
         """Impulses on the closed rows; round-off impulses are zero.

@@ -149,7 +149,9 @@ class System:
         on it are recognised at once.
         """
         if key is not None:
-            sig = [(id(e[0]), e[1], e[2], e[3], e[4]) for e in rows.entries]
+            # the levers enter only the rotation column of D_G
+            sig = [(id(e[0]), e[1], e[2], e[3]) + ((e[4],) if self._spins(e[0]) else ())
+                   for e in rows.entries]
             last = self._gap_cache.get(key)
             if last is not None and _same_entries(last[0], sig):
                 return last[1], last[2]
@@ -173,6 +175,9 @@ class System:
         D = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
                           shape=(m, self.n_dofs)) if I else sp.csr_matrix((m, self.n_dofs))
         return D, DG
+
+    def _spins(self, body):
+        return any(body is b and "theta" in lab for b, lab in zip(self.bodies, self.labels))
 
     def _rigid_rows(self, DG, i, w, normal, lever):
         """Add ``w n . alpha(lever)`` to the rigid columns of body ``i``."""

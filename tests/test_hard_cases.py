@@ -159,7 +159,7 @@ def test_sphere_at_30x_speed_whole_run_with_lemke(sphere90):
     qp = sc.simulate(scene, crosscheck=False, **kw)
     lk = run(scene, ball.h_min, PEN_EXACT * ball.h_min, label="sphere v0=90 lemke",
              solver="lemke", **kw)
-    assert set(lk.solver) <= {"lemke", ""}
+    assert set(lk.solver) <= {"lemke", "warm", ""}
     assert_same_run(qp, lk)
 
 

@@ -18,7 +18,7 @@ def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
     assert np.abs(res.contact_force - ref.contact_force).max() <= 1e-8 * ref.contact_force.max()
     # every answer either came from the polished QP or from the recorded fallback
     answered = {s for s in res.solver if s}
-    assert answered <= {"osqp", "lemke"}
+    assert answered <= {"osqp", "lemke", "warm"}
     assert res.stats["fallbacks"] == sum(s == "lemke" for s in res.solver)
 
 
@@ -32,8 +32,11 @@ def test_a_backend_that_fails_falls_back_and_the_result_says_so():
     scene = sc.Scene([blk], contacts=[sc.Contact(blk, floor, "bottom"), sc.Contact(blk, floor, "bottom")])
     res = sc.simulate(scene, dt=2e-3, t_end=0.1, solver="quadprog", crosscheck=True)
     ref = sc.simulate(scene, dt=2e-3, t_end=0.1, solver="osqp")
-    assert res.stats["lcp_solves"] > 0 and res.stats["fallbacks"] == res.stats["lcp_solves"]
-    assert {s for s in res.solver if s} == {"lemke"}
+    assert res.stats["fallbacks"] > 0
+    # every step that reached the backend fell back to Lemke (the others reused
+    # the last active set, "warm")
+    assert res.stats["fallbacks"] == sum(s == "lemke" for s in res.solver)
+    assert {s for s in res.solver if s} <= {"lemke", "warm"}
     # the split between duplicates is not unique, the motion is
     assert np.allclose(res.com_position, ref.com_position, rtol=0, atol=1e-12)
     assert res.crosscheck.max() <= 1e-10
