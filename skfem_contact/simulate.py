@@ -328,12 +328,13 @@ class _Progress:
         self.t0 = self.last = time.perf_counter()
         self.k0 = None
 
-    def update(self, state, report):
+    def update(self, state, report, force=False):
         if not self.enabled:
             return
         now = time.perf_counter()
         self.k0 = state.step - 1 if self.k0 is None else self.k0
-        if now - self.last < 0.5 and state.step < self.n:
+        self.latest = (state, report)
+        if now - self.last < 0.5 and state.step < self.n and not force:
             return
         self.last = now
         rate = (state.step - self.k0) / max(now - self.t0, 1e-9)
@@ -344,4 +345,6 @@ class _Progress:
 
     def close(self):
         if self.enabled:
+            if getattr(self, "latest", None) is not None:
+                self.update(*self.latest, force=True)
             sys.stderr.write("\n")

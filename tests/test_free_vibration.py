@@ -46,3 +46,35 @@ def test_paper_pair_refused_beyond_its_limit_and_runs_on_the_coarse_mesh():
     res = sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-4, beta=0.25, gamma=0.5)
     assert res.info["omega_max_dt"] < 4.0
     assert np.all(np.isfinite(res.contact_force))
+
+
+def test_traction_and_body_force_totals_and_their_energy_balance():
+    """Loads integrate to their resultants; a suddenly applied traction keeps
+    kinetic + strain + potential (minus the work of the load) constant."""
+    mesh = bar(1.0, 0.2, 10, 2)
+    body = sc.ElasticBody(mesh, MAT, model="plane_stress", thickness=0.3,
+                          supports={"left": "xy"}, tractions={"right": (0.0, -2.0)},
+                          body_force=(0.5, 0.0))
+    F = body.F_full
+    assert F[body.node_dofs[1]].sum() == pytest.approx(-2.0 * 0.2 * 0.3)     # t * length * thickness
+    assert F[body.node_dofs[0]].sum() == pytest.approx(0.5 * 1.0 * 0.2 * 0.3)  # b * area * thickness
+    res = sc.simulate(sc.Scene([body]), dt=2e-3, t_end=0.4)
+    E = res.energy["total"]
+    assert res.energy["strain"].max() > 0.0
+    assert np.abs(E - E[0]).max() <= 1e-10 * res.energy["strain"].max()
+
+
+def test_progress_line_and_callback():
+    import io
+    import contextlib
+    stop_at = 7
+    buf = io.StringIO()
+    with contextlib.redirect_stderr(buf):
+        res = sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-4, progress=True,
+                          callback=lambda state, report: state.step < stop_at)
+    assert res.t.size == stop_at + 1                      # the callback stopped the run
+    assert "steps/s" in buf.getvalue() and "active check points" in buf.getvalue()
+    quiet = io.StringIO()
+    with contextlib.redirect_stderr(quiet):
+        sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-5)    # under pytest: silent by default
+    assert quiet.getvalue() == ""
