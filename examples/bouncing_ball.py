@@ -1,4 +1,4 @@
-"""An elastic ball dropped on a rigid floor under gravity, bouncing until we stop it.
+"""An elastic ball dropped on a rigid floor under gravity: bouncing, then at rest.
 
 The ball (radius R = 1, E = 1e5, nu = 0.3, rho = 1) is axisymmetric on the
 paper's 72-element half disk (``meshes.half_disk_paper``); it starts at rest
@@ -23,6 +23,12 @@ numerical loss.
 
 The first impact is slow enough (v = sqrt(2 g h) ~ 1, a/R ~ 0.13) for Hertz's
 contact time 2.94 d_max / v to be a fair reference.
+
+To see it come to rest, :func:`come_to_rest` gives the ball material
+damping (Rayleigh, ``C = beta K`` on the deformation, ``damping=(0, beta)``):
+each squeeze against the floor is then dissipative, the rebounds shrink
+geometrically, and after five bounces the ball lies on the floor, where the
+contact force must equal its weight m g (the static check).
 
 Run ``python bouncing_ball.py`` to print the table and write ``bouncing_ball.png``.
 """
@@ -78,6 +84,29 @@ def energy_split(res, mass):
                 numerical_loss=E["total"][0] - E["total"])
 
 
+def come_to_rest(beta=2e-3, t_end=4.0, dt=1e-3):
+    """The damped ball (``C = beta K``, beta in s) dropped until it lies still.
+
+    Returns
+    -------
+    (Result, dict)
+        ``bounces`` (contact episodes), ``rest_time`` (start of the last one, s),
+        ``final_speed`` (largest COM speed over the last 0.2 s, m/s) and
+        ``force_over_weight`` (the final contact force over m g).
+    """
+    ball = sc.ElasticBody(meshes.half_disk_paper(R), MATERIAL, model="axisymmetric",
+                          damping=(0.0, beta), name="damped ball")
+    floor = sc.RigidPlane(point=(0.0, -R - DROP), normal=(0.0, 1.0))
+    scene = sc.Scene([ball], contacts=[sc.Contact(ball, floor, surface_a="surface")],
+                     gravity=(0.0, -G))
+    res = sc.simulate(scene, dt=dt, t_end=t_end)
+    starts, _ = _episodes(res)
+    last = res.t > t_end - 0.2
+    return res, dict(bounces=int(starts.size), rest_time=float(res.t[starts[-1]]),
+                     final_speed=float(np.abs(res.com_velocity[last, 0, 1]).max()),
+                     force_over_weight=float(res.contact_force[-1, 0] / (ball.mass_total * G)))
+
+
 def run(bounces=4, t_max=2.0, dt=1e-3):
     """Drop the ball and stop at the top of the flight after ``bounces`` bounces.
 
@@ -109,6 +138,9 @@ if __name__ == "__main__":
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    _, rest = come_to_rest()
+    print(f"damped (beta = 2e-3 s): {rest['bounces']} bounces, at rest from t = {rest['rest_time']:.3f} s, "
+          f"final speed {rest['final_speed']:.1e} m/s, contact force / weight {rest['force_over_weight']:.5f}")
     res, s = run()
     print(f"first contact time {s['contact_time']:.4f} s (Hertz {s['hertz_contact_time']:.4f} s)")
     print(" bounce  rebound height  restitution  bounce E  vibration  numerical loss  (of m g h)")

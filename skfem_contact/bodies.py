@@ -85,6 +85,10 @@ class ElasticBody:
         ``{boundary: (tx, ty)}`` constant tractions, Pa, in the global frame.
     rotation : {"auto", True, False}
         Whether the floating frame may rotate. ``"auto"`` lets the scene decide.
+    damping : (alpha, beta), optional
+        Rayleigh damping of the deformation, ``C = alpha M + beta K`` (1/s, s);
+        not in the paper, off by default. It damps the deformation only, never
+        the floating frame's rigid motion.
     name : str, optional
 
     Examples
@@ -101,7 +105,7 @@ class ElasticBody:
     def __init__(self, mesh, material, model="plane_strain", thickness=1.0,
                  velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
                  supports=None, body_force=None, tractions=None, rotation="auto",
-                 name=None):
+                 damping=(0.0, 0.0), name=None):
         if not isinstance(material, Material):
             raise ValueError(f"material must be a skfem_contact.Material, got {type(material)}")
         if getattr(mesh, "dim", lambda: None)() != 2:
@@ -127,7 +131,15 @@ class ElasticBody:
         if rotation not in ("auto", True, False):
             raise ValueError(f"rotation must be 'auto', True or False, got {rotation!r}")
         self.rotation = rotation
+        self.damping = self._check_damping(damping)
         self.name = name
+
+    @staticmethod
+    def _check_damping(damping):
+        d = np.asarray(damping, dtype=float).reshape(-1)
+        if d.shape != (2,) or not np.all(np.isfinite(d)) or np.any(d < 0.0):
+            raise ValueError(f"damping must be two finite numbers >= 0 (alpha, beta), got {damping!r}")
+        return (float(d[0]), float(d[1]))
 
     def _check_thickness(self, thickness):
         t = float(thickness)

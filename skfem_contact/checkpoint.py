@@ -21,7 +21,7 @@ def fingerprint(scene, info, extra=()):
         for arr in (b.mesh.p, b.mesh.t, b.velocity):
             h.update(np.ascontiguousarray(arr).tobytes())
         h.update(repr((b.material, b.model, b.thickness, b.angular_velocity, b.mass_kind,
-                       sorted(b.supports), b.rotation)).encode())
+                       sorted(b.supports), b.rotation, b.damping)).encode())
     for c in scene.contacts:
         h.update(np.ascontiguousarray(c.check_vertices).tobytes())
         h.update(repr((scene.index(c.a), repr(c.b))).encode())

@@ -130,6 +130,7 @@ class Scene:
                 "rigid": list(b.rigid_labels(on)), "rotation": on, "rotation_why": why,
                 "mean_axis": not b.supported,
                 "loads": b.body_force is not None or bool(b.tractions) or self.gravity is not None,
+                "damping": any(b.damping),
             })
         out["contact"] = bool(self.contacts)
         return out

@@ -114,7 +114,10 @@ class Operators:
 
     def B(self, x):
         st = self.stepper
-        return st.Kstar @ x - st.te.velocity_coef * (st.system.K @ x)
+        out = st.Kstar @ x - st.te.velocity_coef * (st.system.K @ x)
+        if st.system.C is not None:
+            out -= (1.0 - 2.0 * st.te.theta1) / st.te.dt * (st.system.C @ x)
+        return out
 
     def q12(self, S):
         """``Q12 S``: the end-gap change caused by the impulses ``S``."""
@@ -146,7 +149,8 @@ class Stepper:
         self.solver_options = solver_options
         self.solver, self.tol, self.crosscheck, self.jumps = solver, tol, crosscheck, jumps
         self.Kstar = te.kstar(system.K, system.M)
-        self.kss = ConstrainedSolver(self.Kstar, system.M1T)
+        effective = self.Kstar if system.C is None else self.Kstar + te.damping_coef * system.C
+        self.kss = ConstrainedSolver(effective, system.M1T)
         self.mss = ConstrainedSolver(system.M, system.M1T)
         self.kmob = Mobility(self.kss.solve, system.n_dofs)
         self.mmob = Mobility(self.mss.solve, system.n_dofs)
@@ -316,7 +320,7 @@ class Stepper:
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):
         te, sysm = self.te, self.system
-        f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV)
+        f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
         return self.kss.solve(f0), te.dt * state.Udot + 0.5 * te.dt**2 * (sysm.M0inv @ FG)
 
     def step(self, state, geom):

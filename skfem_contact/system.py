@@ -57,6 +57,9 @@ class System:
         self.uoff = np.concatenate([[0], np.cumsum(nu)]).astype(int)
         self.K = _block_diag([b.K for b in self.bodies])
         self.M = _block_diag([b.M for b in self.bodies])
+        # Rayleigh damping of the deformation, only where a body asks for it
+        self.C = _block_diag([b.damping[0] * b.M + b.damping[1] * b.K for b in self.bodies]) \
+            if any(any(b.damping) for b in self.bodies) else None
         self.Phi = np.zeros((self.n_dofs, self.n_rigid))
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             self.Phi[self.vslice(i), self.uslice(i)] = b.rigid_modes(lab)

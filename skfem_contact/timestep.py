@@ -103,10 +103,23 @@ class TimeElement:
         """The effective matrix ``K* = (2/dt^2) M + theta2 K`` (eq. 95)."""
         return (self.mass_coef * M + self.theta2 * K).tocsc()
 
-    def rhs(self, K, Kstar_times, V1, Vdot1, F):
-        """Right-hand side of eq. (102) given ``Kstar_times(x) = K* x``."""
+    def rhs(self, K, Kstar_times, V1, Vdot1, F, C=None):
+        """Right-hand side of eq. (102) given ``Kstar_times(x) = K* x``.
+
+        A damping matrix ``C`` (not in the paper) enters as ``C <Vdot>`` with
+        ``<Vdot> = Vdot1 + theta1 dt a``: it adds ``(2 theta1/dt) C`` to the
+        effective matrix (:meth:`damping_coef`) and the terms returned here.
+        """
         dt = self.dt
-        return F + Kstar_times(V1 + dt * Vdot1) - K @ (V1 + dt * self.velocity_coef * Vdot1)
+        f = F + Kstar_times(V1 + dt * Vdot1) - K @ (V1 + dt * self.velocity_coef * Vdot1)
+        if C is not None:
+            f += C @ (self.damping_coef * V1 - (1.0 - 2.0 * self.theta1) * Vdot1)
+        return f
+
+    @property
+    def damping_coef(self):
+        """Coefficient of a damping matrix in the effective matrix: ``2 theta1 / dt``."""
+        return 2.0 * self.theta1 / self.dt
 
     def end_velocity(self, V3, V1, Vdot1):
         """Slope of the quadratic at ``tau = dt``: ``2 (V3 - V1)/dt - Vdot1``."""

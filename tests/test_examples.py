@@ -68,6 +68,15 @@ def test_bouncing_ball_never_gains_energy_and_matches_hertz_contact_time():
     assert s["contact_time"] == pytest.approx(2.94 * d / v, rel=0.05)
 
 
+def test_damped_ball_comes_to_rest_on_its_weight():
+    res, s = _example("bouncing_ball").come_to_rest()
+    assert s["bounces"] >= 3
+    assert s["final_speed"] <= 1e-3                          # it lies still...
+    assert s["force_over_weight"] == pytest.approx(1.0, rel=1e-3)   # ...on its weight: statics
+    E = res.energy["total"]
+    assert np.all(np.diff(E) <= 1e-12 * abs(E).max())        # damping only ever removes energy
+
+
 def test_spinning_bar_spins_up_as_rigid_impact_theory_bounds():
     res, s = _example("spinning_bar").run()
     vy = res.com_velocity[:, 0, 1]

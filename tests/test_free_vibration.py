@@ -78,3 +78,26 @@ def test_progress_line_and_callback():
     with contextlib.redirect_stderr(quiet):
         sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-5)    # under pytest: silent by default
     assert quiet.getvalue() == ""
+
+
+def test_mass_proportional_damping_decays_energy_as_exp_minus_alpha_t():
+    """C = alpha M: every mode's amplitude decays as exp(-alpha t / 2), so the energy as
+    exp(-alpha t) (up to a modulation of order alpha / omega); the trapezoidal rule's
+    discrete energy balance makes every step dissipative."""
+    alpha = 0.5
+    body = sc.ElasticBody(bar(1.0, 0.2, 10, 2), MAT, model="plane_strain", velocity=(0.0, 0.5),
+                          supports={"left": "xy"}, damping=(alpha, 0.0))
+    res = sc.simulate(sc.Scene([body]), dt=2e-3, t_end=2.0)
+    E = res.energy["total"]
+    assert np.all(np.diff(E) <= 1e-14 * E[0])
+    for t in (0.5, 1.0, 2.0):
+        k = np.argmin(abs(res.t - t))
+        assert E[k] / E[0] == pytest.approx(np.exp(-alpha * t), rel=0.03)
+
+
+def test_damping_is_an_effect_only_when_given():
+    from skfem_contact.system import System
+    plain = sc.ElasticBody(bar(1.0, 0.2, 4), MAT)
+    assert System(sc.Scene([plain])).C is None
+    with pytest.raises(ValueError, match="damping"):
+        sc.ElasticBody(bar(1.0, 0.2, 4), MAT, damping=(-1.0, 0.0))
