@@ -57,7 +57,6 @@ def paper_bars(out):
 
 def paper_sphere(out, refinements=(0.06, 0.03, 0.015)):
     """Table 1 and Fig. 6: the sphere on a rigid plane against Hertz."""
-    import numpy as np
     from . import meshes, paper
     conv = refinements[1]
     mesh_paper = meshes.half_disk_paper(paper.SPHERE["R"])

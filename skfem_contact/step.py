@@ -105,12 +105,22 @@ class Operators:
         self.Q11 = _sym(Q11)
         self._Y = None
 
-    @property
-    def Y(self):
+    def _build_jump(self):
         if self._Y is None:
             self._Y = self.stepper.mmob.apply(self.D)
-            self.C = _sym(self.A0 + self.D @ self._Y)
+            self._C = _sym(self.A0 + self.D @ self._Y)
+
+    @property
+    def Y(self):
+        """``Mc^{-1} D^T``: the velocity change of unit impulses."""
+        self._build_jump()
         return self._Y
+
+    @property
+    def C(self):
+        """The Delassus matrix ``D_G M0^{-1} D_G^T + D Mc^{-1} D^T``."""
+        self._build_jump()
+        return self._C
 
     def B(self, x):
         st = self.stepper
@@ -286,7 +296,6 @@ class Stepper:
         S = np.zeros(rows.size)
         if not closed.any():
             return S
-        ops.Y  # builds C on the first impact
         idx = rows[closed]
         C = ops.C[np.ix_(idx, idx)]
         scale = max(np.abs(r[rows]).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))

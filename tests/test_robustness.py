@@ -1,5 +1,4 @@
 """The solver layer says when it fails; long runs checkpoint and resume exactly."""
-import os
 import pickle
 
 import numpy as np
