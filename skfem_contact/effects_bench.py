@@ -44,12 +44,23 @@ def _flight(gravity=None):
     return Scene([body], contacts=[Contact(body, wall)], gravity=gravity), dict(dt=1e-3, t_end=0.5)
 
 
+def _passing_blocks():
+    """Two blocks flying apart, whole boundaries as contact surfaces: the narrow phase
+    would pair every check point with every segment at every step."""
+    from . import Contact, ElasticBody, Material, Scene
+    from .meshes import bar
+    mat = Material(E=1e3, nu=0.3, rho=1.0)
+    a = ElasticBody(bar(1.0, 1.0, 24, 24), mat, velocity=(-0.5, 0.0))
+    b = ElasticBody(bar(1.0, 1.0, 24, 24, origin=(3.0, 0.0)), mat, velocity=(0.5, 0.0))
+    return Scene([a, b], contacts=[Contact(a, b), Contact(b, a)]), dict(dt=1e-3, t_end=0.2)
+
+
 def _hammer(rigid):
     from . import Contact, ElasticBody, Material, RigidBody, Scene
     from .meshes import bar
     unit = Material(E=1.0, nu=0.0, rho=1.0)
     rod = ElasticBody(bar(1.0, 0.05, 128), unit, model="plane_stress", thickness=20.0)
-    shape = bar(0.1, 0.05, 4, 2, origin=(-0.1, 0.0))
+    shape = bar(0.1, 0.05, 4, 1, origin=(-0.1, 0.0))   # as many check points as the rod face has nodes
     kw = dict(model="plane_stress", thickness=20.0, velocity=(1.0, 0.0))
     hammer = RigidBody(shape, mass=1.0, **kw) if rigid else \
         ElasticBody(shape, Material(E=1e4, nu=0.0, rho=100.0), **kw)
@@ -67,6 +78,8 @@ def _diff(a, b):
 LINES = [
     ("rotation (paper bars, 32+64 quads)", _bars_rotating, {}, _bars, {}, True),
     ("contact search (free flight, far wall)", _flight, dict(search="all"), _flight, {}, True),
+    ("contact search (two blocks apart, 2 x 96 x 96)", _passing_blocks, dict(search="all"),
+     _passing_blocks, {}, True),
     ("loads (zero gravity given vs none)", lambda: _flight((0.0, 0.0)), {}, _flight, {}, True),
     ("velocity jumps (paper bars)", _bars, {}, _bars, dict(jumps=False), False),
     ("deformation (stiff elastic vs rigid hammer)", lambda: _hammer(False), {}, lambda: _hammer(True), {}, False),
@@ -86,8 +99,10 @@ def run_effects(repeat=5):
 
 
 def print_effects(rows):
-    print("effect                                        | on [s]  | chosen/off [s] | saved | max rel. diff")
+    print("effect                                          | on [s]  | chosen/off [s] | saved | "
+          "LCP solves  | max rel. diff")
     for r in rows:
         tag = "" if r["exact"] else " (model changes)"
-        print(f"{r['effect']:<45} | {r['on_s']:7.4f} | {r['off_s']:14.4f} | "
-              f"{100 * r['saved']:4.0f}% | {r['difference']:.1e}{tag}")
+        print(f"{r['effect']:<47} | {r['on_s']:7.4f} | {r['off_s']:14.4f} | "
+              f"{100 * r['saved']:4.0f}% | {r['lcp_solves'][0]:4d} / {r['lcp_solves'][1]:<4d} | "
+              f"{r['difference']:.1e}{tag}")
