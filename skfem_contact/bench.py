@@ -391,9 +391,12 @@ def cmd_bench(args):
         raise SystemExit("bench: --steps and --warmup must be >= 1 (the first step builds "
                          "the contact operators and is reported as setup)")
     if args.effects:
-        from .effects_bench import print_effects, run_effects
-        res = {"effects": run_effects()}
+        from .effects_bench import paper_bar_step, print_effects, run_effects
+        res = {"effects": run_effects(), "paper_bar": paper_bar_step()}
         print_effects(res["effects"])
+        pb = res["paper_bar"]
+        print(f"paper's bar impact, {pb['elements']} quads, {pb['steps']} steps: "
+              f"{pb['loop_ms']:.3f} ms per step ({pb['total_ms']:.3f} ms with assembly and setup)")
     else:
         res = run_bench(sizes=_sizes(args.sizes), steps=args.steps, warmup=args.warmup,
                         lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile)

@@ -106,3 +106,21 @@ def print_effects(rows):
         print(f"{r['effect']:<47} | {r['on_s']:7.4f} | {r['off_s']:14.4f} | "
               f"{100 * r['saved']:4.0f}% | {r['lcp_solves'][0]:4d} / {r['lcp_solves'][1]:<4d} | "
               f"{r['difference']:.1e}{tag}")
+
+
+def paper_bar_step(n1=10, repeat=7):
+    """Time per step of the paper's bar impact (50 steps of 2 us) on ``n1 + 2 n1`` quads.
+
+    Returns medians of ``repeat`` runs: ``loop_ms`` (the step loop of ``simulate``)
+    and ``total_ms`` (scene building, assembly, factorisation and the loop, per step).
+    """
+    from . import paper
+    from .simulate import simulate
+    loop, total = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = simulate(paper.bar_scene(n1), dt=paper.BARS["dt"], t_end=paper.BARS["t_end"])
+        total.append((time.perf_counter() - t0) / res.stats["steps"])
+        loop.append(res.stats["wall_time"] / res.stats["steps"])
+    return dict(elements=3 * n1, steps=res.stats["steps"], loop_ms=1e3 * float(np.median(loop)),
+                total_ms=1e3 * float(np.median(total)))
