@@ -142,8 +142,47 @@ def _segment_normals(A, B, reference):
     return np.where(np.sum(n * reference, axis=0) < 0.0, -n, n)
 
 
-def _closest_segments(P, A, B, seg_normals, check_normals, tol):
-    """Per point: the best segment, its xi and signed gap, or -1 where none faces it."""
+#: Above this many (check point, segment) pairs the narrow phase uses a KD-tree.
+DENSE_PAIRS = 4096
+
+
+def _closest_segments(P, A, B, seg_normals, check_normals, tol, radius=None):
+    """Per point: the best segment, its xi and signed gap, or -1 where none faces it.
+
+    Small surfaces pair every check point with every segment. Large ones pair
+    each check point only with the segments whose midpoints lie within
+    ``radius`` plus half the longest segment (a KD-tree query), so points
+    farther than ``radius`` from the surface get no row.
+    """
+    if radius is None or P.shape[1] * A.shape[1] <= DENSE_PAIRS:
+        return _closest_dense(P, A, B, seg_normals, check_normals, tol)
+    from scipy.spatial import cKDTree
+    t = B - A
+    L2 = (t**2).sum(axis=0)
+    mid = 0.5 * (A + B)
+    pairs = cKDTree(P.T).sparse_distance_matrix(cKDTree(mid.T), radius + 0.5 * np.sqrt(L2.max()),
+                                                output_type="ndarray")
+    j, k = pairs["i"].astype(int), pairs["j"].astype(int)
+    xi = np.einsum("kp,kp->p", P[:, j] - A[:, k], t[:, k]) / L2[k]
+    inside = (xi >= -tol) & (xi <= 1.0 + tol)
+    xi = np.clip(xi, 0.0, 1.0)
+    gap = np.einsum("kp,kp->p", A[:, k] + xi * t[:, k] - P[:, j], seg_normals[:, k])
+    dist = np.where(inside, np.abs(gap), np.inf)
+    m = P.shape[1]
+    best = np.full(m, np.inf)
+    np.minimum.at(best, j, dist)
+    # the dense rule per point: the closest facing segment, ties to the most opposed normal
+    facing = np.einsum("kp,kp->p", check_normals[:, j], seg_normals[:, k])
+    tied = np.isfinite(dist) & (dist <= best[j] + tol * np.sqrt(L2.max()))
+    order = np.lexsort((np.where(tied, facing, np.inf), j))
+    first = order[np.r_[True, j[order][1:] != j[order][:-1]]] if order.size else order
+    seg, xis, gaps = -np.ones(m, dtype=int), np.zeros(m), np.full(m, -np.inf)
+    ok = first[tied[first]]
+    seg[j[ok]], xis[j[ok]], gaps[j[ok]] = k[ok], xi[ok], gap[ok]
+    return seg, xis, gaps
+
+
+def _closest_dense(P, A, B, seg_normals, check_normals, tol):
     t = B - A                                        # (2, s)
     L2 = (t**2).sum(axis=0)
     rel = P[:, :, None] - A[:, None, :]              # (2, m, s)
@@ -163,11 +202,13 @@ def _closest_segments(P, A, B, seg_normals, check_normals, tol):
     return np.where(ok, choice, -1), xi[rows, choice], gap[rows, choice]
 
 
-def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9):
+def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None):
     """Rows of a contact between two elastic bodies at the given poses.
 
     With the deformations ``v_a``, ``v_b`` the closest points, normals and
-    levers are those of the deformed surfaces, and ``G0`` is their gap.
+    levers are those of the deformed surfaces, and ``G0`` is their gap. With
+    ``reach`` (m), large surfaces only pair check points with segments within
+    twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
     """
     a, b = contact.a, contact.b
     P, lever_a = _placed(a, pose_a, contact.check_vertices, v_a)
@@ -177,7 +218,8 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9):
     B, _ = _placed(b, pose_b, contact.segments[1], v_b)
     seg_n = _segment_normals(A, B, Rb @ contact.segment_normals)
     chk_n = rotation_matrix(pose_a[1]) @ contact.check_normals
-    seg, xi, gap = _closest_segments(P, A, B, seg_n, chk_n, tol)
+    radius = None if reach is None else reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
+    seg, xi, gap = _closest_segments(P, A, B, seg_n, chk_n, tol, radius)
     keep = np.nonzero(seg >= 0)[0]
     seg, xi, gap = seg[keep], xi[keep], gap[keep]
     n = seg_n[:, seg].T

@@ -285,7 +285,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
             continue
         if c.elastic_target:
             ib = scene.index(c.b)
-            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]))
+            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]),
+                                reach=None if reach is None else reach[k])
         else:
             rows = c.b.rows(c, (X[ia], theta[ia]), t, v[ia])
         D, DG = system.gap_matrices(rows, key=k)
