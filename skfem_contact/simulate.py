@@ -140,7 +140,11 @@ def _check_solver(solver):
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
             crosscheck=False, jumps=True, solver_options=None):
-    """Validate inputs, assemble the system, guard stability; return ``(stepper, state)``."""
+    """Validate inputs, assemble the system, guard stability.
+
+    Returns ``(stepper, state, geom)`` for :func:`evolve`; the keywords are those
+    of :func:`simulate`.
+    """
     if not isinstance(scene, Scene):
         raise ValueError(f"scene must be a skfem_contact.Scene, got {type(scene)}")
     te = TimeElement(dt=float(dt), beta=float(beta), gamma=float(gamma))
@@ -180,6 +184,17 @@ def evolve(stepper, state, geom, search="broad"):
     Stop it whenever a condition is met (the bodies separate, say). With
     ``search="broad"`` contacts that cannot close within the next step (three
     times their bodies' speed bound times dt) are not linearised at all.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene, cfl_dt
+    >>> stepper, state, geom = sc.prepare(bar_scene(32), dt=cfl_dt(32))
+    >>> for state, report, geom in sc.evolve(stepper, state, geom):
+    ...     if state.step > 3 and report.P.sum() == 0.0:    # the bars have separated
+    ...         break
+    >>> round(state.t * 1e6)              # us: 2 L1 / c = 31.2 plus the unloading front
+    33
     """
     while True:
         try:
