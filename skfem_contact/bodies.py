@@ -328,8 +328,10 @@ class RigidBody(ElasticBody):
 
     Parameters
     ----------
-    mesh : skfem.Mesh
-        The body's shape (used for its mass properties and its surface), m.
+    mesh : skfem.Mesh or (n, 2) array
+        The body's shape (used for its mass properties and its surface), m:
+        a mesh, or the vertices of a convex polygon (fanned into triangles
+        from its centroid; the boundary is named ``"surface"``).
     density : float, optional
         kg/m^3; or give ``mass`` (kg) instead and the density follows from the area.
     mass : float, optional
@@ -344,6 +346,9 @@ class RigidBody(ElasticBody):
     ...                       thickness=0.1, velocity=(1.0, 0.0))
     >>> round(hammer.mass_total, 12)
     2.0
+    >>> wedge = sc.RigidBody([(0, 0), (1, 0), (0, 1)], density=3.0)
+    >>> round(wedge.mass_total, 12), sorted(wedge.mesh.boundaries)
+    (1.5, ['surface'])
     """
 
     deformable = False
@@ -352,6 +357,8 @@ class RigidBody(ElasticBody):
                  velocity=(0.0, 0.0), angular_velocity=0.0, rotation="auto", name=None):
         if (density is None) == (mass is None):
             raise ValueError("give exactly one of density (kg/m^3) and mass (kg)")
+        if not hasattr(mesh, "p"):
+            mesh = polygon_mesh(mesh)
         rho = 1.0 if density is None else density
         super().__init__(mesh, Material(E=1.0, nu=0.0, rho=rho), model=model, thickness=thickness,
                          velocity=velocity, angular_velocity=angular_velocity, rotation=rotation,
@@ -370,3 +377,31 @@ class RigidBody(ElasticBody):
 
     def __repr__(self):
         return f"RigidBody({self.name or type(self.mesh).__name__}, m={self.mass_total:.4g} kg)"
+
+
+def polygon_mesh(vertices):
+    """A ``MeshTri1`` of a convex polygon, fanned from its centroid; boundary ``"surface"``.
+
+    Parameters
+    ----------
+    vertices : (n, 2) array
+        The corners, m, in order around the polygon (either direction), n >= 3.
+    """
+    from skfem import MeshTri
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3 or not np.all(np.isfinite(v)):
+        raise ValueError("shape: a convex polygon needs an (n, 2) array of n >= 3 finite corners")
+    area2 = np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1])
+    if area2 == 0.0:
+        raise ValueError("shape: the polygon has no area")
+    if area2 < 0.0:
+        v = v[::-1]
+    edges = np.roll(v, -1, axis=0) - v
+    turns = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+    if np.any(turns < 0.0):
+        raise ValueError("shape: the polygon must be convex (give a mesh for other shapes)")
+    n = v.shape[0]
+    p = np.vstack([v, v.mean(axis=0)]).T
+    t = np.array([np.arange(n), (np.arange(n) + 1) % n, np.full(n, n)])
+    mesh = MeshTri(p, t)
+    return mesh.with_boundaries({"surface": lambda x: np.ones(x.shape[1], dtype=bool)})

@@ -83,3 +83,23 @@ def test_rigid_body_arguments():
         sc.RigidBody(bar(1.0, 1.0, 1, 1))
     with pytest.raises(ValueError, match="mass"):
         sc.RigidBody(bar(1.0, 1.0, 1, 1), mass=-1.0)
+
+
+def test_rigid_body_from_a_polygon_has_exact_mass_properties_and_lands_plastically():
+    square = [(0.0, 0.0), (0.2, 0.0), (0.2, 0.2), (0.0, 0.2)]
+    box = sc.RigidBody(square, density=5.0, velocity=(0.0, -1.0), angular_velocity=0.5)
+    m = 5.0 * 0.2 * 0.2
+    J = System(sc.Scene([box])).M0[2, 2]
+    assert box.mass_total == pytest.approx(m, rel=1e-12)
+    assert J == pytest.approx(m * 0.2**2 / 6.0, rel=1e-12)               # square plate about its COM
+    floor = sc.RigidPlane(point=(0.0, -0.05), normal=(0.0, 1.0))
+    res = sc.simulate(sc.Scene([box], contacts=[sc.Contact(box, floor, "surface")]),
+                      dt=1e-3, t_end=0.2, crosscheck=True)
+    # rigid on rigid: the velocity jump stops the contact point's approach (eq. 69) and no
+    # elasticity gives it back, so the box lands plastically and stays down
+    assert res.stats["lcp_solves"] > 0 and abs(res.com_velocity[-1, 0, 1]) <= 1e-9
+    assert res.penetration.max() <= 1e-12
+    E = res.energy["total"]
+    assert E[-1] < E[0] and E.max() <= E[0] * (1 + 1e-12) and res.crosscheck.max() <= 1e-6
+    with pytest.raises(ValueError, match="convex"):
+        sc.RigidBody([(0, 0), (1, 0), (0.2, 0.2), (0, 1)], density=1.0)
