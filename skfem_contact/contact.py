@@ -5,9 +5,11 @@ The paper (eqs 47-50) linearises the gap of check point ``j`` at the pose of
 
     G_j = D_G_j U_G + D_j V + G_0_j.
 
-Names here: ``G0`` is ``G_0`` (the gap of the undeformed surfaces, placed
-rigidly at ``t_i``), ``D`` the deformation rows and ``DG`` the rigid rows
-``D_G``. A row is assembled from *entries* ``(body, vertex, weight)``: the
+Names here: ``G0`` is ``G_0`` (between elastic bodies the gap of the
+undeformed surfaces placed rigidly at ``t_i``, as in the paper; against a
+rigid obstacle ``G(V) - D V`` of the deformed check points, see
+:func:`skfem_contact.system.linearize`), ``D`` the deformation rows and ``DG``
+the rigid rows ``D_G``. A row is assembled from *entries* ``(body, vertex, weight)``: the
 check point enters with weight -1 and the target point on a segment of the
 other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
 ``n`` is the outward normal of the target surface, so that
