@@ -50,6 +50,10 @@ def plot_contact_force(results, labels=None, exact=None, contact=0, ax=None, tim
         Seconds per unit on the time axis (1e-6: microseconds).
     """
     results = results if isinstance(results, (list, tuple)) else [results]
+    for res in results:
+        if not 0 <= contact < res.contact_force.shape[1]:
+            raise ValueError(f"contact must be an index in [0, {res.contact_force.shape[1]}), "
+                             f"got {contact!r}")
     labels = labels or [f"run {k}" for k in range(len(results))]
     ax = _axes(ax)
     for res, lab in zip(results, labels):

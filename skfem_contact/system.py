@@ -237,13 +237,12 @@ def speed_bounds(system, state):
     return out
 
 
-def _far_apart(c, scene, X, theta, t, reach):
-    """Broad phase: True if no check point of ``c`` can reach its target within ``reach``."""
+def _far_apart(c, scene, X, theta, reach):
+    """Broad phase between two elastic bodies: True if the check points' bounding box,
+    grown by ``reach``, misses the target surface's."""
     from .contact import _placed
     ia = scene.index(c.a)
     P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
-    if not c.elastic_target:
-        return bool(c.b._at(P, t)[0].max() < -reach)
     ib = scene.index(c.b)
     Q, _ = _placed(c.b, (X[ib], theta[ib]), np.unique(c.segments))
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
@@ -281,14 +280,17 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
-        if reach is not None and _far_apart(c, scene, X, theta, t, reach[k]):
-            continue
         if c.elastic_target:
+            if reach is not None and _far_apart(c, scene, X, theta, reach[k]):
+                continue
             ib = scene.index(c.b)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]),
                                 reach=None if reach is None else reach[k])
         else:
+            # an obstacle's rows cost no more than a broad-phase test: their gaps decide
             rows = c.b.rows(c, (X[ia], theta[ia]), t, v[ia])
+            if reach is not None and rows.G0.max(initial=-np.inf) < -reach[k]:
+                continue
         D, DG = system.gap_matrices(rows, key=k)
         if V is not None and not c.elastic_target:
             rows.G0 = rows.G0 - D @ V

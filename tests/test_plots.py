@@ -117,3 +117,12 @@ def test_animate_without_pillow_writes_frames(bars, tmp_path, monkeypatch):
     assert all(f.parent == tmp_path / "bars" and f.suffix == ".png" and f.is_file() for f in files)
     with pytest.raises(ValueError, match="fps"):
         plots.animate(bars, tmp_path / "x.gif", fps=0)
+
+
+def test_plot_contact_force_names_a_bad_contact_index():
+    import skfem_contact as sc
+    from skfem_contact.paper import bar_scene
+    from skfem_contact.plots import plot_contact_force
+    res = sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-5)
+    with pytest.raises(ValueError, match="contact"):
+        plot_contact_force(res, contact=3)
