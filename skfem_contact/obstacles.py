@@ -91,6 +91,12 @@ class RigidPlane(ImplicitSurface):
                          lambda x: -np.repeat(self.normal[:, None], x.shape[1], axis=1),
                          velocity)
 
+    def _at(self, x, t):
+        # closed form: the generic path evaluates g and grad through lambdas
+        xs = x - (self.velocity * t)[:, None]
+        n = np.repeat(self.normal[:, None], x.shape[1], axis=1)
+        return self.normal @ (self.point[:, None] - xs), n
+
     def __repr__(self):
         return f"RigidPlane(point={tuple(self.point)}, normal={tuple(self.normal)})"
 

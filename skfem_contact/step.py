@@ -21,6 +21,7 @@ import scipy.linalg as sla
 from .errors import LCPError
 from .lcp import DEFAULT_SOLVER, solve_lcp
 from .lcp.core import make_solution
+from .mobility import Mobility
 from .system import ConstrainedSolver
 
 
@@ -57,40 +58,12 @@ class StepReport:
     jumps_dropped: int = 0
 
 
-class Mobility:
-    """Responses ``x_j`` to unit loads on single DOFs, each computed once.
-
-    ``solve`` is a constrained solve (``M*`` or ``Mc^{-1}``); then
-    ``solve(D^T) = X[:, dofs] D[:, dofs]^T`` for any gap rows ``D``, so when
-    rotation or sliding changes ``D`` but not the DOFs it touches, the condensed
-    operators are rebuilt by products, without a single new solve.
-    """
-
-    def __init__(self, solve, n):
-        self.solve, self.n = solve, n
-        self.slot = -np.ones(n, dtype=np.int64)
-        self.X = np.zeros((n, 0))
-        self.solves = 0
-
-    def apply(self, D):
-        """``solve(D^T)``, (n, m)."""
-        D = D.tocsr()
-        dofs = np.unique(D.indices)          # the columns D touches
-        missing = dofs[self.slot[dofs] < 0]
-        if missing.size:
-            E = np.zeros((self.n, missing.size))
-            E[missing, np.arange(missing.size)] = 1.0
-            self.slot[missing] = self.X.shape[1] + np.arange(missing.size)
-            self.X = np.hstack([self.X, self.solve(E)])
-            self.solves += missing.size
-        return np.asarray((D[:, dofs] @ self.X[:, self.slot[dofs]].T).T)
-
-
 class Operators:
     """Condensed contact operators for one ``(D, D_G)``, reused while they hold.
 
-    ``W = M* D^T`` and ``-Q11`` are built at once (one constrained solve per
-    row). The jump operators ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C``
+    ``W = M* D^T`` (a :class:`~skfem_contact.mobility.Response`, applied to
+    vectors) and ``-Q11`` are built at once (one solve per DOF the rows touch,
+    the first time it is touched). The jump operators ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C``
     are built on the first impact only; ``Q12`` is applied to vectors, never
     formed: ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
     """
@@ -101,14 +74,25 @@ class Operators:
         self.W = stepper.kmob.apply(D)
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
-        Q11 = -0.5 * te.dt**2 * self.A0 - D @ self.W
+        Q11 = -0.5 * te.dt**2 * self.A0 - self.W.rows(D)
         self.Q11 = _sym(Q11)
         self._Y = None
+        self._sub = {}
+
+    def block(self, name, rows):
+        """``-Q11`` (``name="force"``) or ``C`` (``"jump"``) on ``rows``, kept while ``rows`` repeat."""
+        last = self._sub.get(name)
+        if last is not None and np.array_equal(last[0], rows):
+            return last[1]
+        full = -self.Q11 if name == "force" else self.C
+        sub = full if rows.size == full.shape[0] else full[np.ix_(rows, rows)]
+        self._sub[name] = (rows.copy(), sub)
+        return sub
 
     def _build_jump(self):
         if self._Y is None:
             self._Y = self.stepper.mmob.apply(self.D)
-            self._C = _sym(self.A0 + self.D @ self._Y)
+            self._C = _sym(self.A0 + self._Y.rows(self.D))
 
     @property
     def Y(self):
@@ -132,7 +116,7 @@ class Operators:
     def q12(self, S):
         """``Q12 S``: the end-gap change caused by the impulses ``S``."""
         dt = self.stepper.te.dt
-        return -dt * (self.A0 @ S) - dt * (self.W.T @ self.B(self.Y @ S))
+        return -dt * (self.A0 @ S) - dt * (self.W.rmatvec(self.B(self.Y @ S)))
 
     def jump_displacement(self, S):
         """``dt M* B Y S``: the deformation change of the impulses over the step."""
@@ -162,8 +146,8 @@ class Stepper:
         effective = self.Kstar if system.C is None else self.Kstar + te.damping_coef * system.C
         self.kss = ConstrainedSolver(effective, system.M1T)
         self.mss = ConstrainedSolver(system.M, system.M1T)
-        self.kmob = Mobility(self.kss.solve, system.n_dofs)
-        self.mmob = Mobility(self.mss.solve, system.n_dofs)
+        self.kmob = Mobility(self.kss, system.n_dofs)
+        self.mmob = Mobility(self.mss, system.n_dofs)
         self._ops = None
         self.operator_builds = 0
 
@@ -248,7 +232,7 @@ class Stepper:
         S_full[rows] = S
         shift = ops.q12(S_full)[rows] if S.any() else 0.0
         q = -(G3p[rows] + shift)
-        M = -ops.Q11[np.ix_(rows, rows)]
+        M = ops.block("force", rows)
         sol = self._warm_start(ops, rows, M, q, report) if solver is None else None
         if sol is None:
             sol = self._lcp(M, q, report, solver)
@@ -297,7 +281,9 @@ class Stepper:
         if not closed.any():
             return S
         idx = rows[closed]
-        C = ops.C[np.ix_(idx, idx)]
+        if -r[idx].min() <= 1e-10 * np.abs(r[rows]).max():    # resting: no jump operators needed
+            return S
+        C = ops.block("jump", idx)
         scale = max(np.abs(r[rows]).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
             return S
@@ -318,13 +304,21 @@ class Stepper:
             rows = np.nonzero(cand)[0]
             P[:], S[:] = 0.0, 0.0
             P[rows], S[rows] = self._closed_set(ops, G3p, r, report, rows)
-            G3 = ops.Q11[:, rows] @ P[rows] + (ops.q12(S) if S.any() else 0.0) + G3p
-            late = ~cand & (G3 > 0.0)
+            late = self._late(ops, G3p, cand, rows, P, S)
             if not late.any():
                 if self.crosscheck:
                     self._crosscheck(ops, G3p, r, rows, P[rows], S[rows], report)
                 return P, S
             cand |= late
+
+    @staticmethod
+    def _late(ops, G3p, cand, rows, P, S):
+        """The rows left out of the LCP that its solution makes penetrate."""
+        out = ~cand
+        if not out.any():
+            return out
+        G3 = ops.Q11[:, rows] @ P[rows] + (ops.q12(S) if S.any() else 0.0) + G3p
+        return out & (G3 > 0.0)
 
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):

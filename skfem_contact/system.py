@@ -21,24 +21,28 @@ from .contact import rotation_matrix
 
 
 class ConstrainedSolver:
-    """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``."""
+    """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``.
+
+    ``raw_solve`` is ``A^{-1}`` alone; ``Z = A^{-1} M1^T`` and the Cholesky
+    factor ``S`` of ``M1 Z`` are the constraint's correction.
+    """
 
     def __init__(self, A, M1T):
         A = A.tocsc()
         if A.shape[0] == 0:
-            self._solve = lambda b: b
+            self.raw_solve = lambda b: b
         elif A.nnz == A.shape[0] and (A - sp.diags(A.diagonal())).nnz == 0:
             d = A.diagonal()
-            self._solve = lambda b: b / (d if b.ndim == 1 else d[:, None])
+            self.raw_solve = lambda b: b / (d if b.ndim == 1 else d[:, None])
         else:
             lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")
-            self._solve = lu.solve
+            self.raw_solve = lu.solve
         self.M1T = M1T
-        self.Z = self._solve(M1T) if M1T.shape[1] else M1T
+        self.Z = self.raw_solve(M1T) if M1T.shape[1] else M1T
         self.S = sla.cho_factor(M1T.T @ self.Z) if M1T.shape[1] else None
 
     def solve(self, b):
-        y = self._solve(b)
+        y = self.raw_solve(b)
         if self.S is None:
             return y
         return y - self.Z @ sla.cho_solve(self.S, self.M1T.T @ y)
@@ -249,13 +253,18 @@ def _far_apart(c, scene, X, theta, reach):
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
 
 
-def vertex_deformation(system, V):
-    """Per body, (2, n_vertices) deformation in its own frame (zeros where fixed)."""
-    out = []
-    for i, b in enumerate(system.bodies):
-        full = np.zeros(b.basis.N)
-        full[b.free_dofs] = V[system.vslice(i)]
-        out.append(full[b.node_dofs])
+def vertex_deformation(system, V, i, vertices):
+    """(2, n_vertices) deformation of body ``i`` in its own frame, filled at ``vertices``.
+
+    Zeros elsewhere and at fixed DOFs: only the check points are read, so the
+    cost follows the contact surface and not the mesh.
+    """
+    b = system.bodies[i]
+    out = np.zeros(b.node_dofs.shape)
+    if system.voff[i + 1] == system.voff[i]:
+        return out
+    dof = system._free_maps[i][b.node_dofs[:, vertices]]
+    out[:, vertices] = np.where(dof >= 0, V[system.voff[i] + np.maximum(dof, 0)], 0.0)
     return out
 
 
@@ -276,7 +285,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
     """
     from .contact import elastic_rows
     scene = system.scene
-    v = vertex_deformation(system, V) if V is not None else [None] * len(system.bodies)
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
@@ -288,7 +296,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
                                 reach=None if reach is None else reach[k])
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
-            rows = c.b.rows(c, (X[ia], theta[ia]), t, v[ia])
+            v = None if V is None else vertex_deformation(system, V, ia, c.check_vertices)
+            rows = c.b.rows(c, (X[ia], theta[ia]), t, v)
             if reach is not None and rows.G0.max(initial=-np.inf) < -reach[k]:
                 continue
         D, DG = system.gap_matrices(rows, key=k)
