@@ -10,7 +10,8 @@ complementarity problems every step. The *plain* model is the same mesh and
 the same ``K*`` without the Contact (the block falls freely): the predictor
 and the update only. For each size it reports the setup (``prepare``:
 assembly, factorisations; the first step: contact operators) separately
-from the median time per step over ``--steps`` steps after warm-up, their
+from the median time per step over ``--steps`` steps after warm-up (the two
+models alternate in blocks of ten steps, so the ratio is a same-run ratio), their
 ratio, the time of one sparse solve with the factorised ``K*``, and the
 exponent ``p`` of ``time ~ DOFs^p`` fitted on log-log.
 
@@ -90,49 +91,80 @@ def _median(x):
     return float(np.median(x)) if len(x) else float("nan")
 
 
-def time_steps(scene, dt, steps, warmup=3, profile=None):
-    """Prepare ``scene`` and time ``warmup + steps`` steps of :func:`skfem_contact.evolve`.
+#: Timed steps per block when the contact and plain models alternate.
+BLOCK_STEPS = 10
 
-    With a ``cProfile.Profile`` as ``profile``, ``steps`` more steps run under it
-    afterwards (so the profiler's overhead stays out of the timings).
 
-    Returns a dict: ``prepare_s``, ``first_step_s``, ``warmup_s`` (list),
+class StepClock:
+    """A prepared scene whose :func:`skfem_contact.evolve` steps run under the clock.
+
+    ``run(n)`` takes ``n`` steps and records their wall and process CPU times
+    (``timed=False``: steps that only warm the caches up). ``summary()`` gives
+    ``prepare_s``, ``first_step_s``, ``warmup_s`` (list), ``setup_s``,
     ``median_step_s``, ``mean_step_s``, ``min_step_s``, ``step_s`` (list),
-    ``impulse_steps`` (steps with any S > 0), ``median_step_cpu_s`` (process
-    CPU time, less sensitive to other load on the machine), ``lcp_steps``,
-    ``active_rows_min``, ``impulse_steps``, ``operator_builds``, and the
-    stepper (key ``_stepper``, for the solve timings; dropped from the JSON).
+    ``median_step_cpu_s`` (less sensitive to other load on the machine),
+    ``lcp_steps``, ``active_rows_min``, ``impulse_steps`` (steps with any
+    S > 0) and ``operator_builds``.
     """
-    import time
 
-    import skfem_contact as sc
-    t0 = time.perf_counter()
-    stepper, state, geom = sc.prepare(scene, dt)
-    prepare_s = time.perf_counter() - t0
-    gen = sc.evolve(stepper, state, geom)
-    times, cpu, lcp, active, jumps = [], [], 0, [], 0
-    for k in range(warmup + steps):
-        timed = k >= warmup
-        t0, c0 = time.perf_counter(), time.process_time()
-        state, report, geom = next(gen)
-        times.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        if timed:
-            lcp += bool(report.lcp_solved)
-            active.append(int((report.P > 0).sum()) if report.P.size else 0)
-            jumps += bool(report.S.size and (report.S > 0).any())
-    if profile is not None:    # as many steps again, under the profiler (not timed)
-        profile.enable()
-        for _ in range(steps):
-            next(gen)
-        profile.disable()
-    return dict(prepare_s=prepare_s, first_step_s=times[0], warmup_s=times[1:warmup],
-                setup_s=prepare_s + times[0], median_step_s=_median(times[warmup:]),
-                mean_step_s=sum(times[warmup:]) / steps,
-                min_step_s=min(times[warmup:]), step_s=times[warmup:],
-                median_step_cpu_s=_median(cpu[warmup:]), lcp_steps=lcp,
-                active_rows_min=min(active) if active else 0, impulse_steps=jumps,
-                operator_builds=getattr(stepper, "operator_builds", None), _stepper=stepper)
+    def __init__(self, scene, dt):
+        import time
+
+        import skfem_contact as sc
+        t0 = time.perf_counter()
+        self.stepper, state, geom = sc.prepare(scene, dt)
+        self.prepare_s = time.perf_counter() - t0
+        self.gen = sc.evolve(self.stepper, state, geom)
+        self.times, self.cpu, self.untimed = [], [], []
+        self.lcp, self.active, self.jumps = 0, [], 0
+
+    def run(self, n, timed=True):
+        import time
+        for _ in range(n):
+            t0, c0 = time.perf_counter(), time.process_time()
+            _, report, _ = next(self.gen)
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            if not timed:
+                self.untimed.append(wall)
+                continue
+            self.times.append(wall)
+            self.cpu.append(cpu)
+            self.lcp += bool(report.lcp_solved)
+            self.active.append(int((report.P > 0).sum()) if report.P.size else 0)
+            self.jumps += bool(report.S.size and (report.S > 0).any())
+
+    def summary(self):
+        t = self.times
+        return dict(prepare_s=self.prepare_s, first_step_s=self.untimed[0],
+                    warmup_s=self.untimed[1:], setup_s=self.prepare_s + self.untimed[0],
+                    median_step_s=_median(t), mean_step_s=sum(t) / len(t), min_step_s=min(t),
+                    step_s=t, median_step_cpu_s=_median(self.cpu), lcp_steps=self.lcp,
+                    active_rows_min=min(self.active) if self.active else 0,
+                    impulse_steps=self.jumps,
+                    operator_builds=getattr(self.stepper, "operator_builds", None))
+
+
+def time_pair(scenes, dt, steps, warmup=3, block=BLOCK_STEPS):
+    """Time ``scenes`` (a list of scenes) over ``steps`` steps each, in alternating blocks.
+
+    After ``warmup`` untimed steps each, the scenes take turns: ``block`` timed
+    steps each, every block after the first opened by one untimed step that
+    brings that model's factors back into the caches. So a drift in the
+    machine's speed hits every scene alike, and the ratio of their medians is
+    a same-run ratio. Returns the :class:`StepClock` of each scene.
+    """
+    clocks = [StepClock(sc_, dt) for sc_ in scenes]
+    for c in clocks:
+        c.run(warmup, timed=False)
+    done = 0
+    while done < steps:
+        n = min(block, steps - done)
+        for c in clocks:
+            if done:
+                c.run(1, timed=False)
+            c.run(n)
+        done += n
+    return clocks
 
 
 def time_solves(stepper, repeats=7):
@@ -144,7 +176,7 @@ def time_solves(stepper, repeats=7):
     n = stepper.Kstar.shape[0]
     b = np.random.default_rng(0).standard_normal(n)
     kss = stepper.kss
-    raw = getattr(kss, "_solve", None)
+    raw = getattr(kss, "raw_solve", None)
     if raw is None:   # the solver's internals changed: factorise K* the same way
         import scipy.sparse.linalg as spla
         raw = spla.splu(stepper.Kstar.tocsc(), permc_spec="MMD_AT_PLUS_A").solve
@@ -161,14 +193,21 @@ def time_solves(stepper, repeats=7):
 
 
 def bench_size(target, steps=20, warmup=3, profile=None):
-    """Contact and plain step timings of the block with about ``target`` DOFs."""
+    """Contact and plain step timings of the block with about ``target`` DOFs.
+
+    With a ``cProfile.Profile`` as ``profile``, ``steps`` more contact steps run
+    under it afterwards (so the profiler's overhead stays out of the timings).
+    """
     nx = block_nx(target)
     dt = block_dt()
-    contact = time_steps(block_scene(nx), dt, steps, warmup, profile=profile)
-    plain = time_steps(block_scene(nx, contact=False), dt, steps, warmup)
-    solves = time_solves(contact.pop("_stepper"))
-    st = plain.pop("_stepper")
-    return dict(target_dofs=int(float(target)), nx=nx, dofs=int(st.Kstar.shape[0]),
+    cc, pc = time_pair([block_scene(nx), block_scene(nx, contact=False)], dt, steps, warmup)
+    if profile is not None:
+        profile.enable()
+        cc.run(steps, timed=False)
+        profile.disable()
+    contact, plain = cc.summary(), pc.summary()
+    solves = time_solves(cc.stepper)
+    return dict(target_dofs=int(float(target)), nx=nx, dofs=int(pc.stepper.Kstar.shape[0]),
                 contact_rows=nx + 1, dt=dt, steps=steps, warmup=warmup, contact=contact,
                 plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
                 cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"], **solves)
@@ -351,7 +390,8 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
                             for k in ("contact", "plain")}
         res["exponents"]["kstar_solve"] = fit_exponent(d, [r["kstar_solve_s"] for r in res["sizes"]])
         print("\nBlock on a rigid plane under gravity, contact on the whole bottom face; "
-              f"median of {steps} steps after {warmup} warm-up steps\n" + step_table(res),
+              f"median of {steps} steps after {warmup} warm-up steps, the two models "
+              f"alternating in blocks of {BLOCK_STEPS}\n" + step_table(res),
               file=stream)
         if prof is not None:
             import io
