@@ -10,8 +10,8 @@ cross-checked against our own Lemke.
 from . import lcp
 from .bodies import ElasticBody, RigidBody
 from .contact import Contact
-from .errors import (LCPError, RayTermination, SimulationError, SkfemContactError,
-                     SolverNotFound, StabilityError)
+from .errors import (LCPError, NonFiniteStep, RayTermination, SimulationError,
+                     SkfemContactError, SolverNotFound, StabilityError)
 from .materials import Material
 from .obstacles import ImplicitSurface, RigidDisk, RigidPlane
 from .scene import Scene
@@ -19,6 +19,6 @@ from .simulate import Result, evolve, prepare, simulate
 from .timestep import TimeElement
 
 __all__ = ["Material", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
-           "Result", "TimeElement", "lcp", "LCPError", "RayTermination", "SimulationError",
+           "Result", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError"]
 __version__ = "0.1.0"

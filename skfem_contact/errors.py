@@ -17,6 +17,10 @@ class SolverNotFound(LCPError):
     """The requested LCP/QP backend is not installed or unknown."""
 
 
+class NonFiniteStep(SkfemContactError):
+    """A step produced NaN or inf in the state (the scene's data or loads went non-finite)."""
+
+
 class StabilityError(ValueError):
     """The time step violates the stability limit of a conditionally stable (beta, gamma)."""
 

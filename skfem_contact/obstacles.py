@@ -49,7 +49,10 @@ class ImplicitSurface:
         norm = np.linalg.norm(grad, axis=0)
         if np.any(norm == 0.0) or not np.all(np.isfinite(norm)):
             raise ValueError("grad: the gradient of g must be finite and nonzero at check points")
-        return np.asarray(self.g(xs), dtype=float) / norm, -(grad / norm)
+        g = np.asarray(self.g(xs), dtype=float)
+        if not np.all(np.isfinite(g)):
+            raise ValueError("g: the gap function must be finite at check points")
+        return g / norm, -(grad / norm)
 
     def rows(self, contact, pose_a, t=0.0, v=None):
         """Gap rows of the check points of ``contact`` against this obstacle.

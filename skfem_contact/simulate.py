@@ -8,7 +8,7 @@ from itertools import islice
 import numpy as np
 
 from . import checkpoint as ckpt
-from .errors import LCPError, SimulationError
+from .errors import LCPError, NonFiniteStep, SimulationError
 from .lcp import DEFAULT_SOLVER, available_solvers
 from .scene import Scene
 from .step import State, Stepper
@@ -197,13 +197,15 @@ def evolve(stepper, state, geom, search="broad"):
     33
     """
     while True:
+        before = state
         try:
-            state, report = stepper.step(state, geom)
-        except LCPError as err:
-            raise SimulationError(f"step {state.step + 1} (t = {state.t:.6g} s -> "
-                                  f"{state.t + stepper.te.dt:.6g} s) failed: {err}") from err
-        geom = linearize(stepper.system, state.X, state.theta, state.t,
-                         reach=_reach(stepper, state) if search == "broad" else None, V=state.V)
+            state, report = stepper.step(before, geom)
+            # a user's g or grad that goes bad mid-run is a failed step too
+            geom = linearize(stepper.system, state.X, state.theta, state.t,
+                             reach=_reach(stepper, state) if search == "broad" else None, V=state.V)
+        except (LCPError, NonFiniteStep, ValueError) as err:
+            raise SimulationError(f"step {before.step + 1} (t = {before.t:.6g} s -> "
+                                  f"{before.t + stepper.te.dt:.6g} s) failed: {err}") from err
         yield state, report, geom
 
 

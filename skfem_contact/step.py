@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import LCPError
+from .errors import LCPError, NonFiniteStep
 from .lcp import DEFAULT_SOLVER, solve_lcp
 from .lcp.core import make_solution
 from .mobility import Mobility
@@ -261,7 +261,7 @@ class Stepper:
                 return None
             ops._warm_key = key
         z = np.zeros(q.size)
-        z[A] = sla.cho_solve(ops._warm_factor, -q[A])
+        z[A] = sla.cho_solve(ops._warm_factor, -q[A], check_finite=False)
         sol = make_solution(M, q, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not np.array_equal(sol.active, A):
             return None
@@ -354,6 +354,10 @@ class Stepper:
                     Vdot_p = state.Vdot - ops.Y @ S
                     Udot_p = state.Udot - ops.M0iDGt @ S
                     V3 = V3 - ops.jump_displacement(S)
+        # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
+        if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
+            raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
+                                "motion; check the loads and the obstacles' g and grad")
         return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):

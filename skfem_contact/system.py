@@ -45,7 +45,7 @@ class ConstrainedSolver:
         y = self.raw_solve(b)
         if self.S is None:
             return y
-        return y - self.Z @ sla.cho_solve(self.S, self.M1T.T @ y)
+        return y - self.Z @ sla.cho_solve(self.S, self.M1T.T @ y, check_finite=False)
 
 
 class System:

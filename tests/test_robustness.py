@@ -6,6 +6,7 @@ import pytest
 
 import skfem_contact as sc
 from skfem_contact import checkpoint, paper
+from skfem_contact.meshes import bar
 
 
 def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
@@ -100,3 +101,29 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path):
 def test_counts_are_checked(name, value):
     with pytest.raises(ValueError, match=name):
         sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-5, **{name: value})
+
+
+def test_a_non_finite_state_stops_the_run_with_a_clear_error():
+    """NaN that reaches the state is never stepped on silently."""
+    from dataclasses import replace
+
+    stepper, state, geom = sc.prepare(paper.bar_scene(4), dt=2e-6)
+    bad = state.Vdot.copy()
+    bad[3] = np.nan
+    with pytest.raises(sc.SimulationError, match="step 1 .*NaN or inf") as err:
+        next(sc.evolve(stepper, replace(state, Vdot=bad), geom))
+    assert isinstance(err.value.__cause__, sc.NonFiniteStep)
+
+
+def test_a_gap_function_that_goes_non_finite_mid_run_is_a_failed_step():
+    """A user surface defined only for x < 1.05: once a check point passes it, g is NaN."""
+    body = sc.ElasticBody(bar(1.0, 0.1, 4), sc.Material(E=1.0, nu=0.0, rho=1.0),
+                          model="plane_stress", velocity=(1.0, 0.0))
+    wall = sc.ImplicitSurface(lambda x: np.sqrt(1.05 - x[0]) - 2.0,
+                              lambda x: np.vstack([np.ones(x.shape[1]), np.zeros(x.shape[1])]))
+    scene = sc.Scene([body], contacts=[sc.Contact(body, wall, surface_a="right")])
+    with pytest.raises(sc.SimulationError, match="g: the gap function must be finite") as err:
+        with np.errstate(invalid="ignore"):
+            sc.simulate(scene, dt=0.01, t_end=1.0, search="all")
+    res = err.value.result
+    assert res.t[-1] < 0.06 and np.all(np.isfinite(res.com_position))
