@@ -27,6 +27,8 @@ import scipy.sparse as sp
 DROP = 1e-16
 #: Responses are stored sparse when at most this fraction of entries is kept.
 SPARSE_DENSITY = 0.3
+#: Unit loads solved together: bounds the dense scratch to n x CHUNK.
+CHUNK = 64
 
 
 class Response:
@@ -73,7 +75,8 @@ class Mobility:
     def __init__(self, solver, n):
         self.solver, self.n = solver, n
         self.slot = -np.ones(n, dtype=np.int64)
-        self.R = np.zeros((n, 0))    # (n, solved DOFs); CSC once the first solves say so
+        self._dense = np.zeros((n, 0))   # storage with room to grow; R is its filled part
+        self.R = self._dense
         self._decided = False
         self.solves = 0
 
@@ -82,8 +85,9 @@ class Mobility:
         D = D.tocsr()
         dofs = np.unique(D.indices)          # the columns D touches
         missing = dofs[self.slot[dofs] < 0]
-        if missing.size:
-            self._add(missing)
+        for start in range(0, missing.size, CHUNK):
+            part = missing[start:start + CHUNK]
+            self._append(part, self._responses(part))
         R = self.R[:, self.slot[dofs]] @ D[:, dofs].T
         if sp.issparse(R):
             R = R.tocsc() if R.nnz <= SPARSE_DENSITY * R.shape[0] * R.shape[1] else R.toarray()
@@ -91,21 +95,32 @@ class Mobility:
             R = np.asarray(R)
         return Response(R, *self._correction(R))
 
-    def _add(self, dofs):
+    def _responses(self, dofs):
+        """``A^{-1} e_j`` for ``j`` in ``dofs``, round-off entries zeroed, (n, dofs.size)."""
         E = np.zeros((self.n, dofs.size))
         E[dofs, np.arange(dofs.size)] = 1.0
         X = self.solver.raw_solve(E)
         X[np.abs(X) <= DROP * np.abs(X).max(axis=0, initial=0.0)] = 0.0
-        if not self._decided:
+        self.solves += dofs.size
+        return X
+
+    def _append(self, dofs, X):
+        if not self._decided:        # the first responses decide the storage
             if np.count_nonzero(X) <= SPARSE_DENSITY * X.size:
-                self.R = sp.csc_matrix(self.R)
+                self.R = sp.csc_matrix((self.n, 0))
             self._decided = True
+        k = self.R.shape[1]
         if sp.issparse(self.R):
             self.R = sp.hstack([self.R, sp.csc_matrix(X)], format="csc")
         else:
-            self.R = np.hstack([self.R, X])
-        self.slot[dofs] = self.R.shape[1] - dofs.size + np.arange(dofs.size)
-        self.solves += dofs.size
+            # contact that spreads adds a few DOFs per step: grow by doubling, not copying
+            if k + dofs.size > self._dense.shape[1]:
+                grown = np.zeros((self.n, max(2 * self._dense.shape[1], k + dofs.size)))
+                grown[:, :k] = self._dense[:, :k]
+                self._dense = grown
+            self._dense[:, k:k + dofs.size] = X
+            self.R = self._dense[:, :k + dofs.size]
+        self.slot[dofs] = k + np.arange(dofs.size)
 
     def _correction(self, R):
         s = self.solver
