@@ -362,11 +362,8 @@ class Stepper:
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system
-        X, theta = state.X.copy(), state.theta.copy()
-        for i, lab in enumerate(sysm.labels):
-            u = dict(zip(lab, U3[sysm.uslice(i)]))
-            X[i] += [u.get("x", 0.0), u.get("y", 0.0)]
-            theta[i] += u.get("theta", 0.0)
+        u = sysm.rigid_parts(U3)
+        X, theta = state.X + u[:, :2], state.theta + u[:, 2]
         work = state.work + FG @ U3 + FV @ (V3 - state.V)
         return replace(state, t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                        Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,

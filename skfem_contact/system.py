@@ -78,6 +78,16 @@ class System:
         self._free_maps = [self._free_map(b) for b in self.bodies]
         self._global_loads = [self._global_load(b) for b in self.bodies]
         self._gap_cache = {}
+        # (n_bodies, 3) positions of x, y, theta in U_G, -1 where a body lacks that DOF
+        self.rigid_index = np.array([[self.uoff[i] + lab.index(k) if k in lab else -1
+                                      for k in ("x", "y", "theta")]
+                                     for i, lab in enumerate(self.labels)], dtype=np.int64
+                                    ).reshape(len(self.bodies), 3)
+        self.radius = np.array([b.radius for b in self.bodies])
+
+    def rigid_parts(self, U):
+        """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
+        return np.append(U, 0.0)[self.rigid_index]      # index -1 reads the appended 0
 
     @property
     def n_dofs(self):
@@ -232,22 +242,20 @@ def _block_diag(mats):
 
 def speed_bounds(system, state):
     """(n_bodies,) bound on the speed of any point of each body, m/s."""
-    out = np.zeros(len(system.bodies))
-    for i, (b, lab) in enumerate(zip(system.bodies, system.labels)):
-        ud = dict(zip(lab, state.Udot[system.uslice(i)]))
-        vd = state.Vdot[system.vslice(i)]
-        out[i] = (np.hypot(ud.get("x", 0.0), ud.get("y", 0.0)) + abs(ud.get("theta", 0.0)) * b.radius
-                  + np.sqrt(2.0) * np.abs(vd).max(initial=0.0))
-    return out
+    u = system.rigid_parts(state.Udot)
+    deform = [np.abs(state.Vdot[system.vslice(i)]).max(initial=0.0) for i in range(len(system.bodies))]
+    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * np.array(deform)
 
 
 def _far_apart(c, scene, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's."""
     from .contact import _placed
-    ia = scene.index(c.a)
+    ia, ib = scene.index(c.a), scene.index(c.b)
+    # bounding circles about the COMs first: one distance, no placement
+    if np.hypot(*(X[ia] - X[ib])) - c.a.radius - c.b.radius > reach:
+        return True
     P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
-    ib = scene.index(c.b)
     Q, _ = _placed(c.b, (X[ib], theta[ib]), np.unique(c.segments))
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
@@ -307,12 +315,19 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
     if not G0:
-        empty = np.zeros(0, dtype=int)
-        return Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
-                        np.zeros((0, system.n_rigid)), np.zeros(0), empty, empty)
+        return _no_rows(system)
     D, DG = _stacked(system, Ds, DGs)
     return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
                     np.concatenate(chk))
+
+
+def _no_rows(system):
+    # built once: constructing an empty sparse matrix cost more than a free-flight step's solve
+    if "empty" not in system._gap_cache:
+        e = np.zeros(0, dtype=int)
+        system._gap_cache["empty"] = Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
+                                              np.zeros((0, system.n_rigid)), np.zeros(0), e, e)
+    return system._gap_cache["empty"]
 
 
 def _stacked(system, Ds, DGs):
