@@ -9,6 +9,12 @@ jump's ``Mc^{-1} D^T`` with ``A = M``. With the mean-axis constraint (eq. 94)
 so ``W = R - Z c`` with the unconstrained response ``R = A^{-1} D^T`` and the
 rank-3-per-body correction ``c = S^{-1} M1^T R`` (3 x m per body).
 
+:class:`Mobility` keeps the responses ``A^{-1} e_j`` of the DOFs the rows have
+touched, each solved once; a row matrix ``D`` then only adds the sparse map
+``T`` from those responses to its rows, ``R = R_store T``. When rotation or
+sliding changes ``D``, only ``T`` changes: no solve and no product over the
+mesh, and ``W P`` reads only the responses of the rows that carry force.
+
 Why the split: the response ``R`` to a unit load decays exponentially away
 from the load (near the explicit limit ``K*`` is mass-dominated, and the
 inverse of a consistent mass matrix decays by a fixed factor per element),
@@ -32,100 +38,153 @@ CHUNK = 64
 
 
 class Response:
-    """``W = R - Z c`` (n x m), applied to vectors without being formed.
+    """``W = R_store T - Z c`` (n x m), applied to vectors without being formed.
 
-    ``R`` is a CSC matrix or an array; ``Z`` is (n, k) and ``c`` (k, m), k the
-    number of mean-axis constraints (0 without a floating frame).
+    Built by :meth:`Mobility.apply`. ``T`` (stored responses x m) maps the
+    stored unit-load responses to the rows; ``Z`` is (n, k) and ``c`` (k, m),
+    k the number of mean-axis constraints (0 without a floating frame).
     """
 
-    def __init__(self, R, Z, c):
-        self.R, self.Z, self.c = R, Z, c
-        self.shape = R.shape
+    def __init__(self, mob, T, c):
+        self.mob, self.T, self.c, self.Z = mob, T, c, mob.Z
+        self._Tc = T.tocsc()
+        self.shape = (mob.n, T.shape[1])
 
     def __matmul__(self, x):
         """``W x`` for one vector ``x`` of length m."""
-        out = self.R @ x
+        out = self.mob.combine(self.T @ x)
         return out - self.Z @ (self.c @ x) if self.c.shape[0] else out
 
-    def rmatvec(self, y):
-        """``W^T y`` for one vector ``y`` of length n."""
-        out = self.R.T @ y
-        return out - self.c.T @ (self.Z.T @ y) if self.c.shape[0] else out
+    def rmatvec(self, y, rows=None):
+        """``W^T y`` for one vector ``y`` of length n; only its entries ``rows`` if given.
+
+        Only the responses those rows use are read.
+        """
+        T = self._Tc if rows is None else self._Tc[:, rows]
+        slots = np.unique(T.indices)
+        out = T[slots].T @ self.mob.project(y, slots)
+        if self.c.shape[0]:
+            out -= (self.c if rows is None else self.c[:, rows]).T @ (self.Z.T @ y)
+        return out
 
     def rows(self, D):
-        """``D W``, dense (D.shape[0], m)."""
-        DR = D @ self.R
-        DR = DR.toarray() if sp.issparse(DR) else np.asarray(DR)
-        return DR - (D @ self.Z) @ self.c if self.c.shape[0] else DR
+        """``D W``, dense (D.shape[0], m): only the rows of R at the DOFs ``D`` touches."""
+        D = D.tocsr()
+        dofs = np.unique(D.indices)
+        DR = D[:, dofs] @ self.mob.at(dofs)[:, :self.T.shape[0]]   # (rows, stored)
+        out = np.asarray((self.T.T @ DR.T).T)
+        return out - (D @ self.Z) @ self.c if self.c.shape[0] else out
 
     def toarray(self):
-        R = self.R.toarray() if sp.issparse(self.R) else self.R
+        R = self.mob.R[:, :self.T.shape[0]] @ self.T
+        R = R.toarray() if sp.issparse(R) else np.asarray(R)
         return R - self.Z @ self.c if self.c.shape[0] else R
 
 
 class Mobility:
     """Unconstrained responses ``A^{-1} e_j`` to unit loads on single DOFs, each solved once.
 
-    ``solver`` is a :class:`~skfem_contact.system.ConstrainedSolver`. Then
-    ``A^{-1} D^T = R[:, dofs] D[:, dofs]^T`` for any gap rows ``D``: when rotation
-    or sliding changes ``D`` but not the DOFs it touches, the condensed operators
-    are rebuilt by products, without a single new solve.
+    ``solver`` is a :class:`~skfem_contact.system.ConstrainedSolver`. The
+    responses are stored as the columns of ``R`` (n x stored): sparse when the
+    first ones are mostly round-off zeros, else dense (as rows of a
+    C-ordered array, so that a few of them are read contiguously).
     """
 
     def __init__(self, solver, n):
         self.solver, self.n = solver, n
         self.slot = -np.ones(n, dtype=np.int64)
-        self._dense = np.zeros((n, 0))   # storage with room to grow; R is its filled part
-        self.R = self._dense
-        self._decided = False
+        self.k = 0                          # stored responses
+        self._sparse = None                 # decided by the first responses
+        self._Rs = sp.csc_matrix((n, 0))
+        self._Rt = np.zeros((0, n))         # dense storage, one response per row, with room
+        nc = 0 if solver.S is None else solver.M1T.shape[1]
+        self._M1R = np.zeros((nc, 0))       # M1^T R of the stored responses
+        self.Z = np.zeros((n, 0)) if solver.S is None else np.asarray(solver.Z)
+        self._G = np.zeros((0, 0))          # R at the touched DOFs' rows, (stored, stored), with room
+        self._dofs = np.zeros(0, dtype=np.int64)    # the DOF of each stored response
         self.solves = 0
 
-    def apply(self, D):
-        """The :class:`Response` ``A*^{-1} D^T`` of the rows ``D``."""
-        D = D.tocsr()
-        dofs = np.unique(D.indices)          # the columns D touches
-        missing = dofs[self.slot[dofs] < 0]
-        for start in range(0, missing.size, CHUNK):
-            part = missing[start:start + CHUNK]
-            self._append(part, self._responses(part))
-        R = self.R[:, self.slot[dofs]] @ D[:, dofs].T
-        if sp.issparse(R):
-            R = R.tocsc() if R.nnz <= SPARSE_DENSITY * R.shape[0] * R.shape[1] else R.toarray()
-        else:
-            R = np.asarray(R)
-        return Response(R, *self._correction(R))
+    @property
+    def R(self):
+        """The stored responses, (n, stored): CSC or a dense array."""
+        return self._Rs if self._sparse else self._Rt[:self.k].T
 
-    def _responses(self, dofs):
-        """``A^{-1} e_j`` for ``j`` in ``dofs``, round-off entries zeroed, (n, dofs.size)."""
+    def apply(self, D):
+        """The :class:`Response` ``A*^{-1} D^T`` of the rows ``D`` (solving only new DOFs)."""
+        D = D.tocoo()
+        missing = np.unique(D.col[self.slot[D.col] < 0])
+        for start in range(0, missing.size, CHUNK):
+            self._append(missing[start:start + CHUNK])
+        T = sp.csr_matrix((D.data, (self.slot[D.col], D.row)), shape=(self.k, D.shape[0]))
+        c = np.zeros((0, D.shape[0]))
+        if self._M1R.shape[0]:
+            c = sla.cho_solve(self.solver.S, np.asarray((T.T @ self._M1R.T).T))
+        return Response(self, T, c)
+
+    # -- the stored responses ------------------------------------------------
+    def combine(self, u):
+        """``R u`` for weights ``u`` of the stored responses (zeros cost nothing)."""
+        u = np.asarray(u)
+        nz = np.flatnonzero(u)
+        if nz.size == 0:
+            return np.zeros(self.n)
+        # a few responses: gather only those (a sparse gather copies, so it pays off later)
+        if (4 if self._sparse else 2) * nz.size <= self.k:
+            return self._Rs[:, nz] @ u[nz] if self._sparse else u[nz] @ self._Rt[nz]
+        full = np.zeros(self.k)          # most of them: one pass, no copy of the storage
+        full[:u.size] = u
+        return self._Rs @ full if self._sparse else full @ self._Rt[:self.k]
+
+    def project(self, y, slots):
+        """``R[:, slots]^T y``, (slots.size,)."""
+        if (4 if self._sparse else 2) * slots.size <= self.k:
+            return self._Rs[:, slots].T @ y if self._sparse else self._Rt[slots] @ y
+        return (self._Rs.T @ y if self._sparse else self._Rt[:self.k] @ y)[slots]
+
+    def at(self, dofs):
+        """Rows ``dofs`` (touched DOFs) of the stored responses, dense (dofs.size, stored).
+
+        Read from the kept block of ``R`` at the touched DOFs, not from ``R``.
+        """
+        return self._G[self.slot[dofs], :self.k]
+
+    def _rows_of(self, dofs, cols):
+        """``R[dofs, cols]`` from the storage, dense."""
+        if self._sparse:
+            return self._Rs[:, cols].tocsr()[dofs].toarray()
+        return self._Rt[cols][:, dofs].T
+
+    def _append(self, dofs):
         E = np.zeros((self.n, dofs.size))
         E[dofs, np.arange(dofs.size)] = 1.0
         X = self.solver.raw_solve(E)
         X[np.abs(X) <= DROP * np.abs(X).max(axis=0, initial=0.0)] = 0.0
         self.solves += dofs.size
-        return X
-
-    def _append(self, dofs, X):
-        if not self._decided:        # the first responses decide the storage
-            if np.count_nonzero(X) <= SPARSE_DENSITY * X.size:
-                self.R = sp.csc_matrix((self.n, 0))
-            self._decided = True
-        k = self.R.shape[1]
-        if sp.issparse(self.R):
-            self.R = sp.hstack([self.R, sp.csc_matrix(X)], format="csc")
+        if self._sparse is None:
+            self._sparse = bool(np.count_nonzero(X) <= SPARSE_DENSITY * X.size)
+        if self._sparse:
+            self._Rs = sp.hstack([self._Rs, sp.csc_matrix(X)], format="csc")
         else:
             # contact that spreads adds a few DOFs per step: grow by doubling, not copying
-            if k + dofs.size > self._dense.shape[1]:
-                grown = np.zeros((self.n, max(2 * self._dense.shape[1], k + dofs.size)))
-                grown[:, :k] = self._dense[:, :k]
-                self._dense = grown
-            self._dense[:, k:k + dofs.size] = X
-            self.R = self._dense[:, :k + dofs.size]
-        self.slot[dofs] = k + np.arange(dofs.size)
+            if self.k + dofs.size > self._Rt.shape[0]:
+                grown = np.zeros((max(2 * self._Rt.shape[0], self.k + dofs.size), self.n))
+                grown[:self.k] = self._Rt[:self.k]
+                self._Rt = grown
+            self._Rt[self.k:self.k + dofs.size] = X.T
+        if self._M1R.shape[0]:
+            self._M1R = np.hstack([self._M1R, np.asarray(self.solver.M1T.T @ X)])
+        self.slot[dofs] = self.k + np.arange(dofs.size)
+        self._grow_block(dofs, X)
+        self.k += dofs.size
 
-    def _correction(self, R):
-        s = self.solver
-        if s.S is None:
-            return np.zeros((self.n, 0)), np.zeros((0, R.shape[1]))
-        M1R = s.M1T.T @ R
-        M1R = M1R.toarray() if sp.issparse(M1R) else np.asarray(M1R)
-        return np.asarray(s.Z), sla.cho_solve(s.S, M1R)
+    def _grow_block(self, dofs, X):
+        """Extend ``_G`` by the new responses' rows and columns (both read from storage)."""
+        k, c = self.k, dofs.size
+        if k + c > self._G.shape[0]:
+            grown = np.zeros((max(2 * self._G.shape[0], k + c),) * 2)
+            grown[:k, :k] = self._G[:k, :k]
+            self._G = grown
+        self._dofs = np.concatenate([self._dofs, dofs])
+        self._G[:k + c, k:k + c] = X[self._dofs]
+        if k:
+            self._G[k:k + c, :k] = self._rows_of(dofs, np.arange(k))

@@ -56,6 +56,7 @@ class StepReport:
     crosscheck: float = 0.0
     closed_set_iterations: int = 0
     jumps_dropped: int = 0
+    late_rows: int = 0          # rows left out as far open that the answer made penetrate
 
 
 class Operators:
@@ -78,14 +79,21 @@ class Operators:
         self.Q11 = _sym(Q11)
         self._Y = None
         self._sub = {}
+        self._minus_Q11 = None
+
+    @property
+    def force_matrix(self):
+        """``-Q11``, the force LCP's matrix."""
+        if self._minus_Q11 is None:
+            self._minus_Q11 = -self.Q11
+        return self._minus_Q11
 
     def block(self, name, rows):
-        """``-Q11`` (``name="force"``) or ``C`` (``"jump"``) on ``rows``, kept while ``rows`` repeat."""
+        """``C`` (``name="jump"``) on ``rows``, kept while ``rows`` repeat."""
         last = self._sub.get(name)
         if last is not None and np.array_equal(last[0], rows):
             return last[1]
-        full = -self.Q11 if name == "force" else self.C
-        sub = full if rows.size == full.shape[0] else full[np.ix_(rows, rows)]
+        sub = self.C if rows.size == self.C.shape[0] else self.C[np.ix_(rows, rows)]
         self._sub[name] = (rows.copy(), sub)
         return sub
 
@@ -114,9 +122,9 @@ class Operators:
         return out
 
     def q12(self, S):
-        """``Q12 S``: the end-gap change caused by the impulses ``S``."""
+        """``Q12 S``: the end-gap change the impulses ``S`` cause."""
         dt = self.stepper.te.dt
-        return -dt * (self.A0 @ S) - dt * (self.W.rmatvec(self.B(self.Y @ S)))
+        return -dt * (self.A0 @ S) - dt * self.W.rmatvec(self.B(self.Y @ S))
 
     def jump_displacement(self, S):
         """``dt M* B Y S``: the deformation change of the impulses over the step."""
@@ -169,7 +177,7 @@ class Stepper:
             report.residual = max(report.residual, sol.residual)
         return sol
 
-    def _crosscheck(self, ops, G3p, r, rows, P, S, report):
+    def _crosscheck(self, ops, G3p, r, P, S, report):
         """Solve the same step with Lemke; record the relative difference of the outcome.
 
         The outcome is what the multipliers do to the motion, ``W P + dt M* B Y S``
@@ -178,21 +186,19 @@ class Stepper:
         """
         if self.solver == "lemke":
             return
-        Pl, Sl = self._closed_set(ops, G3p, r, StepReport(), rows, solver="lemke")
-        a, b = self._outcome(ops, rows, P, S), self._outcome(ops, rows, Pl, Sl)
+        Pl, Sl = self._closed_set(ops, G3p, r, StepReport(), solver="lemke")
+        a, b = self._outcome(ops, P, S), self._outcome(ops, Pl, Sl)
         scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1e-300)
         report.crosscheck = max(report.crosscheck, np.abs(a - b).max(initial=0.0) / scale)
 
-    def _outcome(self, ops, rows, P, S):
+    def _outcome(self, ops, P, S):
         dt = self.te.dt
-        Pf, Sf = np.zeros(ops.W.shape[1]), np.zeros(ops.W.shape[1])
-        Pf[rows], Sf[rows] = P, S
-        motion = ops.W @ Pf + (ops.jump_displacement(Sf) if Sf.any() else 0.0)
-        return np.concatenate([motion, ops.M0iDGt @ (dt * Sf + 0.5 * dt**2 * Pf),
-                               dt * (ops.Y @ Sf) if Sf.any() else np.zeros(ops.W.shape[0])])
+        motion = ops.W @ P + (ops.jump_displacement(S) if S.any() else 0.0)
+        return np.concatenate([motion, ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P),
+                               dt * (ops.Y @ S) if S.any() else np.zeros(ops.W.shape[0])])
 
-    def _closed_set(self, ops, G3p, r, report, rows, solver=None):
-        """``(P, S)`` on the candidate ``rows``, with a consistent closed set.
+    def _closed_set(self, ops, G3p, r, report, solver=None):
+        """``(P, S)`` on the rows of ``ops``, with a consistent closed set.
 
         The closed set ``A = {G3 = 0}`` is iterated: P given S, then S on A.
         A point that closes late in the step can make this cycle: its impulse,
@@ -200,12 +206,12 @@ class Stepper:
         ``(P, S)`` satisfies both conditions. Then such points lose their
         impulse (``report.jumps_dropped``) and the force ``P`` closes them.
         """
-        m = rows.size
+        m = G3p.size
         closed, seen = np.zeros(m, dtype=bool), set()
         keep = np.ones(m, dtype=bool)          # points still allowed an impulse
         S = np.zeros(m)
         for it in range(4 * m + 4):
-            P, w, q, active = self._solve_P(ops, G3p, rows, S, report, solver)
+            P, w, q, active = self._solve_P(ops, G3p, S, report, solver)
             # a point is closed where P is basic (not round-off above zero, as some
             # backends return) or where G3 = 0 to round-off with P = 0
             now = active | (np.abs(w) <= 1e-12 * np.abs(q).max(initial=0.0))
@@ -220,27 +226,24 @@ class Stepper:
                 seen.clear()
             seen.add(key)
             closed = now & keep
-            S_before, S = S, self._solve_S(ops, r, rows, closed, P, report, solver)
+            S_before, S = S, self._solve_S(ops, r, closed, P, report, solver)
             if not S.any() and not S_before.any():
                 # no impulse before or now: the P problem would repeat itself exactly
                 report.closed_set_iterations += it + 1
                 return P, S
         raise LCPError(f"the closed set did not settle after {4 * m + 4} iterations")
 
-    def _solve_P(self, ops, G3p, rows, S, report, solver):
-        S_full = np.zeros(G3p.size)
-        S_full[rows] = S
-        shift = ops.q12(S_full)[rows] if S.any() else 0.0
-        q = -(G3p[rows] + shift)
-        M = ops.block("force", rows)
-        sol = self._warm_start(ops, rows, M, q, report) if solver is None else None
+    def _solve_P(self, ops, G3p, S, report, solver):
+        q = -(G3p + ops.q12(S)) if S.any() else -G3p
+        M = ops.force_matrix
+        sol = self._warm_start(ops, M, q, report) if solver is None else None
         if sol is None:
             sol = self._lcp(M, q, report, solver)
             if solver is None:
-                self._last_active = (ops, rows.copy(), sol.active.copy())
+                self._last_active = (ops, sol.active.copy())
         return sol.z, sol.w, q, sol.active
 
-    def _warm_start(self, ops, rows, M, q, report):
+    def _warm_start(self, ops, M, q, report):
         """Persistent contact: try last step's active set with a kept factor.
 
         An exact active-set solve, accepted only if it is an LCP solution to
@@ -248,9 +251,9 @@ class Stepper:
         runs. While ``-Q11`` and the active set hold, no QP is set up at all.
         """
         last = getattr(self, "_last_active", None)
-        if last is None or last[0] is not ops or not np.array_equal(last[1], rows):
+        if last is None or last[0] is not ops:
             return None
-        A = last[2]
+        A = last[1]
         if not A.any():
             return None
         key = A.tobytes()
@@ -269,7 +272,7 @@ class Stepper:
         report.residual = max(report.residual, sol.residual)
         return sol
 
-    def _solve_S(self, ops, r, rows, closed, P, report, solver):
+    def _solve_S(self, ops, r, closed, P, report, solver):
         """Impulses on the closed rows; round-off impulses are zero.
 
         In resting contact the approach speeds ``-r`` are round-off (1e-22 N s
@@ -277,14 +280,14 @@ class Stepper:
         counts only if it changes an approach speed by more than 1e-10 of the
         step's speed scale, the larger of ``|r|`` and ``dt C P``.
         """
-        S = np.zeros(rows.size)
+        S = np.zeros(r.size)
         if not closed.any():
             return S
-        idx = rows[closed]
-        if -r[idx].min() <= 1e-10 * np.abs(r[rows]).max():    # resting: no jump operators needed
+        idx = np.flatnonzero(closed)
+        if -r[idx].min() <= 1e-10 * np.abs(r).max():    # resting: no jump operators needed
             return S
         C = ops.block("jump", idx)
-        scale = max(np.abs(r[rows]).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
+        scale = max(np.abs(r).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
             return S
         S[closed] = self._lcp(C, r[idx], report, solver).z
@@ -292,33 +295,33 @@ class Stepper:
             S[:] = 0.0
         return S
 
-    def _contact(self, ops, G3p, r, G_start, report):
-        """``(P, S)`` on all rows: solve on the rows that can touch, add any that then do.
+    def _contact(self, geom, V3, U3, G3p, r, G_start, report):
+        """Solve on the rows that can touch; add any that the answer makes penetrate.
 
         Far-open rows only dilute the LCP (their large gaps set the residual's
-        scale), so they join only if the solution would make them penetrate.
+        scale) and would each cost a solve per DOF they touch, so the operators
+        are built on the candidate rows alone. The end state is then checked on
+        every row (a sparse product), and a row it would make penetrate joins.
+        Returns the rows, their operators, ``P``, ``S`` and the end ``V3``, ``U3``.
         """
+        dt = self.te.dt
         cand = (G3p > 0.0) | (G_start >= 0.0)
-        P, S = np.zeros(G3p.size), np.zeros(G3p.size)
         while True:
-            rows = np.nonzero(cand)[0]
-            P[:], S[:] = 0.0, 0.0
-            P[rows], S[rows] = self._closed_set(ops, G3p, r, report, rows)
-            late = self._late(ops, G3p, cand, rows, P, S)
+            rows = np.flatnonzero(cand)
+            every = rows.size == cand.size      # the same objects: the operators are found at once
+            sub = slice(None) if every else rows
+            ops = self.operators(geom.D if every else geom.D[rows], geom.DG if every else geom.DG[rows])
+            P, S = self._closed_set(ops, G3p[sub], r[sub], report)
+            V3c = V3 - ops.W @ P - (ops.jump_displacement(S) if S.any() else 0.0)
+            U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
+            G3 = geom.DG @ U3c + geom.D @ V3c + geom.G0 + geom.rate * dt
+            late = ~cand & (G3 > 0.0)
+            report.late_rows += int(np.count_nonzero(late))
             if not late.any():
                 if self.crosscheck:
-                    self._crosscheck(ops, G3p, r, rows, P[rows], S[rows], report)
-                return P, S
+                    self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
+                return rows, ops, P, S, V3c, U3c
             cand |= late
-
-    @staticmethod
-    def _late(ops, G3p, cand, rows, P, S):
-        """The rows left out of the LCP that its solution makes penetrate."""
-        out = ~cand
-        if not out.any():
-            return out
-        G3 = ops.Q11[:, rows] @ P[rows] + (ops.q12(S) if S.any() else 0.0) + G3p
-        return out & (G3 > 0.0)
 
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):
@@ -339,21 +342,17 @@ class Stepper:
         if G0.size:
             G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt
             if G3p.max() > 0.0:
-                ops = self.operators(D, DG)
                 Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
+                G_start = D @ state.V + G0
                 # A round-off penetration at the start is P's to remove: letting the
                 # impulse remove it too over-corrects and the closed set never settles.
-                r = -(2.0 / dt) * np.minimum(D @ state.V + G0, 0.0) - Gdot_minus
-                P, S = self._contact(ops, G3p, r, D @ state.V + G0, report)
-                report.P, report.S, report.lcp_solved = P, S, True
-                # impulses that change no approach speed beyond round-off do not count
-                V3 = V3 - ops.W @ P
-                U3 = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
+                r = -(2.0 / dt) * np.minimum(G_start, 0.0) - Gdot_minus
+                rows, ops, P, S, V3, U3 = self._contact(geom, V3, U3, G3p, r, G_start, report)
+                report.P[rows], report.S[rows], report.lcp_solved = P, S, True
                 if S.any():
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.Y @ S
                     Udot_p = state.Udot - ops.M0iDGt @ S
-                    V3 = V3 - ops.jump_displacement(S)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
         if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "

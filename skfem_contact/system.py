@@ -191,6 +191,8 @@ class System:
             self._rigid_rows(DG, i, w, rows.normal, lever)
         D = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
                           shape=(m, self.n_dofs)) if I else sp.csr_matrix((m, self.n_dofs))
+        # a normal along an axis leaves exact zeros: each DOF D touches costs a solve
+        D.eliminate_zeros()
         return D, DG
 
     def _spins(self, body):

@@ -27,6 +27,8 @@ def _check(W, D, ref):
     x, y = rng.standard_normal(ref.shape[1]), rng.standard_normal(ref.shape[0])
     assert np.abs(W @ x - ref @ x).max() <= 1e-12 * np.abs(ref @ x).max()
     assert np.abs(W.rmatvec(y) - ref.T @ y).max() <= 1e-12 * np.abs(ref.T @ y).max()
+    some = np.arange(0, ref.shape[1], 3)           # only some rows: only their responses read
+    assert np.abs(W.rmatvec(y, some) - (ref.T @ y)[some]).max() <= 1e-12 * np.abs(ref.T @ y).max()
     DW = D @ ref
     assert np.abs(W.rows(D) - DW).max() <= 1e-13 * np.abs(DW).max()
 
@@ -62,6 +64,10 @@ def test_new_rows_on_the_same_dofs_need_no_new_solve():
     W2 = mob.apply(D2)
     new_dofs = np.setdiff1d(np.unique(D2.indices), np.unique(geom.D.indices)).size
     assert mob.solves == solves + new_dofs
+    # the kept block of R at the touched DOFs equals R's rows there
+    touched = np.flatnonzero(mob.slot >= 0)
+    R = mob.R.toarray() if sp.issparse(mob.R) else mob.R
+    assert np.array_equal(mob.at(touched), R[touched])
     W3 = mob.apply(D2)                       # the same rows again: nothing solved
     assert mob.solves == solves + new_dofs
     ref = stepper.kss.solve(D2.T.toarray())
@@ -109,3 +115,21 @@ def test_plane_closed_form_equals_the_generic_surface():
     x = np.random.default_rng(2).standard_normal((2, 7))
     for a, b in zip(plane._at(x, 0.7), generic._at(x, 0.7)):
         np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-15)
+
+
+def test_far_open_rows_cost_no_solves():
+    """A whole-boundary contact of a spinning disk on a plane: only the rows that can
+    close get responses (a solve per DOF they touch), not the 64 far-open check points."""
+    from skfem import MeshTri
+    disk = sc.ElasticBody(MeshTri.init_circle(4).translated((0.0, 1.0)),
+                          sc.Material(E=1e4, nu=0.3, rho=1.0), velocity=(0.5, 0.0),
+                          angular_velocity=-2.0)
+    scene = sc.Scene([disk], contacts=[sc.Contact(disk, sc.RigidPlane())], gravity=(0.0, -9.81))
+    stepper, state, geom = sc.prepare(scene, 2e-3, crosscheck=True)
+    assert geom.size == 64
+    for state, report, geom in sc.evolve(stepper, state, geom):
+        gap = geom.D @ state.V + geom.G0              # the true gaps at the new pose
+        assert report.crosscheck <= 1e-8 and gap.max() <= 1e-12
+        if state.step == 40:
+            break
+    assert 0 < stepper.kmob.solves <= 16

@@ -127,3 +127,25 @@ def test_a_gap_function_that_goes_non_finite_mid_run_is_a_failed_step():
             sc.simulate(scene, dt=0.01, t_end=1.0, search="all")
     res = err.value.result
     assert res.t[-1] < 0.06 and np.all(np.isfinite(res.com_position))
+
+
+def test_a_far_row_that_the_answer_pushes_down_joins_the_lcp():
+    """A tilted plank on its left corner: free fall alone would not close the right
+    corner within the step (it is left out of the LCP), but the pivoting the left
+    force causes does; the end state is checked on every row and the corner joins."""
+    g, dt, L, H = 9.81, 1e-2, 1.0, 0.05
+    a = np.arcsin(1.2 * 0.5 * g * dt**2 / L)     # right corner 1.2 free-fall drops up
+    R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    plank = sc.RigidBody([tuple(R @ p) for p in np.array([(0, 0), (L, 0), (L, H), (0, H)], float)],
+                         density=1.0)
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    scene = sc.Scene([plank], contacts=[sc.Contact(plank, floor, "surface")], gravity=(0.0, -g))
+    stepper, state, geom = sc.prepare(scene, dt, crosscheck=True)
+    rows = sc.evolve(stepper, state, geom)
+    state, report, geom = next(rows)
+    assert report.late_rows == 1 and np.count_nonzero(report.P > 0) == 2
+    assert geom.G0.max() <= 1e-12 * L and report.crosscheck <= 1e-12
+    for _ in range(5):                             # and it rests on both corners
+        state, report, geom = next(rows)
+        assert report.late_rows == 0 and np.count_nonzero(report.P > 0) == 2
+        assert geom.G0.max() <= 1e-12 * L
