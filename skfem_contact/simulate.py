@@ -36,7 +36,8 @@ class Result:
     penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
     residual : (n+1,) relative complementarity residual of each step (0 without LCP)
     solver : list of str, which solver answered each step ("" without LCP)
-    stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ...
+    stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ``jumps_dropped``,
+        ``late_rows`` (rows that joined the LCP after its first answer), ...
     fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
         ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
@@ -107,7 +108,8 @@ class _Recorder:
             crosscheck=report.crosscheck if report else 0.0,
             lcp=bool(report and report.lcp_solved), jump=bool(report and report.jumped),
             fell_back=bool(report and report.fell_back),
-            dropped=report.jumps_dropped if report else 0))
+            dropped=report.jumps_dropped if report else 0,
+            late=report.late_rows if report else 0))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -118,6 +120,7 @@ class _Recorder:
         stats = dict(steps=len(r) - 1, lcp_solves=sum(x["lcp"] for x in r),
                      impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
                      jumps_dropped=sum(x["dropped"] for x in r),
+                     late_rows=sum(x.get("late", 0) for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
         return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                       impulse=np.array([x["impulse"] for x in r]), energy=energy,
