@@ -1,7 +1,7 @@
 """The 'bench' command: what contact costs per step, and which LCP solver is fastest.
 
     OMP_NUM_THREADS=1 python -m skfem_contact bench [--json FILE] [--sizes 1e3,1e4,1e5]
-                                                    [--steps 20] [--lcp] [--profile N]
+                                                    [--steps 20] [--lcp] [--turning] [--profile N]
 
 A benchmark script, not a test. The model is a square elastic block
 (plane strain, floating frame) resting on a RigidPlane under gravity: from
@@ -14,6 +14,12 @@ from the median time per step over ``--steps`` steps after warm-up (the two
 models alternate in blocks of ten steps, so the ratio is a same-run ratio), their
 ratio, the time of one sparse solve with the factorised ``K*``, and the
 exponent ``p`` of ``time ~ DOFs^p`` fitted on log-log.
+
+``--turning`` adds a model whose contact rows turn every step: a spinning,
+sliding elastic disk on the plane with every boundary vertex a check point
+(4226 DOFs). Its operators are rebuilt every step from the kept unit-load
+responses (no new solve unless a new DOF is touched), and its impulse steps
+each cost a second solve.
 
 ``--lcp`` adds the LCP table: the median full-call time of ``solve_lcp``
 (scaling, backend, exact active-set polish, residual check, any fallback)
@@ -213,6 +219,41 @@ def bench_size(target, steps=20, warmup=3, profile=None):
                 cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"], **solves)
 
 
+def disk_scene(nrefs, contact=True):
+    """A spinning, sliding elastic disk (radius 1) just touching the plane y = 0 under gravity.
+
+    Every boundary vertex is a check point, so the rows turn with the disk and
+    new ones close as it rolls over its polygonal boundary.
+    """
+    import skfem
+    import skfem_contact as sc
+    body = sc.ElasticBody(skfem.MeshTri.init_circle(nrefs).translated((0.0, 1.0)),
+                          sc.Material(E=BLOCK["E"], nu=BLOCK["nu"], rho=BLOCK["rho"]),
+                          model="plane_strain", velocity=(0.5, 0.0), angular_velocity=-2.0,
+                          name="disk")
+    contacts = [sc.Contact(body, sc.RigidPlane())] if contact else []
+    return sc.Scene([body], contacts=contacts, gravity=(0.0, -BLOCK["gravity"]))
+
+
+def bench_turning(nrefs=5, steps=60, warmup=3, dt=2e-3):
+    """Contact and plain step timings of :func:`disk_scene`: contact rows that turn every step."""
+    cc, pc = time_pair([disk_scene(nrefs), disk_scene(nrefs, contact=False)], dt, steps, warmup)
+    contact, plain = cc.summary(), pc.summary()
+    return dict(nrefs=nrefs, dofs=int(cc.stepper.system.n_dofs), dt=dt, steps=steps,
+                check_points=int(cc.stepper.system.scene.contacts[0].check_vertices.size),
+                contact=contact, plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
+                solves=int(cc.stepper.kmob.solves))
+
+
+def turning_line(r):
+    c, p = r["contact"], r["plain"]
+    return (f"turning contact (spinning disk, {r['dofs']} DOFs, {r['check_points']} check points, "
+            f"{r['steps']} steps of {r['dt'] * 1e3:g} ms): contact {1e3 * c['median_step_s']:.3f} "
+            f"ms/step, plain {1e3 * p['median_step_s']:.3f} ms/step, ratio {r['ratio']:.2f}; "
+            f"operators rebuilt {c['operator_builds']} times with {r['solves']} solves in all; "
+            f"impulses on {c['impulse_steps']}/{r['steps']} steps (each costs a second solve)")
+
+
 def fit_exponent(x, y):
     """Slope of ``log y`` against ``log x`` (nan with fewer than two points)."""
     import numpy as np
@@ -360,7 +401,7 @@ def lcp_table(rows):
 
 
 def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=False,
-              profile=0, stream=None):
+              profile=0, stream=None, turning=False):
     """Run the benchmark and return its result dict (what ``--json`` writes)."""
     import platform
 
@@ -403,6 +444,9 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
             res["profile"] = buf.getvalue()
             print(f"\ncProfile of {steps} contact steps (after the timed ones) at {res['sizes'][-1]['dofs']} DOFs:\n"
                   + buf.getvalue(), file=stream)
+    if turning:
+        res["turning"] = bench_turning()
+        print(turning_line(res["turning"]), file=stream)
     if lcp or lcp_only:
         res["lcp"] = bench_lcp()
     res["meta"]["load_average_at_end"] = os.getloadavg()[0]
@@ -439,7 +483,8 @@ def cmd_bench(args):
               f"{pb['loop_ms']:.3f} ms per step ({pb['total_ms']:.3f} ms with assembly and setup)")
     else:
         res = run_bench(sizes=_sizes(args.sizes), steps=args.steps, warmup=args.warmup,
-                        lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile)
+                        lcp=args.lcp, lcp_only=args.lcp_only, profile=args.profile,
+                        turning=args.turning)
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(res, fh, indent=2, default=float)
@@ -459,6 +504,8 @@ def register(subparsers):
     p.add_argument("--warmup", type=int, default=3, help="untimed steps first (default 3)")
     p.add_argument("--lcp", action="store_true", help="also time solve_lcp per backend (10/50/200 unknowns)")
     p.add_argument("--lcp-only", action="store_true", help="only the LCP table")
+    p.add_argument("--turning", action="store_true",
+                   help="also time a spinning disk on the plane (rows that turn and close every step)")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile --steps more contact steps at the largest size; print the top N")
     p.add_argument("--effects", action="store_true",

@@ -63,3 +63,13 @@ def test_sizes_are_checked():
     with pytest.raises(SystemExit):
         bench._sizes("1e3,abc")
     assert bench._sizes("1e3, 1e4") == [1e3, 1e4]
+
+
+def test_turning_model_rebuilds_operators_without_new_solves():
+    r = bench.bench_turning(nrefs=3, steps=6, warmup=2)
+    c = r["contact"]
+    assert r["check_points"] == 32 and c["lcp_steps"] == 6
+    # the rows turn every step, so the operators are rebuilt, but from kept responses:
+    # far fewer solves than rebuilds times the DOFs the rows touch
+    assert c["operator_builds"] >= 6 and r["solves"] <= 12
+    assert r["ratio"] > 0 and "turning contact" in bench.turning_line(r)
