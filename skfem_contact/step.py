@@ -60,13 +60,14 @@ class StepReport:
 
 
 class Operators:
-    """Condensed contact operators for one ``(D, D_G)``, reused while they hold.
+    """Condensed contact operators for the rows ``(D, D_G)``, reused while they hold.
 
     ``W = M* D^T`` (a :class:`~skfem_contact.mobility.Response`, applied to
-    vectors) and ``-Q11`` are built at once (one solve per DOF the rows touch,
-    the first time it is touched). The jump operators ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C``
-    are built on the first impact only; ``Q12`` is applied to vectors, never
-    formed: ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
+    vectors) and ``-Q11`` are built at once from the kept unit-load responses
+    (a solve only for a DOF touched for the first time). The jump operators
+    ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C`` are built on the first
+    impact only; ``Q12`` is applied to vectors, never formed:
+    ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
     """
 
     def __init__(self, stepper, D, DG):
@@ -75,26 +76,18 @@ class Operators:
         self.W = stepper.kmob.apply(D)
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
-        Q11 = -0.5 * te.dt**2 * self.A0 - self.W.rows(D)
-        self.Q11 = _sym(Q11)
+        self.Q11 = _sym(-0.5 * te.dt**2 * self.A0 - self.W.rows(D))
+        self.force_matrix = -self.Q11         # the force LCP's matrix
         self._Y = None
-        self._sub = {}
-        self._minus_Q11 = None
+        self._jump_block = None
 
-    @property
-    def force_matrix(self):
-        """``-Q11``, the force LCP's matrix."""
-        if self._minus_Q11 is None:
-            self._minus_Q11 = -self.Q11
-        return self._minus_Q11
-
-    def block(self, name, rows):
-        """``C`` (``name="jump"``) on ``rows``, kept while ``rows`` repeat."""
-        last = self._sub.get(name)
+    def jump_block(self, rows):
+        """``C`` on ``rows``, kept while ``rows`` repeat."""
+        last = self._jump_block
         if last is not None and np.array_equal(last[0], rows):
             return last[1]
         sub = self.C if rows.size == self.C.shape[0] else self.C[np.ix_(rows, rows)]
-        self._sub[name] = (rows.copy(), sub)
+        self._jump_block = (rows.copy(), sub)
         return sub
 
     def _build_jump(self):
@@ -286,7 +279,7 @@ class Stepper:
         idx = np.flatnonzero(closed)
         if -r[idx].min() <= 1e-10 * np.abs(r).max():    # resting: no jump operators needed
             return S
-        C = ops.block("jump", idx)
+        C = ops.jump_block(idx)
         scale = max(np.abs(r).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
             return S
