@@ -38,21 +38,21 @@ CHUNK = 64
 
 
 class Response:
-    """``W = R_store T - Z c`` (n x m), applied to vectors without being formed.
+    """``W = R[:, slots] T - Z c`` (n x m), applied to vectors without being formed.
 
-    Built by :meth:`Mobility.apply`. ``T`` (stored responses x m) maps the
-    stored unit-load responses to the rows; ``Z`` is (n, k) and ``c`` (k, m),
-    k the number of mean-axis constraints (0 without a floating frame).
+    Built by :meth:`Mobility.apply`. ``slots`` are the stored unit-load
+    responses the rows use and ``T`` (slots x m, dense: the contact surface
+    is small) maps them to the rows; ``Z`` is (n, k) and ``c`` (k, m), k the
+    number of mean-axis constraints (0 without a floating frame).
     """
 
-    def __init__(self, mob, T, c):
-        self.mob, self.T, self.c, self.Z = mob, T, c, mob.Z
-        self._Tc = T.tocsc()
+    def __init__(self, mob, slots, T, c):
+        self.mob, self.slots, self.T, self.c, self.Z = mob, slots, T, c, mob.Z
         self.shape = (mob.n, T.shape[1])
 
     def __matmul__(self, x):
         """``W x`` for one vector ``x`` of length m."""
-        out = self.mob.combine(self.T @ x)
+        out = self.mob.combine(self.slots, self.T @ x)
         return out - self.Z @ (self.c @ x) if self.c.shape[0] else out
 
     def rmatvec(self, y, rows=None):
@@ -60,23 +60,34 @@ class Response:
 
         Only the responses those rows use are read.
         """
-        T = self._Tc if rows is None else self._Tc[:, rows]
-        slots = np.unique(T.indices)
-        out = T[slots].T @ self.mob.project(y, slots)
+        T = self.T if rows is None else self.T[:, rows]
+        used = np.flatnonzero(np.any(T != 0.0, axis=1))
+        out = T[used].T @ self.mob.project(y, self.slots[used])
         if self.c.shape[0]:
             out -= (self.c if rows is None else self.c[:, rows]).T @ (self.Z.T @ y)
         return out
 
+    def gram(self):
+        """``D W`` for the rows ``D`` this response was built for, dense (m, m).
+
+        ``D R = T^T G`` with ``G`` the kept block of the responses at the touched
+        DOFs: small dense products, nothing over the mesh.
+        """
+        out = self.T.T @ self.mob.block(self.slots) @ self.T
+        if self.c.shape[0]:
+            out -= (self.T.T @ self.Z[self.mob.dof_of(self.slots)]) @ self.c
+        return out
+
     def rows(self, D):
-        """``D W``, dense (D.shape[0], m): only the rows of R at the DOFs ``D`` touches."""
+        """``D W`` for any rows ``D`` (sparse, n columns), dense (D.shape[0], m)."""
         D = D.tocsr()
         dofs = np.unique(D.indices)
-        DR = D[:, dofs] @ self.mob.at(dofs)[:, :self.T.shape[0]]   # (rows, stored)
-        out = np.asarray((self.T.T @ DR.T).T)
+        DR = D[:, dofs] @ self.mob.at(dofs)[:, self.slots]       # (rows, slots)
+        out = DR @ self.T
         return out - (D @ self.Z) @ self.c if self.c.shape[0] else out
 
     def toarray(self):
-        R = self.mob.R[:, :self.T.shape[0]] @ self.T
+        R = self.mob.R[:, self.slots] @ self.T
         R = R.toarray() if sp.issparse(R) else np.asarray(R)
         return R - self.Z @ self.c if self.c.shape[0] else R
 
@@ -115,24 +126,26 @@ class Mobility:
         missing = np.unique(D.col[self.slot[D.col] < 0])
         for start in range(0, missing.size, CHUNK):
             self._append(missing[start:start + CHUNK])
-        T = sp.csr_matrix((D.data, (self.slot[D.col], D.row)), shape=(self.k, D.shape[0]))
+        slots, local = np.unique(self.slot[D.col], return_inverse=True)
+        T = np.zeros((slots.size, D.shape[0]))
+        np.add.at(T, (local, D.row), D.data)
         c = np.zeros((0, D.shape[0]))
         if self._M1R.shape[0]:
-            c = sla.cho_solve(self.solver.S, np.asarray((T.T @ self._M1R.T).T))
-        return Response(self, T, c)
+            c = sla.cho_solve(self.solver.S, self._M1R[:, slots] @ T, check_finite=False)
+        return Response(self, slots, T, c)
 
     # -- the stored responses ------------------------------------------------
-    def combine(self, u):
-        """``R u`` for weights ``u`` of the stored responses (zeros cost nothing)."""
-        u = np.asarray(u)
+    def combine(self, slots, u):
+        """``R[:, slots] u`` (zeros in ``u`` cost nothing)."""
         nz = np.flatnonzero(u)
         if nz.size == 0:
             return np.zeros(self.n)
+        cols, u = slots[nz], u[nz]
         # a few responses: gather only those (a sparse gather copies, so it pays off later)
-        if (4 if self._sparse else 2) * nz.size <= self.k:
-            return self._Rs[:, nz] @ u[nz] if self._sparse else u[nz] @ self._Rt[nz]
+        if (4 if self._sparse else 2) * cols.size <= self.k:
+            return self._Rs[:, cols] @ u if self._sparse else u @ self._Rt[cols]
         full = np.zeros(self.k)          # most of them: one pass, no copy of the storage
-        full[:u.size] = u
+        full[cols] = u
         return self._Rs @ full if self._sparse else full @ self._Rt[:self.k]
 
     def project(self, y, slots):
@@ -140,6 +153,14 @@ class Mobility:
         if (4 if self._sparse else 2) * slots.size <= self.k:
             return self._Rs[:, slots].T @ y if self._sparse else self._Rt[slots] @ y
         return (self._Rs.T @ y if self._sparse else self._Rt[:self.k] @ y)[slots]
+
+    def block(self, slots):
+        """The stored responses ``slots`` at their own DOFs, dense (slots, slots)."""
+        return self._G[np.ix_(slots, slots)]
+
+    def dof_of(self, slots):
+        """The DOF each stored response ``slots`` answers."""
+        return self._dofs[slots]
 
     def at(self, dofs):
         """Rows ``dofs`` (touched DOFs) of the stored responses, dense (dofs.size, stored).

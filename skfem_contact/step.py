@@ -76,7 +76,7 @@ class Operators:
         self.W = stepper.kmob.apply(D)
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
-        self.Q11 = _sym(-0.5 * te.dt**2 * self.A0 - self.W.rows(D))
+        self.Q11 = _sym(-0.5 * te.dt**2 * self.A0 - self.W.gram())
         self.force_matrix = -self.Q11         # the force LCP's matrix
         self._Y = None
         self._jump_block = None
@@ -93,7 +93,7 @@ class Operators:
     def _build_jump(self):
         if self._Y is None:
             self._Y = self.stepper.mmob.apply(self.D)
-            self._C = _sym(self.A0 + self._Y.rows(self.D))
+            self._C = _sym(self.A0 + self._Y.gram())
 
     @property
     def Y(self):
@@ -131,8 +131,8 @@ class Operators:
         if not (np.array_equal(D.indptr, self.D.indptr) and np.array_equal(D.indices, self.D.indices)):
             return False
         scale = max(np.abs(self.D.data).max(initial=0.0), np.abs(self.DG).max(initial=0.0), 1e-300)
-        return (np.allclose(D.data, self.D.data, rtol=0.0, atol=1e-13 * scale)
-                and np.allclose(DG, self.DG, rtol=0.0, atol=1e-13 * scale))
+        return (np.abs(D.data - self.D.data).max(initial=0.0) <= 1e-13 * scale
+                and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * scale)
 
 
 class Stepper:

@@ -31,6 +31,7 @@ def _check(W, D, ref):
     assert np.abs(W.rmatvec(y, some) - (ref.T @ y)[some]).max() <= 1e-12 * np.abs(ref.T @ y).max()
     DW = D @ ref
     assert np.abs(W.rows(D) - DW).max() <= 1e-13 * np.abs(DW).max()
+    assert np.abs(W.gram() - DW).max() <= 1e-13 * np.abs(DW).max()    # from the kept block
 
 
 @pytest.mark.parametrize("nx, dt_factor, sparse", [(64, 1.0, True), (16, 300.0, False)])
