@@ -22,7 +22,7 @@ from .errors import LCPError, NonFiniteStep
 from .lcp import DEFAULT_SOLVER, solve_lcp
 from .lcp.core import make_solution
 from .mobility import Mobility
-from .system import ConstrainedSolver
+from .system import ConstrainedSolver, _cho_solve
 
 
 @dataclass(frozen=True)
@@ -257,7 +257,7 @@ class Stepper:
                 return None
             ops._warm_key = key
         z = np.zeros(q.size)
-        z[A] = sla.cho_solve(ops._warm_factor, -q[A], check_finite=False)
+        z[A] = _cho_solve(ops._warm_factor, -q[A])
         sol = make_solution(M, q, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not np.array_equal(sol.active, A):
             return None

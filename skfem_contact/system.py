@@ -20,6 +20,15 @@ import scipy.sparse.linalg as spla
 from .contact import rotation_matrix
 
 
+def _cho_solve(factor, b):
+    """``sla.cho_solve`` without its checks and dispatch: 1 us instead of 6 us, twice a step."""
+    c, lower = factor
+    x, info = sla.lapack.dpotrs(c, b, lower=lower)
+    if info != 0:
+        raise ValueError(f"dpotrs failed with info = {info}")
+    return x
+
+
 class ConstrainedSolver:
     """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``.
 
@@ -45,7 +54,7 @@ class ConstrainedSolver:
         y = self.raw_solve(b)
         if self.S is None:
             return y
-        return y - self.Z @ sla.cho_solve(self.S, self.M1T.T @ y, check_finite=False)
+        return y - self.Z @ _cho_solve(self.S, self.M1T.T @ y)
 
 
 class System:
