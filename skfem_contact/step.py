@@ -305,11 +305,15 @@ class Stepper:
             sub = slice(None) if every else rows
             ops = self.operators(geom.D if every else geom.D[rows], geom.DG if every else geom.DG[rows])
             P, S = self._closed_set(ops, G3p[sub], r[sub], report)
-            V3c = V3 - ops.W @ P - (ops.jump_displacement(S) if S.any() else 0.0)
+            V3c = V3 - ops.W @ P
+            if S.any():
+                V3c -= ops.jump_displacement(S)
             U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
-            G3 = geom.DG @ U3c + geom.D @ V3c + geom.G0 + geom.rate * dt
-            late = ~cand & (G3 > 0.0)
-            report.late_rows += int(np.count_nonzero(late))
+            late = np.zeros(cand.size, dtype=bool)
+            if not every:                        # rows left out: do they stay open?
+                G3 = geom.DG @ U3c + geom.D @ V3c + geom.G0 + geom.rate * dt
+                late = ~cand & (G3 > 0.0)
+                report.late_rows += int(np.count_nonzero(late))
             if not late.any():
                 if self.crosscheck:
                     self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
