@@ -32,6 +32,7 @@ on the same matrix.
 package by then, so start the command with ``OMP_NUM_THREADS=1`` (a warning
 says so otherwise).
 """
+import numbers
 import os
 import sys
 
@@ -126,6 +127,7 @@ class StepClock:
 
     def run(self, n, timed=True):
         import time
+        _whole("n", n, minimum=0)
         for _ in range(n):
             t0, c0 = time.perf_counter(), time.process_time()
             _, report, _ = next(self.gen)
@@ -159,6 +161,10 @@ def time_pair(scenes, dt, steps, warmup=3, block=BLOCK_STEPS):
     machine's speed hits every scene alike, and the ratio of their medians is
     a same-run ratio. Returns the :class:`StepClock` of each scene.
     """
+    if not scenes:
+        raise ValueError("scenes must list at least one Scene")
+    for name, value in (("steps", steps), ("warmup", warmup), ("block", block)):
+        _whole(name, value)
     clocks = [StepClock(sc_, dt) for sc_ in scenes]
     for c in clocks:
         c.run(warmup, timed=False)
@@ -171,6 +177,19 @@ def time_pair(scenes, dt, steps, warmup=3, block=BLOCK_STEPS):
             c.run(n)
         done += n
     return clocks
+
+
+def _whole(name, value, minimum=1):
+    """Raise ``ValueError`` naming ``name`` unless ``value`` is a whole number >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ValueError(f"{name} must be a whole number >= {minimum}, got {value!r}")
+
+
+def _pair_result(cc, pc):
+    """The contact and plain summaries of two clocks and the ratio of their medians."""
+    contact, plain = cc.summary(), pc.summary()
+    return dict(contact=contact, plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
+                cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"])
 
 
 def time_solves(stepper, repeats=7):
@@ -211,12 +230,9 @@ def bench_size(target, steps=20, warmup=3, profile=None):
         profile.enable()
         cc.run(steps, timed=False)
         profile.disable()
-    contact, plain = cc.summary(), pc.summary()
-    solves = time_solves(cc.stepper)
     return dict(target_dofs=int(float(target)), nx=nx, dofs=int(pc.stepper.Kstar.shape[0]),
-                contact_rows=nx + 1, dt=dt, steps=steps, warmup=warmup, contact=contact,
-                plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
-                cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"], **solves)
+                contact_rows=nx + 1, dt=dt, steps=steps, warmup=warmup, **_pair_result(cc, pc),
+                **time_solves(cc.stepper))
 
 
 def disk_scene(nrefs, contact=True):
@@ -227,6 +243,7 @@ def disk_scene(nrefs, contact=True):
     """
     import skfem
     import skfem_contact as sc
+    _whole("nrefs", nrefs)
     body = sc.ElasticBody(skfem.MeshTri.init_circle(nrefs).translated((0.0, 1.0)),
                           sc.Material(E=BLOCK["E"], nu=BLOCK["nu"], rho=BLOCK["rho"]),
                           model="plane_strain", velocity=(0.5, 0.0), angular_velocity=-2.0,
@@ -238,11 +255,9 @@ def disk_scene(nrefs, contact=True):
 def bench_turning(nrefs=5, steps=60, warmup=3, dt=2e-3):
     """Contact and plain step timings of :func:`disk_scene`: contact rows that turn every step."""
     cc, pc = time_pair([disk_scene(nrefs), disk_scene(nrefs, contact=False)], dt, steps, warmup)
-    contact, plain = cc.summary(), pc.summary()
     return dict(nrefs=nrefs, dofs=int(cc.stepper.system.n_dofs), dt=dt, steps=steps,
                 check_points=int(cc.stepper.system.scene.contacts[0].check_vertices.size),
-                contact=contact, plain=plain, ratio=contact["median_step_s"] / plain["median_step_s"],
-                solves=int(cc.stepper.kmob.solves))
+                solves=int(cc.stepper.kmob.solves), **_pair_result(cc, pc))
 
 
 def turning_line(r):

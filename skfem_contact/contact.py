@@ -90,6 +90,7 @@ class Contact:
         if self.elastic_target:
             self.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
             self.segments = b.mesh.facets[:, self.facets_b]
+            self.segment_vertices = np.unique(self.segments)
             self.segment_normals = outward_normals(b.mesh, self.facets_b)
         elif not hasattr(b, "rows"):
             raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")

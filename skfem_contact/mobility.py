@@ -78,14 +78,6 @@ class Response:
             out -= (self.T.T @ self.Z[self.mob.dof_of(self.slots)]) @ self.c
         return out
 
-    def rows(self, D):
-        """``D W`` for any rows ``D`` (sparse, n columns), dense (D.shape[0], m)."""
-        D = D.tocsr()
-        dofs = np.unique(D.indices)
-        DR = D[:, dofs] @ self.mob.at(dofs)[:, self.slots]       # (rows, slots)
-        out = DR @ self.T
-        return out - (D @ self.Z) @ self.c if self.c.shape[0] else out
-
     def toarray(self):
         R = self.mob.R[:, self.slots] @ self.T
         R = R.toarray() if sp.issparse(R) else np.asarray(R)
@@ -104,7 +96,6 @@ class Mobility:
     def __init__(self, solver, n):
         self.solver, self.n = solver, n
         self.slot = -np.ones(n, dtype=np.int64)
-        self.k = 0                          # stored responses
         self._sparse = None                 # decided by the first responses
         self._Rs = sp.csc_matrix((n, 0))
         self._Rt = np.zeros((0, n))         # dense storage, one response per row, with room
@@ -114,6 +105,11 @@ class Mobility:
         self._G = np.zeros((0, 0))          # R at the touched DOFs' rows, (stored, stored), with room
         self._dofs = np.zeros(0, dtype=np.int64)    # the DOF of each stored response
         self.solves = 0
+
+    @property
+    def k(self):
+        """How many responses are stored."""
+        return self._dofs.size
 
     @property
     def R(self):
@@ -141,8 +137,7 @@ class Mobility:
         if nz.size == 0:
             return np.zeros(self.n)
         cols, u = slots[nz], u[nz]
-        # a few responses: gather only those (a sparse gather copies, so it pays off later)
-        if (4 if self._sparse else 2) * cols.size <= self.k:
+        if self._few(cols.size):
             return self._Rs[:, cols] @ u if self._sparse else u @ self._Rt[cols]
         full = np.zeros(self.k)          # most of them: one pass, no copy of the storage
         full[cols] = u
@@ -150,9 +145,16 @@ class Mobility:
 
     def project(self, y, slots):
         """``R[:, slots]^T y``, (slots.size,)."""
-        if (4 if self._sparse else 2) * slots.size <= self.k:
+        if self._few(slots.size):
             return self._Rs[:, slots].T @ y if self._sparse else self._Rt[slots] @ y
         return (self._Rs.T @ y if self._sparse else self._Rt[:self.k] @ y)[slots]
+
+    def _few(self, count):
+        """Read ``count`` responses one by one rather than all in one pass?
+
+        A sparse gather copies its columns, so it pays off only for fewer of them.
+        """
+        return (4 if self._sparse else 2) * count <= self.k
 
     def block(self, slots):
         """The stored responses ``slots`` at their own DOFs, dense (slots, slots)."""
@@ -161,13 +163,6 @@ class Mobility:
     def dof_of(self, slots):
         """The DOF each stored response ``slots`` answers."""
         return self._dofs[slots]
-
-    def at(self, dofs):
-        """Rows ``dofs`` (touched DOFs) of the stored responses, dense (dofs.size, stored).
-
-        Read from the kept block of ``R`` at the touched DOFs, not from ``R``.
-        """
-        return self._G[self.slot[dofs], :self.k]
 
     def _rows_of(self, dofs, cols):
         """``R[dofs, cols]`` from the storage, dense."""
@@ -181,31 +176,33 @@ class Mobility:
         X = self.solver.raw_solve(E)
         X[np.abs(X) <= DROP * np.abs(X).max(axis=0, initial=0.0)] = 0.0
         self.solves += dofs.size
+        k, c = self.k, dofs.size
         if self._sparse is None:
             self._sparse = bool(np.count_nonzero(X) <= SPARSE_DENSITY * X.size)
         if self._sparse:
             self._Rs = sp.hstack([self._Rs, sp.csc_matrix(X)], format="csc")
         else:
-            # contact that spreads adds a few DOFs per step: grow by doubling, not copying
-            if self.k + dofs.size > self._Rt.shape[0]:
-                grown = np.zeros((max(2 * self._Rt.shape[0], self.k + dofs.size), self.n))
-                grown[:self.k] = self._Rt[:self.k]
-                self._Rt = grown
-            self._Rt[self.k:self.k + dofs.size] = X.T
+            self._Rt = _room(self._Rt, k + c, (0,))
+            self._Rt[k:k + c] = X.T
         if self._M1R.shape[0]:
             self._M1R = np.hstack([self._M1R, np.asarray(self.solver.M1T.T @ X)])
-        self.slot[dofs] = self.k + np.arange(dofs.size)
-        self._grow_block(dofs, X)
-        self.k += dofs.size
-
-    def _grow_block(self, dofs, X):
-        """Extend ``_G`` by the new responses' rows and columns (both read from storage)."""
-        k, c = self.k, dofs.size
-        if k + c > self._G.shape[0]:
-            grown = np.zeros((max(2 * self._G.shape[0], k + c),) * 2)
-            grown[:k, :k] = self._G[:k, :k]
-            self._G = grown
+        self.slot[dofs] = k + np.arange(c)
+        # the block at the touched DOFs: the new columns, then the new rows (from storage)
+        self._G = _room(self._G, k + c, (0, 1))
         self._dofs = np.concatenate([self._dofs, dofs])
         self._G[:k + c, k:k + c] = X[self._dofs]
         if k:
             self._G[k:k + c, :k] = self._rows_of(dofs, np.arange(k))
+
+
+def _room(a, size, axes):
+    """``a`` with at least ``size`` places along ``axes``, grown by doubling: a contact
+    that spreads adds a few DOFs per step, and copying everything each time would not do."""
+    if all(a.shape[ax] >= size for ax in axes):
+        return a
+    shape = list(a.shape)
+    for ax in axes:
+        shape[ax] = max(2 * a.shape[ax], size)
+    grown = np.zeros(shape)
+    grown[tuple(slice(0, n) for n in a.shape)] = a
+    return grown

@@ -199,6 +199,8 @@ def evolve(stepper, state, geom, search="broad"):
     >>> round(state.t * 1e6)              # us: 2 L1 / c = 31.2 plus the unloading front
     33
     """
+    if search not in ("broad", "all"):
+        raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     while True:
         before = state
         try:

@@ -76,8 +76,10 @@ class Operators:
         self.W = stepper.kmob.apply(D)
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
-        self.Q11 = _sym(-0.5 * te.dt**2 * self.A0 - self.W.gram())
-        self.force_matrix = -self.Q11         # the force LCP's matrix
+        # -Q11 = dt^2/2 D_G M0^{-1} D_G^T + D M* D^T, the force LCP's matrix
+        self.force_matrix = _sym(0.5 * te.dt**2 * self.A0 + self.W.gram())
+        # the size of a round-off change of the rows, for matches()
+        self._scale = max(np.abs(D.data).max(initial=0.0), np.abs(DG).max(initial=0.0), 1e-300)
         self._Y = None
         self._jump_block = None
 
@@ -130,9 +132,8 @@ class Operators:
             return False
         if not (np.array_equal(D.indptr, self.D.indptr) and np.array_equal(D.indices, self.D.indices)):
             return False
-        scale = max(np.abs(self.D.data).max(initial=0.0), np.abs(self.DG).max(initial=0.0), 1e-300)
-        return (np.abs(D.data - self.D.data).max(initial=0.0) <= 1e-13 * scale
-                and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * scale)
+        return (np.abs(D.data - self.D.data).max(initial=0.0) <= 1e-13 * self._scale
+                and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
 
 
 class Stepper:
@@ -277,10 +278,11 @@ class Stepper:
         if not closed.any():
             return S
         idx = np.flatnonzero(closed)
-        if -r[idx].min() <= 1e-10 * np.abs(r).max():    # resting: no jump operators needed
+        r_max = np.abs(r).max()
+        if -r[idx].min() <= 1e-10 * r_max:     # resting: no jump operators needed
             return S
         C = ops.jump_block(idx)
-        scale = max(np.abs(r).max(), self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
+        scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
             return S
         S[closed] = self._lcp(C, r[idx], report, solver).z

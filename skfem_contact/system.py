@@ -87,6 +87,7 @@ class System:
         self._free_maps = [self._free_map(b) for b in self.bodies]
         self._global_loads = [self._global_load(b) for b in self.bodies]
         self._gap_cache = {}
+        self._vertex_buffers = {}
         # (n_bodies, 3) positions of x, y, theta in U_G, -1 where a body lacks that DOF
         self.rigid_index = np.array([[self.uoff[i] + lab.index(k) if k in lab else -1
                                       for k in ("x", "y", "theta")]
@@ -267,19 +268,20 @@ def _far_apart(c, scene, X, theta, reach):
     if np.hypot(*(X[ia] - X[ib])) - c.a.radius - c.b.radius > reach:
         return True
     P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
-    Q, _ = _placed(c.b, (X[ib], theta[ib]), np.unique(c.segments))
+    Q, _ = _placed(c.b, (X[ib], theta[ib]), c.segment_vertices)
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
 
 
-def vertex_deformation(system, V, i, vertices):
+def vertex_deformation(system, V, i, vertices, out=None):
     """(2, n_vertices) deformation of body ``i`` in its own frame, filled at ``vertices``.
 
     Zeros elsewhere and at fixed DOFs: only the check points are read, so the
-    cost follows the contact surface and not the mesh.
+    cost follows the contact surface and not the mesh. ``out``, an array that
+    earlier calls filled at the same ``vertices`` only, is filled again in place.
     """
     b = system.bodies[i]
-    out = np.zeros(b.node_dofs.shape)
+    out = np.zeros(b.node_dofs.shape) if out is None else out
     if system.voff[i + 1] == system.voff[i]:
         return out
     dof = system._free_maps[i][b.node_dofs[:, vertices]]
@@ -315,7 +317,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
                                 reach=None if reach is None else reach[k])
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
-            v = None if V is None else vertex_deformation(system, V, ia, c.check_vertices)
+            v = None
+            if V is not None:      # one buffer per contact: zero away from its check points
+                buf = system._vertex_buffers.get(k)
+                v = system._vertex_buffers[k] = vertex_deformation(system, V, ia, c.check_vertices, buf)
             rows = c.b.rows(c, (X[ia], theta[ia]), t, v)
             if reach is not None and rows.G0.max(initial=-np.inf) < -reach[k]:
                 continue

@@ -73,3 +73,18 @@ def test_turning_model_rebuilds_operators_without_new_solves():
     # far fewer solves than rebuilds times the DOFs the rows touch
     assert c["operator_builds"] >= 6 and r["solves"] <= 12
     assert r["ratio"] > 0 and "turning contact" in bench.turning_line(r)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: bench.time_pair([], 1e-3, 5), "scenes"),
+    (lambda: bench.time_pair([bench.block_scene(2)], 1e-3, 0), "steps"),
+    (lambda: bench.time_pair([bench.block_scene(2)], 1e-3, 5, warmup=0), "warmup"),
+    (lambda: bench.time_pair([bench.block_scene(2)], 1e-3, 5, block=2.5), "block"),
+    (lambda: bench.time_pair([bench.block_scene(2)], -1e-3, 5), "dt"),
+    (lambda: bench.time_pair(["not a scene"], 1e-3, 5), "scene"),
+    (lambda: bench.disk_scene(0), "nrefs"),
+    (lambda: bench.bench_turning(nrefs=3, steps=True), "steps"),
+])
+def test_bad_bench_arguments_are_named(call, name):
+    with pytest.raises(ValueError, match=name):
+        call()

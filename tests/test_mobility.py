@@ -30,7 +30,6 @@ def _check(W, D, ref):
     some = np.arange(0, ref.shape[1], 3)           # only some rows: only their responses read
     assert np.abs(W.rmatvec(y, some) - (ref.T @ y)[some]).max() <= 1e-12 * np.abs(ref.T @ y).max()
     DW = D @ ref
-    assert np.abs(W.rows(D) - DW).max() <= 1e-13 * np.abs(DW).max()
     assert np.abs(W.gram() - DW).max() <= 1e-13 * np.abs(DW).max()    # from the kept block
 
 
@@ -68,7 +67,8 @@ def test_new_rows_on_the_same_dofs_need_no_new_solve():
     # the kept block of R at the touched DOFs equals R's rows there
     touched = np.flatnonzero(mob.slot >= 0)
     R = mob.R.toarray() if sp.issparse(mob.R) else mob.R
-    assert np.array_equal(mob.at(touched), R[touched])
+    kept = mob.slot[touched]
+    assert np.array_equal(mob.block(kept), R[touched][:, kept])
     W3 = mob.apply(D2)                       # the same rows again: nothing solved
     assert mob.solves == solves + new_dofs
     ref = stepper.kss.solve(D2.T.toarray())

@@ -149,3 +149,9 @@ def test_a_far_row_that_the_answer_pushes_down_joins_the_lcp():
         state, report, geom = next(rows)
         assert report.late_rows == 0 and np.count_nonzero(report.P > 0) == 2
         assert geom.G0.max() <= 1e-12 * L
+
+
+def test_evolve_names_a_bad_search():
+    stepper, state, geom = sc.prepare(paper.bar_scene(4), dt=2e-6)
+    with pytest.raises(ValueError, match="search"):
+        next(sc.evolve(stepper, state, geom, search="narrow"))
