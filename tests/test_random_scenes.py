@@ -78,10 +78,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import skfem_contact as sc
+from skfem_contact.errors import LCPError
+from skfem_contact.lcp import solve_lcp
+from skfem_contact.lcp.core import make_solution
 from skfem_contact.step import StepReport, Stepper
 from skfem_contact.system import body_fields, speed_bounds
 
@@ -106,7 +109,51 @@ _SIMULATE = importlib.import_module("skfem_contact.simulate")
 
 
 # ------------------------------------------------------------------ test hooks
-class NoLcpSkip(Stepper):
+class VerifiedLcp(Stepper):
+    """The hooks' larger LCPs, with a verified answer where no solver reaches ``tol``.
+
+    The hooks pose LCPs the library never poses: every far-open row in the force LCP,
+    every round-off approach in the impulse LCP. Some are degenerate: rows that differ
+    by round-off on one rigid body (rank one), far-open rows 1e12 times the touching
+    rows' ``q``, which the QP backends' absolute tolerances then drown. Where the
+    backends and Lemke fail, this solves the rows with ``q <= 0``, adds every row the
+    answer leaves overlapping, and repeats; the answer, padded with zeros, is accepted
+    only if it passes the whole problem's own check (:func:`make_solution`, the same
+    residual and ``tol``). For a symmetric PSD ``M`` every solution has the same
+    ``D^T z``, so the motion of a verified answer is the motion of any solution.
+    """
+
+    def _lcp(self, M, q, report, solver=None):
+        try:
+            return super()._lcp(M, q, report, solver)
+        except LCPError:
+            sol = self._reduced(np.asarray(M, float), np.asarray(q, float))
+            if sol is None:
+                raise
+            return sol
+
+    def _reduced(self, M, q):
+        rows = q <= 0.0
+        for _ in range(q.size):
+            z = np.zeros(q.size)
+            idx = np.flatnonzero(rows)
+            if idx.size:
+                try:
+                    z[idx] = solve_lcp(M[np.ix_(idx, idx)], q[idx], solver=self.solver,
+                                       tol=self.tol).z
+                except LCPError:
+                    return None
+            sol = make_solution(M, q, z, self.tol, "verified")
+            if sol.found:
+                return sol
+            short = (sol.w < 0.0) & ~rows
+            if not short.any():
+                return None
+            rows |= short
+        return None
+
+
+class NoLcpSkip(VerifiedLcp):
     """The force LCP on every linearised row, every step (the library skips the
     LCP when no row is predicted to close, and leaves far-open rows out of it)."""
 
@@ -145,7 +192,7 @@ class NoLcpSkip(Stepper):
         return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
 
 
-class NoImpulseSkip(Stepper):
+class NoImpulseSkip(VerifiedLcp):
     """The impulse LCP on every closed set (the library skips it when nothing
     approaches, and zeroes impulses below 1e-10 of the step's speed scale)."""
 
@@ -170,6 +217,10 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
     """Simulate ``built`` with ``stepper`` (patched into the driver), keeping every state.
 
     ``geometry_iterations`` (default: the library's) bounds the end-state re-solves.
+    With them off (``0``, the skip comparisons) an impact step can end overlapping, and
+    the next step's push-out then does work: that is what the re-solve is for, and the
+    energy guard is off in such runs (both runs of a comparison alike; the energy test
+    runs the library's defaults).
     """
     log = {"states": []}
 
@@ -190,7 +241,8 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
     _SIMULATE.Stepper = Recording
     try:
         res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt, search=search,
-                          callback=accepted)
+                          callback=accepted,
+                          **({"energy_guard": None} if geometry_iterations == 0 else {}))
     finally:
         _SIMULATE.Stepper = original
     assert len(log["states"]) == built.steps + 1
@@ -198,20 +250,8 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
 
 
 def reference(built, stepper):
-    """The run with a skip turned off, through a test hook, where the hook can solve it.
-
-    The hooks solve LCPs the library never poses: every far-open row in the force LCP,
-    every round-off approach in the impulse LCP. Some of those are degenerate (a row
-    that no DOF moves, an approach of 1e-20) and no solver reaches the tolerance; the
-    example is then discarded (``assume``), never passed: the library's own run of it
-    stays under test, and must not fail. Seen: 8 of 200 axisymmetric cylinder scenes
-    (force LCP, residual 1 at step 1) and one impulse LCP (residual 1.4e-4).
-    """
-    try:
-        return run(built, stepper=stepper, geometry_iterations=0)
-    except sc.SimulationError as err:
-        assume("LCP solution" not in str(err))
-        raise
+    """The run with a skip turned off, through a test hook (:class:`VerifiedLcp`)."""
+    return run(built, stepper=stepper, geometry_iterations=0)
 
 
 def node_fields(r):
