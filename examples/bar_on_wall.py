@@ -63,7 +63,7 @@ if __name__ == "__main__":
     print(f"final velocity {s['final_velocity']:.4f} m/s (exact -1)")
     print(f"energy after / before {s['energy_ratio']:.4f}")
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    plot_contact_force(res, ["64 quads, c dt / h = 1"], ax=a1, time_unit=1.0,
+    plot_contact_force(res, labels=["64 quads, c dt / h = 1"], ax=a1, time_unit=1.0,
                        exact=lambda t: np.where((t > 0) & (t < 2), 1.0, 0.0))
     a1.set_xlabel("")
     a2.plot(res.t, res.com_velocity[:, 0, 0], label="FE")

@@ -46,7 +46,7 @@ if __name__ == "__main__":
     print(f"energy after / before {row['energy_ratio']:.4f}; "
           f"{res.stats['lcp_solves']} LCP solves, max residual {res.residual.max():.1e}")
     fig, ax = plt.subplots(figsize=(7, 4))
-    plot_contact_force(res, [f"{row['mesh']}, dt = {row['dt'] * 1e6:.3g} us"], ax=ax,
+    plot_contact_force(res, labels=[f"{row['mesh']}, dt = {row['dt'] * 1e6:.3g} us"], ax=ax,
                        exact=lambda t: np.where((t > 0) & (t < T), F, 0.0))
     ax.set_title("Two bars in longitudinal impact")
     fig.tight_layout()

@@ -78,7 +78,7 @@ if __name__ == "__main__":
     print(f"spin after {np.round(s['spin'], 4)} rad/s; energy after / before {s['energy_ratio']:.4f}")
     k = int(np.argmax([f["contact"][0]["P"].sum() for f in res.fields]))
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.5))
-    plot_contact_force(res, ["A on B"], ax=a1, time_unit=1.0)
+    plot_contact_force(res, labels=["A on B"], ax=a1, time_unit=1.0)
     plot_snapshot(res, k, ax=a2)
     fig.tight_layout()
     fig.savefig("disks.png", dpi=120)

@@ -114,7 +114,7 @@ if __name__ == "__main__":
     print(f"contact ends {s['duration'] * 1e6:.1f} us (2 L / c = {s['plate_duration'] * 1e6:.1f} us); "
           f"energy after / before {s['energy_ratio']:.4f}")
     F, T = s["plate_force"], s["plate_duration"]
-    ax = plot_contact_force(res, ["40 x 4 quads"], exact=lambda t: np.where((t > 0) & (t < T), F, 0.0))
+    ax = plot_contact_force(res, labels=["40 x 4 quads"], exact=lambda t: np.where((t > 0) & (t < T), F, 0.0))
     ax.lines[-1].set_label("rho c A v0 for 2 L / c")
     ax.legend(fontsize=8)
     ax.set_ylabel("contact force [N per m of thickness]")

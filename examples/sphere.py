@@ -72,7 +72,7 @@ if __name__ == "__main__":
           f"{hertz_pressure(0.0, force):.2f})")
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4))
-    plot_contact_force(res, [row["mesh"]], exact=lambda t: paper.hertz_history(v0, t),
+    plot_contact_force(res, labels=[row["mesh"]], exact=lambda t: paper.hertz_history(v0, t),
                        ax=a1, time_unit=1.0)
     a1.lines[-1].set_label("Hertz")
     a1.legend(fontsize=8)

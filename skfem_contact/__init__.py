@@ -15,12 +15,13 @@ from .errors import (CourantWarning, LCPError, LockingWarning, NonFiniteStep, Ra
                      StabilityError, TimeGridWarning)
 from .materials import Material
 from .obstacles import ImplicitSurface, RigidDisk, RigidPlane
+from .result import Result, load
 from .scene import Scene
-from .simulate import Result, evolve, prepare, simulate
+from .simulate import evolve, prepare, simulate
 from .timestep import TimeElement
 
 __all__ = ["Material", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
-           "Result", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
+           "Result", "load", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError", "SkfemContactWarning", "TimeGridWarning",
            "CourantWarning", "LockingWarning"]
 __version__ = "0.1.0"

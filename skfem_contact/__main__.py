@@ -45,7 +45,7 @@ def paper_bars(out):
         pick = [0, 2, 6]
         labels = [f"{rows[k]['mesh']}, dt={rows[k]['dt'] * 1e6:.3g} us, beta={rows[k]['beta']}"
                   for k in pick]
-        plot_contact_force([results[k] for k in pick], labels,
+        plot_contact_force([results[k] for k in pick], labels=labels, time_unit=1e-6,
                            exact=lambda t: np.where((t > 0) & (t < T), F, 0.0), ax=ax)
         ax.set_xlim(0, 70)
         ax.set_title("Two bars in longitudinal impact (Huh & Kwak 1991, Fig. 4)")

@@ -21,8 +21,10 @@ class NonFiniteStep(SkfemContactError):
     """A step produced NaN or inf in the state (the scene's data or loads went non-finite)."""
 
 
-class StabilityError(ValueError):
-    """The time step violates the stability limit of a conditionally stable (beta, gamma)."""
+class StabilityError(SkfemContactError, ValueError):
+    """The time step violates the stability limit of a conditionally stable (beta, gamma).
+
+    Also a ``ValueError``: a ``dt`` refused up front, like every other bad argument."""
 
 
 class SimulationError(SkfemContactError):

@@ -4,7 +4,8 @@ Functions
 ---------
 save, load, csv_columns
     The histories of a :class:`~skfem_contact.Result` as NPZ (exact round trip)
-    with a CSV of the scalar series beside it.
+    with a CSV of the scalar series beside it (from :mod:`skfem_contact.result`,
+    which owns a run's file; exported here too).
 deformation
     Rigid placement and deformation of a body at a field snapshot.
 nodal_stress
@@ -18,7 +19,6 @@ export_xdmf
 
 meshio is imported only by the exporters, h5py only by :func:`export_xdmf`.
 """
-import json
 import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -28,188 +28,10 @@ import scipy.sparse.linalg as spla
 from skfem import Basis, BilinearForm, LinearForm, MeshQuad1, MeshTri1, asm
 
 from .contact import rotation_matrix
+from .result import csv_columns, load, save
 
 __all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
            "contact_pressure", "export_vtk", "export_xdmf"]
-
-FORMAT = 1
-_ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
-           "rotation", "angular_velocity", "penetration", "residual", "crosscheck",
-           "crosscheck_backend")
-
-
-# ----------------------------------------------------------------- NPZ / CSV
-def _npz_path(path, must_exist=False):
-    path = Path(path)
-    if path.suffix != ".npz":
-        raise ValueError(f"path must end in .npz, got {str(path)!r}")
-    if must_exist and not path.is_file():
-        raise ValueError(f"path: no such file {str(path)!r}")
-    if not must_exist and not path.parent.is_dir():
-        raise ValueError(f"path: the folder {str(path.parent)!r} does not exist")
-    return path
-
-
-def _json_default(obj):
-    # numpy scalars and arrays sneak into stats and info; JSON wants plain Python
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
-
-
-def _field_arrays(fields):
-    """Snapshots as flat arrays; ragged per-contact rows are concatenated with offsets."""
-    if not fields:
-        return {}
-    out = {"fields_t": np.array([f["t"] for f in fields], dtype=float),
-           "fields_step": np.array([f["step"] for f in fields], dtype=np.int64)}
-    for i in range(len(fields[0]["displacement"])):
-        out[f"fields_displacement_{i}"] = np.array([f["displacement"][i] for f in fields])
-        out[f"fields_velocity_{i}"] = np.array([f["velocity"][i] for f in fields])
-    for k in range(len(fields[0]["contact"])):
-        rows = [f["contact"][k] for f in fields]
-        sizes = [len(r["vertices"]) for r in rows]
-        out[f"fields_contact_{k}_offsets"] = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        out[f"fields_contact_{k}_vertices"] = np.concatenate(
-            [np.asarray(r["vertices"], dtype=np.int64) for r in rows])
-        out[f"fields_contact_{k}_P"] = np.concatenate([np.asarray(r["P"], dtype=float) for r in rows])
-    return out
-
-
-def _fields_from(data, meta):
-    if not meta["n_snapshots"]:
-        return []
-    fields = []
-    for s in range(meta["n_snapshots"]):
-        contact = []
-        for k in range(meta["n_contacts"]):
-            a, b = data[f"fields_contact_{k}_offsets"][s:s + 2]
-            contact.append(dict(vertices=data[f"fields_contact_{k}_vertices"][a:b],
-                                P=data[f"fields_contact_{k}_P"][a:b]))
-        fields.append(dict(
-            t=float(data["fields_t"][s]), step=int(data["fields_step"][s]),
-            displacement=[data[f"fields_displacement_{i}"][s] for i in range(meta["n_bodies"])],
-            velocity=[data[f"fields_velocity_{i}"][s] for i in range(meta["n_bodies"])],
-            contact=contact))
-    return fields
-
-
-def csv_columns(result):
-    """``(names, columns)`` of the scalar series that :func:`save` writes to CSV.
-
-    Per contact ``k``: ``force_k`` (N), ``impulse_k`` (N s); per body ``i``:
-    ``com_x_i``, ``com_y_i`` (m), ``vcom_x_i``, ``vcom_y_i`` (m/s), ``rotation_i``
-    (rad), ``angular_velocity_i`` (rad/s); and ``t``, ``force_time`` (s),
-    ``energy_*`` (J), ``penetration`` (m), ``residual``.
-    """
-    cols = {"t": result.t, "force_time": result.force_time}
-    for k in range(result.contact_force.shape[1]):
-        cols[f"force_{k}"] = result.contact_force[:, k]
-        cols[f"impulse_{k}"] = result.impulse[:, k]
-    for key, val in result.energy.items():
-        cols[f"energy_{key}"] = val
-    cols["penetration"], cols["residual"] = result.penetration, result.residual
-    for i in range(result.com_position.shape[1]):
-        for c, ax in enumerate("xy"):
-            cols[f"com_{ax}_{i}"] = result.com_position[:, i, c]
-        for c, ax in enumerate("xy"):
-            cols[f"vcom_{ax}_{i}"] = result.com_velocity[:, i, c]
-        cols[f"rotation_{i}"] = result.rotation[:, i]
-        cols[f"angular_velocity_{i}"] = result.angular_velocity[:, i]
-    return list(cols), np.column_stack(list(cols.values()))
-
-
-def save(result, path):
-    """Write the histories of ``result`` to ``path`` (NPZ) and a CSV beside it.
-
-    Parameters
-    ----------
-    result : Result
-        From :func:`skfem_contact.simulate`.
-    path : str or pathlib.Path
-        File name ending in ``.npz``, in an existing folder. The CSV goes to
-        ``path.with_suffix(".csv")``: one header line of comma-separated names
-        (see :func:`csv_columns`), then one row per recorded step, SI units.
-
-    Returns
-    -------
-    (pathlib.Path, pathlib.Path)
-        The NPZ and CSV files written.
-
-    Raises
-    ------
-    ValueError
-        If ``path`` does not end in ``.npz`` or its folder does not exist.
-
-    Examples
-    --------
-    >>> import tempfile, pathlib
-    >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
-    >>> from skfem_contact.io import load, save
-    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5)
-    >>> npz, csv = save(res, pathlib.Path(tempfile.mkdtemp()) / "bars.npz")
-    >>> bool((load(npz).contact_force == res.contact_force).all())
-    True
-    """
-    path = _npz_path(path)
-    meta = dict(format=FORMAT, energy_keys=list(result.energy),
-                n_bodies=int(result.com_position.shape[1]),
-                n_contacts=int(result.contact_force.shape[1]), n_snapshots=len(result.fields))
-    arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
-    arrays.update({f"energy_{k}": np.asarray(v) for k, v in result.energy.items()})
-    arrays["solver"] = np.array(result.solver, dtype=str)
-    arrays.update(_field_arrays(result.fields))
-    arrays["stats"] = np.array(json.dumps(result.stats, default=_json_default))
-    arrays["info"] = np.array(json.dumps(result.info, default=_json_default))
-    arrays["meta"] = np.array(json.dumps(meta))
-    np.savez(path, **arrays)
-    names, table = csv_columns(result)
-    csv = path.with_suffix(".csv")
-    np.savetxt(csv, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
-    return path, csv
-
-
-def load(path):
-    """Read a file written by :func:`save` back into a :class:`~skfem_contact.Result`.
-
-    Parameters
-    ----------
-    path : str or pathlib.Path
-        An existing ``.npz`` file.
-
-    Returns
-    -------
-    Result
-        Arrays equal to the saved ones bit for bit, ``fields`` if they were
-        recorded, and ``scene=None`` (a scene is code, not data): plots and
-        exports that need meshes want the in-memory result of ``simulate``.
-
-    Raises
-    ------
-    ValueError
-        If ``path`` is missing, does not end in ``.npz`` or was not written by :func:`save`.
-
-    Examples
-    --------
-    See :func:`save`.
-    """
-    from .simulate import Result
-    path = _npz_path(path, must_exist=True)
-    with np.load(path, allow_pickle=False) as data:
-        if "meta" not in data.files:
-            raise ValueError(f"path: {str(path)!r} was not written by skfem_contact.io.save")
-        meta = json.loads(str(data["meta"]))
-        info = json.loads(str(data["info"]))
-        if "labels" in info:   # JSON turned the label tuples into lists
-            info["labels"] = [tuple(lab) for lab in info["labels"]]
-        return Result(**{name: data[name] for name in _ARRAYS if name in data.files},
-                      energy={k: data[f"energy_{k}"] for k in meta["energy_keys"]},
-                      solver=[str(s) for s in data["solver"]],
-                      stats=json.loads(str(data["stats"])), info=info,
-                      fields=_fields_from(data, meta), scene=None)
 
 
 # ------------------------------------------------------------ field helpers

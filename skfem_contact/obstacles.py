@@ -26,6 +26,8 @@ class ImplicitSurface:
         ``grad(x)`` returning (2, n).
     velocity : (2,) float
         Constant translation velocity of the obstacle, m/s.
+    name : str, optional
+        What contact names and CSV columns call it (default "plane", "disk", "surface").
 
     Examples
     --------
@@ -36,10 +38,10 @@ class ImplicitSurface:
     -0.5
     """
 
-    def __init__(self, g, grad, velocity=(0.0, 0.0)):
+    def __init__(self, g, grad, velocity=(0.0, 0.0), name=None):
         if not (callable(g) and callable(grad)):
             raise ValueError("g and grad must be callables of x with shape (2, n)")
-        self.g, self.grad = g, grad
+        self.g, self.grad, self.name = g, grad, name
         self.velocity = _vector2("velocity", velocity)
 
     def _at(self, x, t):
@@ -126,7 +128,7 @@ class RigidPlane(ImplicitSurface):
     0.5
     """
 
-    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0)):
+    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0), name=None):
         self.point = _vector2("point", point)
         n = _vector2("normal", normal)
         if np.linalg.norm(n) == 0.0:
@@ -134,7 +136,7 @@ class RigidPlane(ImplicitSurface):
         self.normal = n / np.linalg.norm(n)
         super().__init__(lambda x: self.normal @ (self.point[:, None] - x),
                          lambda x: -np.repeat(self.normal[:, None], x.shape[1], axis=1),
-                         velocity)
+                         velocity, name)
 
     def _at(self, x, t):
         # closed form: the generic path evaluates g and grad through lambdas
@@ -156,7 +158,7 @@ class RigidDisk(ImplicitSurface):
     0.5
     """
 
-    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0)):
+    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0), name=None):
         self.center = _vector2("center", center)
         self.radius = float(radius)
         if not np.isfinite(self.radius) or self.radius <= 0.0:
@@ -171,7 +173,7 @@ class RigidDisk(ImplicitSurface):
             d = x - self.center[:, None]
             return -sign * d / np.linalg.norm(d, axis=0)
 
-        super().__init__(g, grad, velocity)
+        super().__init__(g, grad, velocity, name)
 
     def __repr__(self):
         return f"RigidDisk(center={tuple(self.center)}, radius={self.radius}, inside={self.inside})"

@@ -34,29 +34,91 @@ def _unit(time_unit):
     return {1e-6: "us", 1e-3: "ms", 1.0: "s"}.get(time_unit, f"{time_unit:g} s")
 
 
-def plot_contact_force(results, labels=None, exact=None, contact=0, ax=None, time_unit=1e-6):
-    """Contact force against time for one or more results, with an exact reference.
+def time_unit_of(t_end):
+    """Seconds per unit of a time axis that ends at ``t_end`` s: 1 (s), 1e-3 (ms) or 1e-6 (us).
+
+    The largest unit that the run lasts at least one of, so the axis reads
+    0 ... 1-1000: a 0.05 s run in ms, the paper's 100 us bar impact in us.
+
+    Examples
+    --------
+    >>> time_unit_of(0.05), time_unit_of(1e-4), time_unit_of(3.0)
+    (0.001, 1e-06, 1.0)
+    """
+    for unit in (1.0, 1e-3):
+        if t_end >= unit:
+            return unit
+    return 1e-6
+
+
+def _contact_indices(res, contact):
+    """Indices of ``contact`` (an index, a name, or a list of them) in ``res``'s contacts."""
+    names = res.contact_names
+    asked = contact if isinstance(contact, (list, tuple)) else [contact]
+    if not asked:
+        raise ValueError("contact: give at least one contact (an index or a name)")
+    out = []
+    for c in asked:
+        if isinstance(c, str):
+            if c not in names:
+                raise ValueError(f"contact: no contact named {c!r}; the run has {names}")
+            out.append(names.index(c))
+        elif isinstance(c, (int, np.integer)) and 0 <= c < len(names):
+            out.append(int(c))
+        else:
+            raise ValueError(f"contact must be an index in [0, {len(names)}) or one of the names "
+                             f"{names}, got {c!r}")
+    return out
+
+
+def plot_contact_force(results, contact=0, labels=None, exact=None, ax=None, time_unit=None):
+    """Contact force against time, one line per result and contact asked for.
 
     Parameters
     ----------
     results : Result or list of Result
+    contact : int, str or list of them
+        Which contacts of the scene: indices or names (``res.contact_names``,
+        e.g. ``["A-B", "B-A"]``). A name the run does not have is a ``ValueError``.
     labels : list of str, optional
+        One per result (default: "run k", or nothing with one result); with
+        several contacts each line's label adds the contact's name.
     exact : callable, optional
         ``exact(t)`` in N for t in s, drawn as a black line.
-    contact : int
-        Which contact of the scene.
-    time_unit : float
-        Seconds per unit on the time axis (1e-6: microseconds).
+    ax : matplotlib Axes, optional
+    time_unit : float, optional
+        Seconds per unit on the time axis; default from the longest run
+        (:func:`time_unit_of`: s, ms or us).
+
+    Returns
+    -------
+    matplotlib Axes
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.paper import bar_scene
+    >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=4e-5)
+    >>> ax = plot_contact_force(res, "bar 1-bar 2")
+    >>> len(ax.lines), ax.get_xlabel()
+    (1, 'time [us]')
     """
     results = results if isinstance(results, (list, tuple)) else [results]
-    for res in results:
-        if not 0 <= contact < res.contact_force.shape[1]:
-            raise ValueError(f"contact must be an index in [0, {res.contact_force.shape[1]}), "
-                             f"got {contact!r}")
-    labels = labels or [f"run {k}" for k in range(len(results))]
+    if labels is not None and len(labels) != len(results):
+        raise ValueError(f"labels: {len(labels)} labels for {len(results)} results (one each; "
+                         "the contacts to plot are the contact argument)")
+    picks = [_contact_indices(res, contact) for res in results]
+    if labels is None:
+        labels = [f"run {k}" for k in range(len(results))] if len(results) > 1 else [None]
+    if time_unit is None:
+        time_unit = time_unit_of(max(float(r.t[-1]) for r in results))
     ax = _axes(ax)
-    for res, lab in zip(results, labels):
-        ax.step(res.t / time_unit, res.contact_force[:, contact], where="pre", label=lab, lw=1.2)
+    for res, lab, pick in zip(results, labels, picks):
+        for k in pick:
+            name = res.contact_names[k]
+            text = name if lab is None else (f"{lab}: {name}" if len(pick) > 1 else lab)
+            ax.step(res.t / time_unit, res.contact_force[:, k], where="pre", label=text, lw=1.2)
     if exact is not None:
         t = np.linspace(0.0, max(r.t[-1] for r in results), 2000)
         ax.plot(t / time_unit, exact(t), "k-", lw=1.5, label="exact")
@@ -67,12 +129,30 @@ def plot_contact_force(results, labels=None, exact=None, contact=0, ax=None, tim
     return ax
 
 
-def plot_energy(res, ax=None):
-    """Kinetic, strain and total energy against time."""
+def plot_energy(res, ax=None, time_unit=None):
+    """Kinetic, strain, potential and total energy against time.
+
+    The potential energy is minus the work of the loads and gravity (see
+    :attr:`skfem_contact.Result.energy`); the total, their sum, is what contact
+    and damping change.
+
+    Parameters
+    ----------
+    res : Result
+    ax : matplotlib Axes, optional
+    time_unit : float, optional
+        Seconds per unit on the time axis; default from the run (:func:`time_unit_of`).
+
+    Returns
+    -------
+    matplotlib Axes
+        One line per energy, labelled by its key.
+    """
     ax = _axes(ax)
-    for key in ("kinetic", "strain", "total"):
-        ax.plot(res.t, res.energy[key], label=key)
-    ax.set_xlabel("time [s]")
+    time_unit = time_unit or time_unit_of(float(res.t[-1]))
+    for key in ("kinetic", "strain", "potential", "total"):
+        ax.plot(res.t / time_unit, res.energy[key], label=key)
+    ax.set_xlabel(f"time [{_unit(time_unit)}]")
     ax.set_ylabel("energy [J]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

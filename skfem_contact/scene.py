@@ -6,6 +6,7 @@ from skfem import FacetBasis, asm
 from . import forms
 from .bodies import ElasticBody, _vector2, boundary_facets, check_on_boundary
 from .contact import Contact
+from .naming import scene_names
 from .obstacles import RigidPlane
 
 
@@ -54,6 +55,12 @@ class Scene:
     gravity : (2,) float, optional
         Gravitational acceleration, m/s^2, acting on every body.
 
+    Attributes
+    ----------
+    body_names, contact_names : list of str
+        Each body's and contact's ``name=``, or an automatic one ("body 0",
+        "bar 1-bar 2"; see :func:`skfem_contact.naming.scene_names`); unique.
+
     Examples
     --------
     >>> import skfem_contact as sc
@@ -84,6 +91,8 @@ class Scene:
             for body in (c.a,) + ((c.b,) if c.elastic_target else ()):
                 if all(body is not b for b in self.bodies):
                     raise ValueError("contacts: a contact names a body that is not in bodies")
+        # what the CSV columns and plots call each body and contact (unique; refused if given twice)
+        self.body_names, self.contact_names = scene_names(self.bodies, self.contacts)
         self.gravity = None if gravity is None else _vector2("gravity", gravity)
         for c in self.contacts:
             self._check_contact(c)

@@ -3,7 +3,6 @@ import os
 import sys
 import time
 import warnings
-from dataclasses import dataclass, field
 from itertools import islice
 
 import numpy as np
@@ -14,6 +13,7 @@ from .impact import check_impact
 from .lcp import DEFAULT_SOLVER, available_solvers
 from .lcp.qp import check_options
 from .obstacles import ImplicitSurface
+from .result import Result
 from .scene import Scene
 from .step import State, Stepper, check_rows_finite
 from .system import System, body_diagnostics, body_fields, linearize, speed_bounds
@@ -21,66 +21,6 @@ from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, o
 
 #: The default of ``simulate(energy_guard=...)``: a gain of half the energy scale stops a run.
 ENERGY_GUARD = 0.5
-
-
-@dataclass
-class Result:
-    """Histories of a run; index 0 is t = 0 and index ``i`` is after step ``i``.
-
-    Attributes
-    ----------
-    t : (n+1,) s
-    contact_force : (n+1, n_contacts) N, total normal force ``sum P`` of each contact
-        over the step ending at ``t[i]``: the W-weighted force of the time element
-    force_time : (n+1,) s, where each ``contact_force`` sample sits in time: the
-        centroid of W, ``t[i] - (1 - theta1) dt`` (the step midpoint for gamma = 1/2)
-    impulse : (n+1, n_contacts) N s, velocity-jump impulses ``sum S`` at the step's start
-    energy : dict of (n+1,) J: ``kinetic``, ``strain``, ``potential`` (minus the work
-        of the external loads) and ``total`` (their sum, conserved without contact)
-    com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
-    rotation : (n+1, n_bodies) rad
-    angular_velocity : (n+1, n_bodies) rad/s, spin of each floating frame
-    penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
-    residual : (n+1,) relative complementarity residual of each step (0 without LCP)
-    crosscheck : (n+1,) with ``crosscheck=True``: the relative difference between the
-        answer used (the warm start's or the backend's) and the reference solver's,
-        per step (0 without LCP); the reference is Lemke, or for a Lemke run a QP
-        backend (``info["crosscheck_reference"]``)
-    crosscheck_backend : (n+1,) the same for the backend's own answer: where the warm
-        start answered, the step is solved again with the backend alone
-    solver : list of str, every solver that answered each step, in order, joined by
-        "+" (e.g. "warm+daqp"; "" without LCP)
-    stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ``jumps_dropped``,
-        ``late_rows`` (rows that joined the LCP after its first answer), ...
-    fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
-        ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
-        m/s, global frame, rigid motion included) and ``contact`` (per contact, a
-        dict of ``vertices`` of body ``a`` and their forces ``P``, N)
-    """
-
-    t: np.ndarray
-    force_time: np.ndarray
-    contact_force: np.ndarray
-    impulse: np.ndarray
-    energy: dict
-    com_position: np.ndarray
-    com_velocity: np.ndarray
-    rotation: np.ndarray
-    angular_velocity: np.ndarray
-    penetration: np.ndarray
-    residual: np.ndarray
-    crosscheck: np.ndarray
-    solver: list
-    crosscheck_backend: np.ndarray = None
-    stats: dict = field(default_factory=dict)
-    info: dict = field(default_factory=dict)
-    fields: list = field(default_factory=list)
-    scene: object = None
-
-    def save(self, path):
-        """Write the histories to ``path`` (see :func:`skfem_contact.io.save`)."""
-        from .io import save
-        return save(self, path)
 
 
 class _Recorder:
@@ -176,7 +116,8 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     check_impact(impact, scene, te)
     system = System(scene, impact)
     info = dict(dt=te.dt, beta=te.beta, gamma=te.gamma, omega_dt_limit=te.omega_dt_limit,
-                labels=system.labels, impact=impact, mass_variants=system.mass_variants)
+                labels=system.labels, impact=impact, mass_variants=system.mass_variants,
+                body_names=scene.body_names, contact_names=scene.contact_names)
     if not te.unconditionally_stable:
         # a bound never below the true omega_max: a dt at the limit is refused
         wmax = max(omega_max(b.K, b.M, cap=element_bound(b)) for b in scene.bodies)
@@ -306,7 +247,9 @@ def evolve(stepper, state, geom, search="broad"):
         before = state
         try:
             state, report, geom, reach = _safe_step(stepper, before, geom, reach, search)
-        except (LCPError, NonFiniteStep, ValueError) as err:
+        except (LCPError, NonFiniteStep) as err:
+            # only the method's own failures are a failed step; any other exception (a
+            # programming error, a user's function that raises) propagates as it is
             raise SimulationError(f"step {before.step + 1} (t = {before.t:.6g} s -> "
                                   f"{before.t + stepper.te.dt:.6g} s) failed: {err}") from err
         yield state, report, geom
@@ -456,8 +399,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         Write the state and histories there every ``every`` steps and at the end,
         atomically. With ``resume=True`` an existing checkpoint is continued.
     progress : bool, optional
-        A progress line on stderr; by default only when stderr is a terminal
-        and not under pytest.
+        A tqdm progress bar on stderr (steps, time, active check points); by
+        default only when stderr is a terminal and not under pytest.
     search : {"broad", "all"}
         Contact search: skip contacts that cannot close within a step, or
         linearise every contact every step (for comparison). A skipped
@@ -518,7 +461,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     else:
         rec.add(state, None, geom, len(scene.contacts))
         guard = _EnergyGuard(energy_guard, rec.rows[0], stepper)
-    bar = _Progress(n, progress)
+    bar = _Progress(n, progress, state.step)
     start = time.perf_counter()
 
     def save():
@@ -594,32 +537,32 @@ def _check_count(name, value):
 
 
 class _Progress:
-    """A one-line progress report on stderr: steps per second, time reached, contacts."""
+    """A tqdm bar on stderr: steps, time reached, active check points.
 
-    def __init__(self, n, enabled):
+    On by default only when stderr is a terminal and not under pytest. The
+    last step is counted without a redraw, so that ``close`` writes the final
+    line once (tqdm redraws on close with the run's overall rate).
+    """
+
+    def __init__(self, n, enabled, start=0):
         if enabled is None:
             enabled = sys.stderr.isatty() and "PYTEST_CURRENT_TEST" not in os.environ
-        self.n, self.enabled = n, bool(enabled)
-        self.t0 = self.last = time.perf_counter()
-        self.k0 = None
+        self.n, self.bar = n, None
+        if enabled:
+            from tqdm import tqdm
+            self.bar = tqdm(total=n, initial=start, unit="step", file=sys.stderr, mininterval=0.5,
+                            dynamic_ncols=True, leave=True)
 
-    def update(self, state, report, force=False):
-        if not self.enabled:
+    def update(self, state, report):
+        if self.bar is None:
             return
-        now = time.perf_counter()
-        self.k0 = state.step - 1 if self.k0 is None else self.k0
-        self.latest = (state, report)
-        if now - self.last < 0.5 and state.step < self.n and not force:
-            return
-        self.last = now
-        rate = (state.step - self.k0) / max(now - self.t0, 1e-9)
         active = int(np.count_nonzero(report.P > 0)) if report.P.size else 0
-        sys.stderr.write(f"\r  step {state.step}/{self.n}  t = {state.t:.5g} s  "
-                         f"{rate:.0f} steps/s  {active} active check points   ")
-        sys.stderr.flush()
+        self.bar.set_postfix_str(f"t = {state.t:.5g} s, {active} active check points", refresh=False)
+        if self.bar.n + 1 >= self.n:
+            self.bar.n += 1          # the final line is close's
+        else:
+            self.bar.update(1)
 
     def close(self):
-        if self.enabled:
-            if getattr(self, "latest", None) is not None:
-                self.update(*self.latest, force=True)
-            sys.stderr.write("\n")
+        if self.bar is not None:
+            self.bar.close()

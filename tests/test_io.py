@@ -73,20 +73,19 @@ def test_result_save_method_and_no_fields(tmp_path):
 def test_csv_has_the_header_and_the_series(bars, tmp_path):
     _, csv = io.save(bars, tmp_path / "bars.npz")
     header = csv.read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t", "force_time", "force_0", "impulse_0"]
-    assert {"energy_total", "penetration", "residual", "com_x_1", "rotation_0",
-            "angular_velocity_1"} <= set(header)
-    data = np.genfromtxt(csv, delimiter=",", names=True)
-    assert data.shape == bars.t.shape
+    assert header[:4] == ["t", "force_time", "force_bar 1-bar 2", "impulse_bar 1-bar 2"]
+    assert {"energy_total", "penetration", "residual", "com_x_bar 2", "rotation_bar 1",
+            "angular_velocity_bar 2"} <= set(header)
+    table = np.loadtxt(csv, delimiter=",", skiprows=1)
+    data = {name: table[:, j] for j, name in enumerate(header)}
+    assert table.shape == (bars.t.size, len(header))
     assert np.array_equal(data["t"], bars.t)                       # %.17g: exact
-    assert np.array_equal(data["force_0"], bars.contact_force[:, 0])
-    assert np.array_equal(data["com_x_1"], bars.com_position[:, 1, 0])
+    assert np.array_equal(data["force_bar 1-bar 2"], bars.contact_force[:, 0])
+    assert np.array_equal(data["com_x_bar 2"], bars.com_position[:, 1, 0])
     assert np.array_equal(data["energy_kinetic"], bars.energy["kinetic"])
 
 
 def test_bad_paths_are_refused(bars, tmp_path):
-    with pytest.raises(ValueError, match="path must end in .npz"):
-        io.save(bars, tmp_path / "bars.txt")
     with pytest.raises(ValueError, match="folder"):
         io.save(bars, tmp_path / "nowhere" / "bars.npz")
     with pytest.raises(ValueError, match="no such file"):

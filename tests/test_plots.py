@@ -44,9 +44,9 @@ def block():
 
 
 def test_history_plots_keep_their_signatures(bars):
-    ax = plots.plot_contact_force([bars, bars], ["a", "b"], exact=lambda t: 40.2 + 0 * t)
+    ax = plots.plot_contact_force([bars, bars], labels=["a", "b"], exact=lambda t: 40.2 + 0 * t)
     assert len(ax.lines) == 3
-    assert len(plots.plot_energy(bars).lines) == 3
+    assert len(plots.plot_energy(bars).lines) == 4      # kinetic, strain, potential, total
 
 
 def test_gaps_one_line_per_check_point(bars):

@@ -14,6 +14,6 @@ def test_fifteen_line_example(capsys):
     exec(compile(code, "README.md", "exec"), namespace)
     plateau, energy, *_ = capsys.readouterr().out.split("\n")
     assert float(plateau) == pytest.approx(40.2, rel=0.005)      # rho c A v0 / 2 = 40.21 N
-    assert float(energy) == pytest.approx(0.9955, abs=5e-4)
+    assert float(energy) == pytest.approx(0.9955 - 1.0, abs=5e-4)   # drift: 0.45 % lost
     res = namespace["res"]
     assert res.residual.max() <= 1e-8 and res.penetration.max() <= 1e-12
