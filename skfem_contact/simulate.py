@@ -550,7 +550,7 @@ class _Progress:
         self.n, self.bar = n, None
         if enabled:
             from tqdm import tqdm
-            self.bar = tqdm(total=n, initial=start, unit="step", file=sys.stderr, mininterval=0.5,
+            self.bar = tqdm(total=n, initial=start, unit="steps", file=sys.stderr, mininterval=0.5,
                             dynamic_ncols=True, leave=True)
 
     def update(self, state, report):
