@@ -442,7 +442,7 @@ def export_vtk(result, folder, basename="run"):
             points = _pad3(body.mesh.p + snap["displacement"][i])
             meshio.write(folder / name, meshio.Mesh(points, cells,
                                                     point_data=_point_data(result, k, i, proj)))
-            entries.append((snap["t"], i, body.name or f"body {i}", name))
+            entries.append((snap["t"], i, scene.body_names[i], name))
     pvd = folder / f"{basename}.pvd"
     _write_pvd(pvd, sorted(entries, key=lambda e: (e[0], e[1])))
     return pvd

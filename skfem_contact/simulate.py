@@ -228,6 +228,14 @@ def evolve(stepper, state, geom, search="broad"):
     step, which is done again (an impact within the step can throw a body
     against a contact that its speed at the start could not reach).
 
+    Raises
+    ------
+    SimulationError
+        When the method fails on a step (an :class:`LCPError`, a
+        :class:`NonFiniteStep`, the cause): the message names the step and its
+        times. Any other exception (a programming error, a user's ``g`` that
+        raises) propagates unchanged.
+
     Examples
     --------
     >>> import skfem_contact as sc

@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import skfem_contact as sc  # noqa: E402
-from skfem_contact import meshes, plots  # noqa: E402
+from skfem_contact import io, meshes, plots  # noqa: E402
 from skfem_contact.meshes import bar  # noqa: E402
 from skfem_contact.paper import bar_scene  # noqa: E402
 from skfem_contact.step import Stepper  # noqa: E402
@@ -63,7 +63,7 @@ def test_save_adds_npz_as_numpy_does_and_load_takes_either_name(tmp_path):
     res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5)
     npz, csv = res.save(tmp_path / "run")
     assert npz == tmp_path / "run.npz" and npz.is_file() and csv == tmp_path / "run.csv"
-    assert sc.load is sc.io.load
+    assert sc.load is io.load
     for path in (tmp_path / "run", tmp_path / "run.npz", str(tmp_path / "run")):
         assert np.array_equal(sc.load(path).contact_force, res.contact_force)
 
