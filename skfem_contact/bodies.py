@@ -7,72 +7,35 @@ paper          code                        meaning
 =============  ==========================  ===================================
 ``K``          ``body.K``                  stiffness, free DOFs, body frame
 ``M``, ``M2``  ``body.M``                  mass (consistent or lumped)
-``M0``         ``body.M0``                 rigid mass ``diag(m, m, J_G)``
-``M1``         ``body.M1``                 mean-axis rows ``Phi^T M``
+``M0``         ``body.rigid_mass(labels)``  rigid mass ``diag(m, m, J_G)``
+``M1``         ``body.mean_axis_rows(..)``  mean-axis rows ``Phi^T M``
 ``r0``         ``body.r0``                 node positions relative to the COM
 ``V``          deformation vector          free DOFs, relative to the frame
 ``U_G``        rigid increments            ``(x_G, y_G, theta)`` over a step
 =============  ==========================  ===================================
+
+The body keeps the bookkeeping: its mesh and basis, the DOF maps, the named
+boundaries, supports and loads as given, and the assembled matrices and mass
+properties as cached results. Whatever depends on the dimension or the
+kinematic hypothesis (element, forms, measure, strain, rigid fields, the
+frame's DOFs) comes from its model, :attr:`ElasticBody.kinematics`
+(:mod:`skfem_contact.models`).
 """
 import warnings
 from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import (Basis, ElementQuad1, ElementQuad2, ElementTriP1, ElementTriP2, ElementVector,
-                   FacetBasis, asm)
+from skfem import FacetBasis, asm
 
-from . import forms
 from .errors import LockingWarning
-from .materials import Material, check_model
-
-_AXES = {"x": 0, "y": 1, "r": 0, "z": 1}
-
-#: The Lagrange elements a body may carry (its mesh's own ``mesh.elem``) and their order.
-#: Each has one node per DOF location, numbered like ``mesh.p``: vertices, then
-#: one mid-node per facet (order 2), then one centre node per quad (``MeshQuad2``).
-ORDER = {ElementTriP1: 1, ElementQuad1: 1, ElementTriP2: 2, ElementQuad2: 2}
-_SUPPORTED = "MeshTri1, MeshQuad1 (linear) and MeshTri2, MeshQuad2 (quadratic, 9-node)"
-
-
-def check_mesh(mesh):
-    """Refuse a mesh whose element or node layout the contact bookkeeping cannot handle.
-
-    Returns the polynomial order (1 or 2) of its element along a facet.
-    """
-    if getattr(mesh, "dim", lambda: None)() != 2 or not hasattr(mesh, "elem"):
-        raise ValueError("mesh must be a 2D scikit-fem mesh")
-    order = ORDER.get(mesh.elem)
-    if order is None:
-        raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
-                         f"supported; supported are {_SUPPORTED}")
-    quad_centres = mesh.elem is ElementQuad2
-    need = mesh.nvertices + (mesh.facets.shape[1] if order == 2 else 0) \
-        + (mesh.t.shape[1] if quad_centres else 0)
-    if mesh.p.shape[1] != need:
-        # e.g. MeshQuad2.init_tensor, which makes the vertices only
-        raise ValueError(f"mesh: a {type(mesh).__name__} of {mesh.t.shape[1]} elements needs "
-                         f"{need} nodes, it has {mesh.p.shape[1]}; build it from a linear mesh "
-                         f"with {type(mesh).__name__}.from_mesh(mesh)")
-    if not np.all(np.isfinite(mesh.p)):
-        raise ValueError("mesh: the node coordinates must be finite")
-    return order
+from .materials import Material
+from .models import finite_vector, kinematic_model
 
 
 def _vector2(name, value):
-    arr = np.asarray(value, dtype=float).reshape(-1)
-    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be two finite numbers, got {value!r}")
-    return arr
-
-
-def _components(name, comps):
-    comps = "xy" if comps in (None, "all") else comps
-    try:
-        return sorted({_AXES[c] for c in comps})
-    except (KeyError, TypeError):
-        raise ValueError(f"{name}: components must be a string of 'x', 'y' (or 'r', 'z'), "
-                         f"got {comps!r}") from None
+    """``value`` as two finite numbers (a 2D point, velocity or load), or ValueError."""
+    return finite_vector(name, value, 2)
 
 
 def check_on_boundary(mesh, facets, argname):
@@ -103,6 +66,34 @@ def boundary_facets(mesh, surface, argname="surface"):
     if facets.size == 0 or facets.min() < 0 or facets.max() >= mesh.facets.shape[1]:
         raise ValueError(f"{argname}: facet indices out of range")
     return facets
+
+
+def _check_damping(damping):
+    d = np.asarray(damping, dtype=float).reshape(-1)
+    if d.shape != (2,) or not np.all(np.isfinite(d)) or np.any(d < 0.0):
+        raise ValueError(f"damping must be two finite numbers >= 0 (alpha, beta), got {damping!r}")
+    return (float(d[0]), float(d[1]))
+
+
+def _boundary_dict(mesh, given, argname, value):
+    """``{boundary: value(name, v)}`` of a supports/tractions dict, each on the boundary."""
+    out = {k: value(f"{argname}[{k!r}]", v) for k, v in (given or {}).items()}
+    for key in out:
+        check_on_boundary(mesh, boundary_facets(mesh, key, argname=argname), f"{argname}[{key!r}]")
+    return out
+
+
+def hrz_lumped(M, node_dofs):
+    """HRZ-lumped (diagonal) ``M``: each component keeps its total mass.
+
+    It stays positive for any element (row sums would give P2 vertices zero
+    mass, Q2 vertices negative mass).
+    """
+    d = M.diagonal().copy()
+    for idx in node_dofs:
+        total = M[idx][:, idx].sum()
+        d[idx] *= total / d[idx].sum()
+    return sp.diags(d).tocsr()
 
 
 class ElasticBody:
@@ -160,72 +151,30 @@ class ElasticBody:
                  damping=(0.0, 0.0), name=None):
         if not isinstance(material, Material):
             raise ValueError(f"material must be a skfem_contact.Material, got {type(material)}")
-        self.order = check_mesh(mesh)
-        self.mesh, self.material, self.model = mesh, material, check_model(model)
-        self.thickness = self._check_thickness(thickness)
-        self.velocity = _vector2("velocity", velocity)
+        self.kinematics = kinematic_model(model, thickness)
+        self.order = self.kinematics.check_mesh(mesh)
+        self.mesh, self.material, self.model = mesh, material, self.kinematics.name
+        self.thickness = self.kinematics.thickness
+        self.velocity = self.kinematics.vector("velocity", velocity)
         self.angular_velocity = float(angular_velocity)
         if not np.isfinite(self.angular_velocity):
             raise ValueError(f"angular_velocity must be finite, got {angular_velocity!r}")
-        if model == "axisymmetric":
-            self._check_axisymmetric()
+        self.kinematics.check_motion(self.velocity, self.angular_velocity)
         if mass not in ("consistent", "lumped"):
             raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
         self.mass_kind = mass
-        self.supports = {k: _components(f"supports[{k!r}]", c) for k, c in (supports or {}).items()}
-        for key in self.supports:
-            check_on_boundary(mesh, boundary_facets(mesh, key, argname="supports"), f"supports[{key!r}]")
-        self.body_force = None if body_force is None else _vector2("body_force", body_force)
-        self.tractions = {k: _vector2(f"tractions[{k!r}]", v) for k, v in (tractions or {}).items()}
-        for key in self.tractions:
-            check_on_boundary(mesh, boundary_facets(mesh, key, argname="tractions"), f"tractions[{key!r}]")
-        self._warn_locking()
+        self.supports = _boundary_dict(mesh, supports, "supports", self.kinematics.components)
+        self.body_force = None if body_force is None else self.kinematics.vector("body_force", body_force)
+        self.tractions = _boundary_dict(mesh, tractions, "tractions", self.kinematics.vector)
+        locking = self.kinematics.locking_message(material, mesh)
+        if locking:
+            warnings.warn(locking, LockingWarning, stacklevel=2)
         if rotation not in ("auto", True, False):
             raise ValueError(f"rotation must be 'auto', True or False, got {rotation!r}")
         self.rotation = rotation
-        self.damping = self._check_damping(damping)
+        self.damping = _check_damping(damping)
         self.name = name
         self.node_dofs          # the DOF layout is checked now, not deep inside a run
-
-    @staticmethod
-    def _check_damping(damping):
-        d = np.asarray(damping, dtype=float).reshape(-1)
-        if d.shape != (2,) or not np.all(np.isfinite(d)) or np.any(d < 0.0):
-            raise ValueError(f"damping must be two finite numbers >= 0 (alpha, beta), got {damping!r}")
-        return (float(d[0]), float(d[1]))
-
-    def _check_thickness(self, thickness):
-        if thickness is None:
-            return 1.0
-        if self.model == "axisymmetric":
-            # the forms integrate over 2 pi r: a thickness would be silently ignored
-            raise ValueError("thickness: an axisymmetric body has no thickness (its forms "
-                             "integrate over the circumference 2 pi r); leave it out")
-        t = float(thickness)
-        if not np.isfinite(t) or t <= 0.0:
-            raise ValueError(f"thickness must be a finite number > 0, got {thickness!r}")
-        return t
-
-    def _warn_locking(self):
-        """Warn where linear elements lock: nearly incompressible, plane strain or axisymmetric."""
-        nu = self.material.nu
-        elem = type(self.mesh.elem()).__name__
-        if nu < 0.45 or self.model == "plane_stress" or elem not in ("ElementTriP1", "ElementQuad1"):
-            return
-        ratio = 2.0 * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu))
-        warnings.warn(
-            f"material: nu = {nu:g} with linear elements ({elem}) in {self.model}: the bulk "
-            f"modulus is {ratio:.3g} times the shear modulus, and linear elements cannot "
-            "deform at (nearly) constant volume without straining, so the body locks: it comes "
-            "out too stiff (forces too high, durations too short). Use quadratic elements, "
-            "plane_stress where it applies, or nu < 0.45.", LockingWarning, stacklevel=3)
-
-    def _check_axisymmetric(self):
-        if self.mesh.p[0].min() < -1e-12 * self.size:
-            raise ValueError("mesh: an axisymmetric body needs r = x >= 0 everywhere")
-        if self.velocity[0] != 0.0 or self.angular_velocity != 0.0:
-            raise ValueError("velocity: an axisymmetric body can only move along the axis "
-                             "(velocity=(0, vz), angular_velocity=0)")
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
@@ -272,80 +221,36 @@ class ElasticBody:
         nodes = self.facet_nodes(facets)
         return np.vstack([nodes[:-1].T.reshape(-1), nodes[1:].T.reshape(-1)])
 
+    # -- basis and DOF maps ----------------------------------------------
     @cached_property
     def basis(self):
-        return Basis(self.mesh, ElementVector(self.mesh.elem()))
+        return self.kinematics.basis(self.mesh)
 
     @cached_property
     def node_dofs(self):
-        """(2, n_nodes) global DOF numbers of each node (column of ``mesh.p``).
+        """(dim, n_nodes) global DOF numbers of each node (column of ``mesh.p``).
 
         Vertices, then facet mid-nodes, then quad centres: scikit-fem numbers a
         vector Lagrange basis node by node in this order, which is checked here
         against the DOF locations so that a change there cannot mis-index.
         """
-        b = self.basis
-        parts = [d for d in (b.nodal_dofs, b.facet_dofs, b.interior_dofs)
-                 if d is not None and d.size]
-        dofs = np.hstack(parts)
-        if dofs.shape != (2, self.mesh.p.shape[1]) or dofs.max() >= b.N or not all(
+        b, dim = self.basis, self.mesh.p.shape[0]
+        dofs = np.hstack([d for d in (b.nodal_dofs, b.facet_dofs, b.edge_dofs, b.interior_dofs)
+                          if d is not None and d.size])
+        if dofs.shape != (dim, self.mesh.p.shape[1]) or dofs.max() >= b.N or not all(
                 np.allclose(b.doflocs[:, dofs[c]], self.mesh.p, rtol=0.0, atol=1e-12 * self.size)
-                for c in range(2)):
+                for c in range(dim)):
             raise ValueError(f"mesh: the DOFs of {type(self.mesh).__name__} are not one per node "
-                             f"of mesh.p; supported are {_SUPPORTED}")
+                             f"of mesh.p; supported are {self.kinematics.supported_meshes}")
         return dofs
 
-    # -- assembled matrices on all DOFs ----------------------------------
-    @cached_property
-    def _lame(self):
-        return self.material.lame(self.model)
-
-    @cached_property
-    def K_full(self):
-        lam, mu = self._lame
-        return asm(forms.elasticity(lam, mu, self.model, self.thickness), self.basis).tocsr()
-
-    @cached_property
-    def M_full(self):
-        M = asm(forms.mass(self.material.rho, self.model, self.thickness), self.basis).tocsr()
-        if self.mass_kind == "consistent":
-            return M
-        return self._hrz_lumped(M)
-
-    def _hrz_lumped(self, M):
-        # HRZ keeps the total mass per component and stays positive for any element
-        # (row sums would give P2 vertices zero mass, Q2 vertices negative mass).
-        d = M.diagonal().copy()
-        for comp in range(2):
-            idx = self.node_dofs[comp]
-            total = M[idx][:, idx].sum()
-            d[idx] *= total / d[idx].sum()
-        return sp.diags(d).tocsr()
-
-    @cached_property
-    def F_full(self):
-        """Constant external load vector (global frame), N; zeros without loads."""
-        F = np.zeros(self.basis.N)
-        if self.body_force is not None:
-            F += asm(forms.load(self.body_force, self.model, self.thickness), self.basis)
-        for key, trac in self.tractions.items():
-            fb = FacetBasis(self.mesh, self.basis.elem,
-                            facets=boundary_facets(self.mesh, key, "tractions"))
-            F += asm(forms.load(trac, self.model, self.thickness), fb)
-        return F
-
-    # -- supports and free DOFs ------------------------------------------
     @cached_property
     def fixed_dofs(self):
-        fixed = []
-        for key, comps in self.supports.items():
-            nodes = np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))
-            fixed += [self.node_dofs[c, nodes] for c in comps]
-        if self.model == "axisymmetric":
-            # Gauss points never sit on the axis, so u_r = 0 there is imposed, not implied.
-            on_axis = np.nonzero(np.abs(self.mesh.p[0]) <= 1e-9 * self.size)[0]
-            fixed.append(self.node_dofs[0, on_axis])
-        return np.unique(np.concatenate(fixed)) if fixed else np.zeros(0, dtype=np.int64)
+        """DOFs held at zero: the supports', and those the model imposes (an axis)."""
+        fixed = [self.node_dofs[c, np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))]
+                 for key, comps in self.supports.items() for c in comps]
+        fixed.append(self.kinematics.imposed_dofs(self.mesh, self.node_dofs, self.size))
+        return np.unique(np.concatenate(fixed)).astype(np.int64)
 
     @cached_property
     def free_dofs(self):
@@ -355,6 +260,28 @@ class ElasticBody:
     def supported(self):
         """True if the body has supports, hence no rigid part."""
         return bool(self.supports)
+
+    # -- assembled matrices and loads: all DOFs, then the free ones ------
+    @cached_property
+    def K_full(self):
+        return asm(self.kinematics.stiffness(self.material), self.basis).tocsr()
+
+    @cached_property
+    def M_full(self):
+        M = asm(self.kinematics.mass(self.material.rho), self.basis).tocsr()
+        return M if self.mass_kind == "consistent" else hrz_lumped(M, self.node_dofs)
+
+    @cached_property
+    def F_full(self):
+        """Constant external load vector (global frame), N; zeros without loads."""
+        F = np.zeros(self.basis.N)
+        if self.body_force is not None:
+            F += asm(self.kinematics.load(self.body_force), self.basis)
+        for key, trac in self.tractions.items():
+            fb = FacetBasis(self.mesh, self.basis.elem,
+                            facets=boundary_facets(self.mesh, key, "tractions"))
+            F += asm(self.kinematics.load(trac), fb)
+        return F
 
     @cached_property
     def K(self):
@@ -370,66 +297,75 @@ class ElasticBody:
     def F(self):
         return self.F_full[self.free_dofs]
 
-    # -- mass properties and rigid modes ---------------------------------
+    # -- rigid modes and mass properties, in any dimension ---------------
     @cached_property
     def _translations(self):
-        """(N_all, 2) unit translation fields on all DOFs."""
-        T = np.zeros((self.basis.N, 2))
-        for c in range(2):
-            T[self.node_dofs[c], c] = 1.0     # Lagrange: the interpolant of 1 is 1 at every node
+        """(N_all, dim) unit translation fields on all DOFs."""
+        T = np.zeros((self.basis.N, self.node_dofs.shape[0]))
+        for c, dofs in enumerate(self.node_dofs):
+            T[dofs, c] = 1.0     # Lagrange: the interpolant of 1 is 1 at every node
         return T
 
     @cached_property
     def mass_total(self):
         """Total mass, kg (the whole circumference for axisymmetric bodies)."""
-        M = self.M_full
-        return float(self._translations[:, 0] @ (M @ self._translations[:, 0]))
+        t = self._translations[:, 0]
+        return float(t @ (self.M_full @ t))
 
     @cached_property
     def com(self):
-        """Reference centre of mass, m (global frame)."""
-        x = self.basis.doflocs
-        M = self.M_full
-        t = self._translations
-        return np.array([t[:, c] @ (M @ x[c]) for c in range(2)]) / self.mass_total \
-            if self.model != "axisymmetric" else np.array([0.0, t[:, 1] @ (M @ x[1]) / self.mass_total])
+        """Reference centre of mass, m (global frame); on the axis of a body of revolution."""
+        x, T = self.basis.doflocs, self._translations
+        return np.array([T[:, c] @ (self.M_full @ x[c]) / self.mass_total
+                         if c in self.kinematics.centred_axes() else 0.0 for c in range(x.shape[0])])
 
     @cached_property
     def r0(self):
-        """(2, n_nodes) node positions relative to the COM, body frame, m."""
+        """(dim, n_nodes) node positions relative to the COM, body frame, m."""
         return self.mesh.p - self.com[:, None]
+
+    @cached_property
+    def inertia(self):
+        """Rotational inertia about the COM over the model's rotations, kg m^2.
+
+        ``(k, k)``: ``[[J_G]]`` in 2D, empty for a body of revolution, the
+        inertia tensor for three rotations.
+        """
+        return self.rigid_mass(self.kinematics.rotations)
 
     deformable = True
 
     def rigid_modes(self, labels, free=True):
         """(n, k) rigid modes ``Phi`` for rigid DOF ``labels``, on the free DOFs or all.
 
-        ``"x"``, ``"y"`` are unit translations; ``"theta"`` is the infinitesimal
-        rotation ``(-y0, x0)`` about the COM.
+        Each is the model's rigid field (:meth:`KinematicModel.rigid_field`,
+        about the COM) at the DOF locations: ``"x"``, ``"y"`` unit
+        translations, ``"theta"`` the infinitesimal rotation ``(-y0, x0)``.
         """
         x = self.basis.doflocs - self.com[:, None]
-        cols = []
-        for lab in labels:
-            if lab == "theta":
-                rot = -x[1] * self._translations[:, 0] + x[0] * self._translations[:, 1]
-                cols.append(rot)
-            else:
-                cols.append(self._translations[:, _AXES[lab]])
+        comp, every = np.argmax(self._translations, axis=1), np.arange(self.basis.N)
+        cols = [self.kinematics.rigid_field(lab, x)[comp, every] for lab in labels]
         Phi = np.column_stack(cols) if cols else np.zeros((self.basis.N, 0))
         return Phi[self.free_dofs] if free else Phi
 
-    def rigid_mass(self, labels):
-        """``M0 = Phi^T M Phi`` over all DOFs: ``diag(m, m, J_G)`` for the given labels."""
+    def rigid_mass(self, labels, M=None):
+        """``M0 = Phi^T M Phi`` over all DOFs (``M``: the body's own by default).
+
+        ``diag(m, m, J_G)`` for ``("x", "y", "theta")``.
+        """
         Phi = self.rigid_modes(labels, free=False)
-        return Phi.T @ (self.M_full @ Phi)
+        return Phi.T @ ((self.M_full if M is None else M) @ Phi)
+
+    def mean_axis_rows(self, labels, M=None):
+        """The mean-axis rows ``M1 = Phi^T M`` on the free DOFs, (k, n_free) (eqs 62-63).
+
+        ``M`` is a mass on the free DOFs, the body's own :attr:`M` by default.
+        """
+        return ((self.M if M is None else M) @ self.rigid_modes(labels)).T
 
     def rigid_labels(self, rotation):
-        """The rigid DOFs this body carries: none if supported, the axis if axisymmetric."""
-        if self.supported:
-            return ()
-        if self.model == "axisymmetric":
-            return ("y",)
-        return ("x", "y", "theta") if rotation else ("x", "y")
+        """The rigid DOFs this body carries: none if supported, else its model's frame."""
+        return () if self.supported else self.kinematics.frame_labels(rotation)
 
 
 class RigidBody(ElasticBody):
@@ -477,7 +413,7 @@ class RigidBody(ElasticBody):
             if not np.isfinite(mass) or mass <= 0.0:
                 raise ValueError(f"mass must be a finite number > 0, got {mass!r}")
             self.material = Material(E=1.0, nu=0.0, rho=mass / self.mass_total)
-            for key in ("M_full", "mass_total", "com", "r0"):
+            for key in ("M_full", "mass_total", "com", "r0", "inertia"):
                 self.__dict__.pop(key, None)
 
     @cached_property

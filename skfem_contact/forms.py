@@ -1,46 +1,41 @@
-"""Weak forms in scikit-fem style: elasticity, mass and loads.
+"""Weak forms in scikit-fem style: elasticity, mass and loads, for any kinematic model.
 
-Every form carries the out-of-plane measure ``weight(x)``: the thickness ``t``
-in plane stress/strain, ``2 pi r`` for an axisymmetric body in the (r, z) plane,
-so assembled matrices and forces are totals over the whole body.
+Each factory takes the pieces of a body's kinematic model
+(:mod:`skfem_contact.models`): ``weight(x)``, the measure's factor (the
+thickness ``t`` of a plane body, ``2 pi r`` for an axisymmetric one, 1 in 3D),
+so that assembled matrices and forces are totals over the whole body, and
+``strain(u, x)``, the symmetric gradient and the hoop strain (None where the
+model has none, else ``(u_r, r)``).
 """
-import numpy as np
 from skfem import BilinearForm, LinearForm
-from skfem.helpers import ddot, dot, sym_grad, trace
+from skfem.helpers import ddot, dot, trace
 
 
-def measure(model, thickness):
-    """Return ``weight(x)``: thickness for plane models, ``2 pi r`` for axisymmetric."""
-    if model == "axisymmetric":
-        return lambda x: 2.0 * np.pi * x[0]
-    return lambda x: thickness + 0.0 * x[0]
+def elasticity(lam, mu, strain, weight):
+    """Stiffness form ``int (lambda tr(e) tr(e') + 2 mu e:e') weight`` (Pa, Lame parameters).
 
-
-def elasticity(lam, mu, model, thickness=1.0):
-    """Stiffness form ``int (lambda tr(e) tr(e') + 2 mu e:e') weight``.
-
-    The axisymmetric form adds the hoop strain ``u_r / r`` to the trace and to
-    the double contraction (``x[0]`` is r).
+    ``strain(u, x)`` returns ``(e, hoop)``; a hoop strain ``u_r / r``
+    (axisymmetric), given as the pair ``(u_r, r)``, is the third normal
+    strain: it adds to the trace and to the double contraction.
     """
-    weight = measure(model, thickness)
-    hoop = model == "axisymmetric"
 
     @BilinearForm
     def stiffness(u, v, w):
-        eu, ev = sym_grad(u), sym_grad(v)
+        (eu, hu), (ev, hv) = strain(u, w.x), strain(v, w.x)
         tu, tv, inner = trace(eu), trace(ev), ddot(eu, ev)
-        if hoop:
-            r = w.x[0]
-            tu, tv = tu + u[0] / r, tv + v[0] / r
-            inner = inner + u[0] * v[0] / r**2
+        if hu is not None:
+            # u_r v_r / r^2, not (u_r / r)(v_r / r): K to the last bit as before, as an
+            # ill-conditioned contact LCP of the sphere suite turned on a 1e-17 change in K
+            (ur, r), (vr, _) = hu, hv
+            tu, tv = tu + ur / r, tv + vr / r
+            inner = inner + ur * vr / r**2
         return (lam * tu * tv + 2.0 * mu * inner) * weight(w.x)
 
     return stiffness
 
 
-def mass(rho, model, thickness=1.0):
-    """Consistent mass form ``int rho u.v weight`` on a vector basis."""
-    weight = measure(model, thickness)
+def mass(rho, weight):
+    """Consistent mass form ``int rho u.v weight`` on a vector basis (rho in kg/m^3)."""
 
     @BilinearForm
     def mass_form(u, v, w):
@@ -49,17 +44,16 @@ def mass(rho, model, thickness=1.0):
     return mass_form
 
 
-def load(vector, model, thickness=1.0):
+def load(vector, weight):
     """Load form ``int f.v weight`` for a constant force density ``vector``.
 
     On a cell basis ``vector`` is a body force (N/m^3); on a facet basis it is a
     traction (Pa).
     """
-    weight = measure(model, thickness)
-    f = np.asarray(vector, dtype=float)
+    f = [float(c) for c in vector]
 
     @LinearForm
     def load_form(v, w):
-        return (f[0] * v[0] + f[1] * v[1]) * weight(w.x)
+        return sum(fc * v[c] for c, fc in enumerate(f)) * weight(w.x)
 
     return load_form

@@ -1,4 +1,4 @@
-"""Linear elastic materials and their Lame parameters per 2D model."""
+"""Linear elastic materials and their Lame parameters (3D, and per 2D model by name)."""
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,15 +58,22 @@ class Material:
         """Bar wave speed ``c = sqrt(E/rho)``, m/s."""
         return float(np.sqrt(self.E / self.rho))
 
-    def lame(self, model):
-        """Lame parameters ``(lambda, mu)`` for a 2D ``model``, Pa.
-
-        Plane stress replaces lambda by ``2 lambda mu / (lambda + 2 mu)``; plane
-        strain and axisymmetric use the 3D values.
-        """
-        check_model(model)
+    @property
+    def lame_3d(self):
+        """Lame parameters ``(lambda, mu)`` of the material in 3D, Pa."""
         mu = self.E / (2.0 * (1.0 + self.nu))
         lam = self.E * self.nu / ((1.0 + self.nu) * (1.0 - 2.0 * self.nu))
+        return lam, mu
+
+    def lame(self, model):
+        """Lame parameters ``(lambda, mu)`` for a 2D ``model`` name, Pa.
+
+        Plane stress replaces lambda by ``2 lambda mu / (lambda + 2 mu)``; plane
+        strain and axisymmetric use the 3D values (:attr:`lame_3d`). A body's
+        own model gives them as ``body.kinematics.lame(material)``.
+        """
+        check_model(model)
+        lam, mu = self.lame_3d
         if model == "plane_stress":
             lam = 2.0 * lam * mu / (lam + 2.0 * mu)
         return lam, mu

@@ -3,7 +3,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skfem import FacetBasis, asm
 
-from . import forms
 from .bodies import ElasticBody, _vector2, boundary_facets, check_on_boundary
 from .contact import Contact
 from .obstacles import RigidPlane
@@ -125,12 +124,12 @@ class Scene:
         """``(name, F)`` for each constant load of ``body``: global frame, all DOFs, N."""
         out = []
         if body.body_force is not None:
-            out.append(("body_force", asm(forms.load(body.body_force, body.model, body.thickness),
+            out.append(("body_force", asm(body.kinematics.load(body.body_force),
                                           body.basis)))
         for key, trac in body.tractions.items():
             fb = FacetBasis(body.mesh, body.basis.elem,
                             facets=boundary_facets(body.mesh, key, "tractions"))
-            out.append((f"tractions[{key!r}]", asm(forms.load(trac, body.model, body.thickness), fb)))
+            out.append((f"tractions[{key!r}]", asm(body.kinematics.load(trac), fb)))
         if self.gravity is not None:
             out.append(("gravity", body.M_full @ (body._translations @ self.gravity)))
         return out

@@ -207,13 +207,11 @@ def element_bound(body):
     are assembled from the body's forms and checked to sum to its matrices;
     where they do not (a mass this function does not know), inf is returned.
     """
-    from . import forms
     if body.K.shape[0] == 0:
         return 0.0
-    lam, mu = body.material.lame(body.model)
     basis = body.basis
-    Ke = _element_matrices(forms.elasticity(lam, mu, body.model, body.thickness), basis)
-    Me = _element_matrices(forms.mass(body.material.rho, body.model, body.thickness), basis)
+    Ke = _element_matrices(body.kinematics.stiffness(body.material), basis)
+    Me = _element_matrices(body.kinematics.mass(body.material.rho), basis)
     dofs = basis.element_dofs.T                           # (n_elements, n_local)
     if not _sums_to(Ke, dofs, body.K_full):
         return np.inf

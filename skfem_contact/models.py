@@ -1,0 +1,317 @@
+"""Kinematic models: what a body's dimension and kinematic hypothesis decide.
+
+An :class:`~skfem_contact.bodies.ElasticBody` keeps the bookkeeping (mesh,
+DOF maps, supports, loads, cached mass properties) and asks its model for
+everything that depends on the dimension or the hypothesis:
+
+===============  =====================  =======================  ====================
+                 plane stress / strain  axisymmetric, (r, z)     a 3D solid (next)
+===============  =====================  =======================  ====================
+mesh, element    2D: P1, Q1, P2, Q2     2D, r >= 0               3D: tet, hex
+measure ``dV``   ``t dA``               ``2 pi r dA``            ``dV``
+strain           ``sym_grad u``         and hoop ``u_r / r``     ``sym_grad u``
+Lame ``lambda``  reduced (stress)       3D value                 3D value
+frame DOFs       x, y, theta            z (the axis)             x, y, z, 3 rotations
+imposed          --                     ``u_r = 0`` on the axis  --
+===============  =====================  =======================  ====================
+
+A model is chosen by name (``model="plane_stress"``) or given as an instance
+of a subclass: a new model overrides what differs and needs no change to the
+body (``tests/test_models.py`` adds a plane model of varying thickness).
+
+Rigid fields are named by label: a translation by its axis (``"x"``,
+``"y"``...), a rotation by its own label (``"theta"`` in 2D). The body turns
+them into modes on its DOFs, and its mass properties (mass, centre of mass,
+``M0 = Phi^T M Phi``, the mean-axis rows ``Phi^T M``) follow from those modes
+in any dimension.
+"""
+import numpy as np
+from skfem import Basis, ElementQuad1, ElementQuad2, ElementTriP1, ElementTriP2, ElementVector
+from skfem.helpers import sym_grad
+
+from . import forms
+
+
+_NUMBERS = {2: "two", 3: "three"}
+
+
+def finite_vector(name, value, dim):
+    """``value`` as a finite (dim,) array, or ValueError naming ``name``."""
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (dim,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be {_NUMBERS.get(dim, dim)} finite numbers, got {value!r}")
+    return arr
+
+
+class KinematicModel:
+    """Base of the kinematic models: a vector Lagrange body in ``dim`` dimensions.
+
+    Subclasses set the class attributes and override :meth:`weight`,
+    :meth:`strain`, :meth:`rigid_field` and :meth:`check_mesh` where they differ.
+
+    Attributes
+    ----------
+    name : str
+        The ``model=`` name; ``body.model``.
+    dim : int
+        Dimension of the mesh and of the displacement.
+    axes : dict
+        Component names (for ``supports``) -> component index.
+    translations, rotations : tuple of str
+        Labels of the floating frame's rigid DOFs (``len(rotations)``: 1 in
+        2D, 0 axisymmetric, 3 in 3D).
+    locks : bool
+        Whether linear elements lock as nu -> 1/2 under this hypothesis.
+    thickness : float
+        Out-of-plane thickness, m (1 where the model has none).
+    """
+
+    name = None
+    dim = None
+    axes = {}
+    translations = ()
+    rotations = ()
+    locks = True
+    thickness = 1.0
+    #: element class -> polynomial order along a facet, of the elements the model carries
+    elements = {}
+
+    def __repr__(self):
+        return f"{type(self).__name__}()"
+
+    # -- the mesh and its basis ----------------------------------------------
+    def check_mesh(self, mesh):
+        """Refuse a mesh this model cannot carry; return its element's order along a facet."""
+        raise NotImplementedError
+
+    def basis(self, mesh):
+        """The vector basis of the mesh's own (Lagrange) element."""
+        return Basis(mesh, ElementVector(mesh.elem()))
+
+    # -- the forms -----------------------------------------------------------
+    def weight(self, x):
+        """The measure's factor at points ``x``: ``dV = weight(x) dx`` (m^(3 - dim))."""
+        raise NotImplementedError
+
+    def strain(self, u, x):
+        """``(e, hoop)``: the symmetric gradient of ``u`` and the hoop strain.
+
+        ``hoop`` is None where the model has none, else the pair ``(u_r, r)``
+        of the hoop strain ``u_r / r``.
+        """
+        raise NotImplementedError
+
+    def lame(self, material):
+        """Lame parameters ``(lambda, mu)`` under this model's hypothesis, Pa."""
+        return material.lame_3d
+
+    def stiffness(self, material):
+        """The stiffness :class:`~skfem.BilinearForm` of an isotropic ``material``."""
+        lam, mu = self.lame(material)
+        return forms.elasticity(lam, mu, self.strain, self.weight)
+
+    def mass(self, rho):
+        """The consistent mass :class:`~skfem.BilinearForm`, ``rho`` in kg/m^3."""
+        return forms.mass(rho, self.weight)
+
+    def load(self, vector):
+        """The load :class:`~skfem.LinearForm` of a constant force density (N/m^3 or Pa)."""
+        return forms.load(vector, self.weight)
+
+    # -- rigid motion --------------------------------------------------------
+    def rigid_field(self, label, x):
+        """(dim, n) the rigid displacement ``label`` at points ``x`` (relative to the COM)."""
+        if label in self.axes:
+            field = np.zeros(x.shape)
+            field[self.axes[label]] = 1.0
+            return field
+        raise ValueError(f"rigid mode {label!r}: {self.name} knows {tuple(self.axes)} and "
+                         f"its rotations {self.rotations}")
+
+    def frame_labels(self, rotation):
+        """The floating frame's rigid DOFs: the translations, and the rotations if ``rotation``."""
+        return self.translations + (self.rotations if rotation else ())
+
+    def centred_axes(self):
+        """Components of the centre of mass that are computed; the others are 0 by symmetry."""
+        return [self.axes[t] for t in self.translations]
+
+    # -- checks of the body's arguments --------------------------------------
+    def vector(self, name, value):
+        """``value`` as a finite (dim,) array, or ValueError naming ``name``."""
+        return finite_vector(name, value, self.dim)
+
+    def components(self, name, comps):
+        """Sorted component indices of a support's ``comps`` (None or "all": every one)."""
+        if comps in (None, "all"):
+            return list(range(self.dim))
+        try:
+            return sorted({self.axes[c] for c in comps})
+        except (KeyError, TypeError):
+            names = "', '".join(self.axes)
+            raise ValueError(f"{name}: components must be a string of '{names}', "
+                             f"got {comps!r}") from None
+
+    def check_motion(self, velocity, angular_velocity):
+        """Refuse an initial motion the model cannot carry."""
+
+    def imposed_dofs(self, mesh, node_dofs, size):
+        """DOFs the model itself fixes to zero (none by default)."""
+        return np.zeros(0, dtype=np.int64)
+
+    def locking_message(self, material, mesh):
+        """Why this body would lock (nearly incompressible, linear elements), or None."""
+        elem = mesh.elem.__name__
+        if not self.locks or material.nu < 0.45 or self.order_of(mesh) != 1:
+            return None
+        nu = material.nu
+        ratio = 2.0 * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu))
+        return (f"material: nu = {nu:g} with linear elements ({elem}) in {self.name}: the bulk "
+                f"modulus is {ratio:.3g} times the shear modulus, and linear elements cannot "
+                "deform at (nearly) constant volume without straining, so the body locks: it comes "
+                "out too stiff (forces too high, durations too short). Use quadratic elements, "
+                "plane_stress where it applies, or nu < 0.45.")
+
+    def order_of(self, mesh):
+        """Polynomial order of the mesh's element, None if the model does not carry it."""
+        return self.elements.get(mesh.elem)
+
+
+class Planar(KinematicModel):
+    """Two-dimensional Lagrange bodies: the common part of the plane and axisymmetric models."""
+
+    dim = 2
+    #: The Lagrange elements a 2D body may carry (its mesh's own ``mesh.elem``) and their
+    #: order. Each has one node per DOF location, numbered like ``mesh.p``: vertices, then
+    #: one mid-node per facet (order 2), then one centre node per quad (``MeshQuad2``).
+    elements = {ElementTriP1: 1, ElementQuad1: 1, ElementTriP2: 2, ElementQuad2: 2}
+    supported_meshes = "MeshTri1, MeshQuad1 (linear) and MeshTri2, MeshQuad2 (quadratic, 9-node)"
+    axes = {"x": 0, "y": 1}
+    translations = ("x", "y")
+    rotations = ("theta",)
+
+    def check_mesh(self, mesh):
+        if getattr(mesh, "dim", lambda: None)() != 2 or not hasattr(mesh, "elem"):
+            raise ValueError("mesh must be a 2D scikit-fem mesh")
+        order = self.order_of(mesh)
+        if order is None:
+            raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
+                             f"supported; supported are {self.supported_meshes}")
+        need = mesh.nvertices + (mesh.facets.shape[1] if order == 2 else 0) \
+            + (mesh.t.shape[1] if mesh.elem is ElementQuad2 else 0)
+        if mesh.p.shape[1] != need:
+            # e.g. MeshQuad2.init_tensor, which makes the vertices only
+            raise ValueError(f"mesh: a {type(mesh).__name__} of {mesh.t.shape[1]} elements needs "
+                             f"{need} nodes, it has {mesh.p.shape[1]}; build it from a linear mesh "
+                             f"with {type(mesh).__name__}.from_mesh(mesh)")
+        if not np.all(np.isfinite(mesh.p)):
+            raise ValueError("mesh: the node coordinates must be finite")
+        return order
+
+    def strain(self, u, x):
+        return sym_grad(u), None
+
+    def rigid_field(self, label, x):
+        if label == "theta":
+            return np.array([-x[1], x[0]])      # the infinitesimal rotation about the origin of x
+        return super().rigid_field(label, x)
+
+
+class Plane(Planar):
+    """A plane body of uniform ``thickness`` (m): ``dV = t dA``."""
+
+    def __init__(self, thickness=None):
+        if thickness is not None:
+            t = float(thickness)
+            if not np.isfinite(t) or t <= 0.0:
+                raise ValueError(f"thickness must be a finite number > 0, got {thickness!r}")
+            self.thickness = t
+
+    def __repr__(self):
+        return f"{type(self).__name__}(thickness={self.thickness!r})"
+
+    def weight(self, x):
+        return self.thickness + 0.0 * x[0]
+
+
+class PlaneStress(Plane):
+    """Plane stress: ``s_zz = 0``, through a reduced ``lambda``; it never locks."""
+
+    name = "plane_stress"
+    locks = False
+
+    def lame(self, material):
+        return material.lame("plane_stress")
+
+
+class PlaneStrain(Plane):
+    """Plane strain: ``e_zz = 0``, the 3D Lame parameters."""
+
+    name = "plane_strain"
+
+
+class Axisymmetric(Planar):
+    """A body of revolution in the (r, z) = (x, y) half plane: ``dV = 2 pi r dA``.
+
+    The hoop strain ``u_r / r`` joins the in-plane strains. The only rigid
+    motion is along the axis; the plane fields ``"x"`` and ``"theta"`` are
+    still defined (moments of the mass in the half plane) but are not motions.
+    """
+
+    name = "axisymmetric"
+    axes = {"r": 0, "z": 1, "x": 0, "y": 1}
+    translations = ("y",)
+    rotations = ()
+
+    def __init__(self, thickness=None):
+        if thickness is not None:
+            # the forms integrate over 2 pi r: a thickness would be silently ignored
+            raise ValueError("thickness: an axisymmetric body has no thickness (its forms "
+                             "integrate over the circumference 2 pi r); leave it out")
+
+    def check_mesh(self, mesh):
+        order = super().check_mesh(mesh)
+        size = np.linalg.norm(mesh.p.max(axis=1) - mesh.p.min(axis=1))
+        if mesh.p[0].min() < -1e-12 * size:
+            raise ValueError("mesh: an axisymmetric body needs r = x >= 0 everywhere")
+        return order
+
+    def weight(self, x):
+        return 2.0 * np.pi * x[0]
+
+    def strain(self, u, x):
+        return sym_grad(u), (u[0], x[0])       # the hoop strain u_r / r
+
+    def check_motion(self, velocity, angular_velocity):
+        if velocity[0] != 0.0 or angular_velocity != 0.0:
+            raise ValueError("velocity: an axisymmetric body can only move along the axis "
+                             "(velocity=(0, vz), angular_velocity=0)")
+
+    def imposed_dofs(self, mesh, node_dofs, size):
+        # Gauss points never sit on the axis, so u_r = 0 there is imposed, not implied.
+        on_axis = np.nonzero(np.abs(mesh.p[0]) <= 1e-9 * size)[0]
+        return node_dofs[0, on_axis]
+
+
+#: The models a body can name, by ``model=``.
+MODELS = {m.name: m for m in (PlaneStress, PlaneStrain, Axisymmetric)}
+
+
+def kinematic_model(model, thickness=None):
+    """The :class:`KinematicModel` for a body's ``model`` and ``thickness`` arguments.
+
+    Parameters
+    ----------
+    model : str or KinematicModel
+        A name in :data:`MODELS`, or a model instance (which carries its own thickness).
+    thickness : float, optional
+        m; for the plane models named by ``model``.
+    """
+    if isinstance(model, KinematicModel):
+        if thickness is not None:
+            raise ValueError("thickness: give it to the model instance, not to the body "
+                             f"(model={model!r})")
+        return model
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {tuple(MODELS)} or a KinematicModel, got {model!r}")
+    return MODELS[model](thickness)
