@@ -97,7 +97,7 @@ def hrz_lumped(M, node_dofs):
 
 
 class ElasticBody:
-    """A 2D linear elastic body on a scikit-fem mesh.
+    """A linear elastic body on a scikit-fem mesh, under a kinematic model.
 
     Parameters
     ----------
@@ -109,10 +109,14 @@ class ElasticBody:
         is a check point. For ``model="axisymmetric"`` the coordinates are
         (r, z) with r >= 0.
     material : Material
-    model : {"plane_stress", "plane_strain", "axisymmetric"}
+    model : {"plane_stress", "plane_strain", "axisymmetric"} or KinematicModel
+        The kinematic model by name, or an instance of a
+        :class:`~skfem_contact.models.KinematicModel` subclass (which carries
+        its own thickness). ``body.model`` is its name, ``body.kinematics`` the
+        model itself.
     thickness : float, optional
-        Out-of-plane thickness, m, default 1 (plane models only; refused for
-        ``model="axisymmetric"``, where it would be ignored).
+        Out-of-plane thickness, m, default 1 (plane models named by ``model``
+        only; refused for ``model="axisymmetric"``, where it would be ignored).
     velocity : (2,) float
         Initial translational velocity, m/s.
     angular_velocity : float
@@ -156,9 +160,7 @@ class ElasticBody:
         self.mesh, self.material, self.model = mesh, material, self.kinematics.name
         self.thickness = self.kinematics.thickness
         self.velocity = self.kinematics.vector("velocity", velocity)
-        self.angular_velocity = float(angular_velocity)
-        if not np.isfinite(self.angular_velocity):
-            raise ValueError(f"angular_velocity must be finite, got {angular_velocity!r}")
+        self.angular_velocity = self.kinematics.spin("angular_velocity", angular_velocity)
         self.kinematics.check_motion(self.velocity, self.angular_velocity)
         if mass not in ("consistent", "lumped"):
             raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
@@ -199,27 +201,12 @@ class ElasticBody:
         return float(np.sqrt((e**2).sum(axis=0)).min())
 
     def facet_nodes(self, facets):
-        """(order + 1, n) nodes of each facet in order along it: ``v0, v1`` or ``v0, mid, v1``.
-
-        A facet's mid-node is ``mesh.p`` column ``nvertices + facet`` (scikit-fem's
-        numbering of quadratic meshes, checked in :attr:`node_dofs`).
-        """
-        facets = np.asarray(facets, dtype=np.int64)
-        ends = self.mesh.facets[:, facets]
-        if self.order == 1:
-            return ends
-        return np.vstack([ends[0], self.mesh.nvertices + facets, ends[1]])
+        """The nodes of each facet in order along it, (order + 1, n): the model's."""
+        return self.kinematics.facet_nodes(self.mesh, self.order, facets)
 
     def surface_segments(self, facets):
-        """(2, n_segments) the straight segments between consecutive nodes of ``facets``.
-
-        The contact surface is the polyline through every surface node: one
-        segment per facet for P1/Q1, two (vertex - mid-node - vertex) for P2/Q2.
-        Where a quadratic facet is curved the polyline is its chordal
-        approximation through its nodes (error ``h^2 kappa / 32``).
-        """
-        nodes = self.facet_nodes(facets)
-        return np.vstack([nodes[:-1].T.reshape(-1), nodes[1:].T.reshape(-1)])
+        """The contact surface's segments on ``facets``, (2, n_segments) node pairs: the model's."""
+        return self.kinematics.surface_segments(self.mesh, self.order, facets)
 
     # -- basis and DOF maps ----------------------------------------------
     @cached_property

@@ -243,8 +243,7 @@ def _kept_moments(body, labels):
 
 def _moments(body, M):
     """``(m, S_y, S_x, J)``: mass, first moments and polar moment about the body's COM."""
-    Phi = body.rigid_modes(("x", "y", "theta"), free=False)
-    M0 = Phi.T @ (M @ Phi)
+    M0 = body.rigid_mass(("x", "y", "theta"), M)
     return np.array([M0[0, 0], -M0[0, 2], M0[1, 2], M0[2, 2]])
 
 

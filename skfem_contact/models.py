@@ -75,6 +75,7 @@ class KinematicModel:
     thickness = 1.0
     #: element class -> polynomial order along a facet, of the elements the model carries
     elements = {}
+    supported_meshes = ""
 
     def __repr__(self):
         return f"{type(self).__name__}()"
@@ -118,6 +119,15 @@ class KinematicModel:
         """The load :class:`~skfem.LinearForm` of a constant force density (N/m^3 or Pa)."""
         return forms.load(vector, self.weight)
 
+    # -- the surface ---------------------------------------------------------
+    def facet_nodes(self, mesh, order, facets):
+        """The nodes of each facet, (nodes per facet, n)."""
+        raise NotImplementedError
+
+    def surface_segments(self, mesh, order, facets):
+        """The pieces of the contact surface on ``facets``, as node indices."""
+        raise NotImplementedError
+
     # -- rigid motion --------------------------------------------------------
     def rigid_field(self, label, x):
         """(dim, n) the rigid displacement ``label`` at points ``x`` (relative to the COM)."""
@@ -151,6 +161,10 @@ class KinematicModel:
             names = "', '".join(self.axes)
             raise ValueError(f"{name}: components must be a string of '{names}', "
                              f"got {comps!r}") from None
+
+    def spin(self, name, value):
+        """An initial angular velocity, rad/s, in the model's form (a number in 2D)."""
+        raise NotImplementedError
 
     def check_motion(self, velocity, angular_velocity):
         """Refuse an initial motion the model cannot carry."""
@@ -210,6 +224,35 @@ class Planar(KinematicModel):
 
     def strain(self, u, x):
         return sym_grad(u), None
+
+    def spin(self, name, value):
+        w = float(value)
+        if not np.isfinite(w):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+        return w
+
+    def facet_nodes(self, mesh, order, facets):
+        """(order + 1, n) nodes of each facet in order along it: ``v0, v1`` or ``v0, mid, v1``.
+
+        A facet's mid-node is ``mesh.p`` column ``nvertices + facet`` (scikit-fem's
+        numbering of quadratic meshes, checked by the body's ``node_dofs``).
+        """
+        facets = np.asarray(facets, dtype=np.int64)
+        ends = mesh.facets[:, facets]
+        if order == 1:
+            return ends
+        return np.vstack([ends[0], mesh.nvertices + facets, ends[1]])
+
+    def surface_segments(self, mesh, order, facets):
+        """(2, n_segments) the straight segments between consecutive nodes of ``facets``.
+
+        The contact surface is the polyline through every surface node: one
+        segment per facet for P1/Q1, two (vertex - mid-node - vertex) for P2/Q2.
+        Where a quadratic facet is curved the polyline is its chordal
+        approximation through its nodes (error ``h^2 kappa / 32``).
+        """
+        nodes = self.facet_nodes(mesh, order, facets)
+        return np.vstack([nodes[:-1].T.reshape(-1), nodes[1:].T.reshape(-1)])
 
     def rigid_field(self, label, x):
         if label == "theta":

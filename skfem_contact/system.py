@@ -87,7 +87,7 @@ class System:
                                          zip(self.bodies, self.labels)]).astype(bool) \
             if self.n_rigid else np.zeros(0, dtype=bool)
         self.M1T = self.M @ self.Phi[:, self.mean_axis]
-        self.M0 = sla.block_diag(*[_rigid_mass(b, lab, m[0]) for b, lab, m in
+        self.M0 = sla.block_diag(*[b.rigid_mass(lab, m[0]) for b, lab, m in
                                    zip(self.bodies, self.labels, masses)]) \
             if self.n_rigid else np.zeros((0, 0))
         self.M0inv = np.linalg.inv(self.M0) if self.n_rigid else self.M0
@@ -241,12 +241,6 @@ class Geometry:
     @property
     def size(self):
         return self.G0.size
-
-
-def _rigid_mass(body, labels, M_full):
-    """``M0 = Phi^T M Phi`` with the system's mass (equal to the body's to round-off)."""
-    Phi = body.rigid_modes(labels, free=False)
-    return Phi.T @ (M_full @ Phi)
 
 
 def _same_entries(a, b):
