@@ -46,8 +46,10 @@ def finite_vector(name, value, dim):
 class KinematicModel:
     """Base of the kinematic models: a vector Lagrange body in ``dim`` dimensions.
 
-    Subclasses set the class attributes and override :meth:`weight`,
-    :meth:`strain`, :meth:`rigid_field` and :meth:`check_mesh` where they differ.
+    Subclasses set the class attributes and override what differs: the mesh
+    (:meth:`check_mesh`), the forms (:meth:`weight`, :meth:`strain`,
+    :meth:`lame`), the surface (:meth:`facet_nodes`, :meth:`surface_segments`)
+    and the rigid motion (:meth:`rigid_field`, :meth:`spin`).
 
     Attributes
     ----------
