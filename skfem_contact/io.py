@@ -24,8 +24,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-import scipy.sparse.linalg as spla
-from skfem import Basis, BilinearForm, LinearForm, MeshQuad1, MeshTri1, asm
+from skfem import Basis, MeshQuad1, MeshTri1
 
 from .contact import rotation_matrix
 
@@ -293,23 +292,19 @@ def _linear_mesh(mesh):
     return cls(np.ascontiguousarray(mesh.p), np.ascontiguousarray(mesh.t[:corners]))
 
 
-class _Projector:
-    """L2 projection of quadrature-point fields onto nodal values, one LU per body."""
+def _scalar_basis(body):
+    """The body's own scalar basis, onto which :meth:`skfem.CellBasis.project` projects.
 
-    def __init__(self, body):
-        # the body's own scalar element: its DOF k is node k (mesh.p column k), P1 to Q2 alike
-        self.scalar = Basis(body.mesh, body.mesh.elem())
-        self.lu = spla.splu(asm(BilinearForm(lambda u, v, w: u * v), self.scalar).tocsc())
-        self.body = body
+    Its DOF k is node k (``mesh.p`` column k), P1 to Q2 alike, so the projected
+    values are the nodal values; one per body serves every snapshot.
+    """
+    return Basis(body.mesh, body.mesh.elem())
 
-    def grad_and_value(self, v):
-        """Gradient ``(2, 2, nel, nqp)`` and value ``(2, nel, nqp)`` of a vertex field (2, n)."""
-        gx, gy = (self.scalar.interpolate(v[c]) for c in range(2))
-        return np.array([gx.grad, gy.grad]), np.array([np.asarray(gx), np.asarray(gy)])
 
-    def project(self, values):
-        f = asm(LinearForm(lambda v, w: w["s"] * v), self.scalar, s=values)
-        return self.lu.solve(f)
+def _grad_and_value(basis, v):
+    """Gradient ``(2, 2, nel, nqp)`` and value ``(2, nel, nqp)`` of a nodal field ``v`` (2, n)."""
+    gx, gy = (basis.interpolate(v[c]) for c in range(2))
+    return np.array([gx.grad, gy.grad]), np.array([np.asarray(gx), np.asarray(gy)])
 
 
 def _stress_qp(body, grad, value, x):
@@ -330,14 +325,15 @@ def _von_mises(s):
     return np.sqrt(0.5 * ((sxx - syy) ** 2 + (syy - szz) ** 2 + (szz - sxx) ** 2) + 3 * sxy ** 2)
 
 
-def nodal_stress(result, k, i, projector=None):
+def nodal_stress(result, k, i, basis=None):
     """Small-strain stress of body ``i`` at snapshot ``k``, projected to the vertices.
 
     The strain is that of the deformation ``v`` in the body frame (the rigid
     motion removed, see :func:`deformation`), so a rigid rotation of any size
     gives zero stress. The stress of the body's model (plane stress, plane
     strain, or axisymmetric with the hoop strain ``u_r / r``) is L2-projected
-    onto the P1/Q1 vertex basis and rotated to the global frame.
+    onto the body's own nodal basis (:meth:`skfem.CellBasis.project`) and
+    rotated to the global frame.
 
     Parameters
     ----------
@@ -364,11 +360,11 @@ def nodal_stress(result, k, i, projector=None):
     """
     _, dv, theta = deformation(result, k, i)
     body = result.scene.bodies[i]
-    proj = projector or _Projector(body)
+    basis = _scalar_basis(body) if basis is None else basis
     R = rotation_matrix(theta)
-    grad, value = proj.grad_and_value(R.T @ dv)       # body-frame deformation v
-    x = np.asarray(proj.scalar.global_coordinates())
-    sxx, syy, sxy, szz = (proj.project(s) for s in _stress_qp(body, grad, value, x))
+    grad, value = _grad_and_value(basis, R.T @ dv)    # body-frame deformation v
+    x = np.asarray(basis.global_coordinates())
+    sxx, syy, sxy, szz = (basis.project(s) for s in _stress_qp(body, grad, value, x))
     # rotate the in-plane tensor back to the global frame: R s R^T
     S = np.einsum("ab,bcn,dc->adn", R, np.array([[sxx, sxy], [sxy, syy]]), R)
     out = dict(xx=S[0, 0], yy=S[1, 1], xy=S[0, 1], zz=szz)
@@ -531,9 +527,9 @@ def _pad3(a):
     return np.column_stack([a.T, np.zeros(a.shape[1])])
 
 
-def _point_data(result, k, i, projector):
+def _point_data(result, k, i, basis):
     snap = result.fields[k]
-    s = nodal_stress(result, k, i, projector)
+    s = nodal_stress(result, k, i, basis)
     return {"displacement": _pad3(snap["displacement"][i]), "velocity": _pad3(snap["velocity"][i]),
             "von_mises": s["von_mises"], "stress_xx": s["xx"], "stress_yy": s["yy"],
             "stress_xy": s["xy"], "stress_zz": s["zz"],
@@ -614,12 +610,12 @@ def export_vtk(result, folder, basename="run"):
     width = len(str(len(fields) - 1))
     entries = []
     for i, body in enumerate(scene.bodies):
-        proj, cells = _Projector(body), _cells(body.mesh)
+        basis, cells = _scalar_basis(body), _cells(body.mesh)
         for k, snap in enumerate(fields):
             name = f"{basename}_{i}_{k:0{width}d}.vtu"
             points = _pad3(body.mesh.p + snap["displacement"][i])
             meshio.write(folder / name, meshio.Mesh(points, cells,
-                                                    point_data=_point_data(result, k, i, proj)))
+                                                    point_data=_point_data(result, k, i, basis)))
             entries.append((snap["t"], i, body.name or f"body {i}", name))
     pvd = folder / f"{basename}.pvd"
     _write_pvd(pvd, sorted(entries, key=lambda e: (e[0], e[1])))
@@ -681,7 +677,7 @@ def export_xdmf(result, path):
     meshio = _meshio()
     points, cells, offsets = _merged(scene)
     body_id = np.repeat(np.arange(len(scene.bodies)), np.diff(offsets)).astype(float)
-    projectors = [_Projector(b) for b in scene.bodies]
+    bases = [_scalar_basis(b) for b in scene.bodies]
     path = path.resolve()
     # meshio 5.3 opens the .h5 relative to the working directory, not beside the .xdmf
     cwd = os.getcwd()
@@ -690,7 +686,7 @@ def export_xdmf(result, path):
         with meshio.xdmf.TimeSeriesWriter(path.name) as writer:
             writer.write_points_cells(points, cells)
             for k, snap in enumerate(fields):
-                parts = [_point_data(result, k, i, projectors[i]) for i in range(len(scene.bodies))]
+                parts = [_point_data(result, k, i, bases[i]) for i in range(len(scene.bodies))]
                 data = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
                 data["body"] = body_id
                 writer.write_data(snap["t"], point_data=data)
