@@ -1,9 +1,15 @@
-"""Checkpoints of long runs: written atomically, read back to resume.
+"""Checkpoints of long runs: the histories appended, the state replaced atomically.
 
-A checkpoint holds the step state and the histories recorded so far. It is
-written to a temporary file that is flushed, synced and then renamed over the
-old one, so a run killed mid-write leaves the previous checkpoint intact.
-Checkpoints are pickles: load only files you wrote yourself.
+A checkpoint is two files. The *head* at ``path`` holds the step state, the
+energy guard, the fingerprint and how many bytes of the history file are
+valid; it is rewritten whole at every write (its size does not depend on the
+run length) to a temporary file that is flushed, synced and renamed over the
+old one. The *history* beside it, ``<path>.<run>.hist``, holds the recorded
+rows and field snapshots: each write appends one pickled chunk with the steps
+since the previous write, so a write costs the same at step 100 and at step
+10^6. A write appends first and replaces the head second, so a run killed
+mid-write leaves the previous head, which ignores what was appended after the
+length it records. Checkpoints are pickles: load only files you wrote yourself.
 
 A run resumes only with the inputs it was written with: the checkpoint keeps
 a fingerprint (:func:`fingerprint`) of everything that changes the answer,
@@ -15,12 +21,13 @@ import hashlib
 import inspect
 import os
 import pickle
+import secrets
 import types
 
 import numpy as np
 import scipy.sparse as sp
 
-VERSION = 2
+VERSION = 3
 
 
 def fingerprint(scene, info, settings=None, geom=None):
@@ -214,26 +221,125 @@ def _is_mesh(obj):
     return isinstance(obj, Mesh)
 
 
-def write(path, payload):
-    """Write ``payload`` to ``path`` atomically."""
-    path = os.fspath(path)
+class Checkpoint:
+    """The checkpoint of one run at ``path``: reads it back, appends to it.
+
+    One object per run owns the bookkeeping of what is already on disk (the
+    rows, snapshots and history bytes written so far), so that each
+    :meth:`write` appends only what is new.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The head file; the history goes beside it.
+    fingerprint : str
+        :func:`fingerprint` of the run; :meth:`read` refuses a head written with another.
+    """
+
+    def __init__(self, path, fingerprint):
+        self.path = os.fspath(path)
+        self.fingerprint = fingerprint
+        # a fresh run appends to a history of its own: the previous run's head and
+        # history stay valid until this run's first head replaces them
+        self._history = f"{self.path}.{secrets.token_hex(6)}.hist"
+        self._rows = self._fields = self._bytes = 0
+        self._tidy = False          # whether histories no head names were deleted
+
+    def read(self):
+        """The state and histories of the checkpoint, to continue from.
+
+        Returns
+        -------
+        dict
+            ``state``, ``guard``, and the lists ``rows`` and ``fields`` of the
+            whole run so far.
+
+        Raises
+        ------
+        ValueError
+            If the head has another format version or fingerprint, or the
+            history is missing or shorter than the head says.
+        """
+        with open(self.path, "rb") as fh:
+            head = pickle.load(fh)
+        if not isinstance(head, dict) or head.get("version") != VERSION:
+            version = head.get("version") if isinstance(head, dict) else None
+            raise ValueError(f"checkpoint: {self.path} has format version {version}, "
+                             f"expected {VERSION}")
+        if head["fingerprint"] != self.fingerprint:
+            raise ValueError(f"checkpoint: {self.path} was written for a different scene or settings "
+                             "(every input that changes the answer is compared: bodies, loads, "
+                             "supports, contacts, obstacles and their functions, dt, solver settings)")
+        history = os.path.join(os.path.dirname(self.path), head["history"])
+        rows, fields = _read_history(history, head["bytes"])
+        if (len(rows), len(fields)) != (head["rows"], head["fields"]):
+            raise ValueError(f"checkpoint: the history {history} holds {len(rows)} rows and "
+                             f"{len(fields)} snapshots, its head {self.path} says "
+                             f"{head['rows']} and {head['fields']}")
+        self._history, self._bytes = history, head["bytes"]
+        self._rows, self._fields = len(rows), len(fields)
+        return dict(state=head["state"], guard=head["guard"], rows=rows, fields=fields)
+
+    def write(self, state, rows, fields, guard):
+        """Append the ``rows`` and ``fields`` not yet written, then replace the head.
+
+        ``rows`` and ``fields`` are the run's whole lists (they only grow); the
+        bytes written are those of the steps since the previous write plus the
+        head, whatever the run's length.
+        """
+        chunk = dict(rows=rows[self._rows:], fields=fields[self._fields:])
+        with open(self._history, "ab") as fh:
+            fh.truncate(self._bytes)        # what a killed write appended past the head's length
+            pickle.dump(chunk, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+            size = os.fstat(fh.fileno()).st_size
+        _replace(self.path, dict(version=VERSION, fingerprint=self.fingerprint, state=state,
+                                 guard=guard, history=os.path.basename(self._history), bytes=size,
+                                 rows=len(rows), fields=len(fields)))
+        self._bytes, self._rows, self._fields = size, len(rows), len(fields)
+        if not self._tidy:
+            self._remove_other_histories()
+            self._tidy = True
+
+    def _remove_other_histories(self):
+        """Delete the other histories at this path: the head names only ours (those of
+        earlier runs, and of a fresh run killed before its first head)."""
+        folder, name = os.path.split(self.path)
+        ours = os.path.basename(self._history)
+        for entry in os.listdir(folder or "."):
+            token = entry[len(name) + 1:-len(".hist")]
+            if entry != ours and entry.startswith(name + ".") and entry.endswith(".hist") \
+                    and len(token) == 12 and all(c in "0123456789abcdef" for c in token):
+                os.remove(os.path.join(folder, entry))
+
+
+def _read_history(path, length):
+    """The rows and snapshots of the first ``length`` bytes of a history file."""
+    rows, fields = [], []
+    try:
+        fh = open(path, "rb")
+    except FileNotFoundError:
+        raise ValueError(f"checkpoint: its history {path} is missing") from None
+    with fh:
+        while fh.tell() < length:
+            chunk = pickle.load(fh)
+            rows += chunk["rows"]
+            fields += chunk["fields"]
+        if fh.tell() != length:
+            raise ValueError(f"checkpoint: the history {path} does not end where its head says")
+    return rows, fields
+
+
+def _replace(path, obj):
+    """Pickle ``obj`` to ``path`` atomically: a synced temporary file renamed over it."""
     tmp = f"{path}.tmp.{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        pickle.dump(dict(payload, version=VERSION), fh, protocol=pickle.HIGHEST_PROTOCOL)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def read(path, expected_fingerprint):
-    """Read a checkpoint, refusing one written for another scene or setting."""
-    with open(path, "rb") as fh:
-        payload = pickle.load(fh)
-    if payload.get("version") != VERSION:
-        raise ValueError(f"checkpoint: {path} has format version {payload.get('version')}, "
-                         f"expected {VERSION}")
-    if payload["fingerprint"] != expected_fingerprint:
-        raise ValueError(f"checkpoint: {path} was written for a different scene or settings "
-                         "(every input that changes the answer is compared: bodies, loads, "
-                         "supports, contacts, obstacles and their functions, dt, solver settings)")
-    return payload
+    try:
+        with open(tmp, "wb") as fh:
+            pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

@@ -454,7 +454,9 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         many steps (in ``res.fields``), for plots and ParaView export.
     checkpoint : path, optional
         Write the state and histories there every ``every`` steps and at the end,
-        atomically. With ``resume=True`` an existing checkpoint is continued.
+        atomically; each write appends only the steps since the last one to a
+        history file beside it (:mod:`skfem_contact.checkpoint`). With
+        ``resume=True`` an existing checkpoint is continued.
     progress : bool, optional
         A progress line on stderr; by default only when stderr is a terminal
         and not under pytest.
@@ -504,14 +506,15 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     stepper.info["t_end_requested"] = float(t_end)
     stepper.info["crosscheck_reference"] = stepper.crosscheck_reference if crosscheck else None
     rec = _Recorder(stepper.system, fields_every)
-    fp = None
+    store = None
     if checkpoint is not None:
         fp = ckpt.fingerprint(scene, stepper.info, dict(
             solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps, solver_options=solver_options,
             fields_every=fields_every, search=search, energy_guard=energy_guard, impact=impact), geom)
+        store = ckpt.Checkpoint(checkpoint, fp)
     guard = None
     if resume and checkpoint is not None and os.path.exists(checkpoint):
-        payload = ckpt.read(checkpoint, fp)
+        payload = store.read()
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
         guard = payload["guard"]
         geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
@@ -522,8 +525,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     start = time.perf_counter()
 
     def save():
-        ckpt.write(checkpoint, dict(fingerprint=fp, state=state, rows=rec.rows, fields=rec.fields,
-                                    guard=guard))
+        store.write(state=state, rows=rec.rows, fields=rec.fields, guard=guard)
     try:
         steps = evolve(stepper, state, geom, search)
         for state, report, geom in islice(steps, max(n - state.step, 0)):

@@ -1,6 +1,7 @@
 """Stored and derived results: the nodal stress through skfem's projection, appended checkpoints."""
 import dataclasses
 import os
+import pickle
 
 import numpy as np
 import pytest
@@ -59,3 +60,104 @@ def test_a_stress_in_the_element_space_is_reproduced_at_every_node(kind, model):
     assert scale > 0.0 and np.ptp(exact["xx"]) > 0.5 * scale      # really not constant
     for key, ref in exact.items():
         assert np.abs(s[key] - ref).max() <= 1e-10 * scale, key
+
+
+# ------------------------------------------------------------- checkpoints
+def _bars(**kw):
+    """The paper's bars (4 elements in bar 1) for 200 steps, a snapshot every 5."""
+    dt = paper.cfl_dt(4)
+    return sc.simulate(paper.bar_scene(4), dt=dt, t_end=200 * dt, fields_every=5, **kw)
+
+
+def _written():
+    """Bytes this process has passed to write(2) so far (Linux), or None."""
+    try:
+        with open("/proc/self/io") as fh:
+            return int(next(line for line in fh if line.startswith("wchar:")).split()[1])
+    except (OSError, StopIteration):
+        return None
+
+
+def _assert_same_result(a, b):
+    for name in ("t", "contact_force", "impulse", "com_position", "com_velocity", "rotation",
+                 "angular_velocity", "penetration", "residual"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for key in b.energy:
+        assert np.array_equal(a.energy[key], b.energy[key]), key
+    assert a.solver == b.solver and len(a.fields) == len(b.fields)
+    for fa, fb in zip(a.fields, b.fields):
+        assert fa["step"] == fb["step"]
+        assert all(np.array_equal(x, y) for x, y in zip(fa["displacement"], fb["displacement"]))
+        assert all(np.array_equal(x["P"], y["P"]) for x, y in zip(fa["contact"], fb["contact"]))
+
+
+def test_the_bytes_written_per_checkpoint_do_not_grow_with_the_run(tmp_path):
+    """Each write appends the steps since the last one: the 20th costs what the 2nd does.
+
+    On main every write re-pickled the whole history: the k-th wrote k times as much.
+    Measured as all bytes this process writes between two checkpoint steps (the
+    run writes nothing else), so no file the checkpoint might rewrite is missed.
+    """
+    if _written() is None:
+        pytest.skip("needs /proc/self/io (Linux) to count the bytes written")
+    every, marks = 10, []
+
+    def mark(state, report):
+        if state.step % every == 0:          # just after that step's checkpoint write
+            marks.append(_written())
+
+    _bars(checkpoint=tmp_path / "run.ckpt", every=every, callback=mark)
+    per_write = np.diff(marks)               # the writes at steps 20, 30, ..., 200
+    assert per_write.size == 19 and per_write.min() > 0
+    assert per_write.max() <= 1.2 * per_write.min(), per_write
+
+
+def test_a_killed_write_then_resume_gives_exactly_the_uninterrupted_run(tmp_path, monkeypatch):
+    """Interrupted at step 37 (head at 30); the resumed run's write at 40 dies after
+    appending garbage to the history; the next resume ignores it and ends bit for bit
+    where the uninterrupted run does, field snapshots included."""
+    full, path = _bars(), tmp_path / "run.ckpt"
+
+    def interrupt(state, report):
+        if state.step == 37:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        _bars(checkpoint=path, every=10, callback=interrupt)
+    with monkeypatch.context() as m:
+        def dying_dump(obj, fh, protocol=None):
+            fh.write(b"partial garbage")
+            raise OSError("killed")
+        m.setattr(sc.checkpoint.pickle, "dump", dying_dump)
+        with pytest.raises(OSError):
+            _bars(checkpoint=path, every=10, resume=True)
+    resumed = _bars(checkpoint=path, every=10, resume=True)
+    _assert_same_result(resumed, full)
+
+
+def test_a_fresh_run_killed_before_its_first_write_keeps_the_old_checkpoint(tmp_path, monkeypatch):
+    """A fresh run over an old checkpoint writes its own history: until its first head
+    replaces the old one, the old checkpoint stays whole and resumable; after it,
+    the old history is deleted."""
+    dt, path = paper.cfl_dt(4), tmp_path / "run.ckpt"
+    short = dict(dt=dt, t_end=40 * dt, fields_every=5, checkpoint=path, every=10)
+    sc.simulate(paper.bar_scene(4), **short)
+    old = sorted(p.name for p in tmp_path.glob("run.ckpt.*.hist"))
+    with monkeypatch.context() as m:
+        m.setattr(sc.checkpoint.pickle, "dump", lambda *a, **k: (_ for _ in ()).throw(OSError("killed")))
+        with pytest.raises(OSError):
+            sc.simulate(paper.bar_scene(4), **short)
+    resumed = _bars(checkpoint=path, every=10, resume=True)
+    _assert_same_result(resumed, _bars())
+    assert len(old) == 1 and sorted(p.name for p in tmp_path.glob("run.ckpt.*.hist")) == old
+    sc.simulate(paper.bar_scene(4), **short)                 # fresh: its own history only
+    new = sorted(p.name for p in tmp_path.glob("run.ckpt.*.hist"))
+    assert len(new) == 1 and new != old
+
+
+def test_a_checkpoint_of_the_old_format_is_refused(tmp_path):
+    path = tmp_path / "run.ckpt"
+    with open(path, "wb") as fh:
+        pickle.dump(dict(version=2, fingerprint="", state=None, rows=[], fields=[]), fh)
+    with pytest.raises(ValueError, match="checkpoint: .* format version 2, expected 3"):
+        _bars(checkpoint=path, resume=True)
