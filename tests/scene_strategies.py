@@ -20,7 +20,7 @@ each beyond a line normal to ``d`` that bounds the bodies before it, so that
 nothing overlaps at t = 0 (the library refuses overlap). Obstacles are placed
 beyond the bodies the same way.
 """
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from hypothesis import strategies as st
@@ -30,6 +30,8 @@ from skfem import MeshTri
 import skfem_contact as sc
 from skfem_contact.bodies import polygon_mesh
 from skfem_contact.meshes import bar
+
+from conftest import rotated
 
 PLANE_MODELS = ("plane_stress", "plane_strain")
 
@@ -82,11 +84,6 @@ class SceneSpec:
 
 
 # ---------------------------------------------------------------- meshes
-def _rotate(mesh, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return replace(mesh, doflocs=np.array([[c, -s], [s, c]]) @ mesh.doflocs)
-
-
 def _half_ball(radius, rings):
     """A MeshTri1 of the half disk ``r >= 0, r^2 + z^2 <= radius^2``; boundaries axis, surface."""
     pts = [(0.0, 0.0)]
@@ -124,7 +121,7 @@ def _mesh(b, L):
         return bar(R, 2 * R * b.aspect, b.refine, ny, origin=(0.0, -R * b.aspect))
     else:
         raise ValueError(b.shape)
-    return _rotate(m, b.angle)
+    return rotated(m, b.angle)
 
 
 # ---------------------------------------------------------------- builder
@@ -156,7 +153,7 @@ def build(spec, rotation=None):
     axi = model == "axisymmetric"
     meshes = [_mesh(b, L) for b in spec.bodies]
     if not axi:     # orient every mesh in the scene's frame
-        meshes = [_rotate(m, spec.direction) for m in meshes]
+        meshes = [rotated(m, spec.direction) for m in meshes]
     deform = [b for b in spec.bodies if not b.rigid]
     h_el = [_h(m) for m, b in zip(meshes, spec.bodies) if not b.rigid]
     c = max((_p_wave(b, model) for b in deform), default=None)

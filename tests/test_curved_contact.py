@@ -25,18 +25,15 @@ from skfem import MeshTri
 import skfem_contact as sc
 from skfem_contact import contact as C
 from skfem_contact import meshes, paper
+from skfem_contact.contact import rotation_matrix
 from skfem_contact.meshes import bar
+
+from conftest import ENERGY_RISE  # x the initial energy
 
 MAT = sc.Material(E=1e7, nu=0.3, rho=1000.0)       # c = 100 m/s
 R = 0.05
-ENERGY_RISE = 1e-3         # of the initial energy
 PEN = 1e-6                 # x h (observed <= 1e-9 h with the end-state re-solve)
 SYM = 1e-10                # x v0
-
-
-def _rotated(p, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]]) @ p
 
 
 def disks(v0, two_way=True, nref=3, gap=0.0, turn_b=0.0):
@@ -44,7 +41,7 @@ def disks(v0, two_way=True, nref=3, gap=0.0, turn_b=0.0):
     m = MeshTri.init_circle(nref)
     a = sc.ElasticBody(MeshTri(m.p * R + np.array([[-R - gap / 2], [0.0]]), m.t), MAT,
                        model="plane_stress", velocity=(v0, 0.0))
-    b = sc.ElasticBody(MeshTri(_rotated(m.p, turn_b) * R + np.array([[R + gap / 2], [0.0]]), m.t),
+    b = sc.ElasticBody(MeshTri(rotation_matrix(turn_b) @ m.p * R + np.array([[R + gap / 2], [0.0]]), m.t),
                        MAT, model="plane_stress", velocity=(-v0, 0.0))
     contacts = [sc.Contact(a, b)] + ([sc.Contact(b, a)] if two_way else [])
     return sc.Scene([a, b], contacts), 2 * np.pi * R / 2 ** (nref + 2)
@@ -80,7 +77,7 @@ def beam_and_disk(v0):
     """A clamped 40 x 4 Q1 beam struck near its tip by a free 32-sided disk, nodes aligned."""
     beam = sc.ElasticBody(bar(1.0, 0.1, 40, 4), MAT, model="plane_stress", supports={"left": "xy"})
     m = MeshTri.init_circle(3)
-    disk = sc.ElasticBody(MeshTri(_rotated(m.p, -np.pi / 2) * R + np.array([[0.95], [0.1 + R + 1e-3]]),
+    disk = sc.ElasticBody(MeshTri(rotation_matrix(-np.pi / 2) @ m.p * R + np.array([[0.95], [0.1 + R + 1e-3]]),
                                   m.t), MAT, model="plane_stress", velocity=(0.0, -v0))
     return sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top"),
                                    sc.Contact(beam, disk, surface_a="top")]), 0.025

@@ -7,7 +7,8 @@ from skfem_contact import meshes, paper
 from skfem_contact.meshes import bar
 from skfem_contact.system import System
 
-UNIT = sc.Material(E=1.0, nu=0.0, rho=1.0)
+from conftest import UNIT
+
 H = 0.05
 
 

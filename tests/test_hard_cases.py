@@ -13,14 +13,15 @@
 * QP and Lemke agree on every step, both the answer used (``res.crosscheck``, often the
   warm start's) and the QP backend's own (``res.crosscheck_backend``), ``<= 1e-6``; a Lemke
   run is cross-checked against a QP backend the same way;
-* every step's complementarity residual is ``<= 1e-8``.
+* every step's complementarity residual is ``<= 1e-8`` (``TOL``).
+
+The bounds shared with other files (``PEN_EXACT``, ``ROT``, ``ENERGY_RISE``,
+``TOL``) and the helpers ``rotated`` and ``motion_dt`` are in ``conftest.py``.
 
 Ten of these cases first failed with "the closed set did not settle": a late
 closing point's impulse reopened its own gap and the cycle guard dropped the
 wrong impulses. They are kept as regressions of that fix.
 """
-import dataclasses
-
 import numpy as np
 import pytest
 import skfem
@@ -29,11 +30,9 @@ import skfem_contact as sc
 from skfem_contact import meshes, paper
 from skfem_contact.meshes import bar
 
-PEN_EXACT = 1e-9          # x h: round-off only (observed <= 2e-14 h)
-ROT = 2e-2                # x v_max dt: rotation / sliding / corners (observed <= 5e-3)
-ENERGY_RISE = 1e-3        # x natural energy
+from conftest import ENERGY_RISE, FLOOR, PEN_EXACT, ROT, TOL, motion_dt, rotated
+
 CROSSCHECK = 1e-6
-RESIDUAL = 1e-8
 # the impact laws a representative subset runs with (tests/test_impact_option.py has the rest)
 IMPACTS = pytest.mark.parametrize("impact", ["jumps", "redistribution"])
 
@@ -43,7 +42,6 @@ STEEL = sc.Material(E=P["E"], nu=0.0, rho=P["rho"])
 BAR_KW = dict(model="plane_stress", thickness=P["thickness"])
 BAR_E0 = 0.5 * P["rho"] * P["L1"] * P["height"] * P["thickness"] * P["v0"] ** 2
 SOFT = sc.Material(E=1e4, nu=0.3, rho=1.0)
-FLOOR = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
 G = (0.0, -9.81)
 
 
@@ -53,13 +51,6 @@ def finite(res):
               res.com_velocity, res.rotation, res.angular_velocity, res.penetration,
               res.residual, res.crosscheck, *res.energy.values()]
     return all(np.all(np.isfinite(a)) for a in arrays)
-
-
-def motion_dt(res):
-    """``v_max dt``: the largest distance a point travels in one step (COM speed + spin x size)."""
-    sizes = np.array([b.size for b in res.scene.bodies])
-    v = np.linalg.norm(res.com_velocity, axis=2).max() + (np.abs(res.angular_velocity) * sizes).max()
-    return v * res.info["dt"]
 
 
 def check(res, h, pen=None, energy_scale=None, label="", rot=None):
@@ -84,7 +75,7 @@ def check(res, h, pen=None, energy_scale=None, label="", rot=None):
     assert res.info["crosscheck_reference"] is not None, "the run was not cross-checked"
     assert res.crosscheck.max() <= CROSSCHECK, m["crosscheck"]
     assert res.crosscheck_backend.max() <= CROSSCHECK, m["crosscheck_backend"]
-    assert res.residual.max() <= RESIDUAL, m["residual"]
+    assert res.residual.max() <= TOL, m["residual"]
     return m
 
 
@@ -95,13 +86,6 @@ def run(scene, h, pen=None, energy_scale=None, label="", rot=None, **kw):
     res = sc.simulate(scene, **kw)
     check(res, h, pen, energy_scale, label, rot)
     return res
-
-
-def rotated(mesh, angle, about):
-    """The mesh turned by ``angle`` about ``about`` (boundaries kept)."""
-    c, s = np.cos(angle), np.sin(angle)
-    about = np.asarray(about, float)[:, None]
-    return dataclasses.replace(mesh, doflocs=about + np.array([[c, -s], [s, c]]) @ (mesh.doflocs - about))
 
 
 def lifted(mesh, gap):
@@ -127,7 +111,7 @@ def closings(res, contact=0):
 
 
 def assert_same_run(a, b, rtol=1e-6, steps=None, energy_scale=None):
-    """Two runs of one scene (e.g. OSQP and Lemke) agree on the motion and the total forces
+    """Two runs of one scene (e.g. daqp and Lemke) agree on the motion and the total forces
     (per-row forces of redundant constraints need not), over the first ``steps`` steps."""
     k = slice(0, None if steps is None else steps + 1)
     size = max(body.size for body in a.scene.bodies)
@@ -282,9 +266,9 @@ def test_two_pass_contact_redundant_constraints(n, shift):
     """Contacts a->b and b->a: coincident nodes give duplicated rows (degenerate LCP).
 
     Before bc6064a (closed set from G3 = 0) n = 4 failed: the P-LCP's active set is not
-    unique on duplicated rows (Lemke: a vertex with z = w = 0 on one copy, OSQP: a split),
-    the closed set followed round-off and QP and Lemke impulses differed (crosscheck 1.25,
-    whole-run energy 7%).
+    unique on duplicated rows (Lemke: a vertex with z = w = 0 on one copy; OSQP, then the
+    default QP backend: a split), the closed set followed round-off and QP and Lemke impulses
+    differed (crosscheck 1.25, whole-run energy 7%).
     """
     top = sc.ElasticBody(bar(0.5, 0.25, n, 2, origin=(shift, 0.25)), SOFT, velocity=(0.0, -1.0))
     bot = sc.ElasticBody(bar(0.5, 0.25, n, 2), SOFT, supports={"bottom": "xy"})
@@ -372,15 +356,15 @@ def test_bars_zero_force_zero_gap_interval(n1, cfl, impact):
 
 
 # ----------------------------------------------------------------- long runs
-# 10^4 steps with OSQP (+ Lemke cross-check) cost ~24 s (the QP setup dominates); the long
-# runs use Lemke for all 10^4 steps and check the first 10^3 against OSQP, cross-checked.
+# the long runs use Lemke for all 10^4 steps and check the first 10^3 (2 10^3) against the
+# default QP backend (daqp), cross-checked.
 def test_resting_block_for_10k_steps():
     """A 2x2 block resting on a plane under gravity (exactly touching at t = 0)."""
     blk = sc.ElasticBody(bar(0.1, 0.1, 2, 2), SOFT, model="plane_strain")
     scene = sc.Scene([blk], [sc.Contact(blk, FLOOR, surface_a="bottom")], gravity=G)
     E = blk.mass_total * 9.81 * 0.1
     res = run(scene, 0.05, None, E, label="rest 1e4 lemke", dt=1e-3, t_end=10.0, solver="lemke")
-    qp = run(scene, 0.05, None, E, label="rest 1e3 osqp", dt=1e-3, t_end=1.0)
+    qp = run(scene, 0.05, None, E, label="rest 1e3 daqp", dt=1e-3, t_end=1.0)
     assert_same_run(qp, res, steps=1000, energy_scale=E)
     assert res.stats["steps"] == 10_000 and res.stats["lcp_solves"] == 10_000
     # static sag of the COM: tiny and steady
@@ -396,7 +380,7 @@ def test_ball_bouncing_for_10k_steps():
     scene = sc.Scene([ball], [sc.Contact(ball, floor, surface_a="surface")], gravity=G)
     E = ball.mass_total * 9.81 * drop
     res = run(scene, ball.h_min, None, E, label="ball 1e4 lemke", dt=1e-3, t_end=10.0, solver="lemke")
-    qp = run(scene, ball.h_min, None, E, label="ball 2e3 osqp", dt=1e-3, t_end=2.0)
+    qp = run(scene, ball.h_min, None, E, label="ball 2e3 daqp", dt=1e-3, t_end=2.0)
     assert_same_run(qp, res, steps=2000, energy_scale=E)
     assert closings(res) >= 20
 

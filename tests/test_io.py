@@ -12,7 +12,8 @@ from skfem_contact.contact import rotation_matrix
 from skfem_contact.meshes import bar, half_disk_paper
 from skfem_contact.paper import bar_scene
 
-UNIT = sc.Material(E=1.0, nu=0.0, rho=1.0)
+from conftest import UNIT
+
 SOFT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 
 

@@ -16,29 +16,14 @@ from skfem_contact.errors import LCPError, RayTermination, SolverNotFound
 from skfem_contact.lcp import (LCPSolution, available_solvers, lcp_residual,
                                lemke, solve_lcp)
 
+from conftest import TOL, planted
+
 QP_SOLVERS = ["clarabel", "daqp", "osqp", "piqp", "quadprog"]
-TOL = 1e-8
 
 
 def _installed(name):
     if name not in available_solvers():
         pytest.skip(f"{name} is not installed")
-
-
-def planted(M, rng, frac_active=0.5, frac_degenerate=0.0):
-    """q such that a known complementary (z*, w*) solves the LCP (M, q).
-
-    A fraction of indices gets z*_i = w*_i = 0 (a degenerate basis).
-    """
-    n = M.shape[0]
-    act = rng.random(n) < frac_active
-    act[0] = True  # at least one contact so q has a negative entry
-    z = np.where(act, rng.random(n) + 0.1, 0.0)
-    w = np.where(act, 0.0, rng.random(n) + 0.1)
-    deg = (rng.random(n) < frac_degenerate) & (np.arange(n) > 0)
-    z[deg], w[deg] = 0.0, 0.0
-    q = w - M @ z
-    return q, z, w
 
 
 def make_psd(kind, n, seed):

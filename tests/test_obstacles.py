@@ -5,7 +5,8 @@ import pytest
 import skfem_contact as sc
 from skfem_contact.meshes import bar
 
-UNIT = sc.Material(E=1.0, nu=0.0, rho=1.0)
+from conftest import UNIT
+
 H = 0.05
 
 

@@ -14,8 +14,6 @@ every step, residual <= 1e-8.
 Examples are derandomized so the suite is reproducible; drop ``derandomize``
 locally to explore new examples.
 """
-import dataclasses
-
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -25,22 +23,10 @@ from skfem_contact.lcp import lcp_residual, solve_lcp
 from skfem_contact.lcp.core import lcp_scales
 from skfem_contact.meshes import bar
 
-TOL = 1e-8
+from conftest import FLOOR, PEN_EXACT, ROT, TOL, motion_dt, planted, rotated
 
 
 # ------------------------------------------------------------------- LCPs
-def _planted(M, rng, frac_active, frac_degenerate):
-    """``q`` such that a known complementary pair ``(z*, w*)`` solves ``(M, q)``."""
-    n = M.shape[0]
-    act = rng.random(n) < frac_active
-    act[rng.integers(n)] = True                         # at least one q_i < 0, usually
-    z = np.where(act, rng.random(n) + 0.1, 0.0)
-    w = np.where(act, 0.0, rng.random(n) + 0.1)
-    deg = rng.random(n) < frac_degenerate
-    z[deg], w[deg] = 0.0, 0.0
-    return w - M @ z, w
-
-
 @st.composite
 def psd_lcps(draw):
     """``(M, q, w*)``: a symmetric PSD LCP of size 1..12 and its unique slack."""
@@ -63,14 +49,14 @@ def psd_lcps(draw):
         r = n if kind == "full" else draw(st.integers(1, max(n - 1, 1)))
         B = rng.standard_normal((n, r))
         M = B @ B.T + (1e-3 * np.eye(n) if kind == "full" else 0.0)
-        q, w = _planted(M, rng, frac_active, frac_deg)
+        q, _, w = planted(M, rng, frac_active, frac_deg)
     else:                          # a smaller problem whose rows are repeated (and scaled)
         m = draw(st.integers(1, n))
         B = rng.standard_normal((m, draw(st.integers(1, m))))
         M0 = B @ B.T
         if kind == "zero_rows":    # constraints that nothing moves: w_i = q_i >= 0
             M0[:, 0] = M0[0, :] = 0.0
-        q0, w0 = _planted(M0, rng, frac_active, frac_deg)
+        q0, _, w0 = planted(M0, rng, frac_active, frac_deg)
         if kind == "zero_rows":
             q0[0] = w0[0] = abs(q0[0])
         idx = np.r_[np.arange(m), rng.integers(0, m, n - m)]
@@ -105,13 +91,6 @@ def test_lemke_and_osqp_agree_on_random_psd_lcps(problem):
 
 
 # ------------------------------------------------------------------ scenes
-FLOOR = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
-PEN_EXACT, ROT = 1e-9, 2e-2
-
-
-def _rotated(mesh, angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return dataclasses.replace(mesh, doflocs=np.array([[c, -s], [s, c]]) @ mesh.doflocs)
 
 
 @st.composite
@@ -128,19 +107,13 @@ def block_scenes(draw):
     spin = draw(st.sampled_from([0.0, 1.0])) * draw(st.floats(-1.0, 1.0)) * speed / L
     dt = L / c * 10.0 ** draw(st.floats(-1.3, 0.3))         # 0.05 to 2 transits of L
     gap = draw(st.floats(0.0, 20.0)) * speed * np.cos(inc) * dt
-    mesh = _rotated(bar(L, H, nx, ny), angle)
+    mesh = rotated(bar(L, H, nx, ny), angle)
     mesh = mesh.translated((0.0, gap - mesh.p[1].min()))
     body = sc.ElasticBody(mesh, mat, model=draw(st.sampled_from(["plane_strain", "plane_stress"])),
                           thickness=L, velocity=(speed * np.sin(inc), -speed * np.cos(inc)),
                           angular_velocity=spin, mass=draw(st.sampled_from(["consistent", "lumped"])))
     scene = sc.Scene([body], [sc.Contact(body, FLOOR)])
     return scene, body, dt, min(L / nx, H / ny)
-
-
-def _motion_dt(res):
-    b = res.scene.bodies[0]
-    v = np.linalg.norm(res.com_velocity, axis=2).max() + np.abs(res.angular_velocity).max() * b.size
-    return v * res.info["dt"]
 
 
 @settings(max_examples=100, deadline=None, derandomize=True,
@@ -155,7 +128,7 @@ def test_random_block_hitting_a_plane_keeps_the_invariants(case):
     assert all(np.all(np.isfinite(a)) for a in arrays)
     # linearised gaps of t_i: exact up to round-off without rotation; with rotation (the
     # impact of a tilted block spins it) they miss O(dt) of the motion (seen <= 3e-3 v dt)
-    assert res.penetration.max() <= PEN_EXACT * h + ROT * _motion_dt(res)
+    assert res.penetration.max() <= PEN_EXACT * h + ROT * motion_dt(res)
     E = res.energy["total"]
     assert E.max() - E[0] <= 1e-3 * E[0]
     assert res.crosscheck.max() <= 1e-6

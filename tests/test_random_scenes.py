@@ -46,7 +46,7 @@ Properties, each its own test with its own examples:
 * **penetration**, measured independently of the library's rows, from the
   deformed node positions: a check point of ``Contact(a, b)`` inside the
   deformed (convex) target or the obstacle, and the library's own
-  ``Result.penetration``, each ``<= PEN_EXACT h + PEN_MOTION v_max dt`` with
+  ``Result.penetration``, each ``<= PEN_EXACT h + ROT v_max dt`` with
   ``h`` the shortest facet of the scene, ``v_max`` the largest node speed:
   ``1e-9 h`` where the linearised gap is exact, plus ``2e-2 v_max dt``
   (the hard-case suite's bound) for rotation, sliding over nodes and corners.
@@ -85,12 +85,11 @@ import skfem_contact as sc
 from skfem_contact.step import StepReport, Stepper
 from skfem_contact.system import body_fields, speed_bounds
 
+from conftest import ENERGY_RISE, PEN_EXACT, ROT
 from scene_strategies import build, scenes
 
 SAME = 1e-9
 MOMENTUM = 1e-10
-ENERGY_RISE = 1e-3
-PEN_EXACT, PEN_MOTION = 1e-9, 2e-2
 
 _PER_TEST = {"ci": 35, "long": 1112}
 _PROFILE = os.environ.get("SKFEM_CONTACT_PROFILE", "ci")
@@ -307,7 +306,7 @@ def geometric_penetration(r):
 
 
 def pen_bound(r):
-    return PEN_EXACT * r.built.h + PEN_MOTION * v_max(r) * r.built.dt
+    return PEN_EXACT * r.built.h + ROT * v_max(r) * r.built.dt
 
 
 # ------------------------------------------------------------------ skips

@@ -18,8 +18,9 @@ from skfem_contact import step as step_module
 from skfem_contact.lcp.core import lcp_residual
 from skfem_contact.meshes import bar
 
+from conftest import FLOOR
+
 SOFT = sc.Material(E=1e4, nu=0.3, rho=1.0)
-FLOOR = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
 
 
 def _same(a, b, rtol=1e-9):
