@@ -257,8 +257,8 @@ class Checkpoint:
         Raises
         ------
         ValueError
-            If the head has another format version or fingerprint, or the
-            history is missing or shorter than the head says.
+            If the head has another format version or fingerprint, or its
+            history is missing, damaged or does not match it.
         """
         with open(self.path, "rb") as fh:
             head = pickle.load(fh)
@@ -323,7 +323,11 @@ def _read_history(path, length):
         raise ValueError(f"checkpoint: its history {path} is missing") from None
     with fh:
         while fh.tell() < length:
-            chunk = pickle.load(fh)
+            try:
+                chunk = pickle.load(fh)
+            except (pickle.UnpicklingError, EOFError) as err:
+                raise ValueError(f"checkpoint: its history {path} is damaged at byte "
+                                 f"{fh.tell()} of {length}: {err}") from None
             rows += chunk["rows"]
             fields += chunk["fields"]
         if fh.tell() != length:

@@ -114,8 +114,8 @@ def test_the_bytes_written_per_checkpoint_do_not_grow_with_the_run(tmp_path):
 
 def test_a_killed_write_then_resume_gives_exactly_the_uninterrupted_run(tmp_path, monkeypatch):
     """Interrupted at step 37 (head at 30); the resumed run's write at 40 dies after
-    appending garbage to the history; the next resume ignores it and ends bit for bit
-    where the uninterrupted run does, field snapshots included."""
+    appending garbage to the history; the next resume cuts it off and ends bit for bit
+    where the uninterrupted run does, field snapshots included, in memory and on disk."""
     full, path = _bars(), tmp_path / "run.ckpt"
 
     def interrupt(state, report):
@@ -133,6 +133,8 @@ def test_a_killed_write_then_resume_gives_exactly_the_uninterrupted_run(tmp_path
             _bars(checkpoint=path, every=10, resume=True)
     resumed = _bars(checkpoint=path, every=10, resume=True)
     _assert_same_result(resumed, full)
+    # the history on disk too: a resume at the end step takes every row and snapshot from it
+    _assert_same_result(_bars(checkpoint=path, every=10, resume=True), full)
 
 
 def test_a_fresh_run_killed_before_its_first_write_keeps_the_old_checkpoint(tmp_path, monkeypatch):
@@ -160,4 +162,18 @@ def test_a_checkpoint_of_the_old_format_is_refused(tmp_path):
     with open(path, "wb") as fh:
         pickle.dump(dict(version=2, fingerprint="", state=None, rows=[], fields=[]), fh)
     with pytest.raises(ValueError, match="checkpoint: .* format version 2, expected 3"):
+        _bars(checkpoint=path, resume=True)
+
+
+def test_a_damaged_history_is_refused(tmp_path):
+    path = tmp_path / "run.ckpt"
+    _bars(checkpoint=path, every=50)
+    (hist,) = tmp_path.glob("run.ckpt.*.hist")
+    data = bytearray(hist.read_bytes())
+    data[len(data) // 2:] = b"\0" * (len(data) - len(data) // 2)
+    hist.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="checkpoint: its history .* is damaged"):
+        _bars(checkpoint=path, resume=True)
+    hist.unlink()
+    with pytest.raises(ValueError, match="checkpoint: its history .* is missing"):
         _bars(checkpoint=path, resume=True)
