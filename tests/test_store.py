@@ -11,7 +11,7 @@ import skfem_contact as sc
 from skfem_contact import io, paper
 from skfem_contact.meshes import bar
 
-SOFT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
+MAT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 
 
 # ------------------------------------------------------- stress projection
@@ -45,14 +45,14 @@ def test_a_stress_in_the_element_space_is_reproduced_at_every_node(kind, model):
     equal the exact stress at every node (axisymmetric: the hoop strain is ``u_r / r``)."""
     axi = model == "axisymmetric"
     mesh = _rectangle(kind, r0=0.5 if axi else 0.0)
-    body = sc.ElasticBody(mesh, SOFT, model=model, thickness=None if axi else 1.0)
+    body = sc.ElasticBody(mesh, MAT, model=model, thickness=None if axi else 1.0)
     field, strain = FIELDS["axi" if axi else kind]
     x, y = mesh.p
     a = 1e-3
     s = io.nodal_stress(_at_rest_with(body, a * np.vstack(field(x, y))), -1, 0)
     exx, eyy, exy = (a * e for e in strain(x, y))
     ezz = a * field(x, y)[0] / x if axi else 0.0 * x
-    lam, mu = SOFT.lame(model)
+    lam, mu = MAT.lame(model)
     tr = exx + eyy + ezz
     exact = dict(xx=lam * tr + 2 * mu * exx, yy=lam * tr + 2 * mu * eyy, xy=2 * mu * exy,
                  zz=0.0 * x if model == "plane_stress" else lam * tr + 2 * mu * ezz)
