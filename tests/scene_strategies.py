@@ -20,7 +20,7 @@ each beyond a line normal to ``d`` that bounds the bodies before it, so that
 nothing overlaps at t = 0 (the library refuses overlap). Obstacles are placed
 beyond the bodies the same way.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from hypothesis import strategies as st

@@ -1,6 +1,5 @@
 """Stored and derived results: the nodal stress through skfem's projection, appended checkpoints."""
 import dataclasses
-import os
 import pickle
 
 import numpy as np
