@@ -1,4 +1,5 @@
 """A bar hitting a rigid wall: the textbook wave problem, in units where everything is 1.
+======================================================================================
 
 A bar of length L = 1, Young's modulus E = 1, density rho = 1 and cross
 section A = 1 (height 0.05, thickness 20) moves at v0 = 1 into a rigid wall

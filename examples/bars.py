@@ -1,4 +1,5 @@
 """Two steel bars in longitudinal impact: the first example of Huh & Kwak (1991).
+==============================================================================
 
 Bar 1 (L1 = 0.08 m) moves at v0 = 0.01 m/s into bar 2 (L2 = 0.16 m) at rest.
 Both are steel (E = 0.206e12 Pa, rho = 7850 kg/m^3, nu = 0) with the same

@@ -1,4 +1,5 @@
 """An elastic ball dropped on a rigid floor under gravity: bouncing, then at rest.
+===============================================================================
 
 The ball (radius R = 1, E = 1e5, nu = 0.3, rho = 1) is axisymmetric on the
 paper's 72-element half disk (``meshes.half_disk_paper``); it starts at rest

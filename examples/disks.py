@@ -1,4 +1,5 @@
 """Two elastic disks in an off-centre collision: momentum is shared along the line of centres.
+===========================================================================================
 
 Disk A (radius R = 0.5) moves at v0 = (1, 0) towards disk B of the same size
 and material (E = 1000, nu = 0.3, rho = 1, plane strain), at rest with its

@@ -1,4 +1,5 @@
 """From a static scikit-fem script to an impact: what skfem_contact adds.
+======================================================================
 
 Part 1 is the script a scikit-fem user already has: a steel part, 2 m long
 and 0.2 m high (plane strain, per metre of thickness), clamped at its left

@@ -1,4 +1,5 @@
 """An elastic sphere hitting a rigid plane: the second example of Huh & Kwak (1991).
+=================================================================================
 
 A sphere of radius R = 5 (E = 1000, nu = 0.3, rho = 0.01, consistent units)
 touches the plane z = -R at t = 0 with the speed v0. The model is

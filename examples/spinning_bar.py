@@ -1,4 +1,5 @@
 """A spinning bar hitting a rigid wall with a corner: the impact changes the spin.
+===============================================================================
 
 A free bar (1 x 0.2, plane strain, E = 1e5, nu = 0.3, rho = 1) flies at
 v = (1, 0) and spins at omega = 4 rad/s about its centre of mass, towards a

@@ -1,4 +1,5 @@
 """Three equal bars in a row, the first moving: momentum runs down the chain.
+==========================================================================
 
 Three identical free bars (L = 1, E = 1, rho = 1, A = 1, so each has the mass
 1 and c = 1) touch end to end; bar 1 moves at v0 = 1 into the resting bars 2
