@@ -23,4 +23,10 @@ __all__ = ["Material", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "Rig
            "Result", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError", "SkfemContactWarning", "TimeGridWarning",
            "CourantWarning", "LockingWarning"]
-__version__ = "0.1.0"
+
+from importlib import metadata as _metadata
+
+try:  # pyproject.toml's version is the one source; it reaches us through the installed metadata
+    __version__ = _metadata.version("skfem-contact")
+except _metadata.PackageNotFoundError:                # a source tree that was never installed
+    __version__ = "0+unknown"
