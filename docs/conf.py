@@ -78,7 +78,8 @@ class PublicAPI(Directive):
              ("Errors", "autoexception"), ("Warnings", "autoexception"), ("Constants", "autodata")]
 
     def run(self):
-        return nested_parse_to_nodes(self.state, "\n".join(self.lines(self.arguments[0], "-")),
+        name = self.arguments[0]
+        return nested_parse_to_nodes(self.state, "\n".join(self.lines(name, import_module(name), "-")),
                                      allow_section_headings=True)
 
     @staticmethod
@@ -93,14 +94,15 @@ class PublicAPI(Directive):
         return out + [""]
 
     @classmethod
-    def lines(cls, modname, underline):
-        module = import_module(modname)
+    def lines(cls, public, module, underline):
+        """RST for ``module`` under its public dotted name ``public`` (not ``module.__name__``,
+        which says where the code lives today)."""
         groups = {title: [] for title, _ in cls.KINDS}
         submodules = []
         for name in module.__all__:
             obj = getattr(module, name)
             if isinstance(obj, types.ModuleType):
-                submodules.append(obj.__name__)
+                submodules.append((name, obj))
             elif inspect.isclass(obj) and issubclass(obj, Warning):
                 groups["Warnings"].append(name)
             elif inspect.isclass(obj) and issubclass(obj, BaseException):
@@ -116,12 +118,12 @@ class PublicAPI(Directive):
             if groups[title]:
                 out += [title, underline * len(title), ""]
                 for name in groups[title]:
-                    out += [f".. {directive}:: {modname}.{name}"] + cls.options(getattr(module, name))
-        for sub in submodules:
-            title = f"``{sub}``"
-            out += [title, underline * len(title), "", f".. automodule:: {sub}",
-                    "   :no-members:", ""]
-            out += cls.lines(sub, "~")
+                    out += [f".. {directive}:: {public}.{name}"] + cls.options(getattr(module, name))
+        for name, sub in submodules:
+            title = f"``{public}.{name}``"
+            out += [title, underline * len(title), "", f".. py:module:: {public}.{name}", ""]
+            out += (inspect.getdoc(sub) or "").splitlines() + [""]
+            out += cls.lines(f"{public}.{name}", sub, "~")
         return out
 
 
