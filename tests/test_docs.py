@@ -1,6 +1,6 @@
 """The version says what changed: pyproject.toml is its one source, CHANGELOG.md has its section.
 
-The Sphinx build itself is not run here (it executes every example, about 40 s);
+The Sphinx build itself is not run here (it executes every example, about 30 s);
 CI runs the README's docs command after the tests.
 """
 import json
