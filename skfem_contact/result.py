@@ -51,7 +51,8 @@ class Result:
     solver : list of str, every solver that answered each step, in order, joined by
         "+" (e.g. "warm+daqp"; "" without LCP)
     stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ``jumps_dropped``,
-        ``late_rows`` (rows that joined the LCP after its first answer), ...
+        ``late_rows`` (rows that joined the LCP after its first answer), ``relaxed_lcps``
+        (LCPs met only to the accepted round-off overlap, a jam), ...
     fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
         ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a

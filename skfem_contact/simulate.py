@@ -65,7 +65,8 @@ class _Recorder:
             lcp=bool(report and report.lcp_solved), jump=bool(report and report.jumped),
             fell_back=bool(report and report.fell_back),
             dropped=report.jumps_dropped if report else 0,
-            late=report.late_rows if report else 0))
+            late=report.late_rows if report else 0,
+            relaxed=report.relaxed_lcps if report else 0))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -77,6 +78,7 @@ class _Recorder:
                      impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
                      jumps_dropped=sum(x["dropped"] for x in r),
                      late_rows=sum(x.get("late", 0) for x in r),
+                     relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
         return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                       impulse=np.array([x["impulse"] for x in r]), energy=energy,

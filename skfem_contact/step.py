@@ -59,6 +59,7 @@ class StepReport:
     closed_set_iterations: int = 0
     jumps_dropped: int = 0
     late_rows: int = 0          # rows left out as far open that the answer made penetrate
+    relaxed_lcps: int = 0       # LCPs met only to the accepted overlap (round-off jams)
     obstacle_work: float = 0.0  # J, bound on the work moving obstacles did on the bodies
     U3: np.ndarray = None       # the step's rigid increments U_G (m, rad)
     speed_scale: float = 0.0    # m/s, the bodies' largest speed bound at t_i (round-off scale)
@@ -171,10 +172,28 @@ class Stepper:
         return self._ops
 
     # -- LCPs ----------------------------------------------------------------
-    def _lcp(self, M, q, report, solver=None):
+    def _lcp(self, M, q, report, solver=None, slack=0.0):
+        """Solve one LCP; where no solver can, solve it again with every row relaxed by
+        ``slack``, the round-off the row accepts (a gap of ``penetration_tol``, or a
+        speed of 1e-10 of the speed scale).
+
+        A rigid body that fits its gap between two walls to 1e-17 m is jammed: the
+        rows' round-off makes the LCP infeasible, or solvable only to a residual
+        judged on a 1e-16 m scale (property suite). Relaxed by what the step accepts
+        anyway, such a problem is well posed, and its answer violates no row by more
+        than ``slack`` (``report.relaxed_lcps`` counts these). Real infeasibility,
+        beyond the round-off, still raises.
+        """
         # the user's options are the backend's: a reference solver of a cross-check gets none
-        sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol,
-                        options=self.solver_options if solver in (None, self.solver) else None)
+        options = self.solver_options if solver in (None, self.solver) else None
+        try:
+            sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol, options=options)
+        except LCPError:
+            if not slack > 0.0:
+                raise
+            sol = solve_lcp(M, q + slack, solver=solver or self.solver, tol=self.tol,
+                            options=options)
+            report.relaxed_lcps += 1
         if solver is None:
             _answered(report, sol.solver)
             report.fell_back |= sol.fell_back
@@ -273,7 +292,7 @@ class Stepper:
         M = ops.force_matrix
         sol = self._warm_start(ops, M, q, report) if solver is None else None
         if sol is None:
-            sol = self._lcp(M, q, report, solver)
+            sol = self._lcp(M, q, report, solver, slack=self.penetration_tol)
             if solver is None:
                 self._last_active = (ops, sol.active.copy())
         return sol.z, sol.w, q, sol.active
@@ -332,7 +351,7 @@ class Stepper:
         scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
             return S
-        S[closed] = self._lcp(C, r[idx], report, solver).z
+        S[closed] = self._lcp(C, r[idx], report, solver, slack=1e-10 * scale).z
         if np.abs(C @ S[closed]).max() <= 1e-10 * scale:
             S[:] = 0.0
         return S

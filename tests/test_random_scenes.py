@@ -122,9 +122,9 @@ class VerifiedLcp(Stepper):
     ``D^T z``, so the motion of a verified answer is the motion of any solution.
     """
 
-    def _lcp(self, M, q, report, solver=None):
+    def _lcp(self, M, q, report, solver=None, slack=0.0):
         try:
-            return super()._lcp(M, q, report, solver)
+            return super()._lcp(M, q, report, solver, slack=slack)
         except LCPError:
             sol = self._reduced(np.asarray(M, float), np.asarray(q, float))
             if sol is None:
