@@ -137,8 +137,11 @@ def cmd_paper(args):
 def _pin_threads(argv):
     """Re-run a timing command with ``OMP_NUM_THREADS=1`` if it was not set.
 
-    numpy is imported with the package, before a command could pin BLAS threads;
-    on 2 cores threaded BLAS doubled the step times.
+    The one place the package sets a process-wide variable, and only for the
+    ``bench`` and ``study`` commands run as ``python -m skfem_contact``: numpy
+    (and its BLAS) is loaded with the package before this module runs, so the
+    variable only takes effect in a fresh process, hence the re-exec. On 2 cores
+    threaded BLAS doubled the step times. Importing any module sets nothing.
     """
     if argv[:1] in (["bench"], ["study"]) and os.environ.get("OMP_NUM_THREADS") != "1":
         os.environ["OMP_NUM_THREADS"] = "1"

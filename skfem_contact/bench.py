@@ -28,42 +28,34 @@ step of the block solves, with 10, 50 and 200 unknowns (bottom nodes), both
 as captured (every row in contact) and with a planted half-active solution
 on the same matrix.
 
-``OMP_NUM_THREADS`` is pinned to 1 here; numpy is already imported by the
-package by then, so start the command with ``OMP_NUM_THREADS=1`` (a warning
-says so otherwise).
+BLAS threads are the command line's business, not this module's: importing
+it changes nothing. ``python -m skfem_contact bench`` re-executes itself with
+``OMP_NUM_THREADS=1`` when that is not set (numpy is loaded with the package,
+before any command could pin it; see ``skfem_contact.__main__``); a run from
+Python reports the setting it found in ``meta`` and warns when it is not 1.
 """
 import numbers
 import os
 import sys
-
-_OMP_AT_START = os.environ.get("OMP_NUM_THREADS")
-_NUMPY_PRELOADED = "numpy" in sys.modules
-os.environ["OMP_NUM_THREADS"] = "1"
 
 #: Material of the bench block (plane strain), SI.
 BLOCK = dict(E=1.0e4, nu=0.3, rho=1.0, side=1.0, gravity=9.81)
 LCP_SIZES = (10, 50, 200)
 
 
-def pin_threads(stream=None):
-    """Set ``OMP_NUM_THREADS=1``; warn when numpy was imported under another value.
+def thread_warning(stream=None):
+    """Warn when ``OMP_NUM_THREADS`` is not 1: BLAS may then run several threads.
 
+    Only reads the environment (the command line sets it, before numpy loads).
     Returns the warning text, or "" when the setting is in force.
     """
-    os.environ["OMP_NUM_THREADS"] = "1"
-    if _NUMPY_PRELOADED and _OMP_AT_START != "1":
-        msg = (f"bench: numpy was imported before OMP_NUM_THREADS could be pinned "
-               f"(it was {_OMP_AT_START!r}); BLAS may run several threads. Start with "
-               f"OMP_NUM_THREADS=1 python -m skfem_contact bench")
-        try:
-            from threadpoolctl import threadpool_limits
-            threadpool_limits(1)
-            msg += " (threadpoolctl limited the loaded BLAS to 1 thread)"
-        except ImportError:
-            pass
-        print(msg, file=stream or sys.stderr)
-        return msg
-    return ""
+    omp = os.environ.get("OMP_NUM_THREADS")
+    if omp == "1":
+        return ""
+    msg = (f"bench: OMP_NUM_THREADS is {omp!r}, not '1': BLAS may run several threads. "
+           f"Start with OMP_NUM_THREADS=1 python -m skfem_contact bench")
+    print(msg, file=stream or sys.stderr)
+    return msg
 
 
 # ------------------------------------------------------------------ model
@@ -423,10 +415,10 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
     import numpy as np
     import scipy
     stream = stream or sys.stdout
-    note = pin_threads()
+    note = thread_warning()
     res = dict(meta=dict(python=platform.python_version(), numpy=np.__version__,
                          scipy=scipy.__version__, machine=platform.machine(),
-                         cpus=os.cpu_count(), omp_num_threads_at_start=_OMP_AT_START,
+                         cpus=os.cpu_count(), omp_num_threads_at_start=os.environ.get("OMP_NUM_THREADS"),
                          thread_warning=note, model=dict(BLOCK, dt=block_dt()),
                          load_average_at_start=os.getloadavg()[0],
                          steps=steps, warmup=warmup),

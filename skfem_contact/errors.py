@@ -13,8 +13,8 @@ class RayTermination(LCPError):
     """Lemke's method ended on a secondary ray: the LCP has no solution it can reach."""
 
 
-class SolverNotFound(LCPError):
-    """The requested LCP/QP backend is not installed or unknown."""
+class SolverNotFound(LCPError, ValueError):
+    """The requested LCP/QP backend is not installed or unknown (a bad argument, so a ``ValueError`` too)."""
 
 
 class NonFiniteStep(SkfemContactError):

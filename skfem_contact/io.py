@@ -19,7 +19,6 @@ export_xdmf
 meshio is imported only by the exporters, h5py only by :func:`export_xdmf`.
 """
 import json
-import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -683,17 +682,28 @@ def export_xdmf(result, path):
     body_id = np.repeat(np.arange(len(scene.bodies)), np.diff(offsets)).astype(float)
     projectors = [_Projector(b) for b in scene.bodies]
     path = path.resolve()
-    # meshio 5.3 opens the .h5 relative to the working directory, not beside the .xdmf
-    cwd = os.getcwd()
-    os.chdir(path.parent)
-    try:
-        with meshio.xdmf.TimeSeriesWriter(path.name) as writer:
-            writer.write_points_cells(points, cells)
-            for k, snap in enumerate(fields):
-                parts = [_point_data(result, k, i, projectors[i]) for i in range(len(scene.bodies))]
-                data = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-                data["body"] = body_id
-                writer.write_data(snap["t"], point_data=data)
-    finally:
-        os.chdir(cwd)
+    with _xdmf_writer(meshio, path) as writer:
+        writer.write_points_cells(points, cells)
+        for k, snap in enumerate(fields):
+            parts = [_point_data(result, k, i, projectors[i]) for i in range(len(scene.bodies))]
+            data = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+            data["body"] = body_id
+            writer.write_data(snap["t"], point_data=data)
     return path
+
+
+def _xdmf_writer(meshio, path):
+    """meshio's XDMF time-series writer for ``path``, its .h5 beside the .xdmf.
+
+    meshio 5.3 opens the .h5 as ``stem + ".h5"``, in the working directory; the
+    .xdmf names it without a folder, so it must sit beside it. Changing the
+    working directory instead changed it for the whole process.
+    """
+    class Writer(meshio.xdmf.TimeSeriesWriter):
+        def __enter__(self):
+            import h5py
+            self.h5_filename = str(self.filename.with_suffix(".h5"))
+            self.h5_file = h5py.File(self.h5_filename, "w")
+            return self
+
+    return Writer(path)

@@ -8,6 +8,7 @@ rho = 7850 kg/m^3. The exact contact force is ``rho c A v0 / 2 = 40.2 N`` for
 """
 import time
 import warnings
+from types import MappingProxyType
 
 import numpy as np
 
@@ -20,19 +21,23 @@ from .meshes import bar
 from .scene import Scene
 from .simulate import simulate
 
-BARS = dict(E=0.206e12, nu=0.0, rho=0.785e4, v0=0.01, L1=0.08, L2=0.16, height=0.01,
-            thickness=0.02, dt=2e-6, t_end=1e-4, beta=0.25, gamma=0.5)
+#: The two-bar example's data, SI (read-only: ``dict(BARS, v0=...)`` makes a variant).
+BARS = MappingProxyType(dict(E=0.206e12, nu=0.0, rho=0.785e4, v0=0.01, L1=0.08, L2=0.16,
+                             height=0.01, thickness=0.02, dt=2e-6, t_end=1e-4, beta=0.25,
+                             gamma=0.5))
 
 
-def bar_reference(p=BARS):
+def bar_reference(p=None):
     """Exact ``(force N, duration s)`` of the two-bar impact (equal impedances)."""
+    p = BARS if p is None else p
     c = np.sqrt(p["E"] / p["rho"])
     area = p["height"] * p["thickness"]
     return p["rho"] * c * area * p["v0"] / 2.0, 2.0 * p["L1"] / c
 
 
-def bar_scene(n1, mass="consistent", p=BARS):
+def bar_scene(n1, mass="consistent", p=None):
     """The two-bar scene with ``n1`` elements in bar 1 and ``2 n1`` in bar 2."""
+    p = BARS if p is None else p
     steel = Material(E=p["E"], nu=p["nu"], rho=p["rho"])
     kw = dict(model="plane_stress", thickness=p["thickness"], mass=mass)
     b1 = ElasticBody(bar(p["L1"], p["height"], n1), steel, velocity=(p["v0"], 0.0), name="bar 1", **kw)
@@ -41,8 +46,9 @@ def bar_scene(n1, mass="consistent", p=BARS):
     return Scene([b1, b2], contacts=[Contact(b1, b2, surface_a="right", surface_b="left")])
 
 
-def cfl_dt(n1, cfl=1.0, p=BARS):
+def cfl_dt(n1, cfl=1.0, p=None):
     """The step with Courant number ``c dt / h = cfl`` on ``n1`` elements in bar 1."""
+    p = BARS if p is None else p
     return cfl * p["L1"] / n1 / np.sqrt(p["E"] / p["rho"])
 
 
@@ -70,8 +76,9 @@ def first_episode(res, contact=0):
     return res.t[k0 - 1], tf[k] + (tf[k + 1] - tf[k]) * (f0 - half) / (f0 - f1)
 
 
-def bar_metrics(res, p=BARS):
+def bar_metrics(res, p=None):
     """Plateau, duration, RMS error and energy ratio of a two-bar run vs the exact solution."""
+    p = BARS if p is None else p
     F_exact, T_exact = bar_reference(p)
     t, F = res.force_time, res.contact_force[:, 0]
     start, end = first_episode(res)
@@ -100,8 +107,9 @@ def _crosscheck_columns(res, crosscheck):
 
 
 def run_bars(n1, dt=None, beta=0.5, gamma=0.5, mass="consistent", solver=DEFAULT_SOLVER, label=None,
-             crosscheck=True, p=BARS, impact="jumps"):
+             crosscheck=True, p=None, impact="jumps"):
     """Run the two-bar example and return ``(result, summary row)``."""
+    p = BARS if p is None else p
     dt = cfl_dt(n1) if dt is None else dt
     start = time.perf_counter()
     res = simulate(bar_scene(n1, mass, p), dt=dt, t_end=whole_steps(p["t_end"], dt), beta=beta,
@@ -120,26 +128,29 @@ def run_bars(n1, dt=None, beta=0.5, gamma=0.5, mass="consistent", solver=DEFAULT
 
 # ---------------------------------------------------------------------------
 # Example 2 (paper Fig. 5-6, Table 1): an elastic sphere on a rigid plane.
-SPHERE = dict(E=1000.0, nu=0.3, rho=0.01, R=5.0, dt=0.5e-3)
+#: The sphere example's data (read-only: ``dict(SPHERE, R=...)`` makes a variant).
+SPHERE = MappingProxyType(dict(E=1000.0, nu=0.3, rho=0.01, R=5.0, dt=0.5e-3))
 #: Table 1 of the paper: v0 -> (Hertz F, paper F, Hertz T, paper T).
-TABLE1 = {0.1: (4.96, 5.05, 0.388, 0.380), 0.3: (18.52, 19.50, 0.311, 0.303),
-          3.0: (293.8, 331.2, 0.197, 0.183)}
+TABLE1 = MappingProxyType({0.1: (4.96, 5.05, 0.388, 0.380), 0.3: (18.52, 19.50, 0.311, 0.303),
+                           3.0: (293.8, 331.2, 0.197, 0.183)})
 
 
-def hertz(v0, p=SPHERE, mass=None):
+def hertz(v0, p=None, mass=None):
     """Hertz's quasi-static impact of a sphere on a rigid plane.
 
     Returns ``(F_max N, duration s, delta_max m)``; ``mass`` defaults to the
     exact sphere mass ``rho 4/3 pi R^3``.
     """
+    p = SPHERE if p is None else p
     Es = p["E"] / (1.0 - p["nu"] ** 2)
     m = p["rho"] * 4.0 / 3.0 * np.pi * p["R"] ** 3 if mass is None else mass
     delta = (15.0 * m * v0**2 / (16.0 * Es * np.sqrt(p["R"]))) ** 0.4
     return 4.0 / 3.0 * Es * np.sqrt(p["R"]) * delta**1.5, 2.94 * delta / v0, delta
 
 
-def sphere_scene(mesh, v0, p=SPHERE, mass="consistent"):
+def sphere_scene(mesh, v0, p=None, mass="consistent"):
     """The axisymmetric sphere touching the plane ``z = -R`` at t = 0, moving at ``-v0``."""
+    p = SPHERE if p is None else p
     from .obstacles import RigidPlane
     ball = ElasticBody(mesh, Material(E=p["E"], nu=p["nu"], rho=p["rho"]), model="axisymmetric",
                        velocity=(0.0, -v0), mass=mass, name="sphere")
@@ -154,12 +165,13 @@ def moving_average(t, f, window):
     return np.convolve(f, np.ones(k) / k, mode="same")
 
 
-def sphere_metrics(res, v0, p=SPHERE):
+def sphere_metrics(res, v0, p=None):
     """Peak force (smoothed over T/40 and pointwise) and the first episode's duration.
 
     The episode runs from the start of the first step that carries force to the
     end of the last step above ``1e-3`` of the peak.
     """
+    p = SPHERE if p is None else p
     t, F = res.t, res.contact_force[:, 0]
     F_h, T_h, _ = hertz(v0, p)
     thresh = 1e-3 * F.max()
@@ -172,9 +184,10 @@ def sphere_metrics(res, v0, p=SPHERE):
                 duration=float(t[k1 - 1] - t[k0 - 1]), complete=bool(off.size))
 
 
-def run_sphere(mesh, v0, label, dt=None, solver=DEFAULT_SOLVER, crosscheck=True, p=SPHERE,
+def run_sphere(mesh, v0, label, dt=None, solver=DEFAULT_SOLVER, crosscheck=True, p=None,
                impact="jumps"):
     """Run the sphere impact; return ``(result, Table-1 row)``."""
+    p = SPHERE if p is None else p
     dt = p["dt"] if dt is None else dt
     F_h, T_h, _ = hertz(v0, p)
     scene = sphere_scene(mesh, v0, p)
@@ -200,8 +213,9 @@ def run_sphere(mesh, v0, label, dt=None, solver=DEFAULT_SOLVER, crosscheck=True,
     return res, row
 
 
-def hertz_history(v0, t, p=SPHERE):
+def hertz_history(v0, t, p=None):
     """Hertz's quasi-static force history ``F(t)``, N: ``m d'' = -k d^1.5`` integrated exactly."""
+    p = SPHERE if p is None else p
     from scipy.integrate import solve_ivp
     Es = p["E"] / (1.0 - p["nu"] ** 2)
     k = 4.0 / 3.0 * Es * np.sqrt(p["R"])

@@ -11,8 +11,7 @@ import numpy as np
 from . import checkpoint as ckpt
 from .errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
 from .impact import check_impact
-from .lcp import DEFAULT_SOLVER, available_solvers
-from .lcp.qp import check_options
+from .lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from .obstacles import ImplicitSurface
 from .scene import Scene
 from .step import State, Stepper, check_rows_finite
@@ -152,12 +151,6 @@ class _Recorder:
                       fields=self.fields, scene=self.system.scene)
 
 
-def _check_solver(solver):
-    if solver not in available_solvers():
-        raise ValueError(f"solver must be one of the installed solvers {available_solvers()}, "
-                         f"got {solver!r}")
-
-
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
             crosscheck=False, jumps=True, solver_options=None, impact="jumps"):
     """Validate inputs, assemble the system, guard stability.
@@ -169,10 +162,9 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
         raise ValueError(f"scene must be a skfem_contact.Scene, got {type(scene)}")
     te = TimeElement(dt=float(dt), beta=float(beta), gamma=float(gamma))
     _warn_courant(scene, te.dt)
-    _check_solver(solver)
+    check_solver(solver)          # the lcp package's checks: one error for one mistake
     check_options(solver, solver_options)
-    if not (np.isfinite(tol) and 0.0 < tol < 1.0):
-        raise ValueError(f"tol must lie in (0, 1), got {tol!r}")
+    check_tol(tol)
     check_impact(impact, scene, te)
     system = System(scene, impact)
     info = dict(dt=te.dt, beta=te.beta, gamma=te.gamma, omega_dt_limit=te.omega_dt_limit,
@@ -425,11 +417,11 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         ``"daqp"`` (default: the fastest exact backend we measured), ``"osqp"``,
         ``"lemke"`` (our pivoting solver), or any installed qpsolvers backend.
     tol : float
-        Relative complementarity residual every step must reach.
+        Relative complementarity residual every step must reach, in ``(0, 1)``.
     solver_options : dict, optional
         Passed to the QP backend (e.g. OSQP's ``eps_abs``), overriding our defaults.
         A setting the backend does not know or refuses is a ``ValueError``
-        before the first step (:func:`skfem_contact.lcp.qp.check_options`).
+        before the first step (:func:`skfem_contact.lcp.check_options`).
     crosscheck : bool
         Also solve every step with a reference solver (Lemke; a QP backend for
         ``solver="lemke"``) and record the relative differences of the answer used

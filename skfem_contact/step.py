@@ -20,7 +20,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .errors import LCPError, NonFiniteStep
-from .lcp import DEFAULT_SOLVER, solve_lcp
+from .lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from .lcp.core import make_solution
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds
@@ -87,6 +87,37 @@ class Operators:
         self._scale = max(np.abs(D.data).max(initial=0.0), np.abs(DG).max(initial=0.0), 1e-300)
         self._Y = None
         self._jump_block = None
+        # the warm start's state, these rows' own: the force LCP's active set a backend
+        # found last, and (its key, the Cholesky factor of -Q11 on it)
+        self._last_active = None
+        self._warm = None
+        #: Cholesky factorisations of ``-Q11`` on an active set made for warm starts.
+        self.warm_factorisations = 0
+
+    def remember_active(self, active):
+        """Keep ``active``, the force LCP's active set a backend just found on these rows:
+        the next step's warm start tries it (:meth:`warm_guess`)."""
+        self._last_active = np.array(active, dtype=bool)
+
+    def warm_guess(self):
+        """``(A, factor)``: the remembered active set and the Cholesky factor of ``-Q11``
+        on it, or None (none remembered, an empty one, or a block that is not SPD).
+
+        The factor is kept while the active set repeats: in persistent contact
+        a step then costs two triangular solves instead of a QP.
+        """
+        A = self._last_active
+        if A is None or not A.any():
+            return None
+        key = A.tobytes()
+        if self._warm is None or self._warm[0] != key:
+            try:
+                factor = sla.cho_factor(self.force_matrix[np.ix_(A, A)])
+            except np.linalg.LinAlgError:
+                return None
+            self._warm = (key, factor)
+            self.warm_factorisations += 1
+        return A, self._warm[1]
 
     def jump_block(self, rows):
         """``C`` on ``rows``, kept while ``rows`` repeat."""
@@ -188,8 +219,7 @@ class Stepper:
         (the default one if installed); None if there is no other solver."""
         if self.solver != "lemke":
             return "lemke"
-        from .lcp.qp import qp_backends
-        backends = qp_backends()
+        backends = [s for s in available_solvers() if s != "lemke"]
         return DEFAULT_SOLVER if DEFAULT_SOLVER in backends else (backends[0] if backends else None)
 
     def _crosscheck(self, ops, G3p, r, P, S, report):
@@ -270,15 +300,14 @@ class Stepper:
 
     def _solve_P(self, ops, G3p, S, report, solver):
         q = -(G3p + ops.q12(S)) if S.any() else -G3p
-        M = ops.force_matrix
-        sol = self._warm_start(ops, M, q, report) if solver is None else None
+        sol = self._warm_start(ops, q, report) if solver is None else None
         if sol is None:
-            sol = self._lcp(M, q, report, solver)
+            sol = self._lcp(ops.force_matrix, q, report, solver)
             if solver is None:
-                self._last_active = (ops, sol.active.copy())
+                ops.remember_active(sol.active)
         return sol.z, sol.w, q, sol.active
 
-    def _warm_start(self, ops, M, q, report):
+    def _warm_start(self, ops, q, report):
         """Persistent contact: try last step's active set with a kept factor.
 
         An exact active-set solve, accepted only if it passes the check every
@@ -286,24 +315,16 @@ class Stepper:
         the residual relative to the step's force scale, not to far-open gaps,
         at most ``tol``) and keeps the active set; "warm" then joins the step's
         ``solver``. Otherwise the backend runs. While ``-Q11`` and the active set
-        hold, no QP is set up at all.
+        hold, no QP is set up at all. The guess and its factor are the operators'
+        (:meth:`Operators.warm_guess`): new rows start without one.
         """
-        last = getattr(self, "_last_active", None)
-        if last is None or last[0] is not ops:
+        guess = ops.warm_guess()
+        if guess is None:
             return None
-        A = last[1]
-        if not A.any():
-            return None
-        key = A.tobytes()
-        if getattr(ops, "_warm_key", None) != key:
-            try:
-                ops._warm_factor = sla.cho_factor(M[np.ix_(A, A)])
-            except np.linalg.LinAlgError:
-                return None
-            ops._warm_key = key
+        A, factor = guess
         z = np.zeros(q.size)
-        z[A] = _cho_solve(ops._warm_factor, -q[A])
-        sol = make_solution(M, q, np.maximum(z, 0.0), self.tol, "warm")
+        z[A] = _cho_solve(factor, -q[A])
+        sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not np.array_equal(sol.active, A):
             return None
         _answered(report, sol.solver)

@@ -39,6 +39,7 @@ import numpy (spawned processes); start the parent, and any Dask worker, with
 Outputs in DIR (default ``study_out``): ``study.csv``, ``study.md`` and the
 work-precision figures ``wp_bars.png``, ``wp_sphere.png``, ``wp_wall.png``.
 """
+import functools
 import os
 
 CASES = ("bars", "sphere", "wall")
@@ -204,15 +205,18 @@ def _cost(spec):
 
 
 # -------------------------------------------------------------- one run
-_MESHES = {}
-
-
+@functools.lru_cache(maxsize=8)
 def _sphere_mesh(h):
+    """The sphere's half-disk: the paper's mesh (``h="paper"``) or graded to ``h_contact=h``.
+
+    Memoised rather than kept by the study run: the result is a pure function of
+    a hashable ``h`` (the mesher's random draws are seeded), and the specs run one
+    at a time in pool or Dask workers, each with its own cache, so a mesh is built
+    once per worker (up to 0.7 s) and no cache object has to travel with every spec.
+    """
     from . import meshes, paper
-    if h not in _MESHES:
-        R = paper.SPHERE["R"]
-        _MESHES[h] = meshes.half_disk_paper(R) if h == "paper" else meshes.half_disk(R, h_contact=h)
-    return _MESHES[h]
+    R = paper.SPHERE["R"]
+    return meshes.half_disk_paper(R) if h == "paper" else meshes.half_disk(R, h_contact=h)
 
 
 def _setup(spec):

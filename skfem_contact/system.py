@@ -91,10 +91,14 @@ class System:
                                    zip(self.bodies, self.labels, masses)]) \
             if self.n_rigid else np.zeros((0, 0))
         self.M0inv = np.linalg.inv(self.M0) if self.n_rigid else self.M0
-        self._free_maps = [self._free_map(b) for b in self.bodies]
+        #: per body: full DOF number -> position among its free DOFs (-1 if fixed)
+        self.free_maps = [self._free_map(b) for b in self.bodies]
         self._global_loads = [self._global_load(b) for b in self.bodies]
-        self._gap_cache = {}
-        self._vertex_buffers = {}
+        # the caches of linearize, this System's alone (see the methods that use them)
+        self._gap_cache = {}          # contact index -> (row signature, D, D_G)
+        self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
+        self._stack = None            # (the parts, their stacked D and D_G)
+        self._empty = None            # the Geometry without rows
         # (n_bodies, 3) positions of x, y, theta in U_G, -1 where a body lacks that DOF
         self.rigid_index = np.array([[self.uoff[i] + lab.index(k) if k in lab else -1
                                       for k in ("x", "y", "theta")]
@@ -184,7 +188,7 @@ class System:
         """
         if key is not None:
             # the levers enter only the rotation column of D_G
-            sig = [(id(e[0]), e[1], e[2], e[3]) + ((e[4],) if self._spins(e[0]) else ())
+            sig = [(e[0], e[1], e[2], e[3]) + ((e[4],) if self._spins(e[0]) else ())
                    for e in rows.entries]
             last = self._gap_cache.get(key)
             if last is not None and _same_entries(last[0], sig):
@@ -200,7 +204,7 @@ class System:
             if all(body is not b for b in self.bodies):
                 continue                      # a rigid obstacle has no DOFs
             i = self.scene.index(body)
-            fmap = self._free_maps[i]
+            fmap = self.free_maps[i]
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
@@ -211,6 +215,41 @@ class System:
         # a normal along an axis leaves exact zeros: each DOF D touches costs a solve
         D.eliminate_zeros()
         return D, DG
+
+    def deformation_at(self, key, i, V, vertices):
+        """:func:`vertex_deformation` of body ``i`` at ``vertices``, in the buffer kept for ``key``.
+
+        ``key`` names one use (a contact, or a contact and its side): the buffer
+        is written at the same ``vertices`` every call and stays zero elsewhere,
+        so only the check points cost anything.
+        """
+        out = vertex_deformation(self, V, i, vertices, self._vertex_buffers.get(key))
+        self._vertex_buffers[key] = out
+        return out
+
+    def stacked(self, Ds, DGs):
+        """The contacts' rows stacked; the same objects again while every part is the same.
+
+        The parts are kept and compared by identity (:meth:`gap_matrices` returns
+        the same objects while a contact's rows hold), so unchanged rows let the
+        step recognise its operators at once.
+        """
+        last = self._stack
+        parts = Ds + DGs
+        if last is not None and len(last[0]) == len(parts) and all(a is b for a, b in zip(last[0], parts)):
+            return last[1]
+        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (sp.vstack(Ds).tocsr(), np.vstack(DGs))
+        self._stack = (parts, out)
+        return out
+
+    def empty_geometry(self):
+        """The :class:`Geometry` without rows, built once: constructing an empty sparse
+        matrix cost more than a free-flight step's solve."""
+        if self._empty is None:
+            e = np.zeros(0, dtype=int)
+            self._empty = Geometry(np.zeros(0), sp.csr_matrix((0, self.n_dofs)),
+                                   np.zeros((0, self.n_rigid)), np.zeros(0), e, e)
+        return self._empty
 
     def _spins(self, body):
         return any(body is b and "theta" in lab for b, lab in zip(self.bodies, self.labels))
@@ -253,7 +292,7 @@ def _same_entries(a, b):
     if len(a) != len(b):
         return False
     for ea, eb in zip(a, b):
-        if ea[0] != eb[0] or any(x.shape != y.shape or not np.array_equal(x, y)
+        if ea[0] is not eb[0] or any(x.shape != y.shape or not np.array_equal(x, y)
                                  for x, y in zip(ea[1:], eb[1:])):
             return False
     return True
@@ -297,7 +336,7 @@ def vertex_deformation(system, V, i, vertices, out=None):
     out = np.zeros(b.node_dofs.shape) if out is None else out
     if system.voff[i + 1] == system.voff[i]:
         return out
-    dof = system._free_maps[i][b.node_dofs[:, vertices]]
+    dof = system.free_maps[i][b.node_dofs[:, vertices]]
     out[:, vertices] = np.where(dof >= 0, V[system.voff[i] + np.maximum(dof, 0)], 0.0)
     return out
 
@@ -333,17 +372,14 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
             ib = scene.index(c.b)
             va = vb = None
             if V is not None and c.geometry == "deformed":   # G0 + D V: the gap at t_i
-                va = system._vertex_buffers[k, "a"] = vertex_deformation(
-                    system, V, ia, c.check_vertices, system._vertex_buffers.get((k, "a")))
-                vb = system._vertex_buffers[k, "b"] = vertex_deformation(
-                    system, V, ib, c.segment_vertices, system._vertex_buffers.get((k, "b")))
+                va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
+                vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
             v = None
             if V is not None:      # one buffer per contact: zero away from its check points
-                buf = system._vertex_buffers.get(k)
-                v = system._vertex_buffers[k] = vertex_deformation(system, V, ia, c.check_vertices, buf)
+                v = system.deformation_at(k, ia, V, c.check_vertices)
             rows = c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
@@ -354,30 +390,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
     if not G0:
-        return _no_rows(system)
-    D, DG = _stacked(system, Ds, DGs)
+        return system.empty_geometry()
+    D, DG = system.stacked(Ds, DGs)
     return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
                     np.concatenate(chk))
-
-
-def _no_rows(system):
-    # built once: constructing an empty sparse matrix cost more than a free-flight step's solve
-    if "empty" not in system._gap_cache:
-        e = np.zeros(0, dtype=int)
-        system._gap_cache["empty"] = Geometry(np.zeros(0), sp.csr_matrix((0, system.n_dofs)),
-                                              np.zeros((0, system.n_rigid)), np.zeros(0), e, e)
-    return system._gap_cache["empty"]
-
-
-def _stacked(system, Ds, DGs):
-    """Stack the contacts' rows; the same objects again while every part is unchanged."""
-    ids = tuple(map(id, Ds)) + tuple(map(id, DGs))
-    last = system._gap_cache.get("stacked")
-    if last is not None and last[0] == ids:
-        return last[1], last[2]
-    out = (Ds[0], DGs[0]) if len(Ds) == 1 else (sp.vstack(Ds).tocsr(), np.vstack(DGs))
-    system._gap_cache["stacked"] = (ids, *out, Ds, DGs)    # keep the parts alive: ids stay valid
-    return out
 
 
 def body_diagnostics(system, i, state):

@@ -137,7 +137,7 @@ def test_nonnegative_q_shortcut_returns_zero():
 def test_solution_fields_lemke():
     M = np.array([[2.0, 1.0], [1.0, 2.0]])
     q = np.array([-1.0, 1.0])
-    sol = solve_lcp(M, q)
+    sol = solve_lcp(M, q, solver="lemke")
     assert isinstance(sol, LCPSolution)
     np.testing.assert_allclose(sol.z, [0.5, 0.0], atol=1e-15)
     np.testing.assert_allclose(sol.w, [0.0, 1.5], atol=1e-15)
@@ -233,11 +233,11 @@ def test_si_units_give_the_rescaled_answer(solver):
 
 
 def test_active_set_is_measured_in_scaled_units():
-    """A crude (tol=1) OSQP answer in SI-like units has z and w both nonzero."""
+    """A crude (tol=0.5) OSQP answer in SI-like units has z and w both nonzero."""
     _installed("osqp")
     M, q, _ = make_psd("full", 30, seed=12)
     M = 1e-8 * M
-    sol = solve_lcp(M, q, solver="osqp", tol=1.0, fallback=None,
+    sol = solve_lcp(M, q, solver="osqp", tol=0.5, fallback=None,
                     options={"max_iter": 25, "polishing": False, "eps_abs": 1e-3,
                              "eps_rel": 1e-3})
     ws = np.max(np.abs(q))
@@ -358,7 +358,7 @@ def test_lemke_max_pivots():
     with pytest.raises(LCPError, match="max_pivots"):
         lemke(M, q, max_pivots=2)
     with pytest.raises(LCPError, match="max_pivots"):
-        solve_lcp(M, q, options={"max_pivots": 2}, fallback=None)
+        solve_lcp(M, q, solver="lemke", options={"max_pivots": 2}, fallback=None)
 
 
 # ------------------------------------------ failures are never silent

@@ -268,12 +268,13 @@ def test_warm_start_answers_pass_the_same_check(monkeypatch):
     M = np.array([[2.0, 0.5], [0.5, 1.0]])
     q = np.array([-2e-6, 1.0])
     A = np.array([True, False])
-    ops = types.SimpleNamespace(_warm_key=A.tobytes(), _warm_factor=sla.cho_factor(M[:1, :1] * (1 + 1e-4)))
-    stepper._last_active = (ops, A)
-    assert stepper._warm_start(ops, M, q, step_module.StepReport()) is None
-    ops._warm_factor = sla.cho_factor(M[:1, :1])             # the right factor is accepted
+    off = sla.cho_factor(M[:1, :1] * (1 + 1e-4))
+    ops = types.SimpleNamespace(force_matrix=M, warm_guess=lambda: (A, off))
+    assert stepper._warm_start(ops, q, step_module.StepReport()) is None
+    right = sla.cho_factor(M[:1, :1])                          # the right factor is accepted
+    ops.warm_guess = lambda: (A, right)
     report = step_module.StepReport()
-    sol = stepper._warm_start(ops, M, q, report)
+    sol = stepper._warm_start(ops, q, report)
     assert sol is not None and report.solver == "warm" and sol.z[0] == pytest.approx(1e-6, rel=1e-14)
 
 

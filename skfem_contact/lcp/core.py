@@ -1,15 +1,18 @@
-"""The LCP result type, the unit-free residual, and the solver dispatch.
+"""The LCP result type, the unit-free residual and the input checks every solver shares.
 
 The linear complementarity problem is::
 
     w = M z + q,   z >= 0,   w >= 0,   z . w = 0
 
-with ``M`` a dense ``(n, n)`` array and ``q`` of shape ``(n,)``.
+with ``M`` a dense ``(n, n)`` array and ``q`` of shape ``(n,)``. This is the
+bottom of the ``lcp`` package: :mod:`.lemke` and :mod:`.qp` build on it, and
+:mod:`.dispatch` (``solve_lcp``) on all three; nothing here imports them.
 """
 
 from __future__ import annotations
 
 import time
+import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,9 +150,29 @@ def validate(M, q, tol):
         raise ValueError("M contains NaN or inf")
     if not np.all(np.isfinite(q)):
         raise ValueError("q contains NaN or inf")
-    if not (np.isscalar(tol) and tol > 0):
-        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    check_tol(tol)
     return M, q
+
+
+def check_tol(tol):
+    """Refuse a ``tol`` outside ``(0, 1)`` with a ``ValueError`` naming it.
+
+    The one range of every entry point (``solve_lcp``, ``lemke``, ``simulate``).
+    ``tol`` bounds the relative residual (:func:`lcp_residual`), and ``z = 0`` has
+    residual exactly 1 on any problem with a penetration (``w = q``, ``ws = max(-q)``):
+    ``tol >= 1`` would accept "no contact force" as a solution.
+    """
+    if isinstance(tol, bool) or not isinstance(tol, numbers.Real) or not 0.0 < tol < 1.0:
+        raise ValueError(f"tol must be a number in (0, 1), got {tol!r}")
+
+
+def check_options_type(options):
+    """``options`` as a dict (``{}`` for None), or a ``ValueError`` naming ``solver_options``."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
+        raise ValueError(f"solver_options must be a dict with str keys, got {options!r}")
+    return options
 
 
 def make_solution(M, q, z, tol, solver, **extra):
@@ -181,121 +204,3 @@ def trivial_solution(M, q, solver):
     return LCPSolution(z=np.zeros(n), w=q.copy(), found=True, residual=0.0,
                        solver=solver, requested=solver, iterations=0,
                        active=np.zeros(n, bool), first_residual=0.0)
-
-
-#: The default LCP solver of ``simulate``, chosen by measurement: on the real
-#: contact operators (block on a plane, 10/50/200 rows) daqp took 0.08/0.11/0.75 ms
-#: per call against OSQP's 0.46/0.68/3.85 ms, and its raw answer is already exact.
-DEFAULT_SOLVER = "daqp"
-
-
-def available_solvers():
-    """Return ``"lemke"`` followed by the installed qpsolvers backends.
-
-    Examples
-    --------
-    >>> "lemke" in available_solvers()
-    True
-    """
-    from .qp import qp_backends
-
-    return ["lemke"] + qp_backends()
-
-
-def _check_name(name, what):
-    if name == "lemke" or name in available_solvers():
-        return
-    raise SolverNotFound(
-        f"{what} {name!r} is not available; installed: {available_solvers()}. "
-        f"If it is a qpsolvers backend, install it with "
-        f"`pip install qpsolvers[{name}]`")
-
-
-def _run(M, q, solver, tol, options):
-    from .lemke import lemke
-    from .qp import solve_qp_lcp
-
-    if solver == "lemke":
-        sol = lemke(M, q, tol=tol, **(options or {}))
-        sol.first_residual = sol.residual
-        return sol
-    return solve_qp_lcp(M, q, solver, tol=tol, options=options)
-
-
-def solve_lcp(M, q, solver="lemke", tol=1e-8, fallback="lemke", options=None):
-    """Solve ``w = M z + q, z >= 0, w >= 0, z . w = 0``.
-
-    Parameters
-    ----------
-    M : array_like, shape (n, n)
-        Dense matrix. QP backends need it symmetric positive semidefinite.
-    q : array_like, shape (n,)
-    solver : str
-        ``"lemke"`` (own complementary pivoting) or a qpsolvers backend name
-        such as ``"osqp"``, ``"daqp"``, ``"quadprog"``, ``"piqp"``.
-    tol : float
-        Acceptance threshold on the relative residual (:func:`lcp_residual`).
-    fallback : str or None
-        Solver tried when ``solver`` fails or is inaccurate; None to raise.
-    options : dict, optional
-        Passed to the backend (qpsolvers keyword settings, or ``lemke``'s
-        ``max_pivots``); they override this module's defaults.
-
-    Returns
-    -------
-    LCPSolution
-        Always with ``found`` True: an inaccurate answer is never returned.
-
-    Raises
-    ------
-    ValueError
-        Bad shapes, non-finite entries, ``tol <= 0``, or non-symmetric ``M``
-        for a QP backend.
-    SolverNotFound
-        Unknown or uninstalled solver name.
-    LCPError
-        No solver reached ``tol`` (``RayTermination`` from Lemke when the LCP
-        is infeasible or ``M`` is not copositive-plus).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> sol = solve_lcp(np.array([[2.0, 1.0], [1.0, 2.0]]), np.array([-1.0, 1.0]))
-    >>> sol.z, sol.w
-    (array([0.5, 0. ]), array([0. , 1.5]))
-    >>> sol.found, sol.solver, sol.active
-    (True, 'lemke', array([ True, False]))
-    """
-    t0 = time.perf_counter()
-    M, q = validate(M, q, tol)
-    _check_name(solver, "solver")
-    if fallback is not None:
-        _check_name(fallback, "fallback")
-    if np.all(q >= 0):
-        sol = trivial_solution(M, q, solver)
-    else:
-        sol = _solve_with_fallback(M, q, solver, tol, fallback, options)
-    sol.time = time.perf_counter() - t0
-    return sol
-
-
-def _solve_with_fallback(M, q, solver, tol, fallback, options):
-    try:
-        sol = _run(M, q, solver, tol, options)
-    except LCPError as err:
-        if fallback is None or fallback == solver:
-            raise
-        first_err, first_res = err, getattr(err, "residual", float("nan"))
-    else:
-        sol.requested = solver
-        return sol
-    # the requested solver's options rarely make sense for another solver
-    try:
-        sol = _run(M, q, fallback, tol, None)
-    except LCPError as err:
-        both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
-        both.residual = first_res
-        raise both from err
-    sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
-    sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
-    return sol

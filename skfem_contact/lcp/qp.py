@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 
 from ..errors import LCPError
-from .core import lcp_scales, make_solution
+from .core import check_options_type, lcp_scales, make_solution
 
 # Settings that make each backend accurate enough for tol ~ 1e-8 after polish.
 # OSQP's own polish is off: OSQP 1.1 prints "Polishing not needed" from C on
@@ -134,26 +134,25 @@ def _probe(solver, options):
 
 
 def check_options(solver, options):
-    """Refuse ``solver_options`` that ``solver`` does not know, before the first step.
+    """Refuse ``solver_options`` that the QP backend ``solver`` does not know.
 
-    Lemke takes the keywords of :func:`skfem_contact.lcp.lemke.lemke`. A QP
-    backend is checked against the settings it declares (where it declares
+    The backend is checked against the settings it declares (where it declares
     them) and then run once with each setting on a tiny problem: a setting
     it refuses (an unknown keyword, a wrong type) is a ``ValueError`` that
     names it. Settings that merely make the tiny problem fail numerically
     are accepted: that is what the residual check and the fallback are for.
+    Lemke's settings are checked by :func:`skfem_contact.lcp.dispatch.check_options`.
 
     Raises
     ------
     ValueError
         ``options`` is not a dict of str keys, or names a setting ``solver``
         does not know or accept.
+    RuntimeError
+        ``solver`` refuses this module's own default settings.
     """
-    if options is None:
-        options = {}
-    if not isinstance(options, dict) or not all(isinstance(k, str) for k in options):
-        raise ValueError(f"solver_options must be a dict with str keys, got {options!r}")
-    if solver != "lemke" and (solver, ()) not in _CHECKED:
+    options = check_options_type(options)
+    if (solver, ()) not in _CHECKED:
         # our own defaults too: a setting renamed by a backend release would otherwise
         # turn every step into a silent fallback
         err = _probe(solver, {})
@@ -162,15 +161,6 @@ def check_options(solver, options):
                                f"{_DEFAULTS.get(solver)}: {type(err).__name__}: {err}") from err
         _CHECKED.add((solver, ()))
     if not options:
-        return
-    if solver == "lemke":
-        import inspect
-        from .lemke import lemke
-        known = set(inspect.signature(lemke).parameters) - {"M", "q", "tol"}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"solver_options: lemke has no setting {', '.join(map(repr, unknown))}; "
-                             f"it knows {sorted(known)}")
         return
     known = _declared_settings(solver)
     unknown = sorted(set(options) - known) if known is not None else []

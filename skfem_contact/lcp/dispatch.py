@@ -1,0 +1,164 @@
+"""The solver registry and dispatch: which solvers exist, the default, ``solve_lcp``.
+
+The top of the ``lcp`` package: it imports :mod:`.core` (result type,
+residual, input checks), :mod:`.lemke` and :mod:`.qp`, and none of them
+imports it, so the solvers know nothing of how they are chosen.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+
+import numpy as np
+
+from ..errors import LCPError, SolverNotFound
+from . import qp
+from .core import check_options_type, trivial_solution, validate
+from .lemke import lemke
+
+#: The default LCP solver of ``simulate`` and ``solve_lcp``, chosen by measurement: on the
+#: real contact operators (block on a plane, 10/50/200 rows) daqp took 0.08/0.11/0.75 ms
+#: per call against OSQP's 0.46/0.68/3.85 ms, and its raw answer is already exact.
+#: A QP backend needs a symmetric ``M``: pass ``solver="lemke"`` for any other.
+DEFAULT_SOLVER = "daqp"
+
+
+def available_solvers():
+    """Return ``"lemke"`` followed by the installed qpsolvers backends.
+
+    Examples
+    --------
+    >>> "lemke" in available_solvers()
+    True
+    """
+    return ["lemke"] + qp.qp_backends()
+
+
+def check_solver(name, what="solver"):
+    """Refuse an unknown or uninstalled solver ``name`` (``what`` names the argument).
+
+    Raises
+    ------
+    SolverNotFound
+        An :class:`~skfem_contact.errors.LCPError` and a ``ValueError``: the one
+        exception of ``solve_lcp``, ``prepare`` and ``simulate`` for this mistake.
+    """
+    if name == "lemke" or name in available_solvers():
+        return
+    raise SolverNotFound(
+        f"{what} {name!r} is not available; installed: {available_solvers()}. "
+        f"If it is a qpsolvers backend, install it with "
+        f"`pip install qpsolvers[{name}]`")
+
+
+def check_options(solver, options):
+    """Refuse ``solver_options`` that ``solver`` does not know, before the first step.
+
+    Lemke takes the keywords of :func:`skfem_contact.lcp.lemke.lemke`; a QP
+    backend is checked by :func:`skfem_contact.lcp.qp.check_options`.
+
+    Raises
+    ------
+    ValueError
+        ``options`` is not a dict of str keys, or names a setting ``solver``
+        does not know or accept.
+    """
+    options = check_options_type(options)
+    if solver != "lemke":
+        qp.check_options(solver, options)
+        return
+    known = set(inspect.signature(lemke).parameters) - {"M", "q", "tol"}
+    unknown = sorted(set(options) - known)
+    if unknown:
+        raise ValueError(f"solver_options: lemke has no setting {', '.join(map(repr, unknown))}; "
+                         f"it knows {sorted(known)}")
+
+
+def _run(M, q, solver, tol, options):
+    if solver == "lemke":
+        sol = lemke(M, q, tol=tol, **(options or {}))
+        sol.first_residual = sol.residual
+        return sol
+    return qp.solve_qp_lcp(M, q, solver, tol=tol, options=options)
+
+
+def solve_lcp(M, q, solver=DEFAULT_SOLVER, tol=1e-8, fallback="lemke", options=None):
+    """Solve ``w = M z + q, z >= 0, w >= 0, z . w = 0``.
+
+    Parameters
+    ----------
+    M : array_like, shape (n, n)
+        Dense matrix. QP backends need it symmetric positive semidefinite.
+    q : array_like, shape (n,)
+    solver : str
+        ``"lemke"`` (own complementary pivoting) or a qpsolvers backend name
+        such as ``"osqp"``, ``"daqp"``, ``"quadprog"``, ``"piqp"``; default
+        :data:`DEFAULT_SOLVER`, as in ``simulate``.
+    tol : float
+        Acceptance threshold on the relative residual (:func:`~skfem_contact.lcp.core.lcp_residual`),
+        in ``(0, 1)`` (:func:`~skfem_contact.lcp.core.check_tol`).
+    fallback : str or None
+        Solver tried when ``solver`` fails or is inaccurate; None to raise.
+    options : dict, optional
+        Passed to the backend (qpsolvers keyword settings, or ``lemke``'s
+        ``max_pivots``); they override this module's defaults.
+
+    Returns
+    -------
+    LCPSolution
+        Always with ``found`` True: an inaccurate answer is never returned.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, non-finite entries, ``tol`` outside ``(0, 1)``, or
+        non-symmetric ``M`` for a QP backend.
+    SolverNotFound
+        Unknown or uninstalled solver name (also a ``ValueError``).
+    LCPError
+        No solver reached ``tol`` (``RayTermination`` from Lemke when the LCP
+        is infeasible or ``M`` is not copositive-plus).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sol = solve_lcp(np.array([[2.0, 1.0], [1.0, 2.0]]), np.array([-1.0, 1.0]))
+    >>> sol.z, sol.w.round(12)            # daqp's w carries round-off: 2e-16
+    (array([0.5, 0. ]), array([0. , 1.5]))
+    >>> sol.found, sol.solver, sol.active
+    (True, 'daqp', array([ True, False]))
+    """
+    t0 = time.perf_counter()
+    M, q = validate(M, q, tol)
+    check_solver(solver, "solver")
+    if fallback is not None:
+        check_solver(fallback, "fallback")
+    if np.all(q >= 0):
+        sol = trivial_solution(M, q, solver)
+    else:
+        sol = _solve_with_fallback(M, q, solver, tol, fallback, options)
+    sol.time = time.perf_counter() - t0
+    return sol
+
+
+def _solve_with_fallback(M, q, solver, tol, fallback, options):
+    try:
+        sol = _run(M, q, solver, tol, options)
+    except LCPError as err:
+        if fallback is None or fallback == solver:
+            raise
+        first_err, first_res = err, getattr(err, "residual", float("nan"))
+    else:
+        sol.requested = solver
+        return sol
+    # the requested solver's options rarely make sense for another solver
+    try:
+        sol = _run(M, q, fallback, tol, None)
+    except LCPError as err:
+        both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
+        both.residual = first_res
+        raise both from err
+    sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
+    sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
+    return sol
