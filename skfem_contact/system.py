@@ -17,7 +17,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .contact import rotation_matrix
+from .contact import _placed, elastic_rows, rotation_matrix
+from .impact import body_mass_matrices
 
 
 def _cho_solve(factor, b):
@@ -61,7 +62,6 @@ class System:
     """Block-diagonal K, M, Phi, M0 and loads of a scene, with DOF offsets."""
 
     def __init__(self, scene, impact="jumps"):
-        from .impact import body_mass_matrices
         self.scene, self.impact = scene, impact
         self.bodies = scene.bodies
         self.labels = scene.rigid_labels()
@@ -314,7 +314,6 @@ def speed_bounds(system, state):
 def _far_apart(c, scene, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's."""
-    from .contact import _placed
     ia, ib = scene.index(c.a), scene.index(c.b)
     # bounding circles about the COMs first: one distance, no placement
     if np.hypot(*(X[ia] - X[ib])) - c.a.radius - c.b.radius > reach:
@@ -359,7 +358,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
     ``omega x R v`` and an obstacle does work on a spinning body (+4.8 % energy
     in a soft spinning bar hitting a wall).
     """
-    from .contact import elastic_rows
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     for k, c in enumerate(scene.contacts):

@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import forms
 from .errors import StabilityError
 
 #: The default (trapezoidal, unconditionally stable) time parameters.
@@ -207,7 +208,6 @@ def element_bound(body):
     are assembled from the body's forms and checked to sum to its matrices;
     where they do not (a mass this function does not know), inf is returned.
     """
-    from . import forms
     if body.K.shape[0] == 0:
         return 0.0
     lam, mu = body.material.lame(body.model)
