@@ -46,7 +46,8 @@ def _modules():
 
 
 def _imported(node, package, modules):
-    """The package's modules an ``import``/``from`` node loads (all levels, lazy ones too)."""
+    """``(named, parents)``: the package's modules an ``import``/``from`` node names, and
+    the packages whose ``__init__`` importing them runs first (lazy imports count too)."""
     if isinstance(node, ast.Import):
         names = [a.name for a in node.names]
     elif node.level:
@@ -56,12 +57,9 @@ def _imported(node, package, modules):
     else:
         names = [f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module
                  for a in node.names]
-    found = set()
-    for name in names:
-        parts = name.split(".")
-        # importing a.b.c runs a/__init__ and a/b/__init__ first
-        found |= {".".join(parts[:k]) for k in range(1, len(parts) + 1)}
-    return {m for m in found if m in modules}
+    named = {n for n in names if n in modules}
+    parents = {".".join(n.split(".")[:k]) for n in named for k in range(1, n.count(".") + 1)}
+    return named, parents & set(modules)
 
 
 def import_graph():
@@ -72,9 +70,11 @@ def import_graph():
         deps = set()
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
-                deps |= _imported(node, package, modules)
-        # a module inside a package always runs after that package's __init__ began
-        graph[name] = {d for d in deps if d != name and not name.startswith(d + ".")}
+                named, parents = _imported(node, package, modules)
+                # a module's own packages are already importing when it runs: only a
+                # name taken from one of them (``from . import Scene``) is an edge
+                deps |= named | {p for p in parents if not name.startswith(p + ".")}
+        graph[name] = deps - {name}
     return graph
 
 
@@ -120,6 +120,9 @@ def test_the_graph_sees_lazy_and_relative_imports():
     # ``from .lcp.core import x`` runs skfem_contact.lcp too
     assert {"skfem_contact.lcp", "skfem_contact.lcp.core"} <= graph["skfem_contact.step"]
     assert "skfem_contact.errors" in graph["skfem_contact.lcp.core"]
+    # names taken from the package itself: an edge to its __init__
+    assert "skfem_contact" in graph["skfem_contact.effects_bench"]
+    assert "skfem_contact" not in graph["skfem_contact.bodies"]      # ``from . import forms``
 
 
 def test_the_package_has_no_import_circle():
@@ -140,7 +143,7 @@ def test_the_lcp_package_imports_only_downward():
 def test_the_method_never_imports_the_applications():
     graph = _without_known(import_graph())
     for name, deps in graph.items():
-        if name not in APPLICATIONS and name != "skfem_contact":
+        if name not in APPLICATIONS:
             assert not deps & APPLICATIONS, (name, deps & APPLICATIONS)
 
 
