@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from . import forms
 from .errors import StabilityError
 
 #: The default (trapezoidal, unconditionally stable) time parameters.
