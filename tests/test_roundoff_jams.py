@@ -9,7 +9,15 @@ infeasible), and three rigid bodies resting against each other and a disk
 1e-8 of it). A step now solves such an LCP again with each row relaxed by the
 round-off it accepts (``Stepper.penetration_tol``, 1e-9 h, for gaps), and counts
 it in ``res.stats["relaxed_lcps"]``. Both scenes failed before.
+
+Duplicate rows: two axisymmetric cylinder stacks (the linear-momentum property)
+in which two-way contact meeting node on node gave pairs of rows that are one
+constraint (``M``'s rows equal to 3e-12): daqp stopped at a residual of 8e-6 and
+Lemke at 0.43. ``solve_lcp`` now merges such rows where the solvers fail
+(:func:`skfem_contact.lcp.dispatch.duplicate_groups`) and accepts the merged answer
+only if it passes the whole problem's check. Both scenes failed before.
 """
+import pytest
 import numpy as np
 
 import skfem_contact as sc
@@ -43,6 +51,13 @@ RESTING_STACK = SceneSpec(
     mach=0.00031716135659656895, cfl=1.0, steps=15, gravity=None, two_way=True, whole=True)
 
 
+#: two and three elastic cylinders on the axis, two-way contact, no loads
+CYLINDER_STACKS = [
+    SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=0.9647670216649921, aspect=1.0, refine=3, corners=(), angle=0.0, E=2819966.439286255, nu=0.25, rho=321.8901984174337, lumped=False, gap=1.8134630851587565, lateral=0.0, velocity=(0.43333333333333335, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=0.862192792945714, aspect=1.0, refine=2, corners=(), angle=0.0, E=10000000.0, nu=0.25, rho=1000.0, lumped=True, gap=4.104478458919752e-85, lateral=0.0, velocity=(-4.573464881811042e-289, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=0.7023182691999303, aspect=0.5, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.45, rho=678.1856199478326, lumped=False, gap=1.0, lateral=0.0, velocity=(-0.8194738789802386, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.04999999999988487, mach=0.00047343199152040236, cfl=0.25, steps=32, gravity=None, two_way=True, whole=True),
+    SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=0.9056139571377334, aspect=1.0, refine=2, corners=(), angle=0.0, E=8976140.275737885, nu=0.25, rho=518.8938659639223, lumped=False, gap=0.0, lateral=0.0, velocity=(0.43333333333333335, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.304042902003746, aspect=0.5, refine=3, corners=(), angle=0.0, E=1000000.0, nu=0.3, rho=1000.0, lumped=False, gap=0.0, lateral=0.0, velocity=(5.007486383279717e-08, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.304042902003746, aspect=0.5, refine=3, corners=(), angle=0.0, E=1000000.0, nu=0.3, rho=1000.0, lumped=False, gap=0.0, lateral=0.0, velocity=(-0.10000005007486384, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.005110921614219747, mach=0.0005967143998830348, cfl=0.5, steps=23, gravity=None, two_way=True, whole=True),
+]
+
+
 def _run(spec):
     built = build(spec)
     return built, sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt)
@@ -65,8 +80,33 @@ def test_a_resting_stack_of_rigid_bodies_runs_through_its_round_off_overlaps():
     assert res.stats["relaxed_lcps"] >= 1
     assert res.penetration.max() <= 1e-9 * built.h
     assert res.energy_drift.max() <= 1e-3
-    # no obstacles, no loads: the total momentum is kept
+    assert _momentum_kept(built, res) <= 1e-10       # no obstacles, no loads
+
+
+def _momentum_kept(built, res):
     m = np.array([b.mass_total for b in built.scene.bodies])
     p = (m[None, :, None] * res.com_velocity).sum(axis=1)
     scale = (m * np.abs(res.com_velocity).max(axis=(0, 2))).sum()
-    assert np.abs(p - p[0]).max() <= 1e-10 * scale
+    return float(np.abs(p - p[0]).max() / scale)
+
+
+@pytest.mark.parametrize("spec", CYLINDER_STACKS, ids=["three", "stack"])
+def test_cylinder_stacks_with_duplicate_rows_keep_momentum_and_energy(spec):
+    built, res = _run(spec)
+    assert res.stats["fallbacks"] >= 1             # the merged solve answered a step
+    assert _momentum_kept(built, res) <= 1e-10
+    assert res.energy_drift.max() <= 1e-3
+    assert res.stats["max_residual"] <= 1e-8
+
+
+def test_duplicate_rows_are_grouped_and_distinct_rows_are_not():
+    from skfem_contact.lcp.dispatch import duplicate_groups
+    rng = np.random.default_rng(0)
+    D = rng.standard_normal((4, 6))
+    D = np.vstack([D, D[1] * (1 + 1e-13)])          # row 4 repeats row 1 to round-off
+    M = D @ D.T
+    q = rng.standard_normal(4)
+    q = np.append(q, q[1])
+    assert list(duplicate_groups(M, q)) == [0, 1, 2, 3, 1]
+    q[4] += 1e-6 * np.abs(q).max()                  # the same row with another gap: distinct
+    assert list(duplicate_groups(M, q)) == [0, 1, 2, 3, 4]

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import LCPError, SolverNotFound
 from . import qp
-from .core import check_options_type, trivial_solution, validate
+from .core import check_options_type, make_solution, trivial_solution, validate
 from .lemke import lemke
 
 #: The default LCP solver of ``simulate`` and ``solve_lcp``, chosen by measurement: on the
@@ -156,9 +156,63 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options):
     try:
         sol = _run(M, q, fallback, tol, None)
     except LCPError as err:
-        both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
-        both.residual = first_res
-        raise both from err
+        sol = _solve_merged(M, q, solver, tol, fallback, options)
+        if sol is None:
+            both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
+            both.residual = first_res
+            raise both from err
+        return sol
     sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
     sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
+    return sol
+
+
+def duplicate_groups(M, q, rtol=1e-10):
+    """Label each row by the first row that is the same constraint to round-off.
+
+    Rows ``i`` and ``j`` are the same constraint when their rows and columns of ``M``
+    and their ``q`` agree to ``rtol`` of the largest entries: two check points on one
+    node, or the two contacts of a two-way pair meeting node on node. Such an ``M`` is
+    singular, and degenerate pivoting (Lemke) or a dual active set (daqp) may then
+    miss the tolerance (property suite: axisymmetric cylinders, residual 8e-6).
+    Candidates are paired by their diagonal and ``q`` first, so the cost is
+    ``O(n log n)`` plus a row comparison per candidate pair.
+    """
+    n = q.size
+    label = np.arange(n)
+    if n < 2:
+        return label
+    tm, tq = rtol * max(np.abs(M).max(), 1e-300), rtol * max(np.abs(q).max(), 1e-300)
+    d = np.diag(M)
+    order = np.lexsort((q, d))
+    for a, b in zip(order[:-1], order[1:]):
+        i, j = label[a], b
+        if (abs(d[i] - d[j]) <= tm and abs(q[i] - q[j]) <= tq
+                and np.abs(M[i] - M[j]).max() <= tm and np.abs(M[:, i] - M[:, j]).max() <= tm):
+            label[j] = i
+    return label
+
+
+def _solve_merged(M, q, solver, tol, fallback, options):
+    """The LCP with each group of duplicate rows merged into one, or None.
+
+    The merged problem is solved and its multiplier shared evenly by the group (a
+    mirror-symmetric pair stays symmetric); the answer is returned only if it passes
+    the whole problem's check (:func:`~skfem_contact.lcp.core.make_solution`).
+    """
+    label = duplicate_groups(M, q)
+    keep = np.flatnonzero(label == np.arange(q.size))
+    if keep.size == q.size:
+        return None
+    try:
+        sub = _solve_with_fallback(M[np.ix_(keep, keep)], q[keep], solver, tol, fallback, options)
+    except LCPError:
+        return None
+    count = np.bincount(label, minlength=q.size)
+    z = sub.z[np.searchsorted(keep, label)] / count[label]
+    sol = make_solution(M, q, z, tol, sub.solver, requested=solver)
+    if not sol.found:
+        return None
+    sol.fell_back = True
+    sol.message = f"{q.size - keep.size} duplicate rows merged; {sub.solver} answered"
     return sol
