@@ -20,8 +20,8 @@ from skfem_contact.meshes import bar
 
 PACKAGE = pathlib.Path(sc.__file__).parent
 
-# The io <-> simulate circle (Result.save and io.load) is helper "api"'s to break, by
-# moving Result into result.py; the lead drops this line when both branches are merged.
+# Circles known and accepted: none (io <-> simulate was broken by moving Result into
+# result.py).
 KNOWN_CIRCLES = set()
 
 #: What a user runs: nothing of the method imports these.

@@ -1,5 +1,6 @@
 """The solver layer says when it fails; long runs checkpoint and resume exactly."""
 import pickle
+import re
 
 import numpy as np
 import pytest
@@ -46,9 +47,13 @@ def test_both_solvers_failing_stops_with_a_clear_error_and_keeps_the_history():
     with pytest.raises(sc.SimulationError) as err:
         sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=1e-4, tol=1e-300, solver="osqp")
     msg = str(err.value)
-    assert "step 1 " in msg and "t = 0 s" in msg and "residual" in msg
+    # the first steps' LCPs are within the accepted overlap of z = 0 and pass relaxed
+    # (Stepper._lcp); the first that is not stops the run
+    k = int(re.match(r"step (\d+) \(t = ", msg).group(1))
+    assert "residual" in msg and "lemke" in msg
     res = err.value.result
-    assert res is not None and res.t.size == 1 and res.t[0] == 0.0   # the state before step 1
+    assert res is not None and res.t.size == k                     # the states before step k
+    assert res.t[-1] == pytest.approx((k - 1) * 2e-6, rel=1e-12)
 
 
 def _bars(**kw):
