@@ -30,11 +30,11 @@ from numbers import Integral, Real
 import numpy as np
 import skfem
 from scipy.optimize import minimize
-from scipy.spatial import Delaunay
 
 __all__ = ["bar", "half_disk", "half_disk_paper", "mesh_quality", "node_count_within", "quadratic"]
 
 _PAPER_ROWS, _PAPER_LAYERS = 18, 4  # 19 x 5 = 95 nodes, 18 x 4 = 72 quads
+_SMOOTHING_PASSES = 10
 
 
 # --------------------------------------------------------------------- checks
@@ -266,163 +266,155 @@ def half_disk_paper(radius=5.0, center=(0.0, 0.0)):
 
 
 # --------------------------------------------------------- graded half disk
-class _Sizing:
+def _sizing(h_contact, h_far, growth, zone, contact_point):
     """Target edge length h(p) = min(h_far, h_c + (growth - 1) * max(0, |p - p_c| - zone)).
 
     Moving one element (length h) outwards multiplies h by ``growth``.
     """
-
-    def __init__(self, h_contact, h_far, growth, zone, contact_point):
-        self.h_min, self.h_max, self.slope = h_contact, h_far, growth - 1.0
-        self.zone, self.origin = zone, contact_point
-
-    def __call__(self, p):
-        dist = np.linalg.norm(p - self.origin[:, None], axis=0)
-        return np.minimum(self.h_max, self.h_min + self.slope * np.maximum(0.0, dist - self.zone))
-
-    def reach(self, h):
-        """Distance from the contact point inside which the target size is below ``h``."""
-        if h > self.h_max or self.slope == 0:
-            return np.inf
-        return self.zone + max(0.0, h - self.h_min) / self.slope
+    def size(p):
+        dist = np.linalg.norm(p - contact_point[:, None], axis=0)
+        return np.minimum(h_far, h_contact + (growth - 1.0) * np.maximum(0.0, dist - zone))
+    return size
 
 
-class _HalfDisk:
-    """The closed half disk {x >= c_x, |p - c| <= R}: signed distance and projection."""
-
-    def __init__(self, center, radius):
-        self.c, self.R = center, radius
-
-    def sdist(self, p):
-        # max of the two pieces: exact away from the poles, right sign everywhere
-        return np.maximum(np.linalg.norm(p - self.c[:, None], axis=0) - self.R, self.c[0] - p[0])
-
-    def project(self, p):
-        """Closest boundary point for points outside; the others are returned unchanged."""
-        p = p.copy()
-        p[0] = np.maximum(p[0], self.c[0])
-        d = p - self.c[:, None]
-        r = np.linalg.norm(d, axis=0)
-        out = r > self.R
-        p[:, out] = self.c[:, None] + self.R * d[:, out] / r[out]
-        return p
+def _fan(k):
+    """The unit half disk {x >= 0, |p| <= 1} as ``k`` triangles around the centre (apex pi / k)."""
+    theta = np.linspace(-np.pi / 2, np.pi / 2, k + 1)
+    p = np.hstack([[[0.0], [0.0]], [np.cos(theta), np.sin(theta)]])
+    p[0, [1, k + 1]] = 0.0  # cos(+-pi/2) = 6e-17 would put the poles off the axis
+    return skfem.MeshTri1(p, np.array([np.zeros(k, dtype=int), np.arange(1, k + 1), np.arange(2, k + 2)]))
 
 
-def _hex_lattice(lo, hi, s):
-    """Equilateral lattice of spacing ``s`` covering the box [lo, hi], shape (2, n)."""
-    x = np.arange(lo[0], hi[0] + s, s)
-    y = np.arange(lo[1], hi[1] + s, s * np.sqrt(3) / 2)
-    X, Y = np.meshgrid(x, y)
-    X[1::2] += s / 2
-    return np.array([X.ravel(), Y.ravel()])
+def _onto_circle(mesh):
+    """Boundary nodes off the axis moved radially onto the unit circle.
 
-
-def _seed_points(size, dom, rng):
-    """Initial nodes with density ~ 1 / h^2, one lattice per octave of h.
-
-    A single lattice at the finest spacing over the whole disk costs
-    (R / h_contact)^2 points; restricting each octave's lattice to the
-    neighbourhood where it is needed keeps the cost proportional to the mesh.
+    Refinement puts a new boundary node at a facet midpoint: on the axis that
+    is x = 0 exactly, on the surface a chord midpoint, which goes out to the arc.
     """
-    chunks, s = [], size.h_min
-    bottom, top = dom.c + [0.0, -dom.R], dom.c + dom.R
+    nodes = mesh.boundary_nodes()
+    nodes = nodes[mesh.p[0, nodes] > 0]
+    p = mesh.p.copy()
+    p[:, nodes] /= np.linalg.norm(p[:, nodes], axis=0)
+    return replace(mesh, doflocs=p)
+
+
+def _fan_levels(h):
+    """``(k, spacing)``: the fan of k in {3, 4} whose refined surface spacing pi / (k 2^m) is nearest h.
+
+    Bisection only halves sizes, so the spacing near the contact is one of
+    these; with both fans it is within a factor sqrt(4/3) = 1.15 of h.
+    """
+    options = []
+    for k in (3, 4):
+        m = max(0, round(np.log2(np.pi / (k * h))))
+        options.append((abs(np.log(np.pi / (k * 2 ** m) / h)), k, np.pi / (k * 2 ** m)))
+    _, k, spacing = min(options)
+    return k, spacing
+
+
+def _graded_triangles(size, k):
+    """The unit half-disk fan of ``k`` triangles, refined where a triangle is larger than ``size``.
+
+    A triangle's size is its level's surface spacing, pi / k times the square
+    root of its area relative to the fan's triangle (area quarters with each
+    red refinement), so the sizes at the mesh's levels are compared with the
+    target to a factor sqrt(2): a level is refined only where the next one is
+    nearer the target.  New surface nodes go onto the circle after every pass.
+    """
+    mesh = _fan(k)
+    fan_area = 0.5 * np.sin(np.pi / k)
     while True:
-        last = 2 * s > size.h_max
-        reach = size.reach(2 * s)
-        lo, hi = np.maximum(bottom, size.origin - reach), np.minimum(top, size.origin + reach)
-        pts = _hex_lattice(lo, hi, s)
-        h = size(pts)
-        keep = (dom.sdist(pts) < -0.1 * h) & (last | (h < 2 * s))
-        keep &= rng.random(h.size) < (s / h) ** 2
-        chunks.append(pts[:, keep])
-        if last:
-            return np.hstack(chunks)
-        s *= 2
+        area = 0.5 * np.abs(_corner_dets(mesh.p, mesh.t)[0][0])
+        level = np.pi / k * np.sqrt(area / fan_area)
+        marked = np.flatnonzero(level > np.sqrt(2) * size(mesh.p[:, mesh.t].mean(axis=1)))
+        if marked.size == 0:
+            return mesh
+        mesh = _onto_circle(mesh.refined(marked))
 
 
-def _inside_triangles(p, dom):
-    """Delaunay triangles of ``p`` whose centroid lies in the domain, shape (3, m)."""
-    t = Delaunay(p.T).simplices.T
-    return t[:, dom.sdist(p[:, t].mean(axis=1)) < 0]
+def _smoothed(mesh, passes=_SMOOTHING_PASSES):
+    """Laplacian smoothing (scikit-fem's) of the unit half disk, the axis nodes sliding along the axis.
 
-
-def _edges(t):
-    """Unique edges (2, n) of triangles ``t`` (3, m)."""
-    e = np.sort(np.hstack([t[[0, 1]], t[[1, 2]], t[[2, 0]]]), axis=0).astype(np.int64)
-    n = e.max() + 1
-    key = np.unique(e[0] * n + e[1])  # 1D keys sort far faster than unique(axis=1)
-    return np.array([key // n, key % n])
-
-
-def _distmesh(size, dom, fixed, seed=0, maxiter=3000):
-    """Graded triangulation of the half disk by DistMesh (Persson & Strang 2004).
-
-    Edges act as springs that only push; nodes pushed out of the domain are
-    projected back exactly onto the circle or the axis, so the boundary nodes
-    settle where the size function wants them.  ``fixed`` (2, k) never moves.
+    The surface nodes stay: bisection spaced them evenly along the arc, and
+    the spacing at the contact is what the caller asked for.
     """
-    rng = np.random.default_rng(seed)
-    p = np.hstack([fixed, _seed_points(size, dom, rng)])
-    nfix, moved = fixed.shape[1], np.inf
-    for _ in range(maxiter):
-        h = size(p)
-        if moved > 0.1:  # retriangulate only once nodes travelled a tenth of h
-            p_old, t = p.copy(), _inside_triangles(p, dom)
-            bars = _edges(t)
-        vec = p[:, bars[0]] - p[:, bars[1]]
-        length = np.linalg.norm(vec, axis=0)
-        want = size(0.5 * (p[:, bars[0]] + p[:, bars[1]]))
-        # 1.2 x the scale-matched rest length keeps the springs compressed
-        want *= 1.2 * np.sqrt(np.sum(length ** 2) / np.sum(want ** 2))
-        push = vec * np.maximum(want - length, 0.0) / length
-        force = np.zeros_like(p)
-        for dim in range(2):
-            force[dim] = (np.bincount(bars[0], push[dim], p.shape[1])
-                          - np.bincount(bars[1], push[dim], p.shape[1]))
-        force[:, :nfix] = 0.0
-        p = dom.project(p + 0.2 * force)
-        moved = np.max(np.linalg.norm(p - p_old, axis=0) / h)
-        step = np.linalg.norm(0.2 * force, axis=0) / h
-        if np.max(step[dom.sdist(p) < -1e-3 * h]) < 1e-3:
-            break
-    return _clean_triangulation(p, _inside_triangles(p, dom), dom)
+    bnd = mesh.boundary_nodes()
+    axis = bnd[mesh.p[0, bnd] == 0]
+    fixed = np.union1d(bnd[mesh.p[0, bnd] > 0], axis[np.abs(mesh.p[1, axis]) == 1])  # surface, poles
+    for _ in range(passes):
+        p = mesh.smoothed(fixed_nodes=fixed).p.copy()
+        p[0, axis] = 0.0
+        mesh = replace(mesh, doflocs=p)
+    return mesh
 
 
-def _finish_half_disk(cls, p, t, dom):
+def _pin_contact_node(mesh, target, where):
+    """Warp the unit half disk so that the node nearest ``target`` (of the same kind) lands on it.
+
+    Angles and radii are mapped piecewise linearly, each fixing the axis, the
+    centre and the circle, so axis nodes stay on the axis and surface nodes
+    on the circle.  The node is less than an element away, so every element
+    is stretched by a factor near 1 unless the target lies within a few
+    elements of a pole or of the centre: that is refused.
+    """
+    bnd = mesh.boundary_nodes()
+    if where == "surface":
+        nodes = bnd[mesh.p[0, bnd] > 0]
+    elif where == "axis":
+        nodes = bnd[(mesh.p[0, bnd] == 0) & (np.sign(mesh.p[1, bnd]) == np.sign(target[1]))]
+    else:
+        nodes = mesh.interior_nodes()
+    dist = np.linalg.norm(mesh.p[:, nodes] - target[:, None], axis=0)
+    node = mesh.p[:, nodes[np.argmin(dist)]]
+    if dist.min() == 0.0:
+        return mesh
+    p = mesh.p
+    r, th = np.linalg.norm(p, axis=0), np.arctan2(p[1], p[0])
+    (r0, r1), (t0, t1) = np.linalg.norm([node, target], axis=1), np.arctan2([node[1], target[1]], [node[0], target[0]])
+    stretch = [1.0]
+    if where != "surface":      # a surface node keeps r = 1
+        r = np.interp(r, [0.0, r0, 1.0], [0.0, r1, 1.0])
+        stretch += [r1 / r0, (1 - r1) / (1 - r0)]
+    if where != "axis":         # an axis node keeps its angle +-pi/2
+        th = np.interp(th, [-np.pi / 2, t0, np.pi / 2], [-np.pi / 2, t1, np.pi / 2])
+        stretch += [(t1 + np.pi / 2) / (t0 + np.pi / 2), (np.pi / 2 - t1) / (np.pi / 2 - t0)]
+    if not 2 / 3 <= min(stretch) <= max(stretch) <= 3 / 2:
+        raise ValueError(f"contact_point must be a pole, the centre or a few elements (h_contact) "
+                         f"away from them and from the boundary, got {target!r} on the unit half disk")
+    q = r * np.array([np.cos(th), np.sin(th)])
+    q[0, p[0] == 0] = 0.0
+    return replace(mesh, doflocs=q)
+
+
+def _finish_half_disk(cls, p, t, center, radius):
     """Counter-clockwise mesh with "axis"/"surface" boundaries and its surface nodes on the circle."""
     t = t.copy()
     flip = _corner_dets(p, t)[0][0] < 0
     t[:, flip] = t[::-1, flip]
     # sort_t=False: skfem would otherwise sort each triangle's nodes and lose the orientation
     mesh = _with_half_disk_boundaries(cls(np.ascontiguousarray(p), np.ascontiguousarray(t),
-                                          sort_t=False), dom.c)
-    mesh = _snap_surface(mesh, dom.c, dom.R)
+                                          sort_t=False), center)
+    mesh = _snap_surface(mesh, center, radius)
     if _corner_dets(mesh.p, mesh.t)[0].min() <= 0:
         raise RuntimeError("half_disk: an element degenerated; "
                            "try a slightly different h_contact or growth")
     return mesh
 
 
-def _clean_triangulation(p, t, dom):
-    """Drop the nodes no triangle uses and finish the mesh."""
-    used, t = np.unique(t, return_inverse=True)
-    return _finish_half_disk(skfem.MeshTri1, p[:, used], t.reshape(3, -1), dom)
-
-
-def _split_into_quads(mesh, dom):
-    """Three quads per triangle (vertex, edge midpoints, centroid); surface midpoints go onto the circle."""
+def _split_into_quads(mesh):
+    """Three quads per triangle (vertex, edge midpoints, centroid); surface midpoints go onto the unit circle."""
     t, t2f = mesh.t, mesh.t2f
     nv, nf = mesh.p.shape[1], mesh.facets.shape[1]
     mid = mesh.p[:, mesh.facets].mean(axis=1)
-    surf = mesh.boundaries["surface"]
-    d = mid[:, surf] - dom.c[:, None]
-    mid[:, surf] = dom.c[:, None] + dom.R * d / np.linalg.norm(d, axis=0)
+    surf = mesh.boundary_facets()
+    surf = surf[mid[0, surf] > 0]
+    mid[:, surf] /= np.linalg.norm(mid[:, surf], axis=0)
     p = np.hstack([mesh.p, mid, mesh.p[:, t].mean(axis=1)])
     g = nv + nf + np.arange(t.shape[1])
     # skfem's triangle facets are ordered (0, 1), (1, 2), (0, 2)
     m01, m12, m20 = nv + t2f[0], nv + t2f[1], nv + t2f[2]
     quads = np.hstack([[t[0], m01, g, m20], [t[1], m12, g, m01], [t[2], m20, g, m12]])
-    return p, quads
+    return skfem.MeshQuad1(p, quads, sort_t=False)
 
 
 def _check_half_disk_args(radius, h_contact, h_far, growth, zone, kind, refine, center):
@@ -444,20 +436,19 @@ def _check_half_disk_args(radius, h_contact, h_far, growth, zone, kind, refine, 
             _point("center", center))
 
 
-def _contact_node(contact_point, dom):
-    """Contact point as an array, snapped exactly onto the boundary when it is on it (to 1e-9 R)."""
-    if contact_point is None:
-        return dom.c + [0.0, -dom.R]
+def _contact_node(contact_point):
+    """``(point, where)``: the contact point on the unit half disk, snapped onto the boundary when
+    within 1e-9 of it; ``where`` is "surface", "axis" or "interior"."""
     q = _point("contact_point", contact_point)
-    tol = 1e-9 * dom.R
-    if dom.sdist(q[:, None])[0] > tol:
+    r, tol = np.linalg.norm(q), 1e-9
+    if r > 1 + tol or q[0] < -tol:
         raise ValueError(f"contact_point must lie in the closed half disk, got {contact_point!r}")
-    r = np.linalg.norm(q - dom.c)
-    if abs(r - dom.R) <= tol:
-        return dom.c + dom.R * (q - dom.c) / r
-    if q[0] - dom.c[0] <= tol:
-        return np.array([dom.c[0], q[1]])
-    return q
+    if r >= 1 - tol:
+        q = q / r
+        return (np.array([0.0, np.sign(q[1])]), "axis") if q[0] <= tol else (q, "surface")
+    if q[0] <= tol:
+        return np.array([0.0, q[1]]), "axis"
+    return q, "interior"
 
 
 def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center=(0.0, 0.0),
@@ -544,23 +535,24 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     """
     radius, h_contact, h_far, growth, zone, refine, center = _check_half_disk_args(
         radius, h_contact, h_far, growth, zone, kind, refine, center)
-    dom = _HalfDisk(center, radius)
-    cp = _contact_node(contact_point, dom)
-    fixed = np.unique(np.array([dom.c + [0.0, -radius], dom.c + [0.0, radius], cp]), axis=0).T
-    if kind == "tri":
-        mesh = _distmesh(_Sizing(h_contact, h_far, growth, zone, cp), dom, fixed)
-    else:
-        # Triangles twice as large, each cut into three quads of edge ~h
-        tri = _distmesh(_Sizing(2 * h_contact, 2 * h_far, growth, zone, cp), dom, fixed)
-        p, t = _split_into_quads(tri, dom)
-        free = np.setdiff1d(np.arange(p.shape[1]), skfem.MeshQuad1(np.ascontiguousarray(p), np.ascontiguousarray(t)).boundary_nodes())
-        mesh = _finish_half_disk(skfem.MeshQuad1, _optimize_quads(p, t, free), t, dom)
-    for _ in range(refine):
-        fine = mesh.refined()  # skfem re-sorts refined triangles, so re-orient them
-        mesh = _finish_half_disk(type(mesh), fine.p, fine.t, dom)
     if order not in (1, 2) or isinstance(order, bool):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
-    return mesh if order == 1 else quadratic(mesh, circle=("surface", dom.c, dom.R))
+    target, where = _contact_node((0.0, -1.0) if contact_point is None
+                                  else (_point("contact_point", contact_point) - center) / radius)
+    # Built on the unit half disk, so every radius gets the same (scaled) mesh;
+    # quads come three to a triangle of twice their size.
+    scale = (2.0 if kind == "quad" else 1.0) / radius
+    k, spacing = _fan_levels(scale * h_contact)
+    base = _sizing(scale * h_contact, scale * h_far, growth, zone / radius, target)
+    mesh = _graded_triangles(lambda p: spacing / (scale * h_contact) * base(p), k)
+    if kind == "quad":
+        mesh = _split_into_quads(mesh)
+    mesh = _pin_contact_node(_smoothed(mesh), target, where)
+    mesh = _finish_half_disk(type(mesh), center[:, None] + radius * mesh.p, mesh.t, center, radius)
+    for _ in range(refine):
+        fine = mesh.refined()  # skfem re-sorts refined triangles, so re-orient them
+        mesh = _finish_half_disk(type(mesh), fine.p, fine.t, center, radius)
+    return mesh if order == 1 else quadratic(mesh, circle=("surface", center, radius))
 
 
 def quadratic(mesh, circle=None):
