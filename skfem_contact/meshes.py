@@ -14,7 +14,8 @@ bar
 half_disk_paper
     The 72-element, 95-node quad mesh of the sphere of Huh & Kwak (1991), Fig. 5.
 half_disk
-    Half disk graded towards a contact point, all quads (or all triangles).
+    Half disk graded towards a contact point, all quads (or all triangles),
+    made with scikit-fem's own refinement and smoothing.
 quadratic
     The quadratic (P2 / 9-node Q2) mesh of a linear one, boundaries kept,
     mid-nodes of a curved boundary optionally moved onto its circle.
@@ -365,9 +366,10 @@ def _pin_contact_node(mesh, target, where):
     else:
         nodes = mesh.interior_nodes()
     dist = np.linalg.norm(mesh.p[:, nodes] - target[:, None], axis=0)
-    node = mesh.p[:, nodes[np.argmin(dist)]]
+    index = nodes[np.argmin(dist)]
+    node = mesh.p[:, index]
     if dist.min() == 0.0:
-        return mesh
+        return mesh, index
     p = mesh.p
     r, th = np.linalg.norm(p, axis=0), np.arctan2(p[1], p[0])
     (r0, r1), (t0, t1) = np.linalg.norm([node, target], axis=1), np.arctan2([node[1], target[1]], [node[0], target[0]])
@@ -383,7 +385,8 @@ def _pin_contact_node(mesh, target, where):
                          f"away from them and from the boundary, got {target!r} on the unit half disk")
     q = r * np.array([np.cos(th), np.sin(th)])
     q[0, p[0] == 0] = 0.0
-    return replace(mesh, doflocs=q)
+    q[:, index] = target  # exactly, not to the round-off of the polar map
+    return replace(mesh, doflocs=q), index
 
 
 def _finish_half_disk(cls, p, t, center, radius):
@@ -457,13 +460,23 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
 
     The target edge length is ``h_contact`` within ``zone`` of the contact
     point, then grows linearly with the distance (geometrically from layer to
-    layer) up to ``h_far``.  A triangulation following it is made with
-    DistMesh (Persson & Strang 2004).  For ``kind="quad"`` the triangulation
-    is made at twice that size and every triangle is cut into three quads
-    (vertex, two edge midpoints, centroid), whose interior nodes are then
-    moved to improve the corner angles.  Surface nodes always lie on the
-    true circle, those of refinements included, since a faceted sphere
-    behaves like a cone in contact.
+    layer) up to ``h_far``.  The mesh is made with scikit-fem alone: a fan of
+    k = 3 or 4 triangles around the centre is refined by bisection
+    (``Mesh.refined(marked)``, red-green-blue) wherever a triangle is larger
+    than the target, every new surface node is moved onto the circle after
+    each pass, and the interior nodes are then smoothed (``Mesh.smoothed``),
+    the axis nodes sliding along the axis.  For ``kind="quad"`` the
+    triangulation is made at twice the size and every triangle is cut into
+    three quads (vertex, two edge midpoints, centroid) before the smoothing.
+    Surface nodes always lie on the true circle, those of refinements
+    included, since a faceted sphere behaves like a cone in contact.
+
+    Bisection halves sizes, so the element sizes come in levels a factor 2
+    apart: the surface spacing at the contact is pi R / (k 2^m), the one of
+    these nearest ``h_contact`` (within a factor sqrt(4/3) = 1.15; 0.0307
+    for R = 5 and h_contact = 0.03), and a level is kept wherever the target
+    is within a factor sqrt(2) of it.  Neighbouring surface facets differ by
+    1 or 2, neighbouring elements by about sqrt(2) in size.
 
     Parameters
     ----------
@@ -471,25 +484,30 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         Sphere radius R (length unit of the caller), > 0.
     h_contact : float
         Element edge length near the contact point, 0 < h_contact < R: the
-        spacing of the surface nodes there (quads cut from a triangle have
-        edges of about h and 0.58 h).
+        spacing of the surface nodes there, to the factor above (quads cut
+        from a triangle have edges of about h and 0.58 h).
     h_far : float, optional
-        Largest element edge length, >= h_contact.  Default R / 6.
+        Largest element edge length (to a factor sqrt(2)), >= h_contact.
+        Default R / 6.
     contact_point : (float, float), optional
         Centre of the refinement (absolute coordinates, not relative to
         ``center``), in the closed half disk.  Default the
         bottom pole ``center + (0, -R)``, where a sphere moving in -y first
         touches a plane.  It becomes a node (snapped exactly onto the circle
-        or the axis when within 1e-9 R of it).
+        or the axis when within 1e-9 R of it): the nearest node of its kind
+        (surface, axis or interior) is moved onto it by a piecewise-linear
+        map of the polar angle and radius, which keeps the axis and the
+        circle and stretches any element by a factor of about 1 + h / d,
+        d the distance from the contact point to a pole or the centre.
     center : (float, float)
         Sphere centre (r, z); the axis is the line x = center[0].
     kind : {"quad", "tri"}
         All bilinear quads (MeshQuad1) or all linear triangles (MeshTri1).
     growth : float, keyword-only
-        Size ratio between neighbouring triangles of the triangulation, in
-        [1, 2]; 1.2 by default.  Quads come in threes from one triangle, so
-        neighbouring quads also differ by about ``growth`` and the size grows
-        by ``growth`` every two quad layers.
+        Slope plus one of the target size, in [1, 2]; 1.2 by default: one
+        element outwards multiplies the target by ``growth``, so a level of
+        elements is followed by the next, twice as large, after about
+        log 2 / log growth (3.8) of its elements.
     zone : float, keyword-only
         Radius of the uniformly fine disk around the contact point, >= 0.
         Default 0.15 R (2.9 x the Hertz radius a = 0.26 of the examples).
@@ -509,20 +527,24 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     skfem.MeshQuad1 or skfem.MeshTri1 (MeshQuad2, MeshTri2 for order=2)
         Boundaries ``"axis"`` (r = 0 exactly) and ``"surface"`` (every node
         on the circle), counter-clockwise elements.  The mesh is deterministic
-        (fixed random seed).  For R = 5 the default has about 2500 quads with
-        11 surface nodes within 0.26 of the pole; the corner angles stay
-        within about 35-140 degrees for quads and 35-95 for triangles
-        (see :func:`mesh_quality`).
+        (no random numbers) and scales with R: the same call at 10^6 R gives
+        10^6 times the nodes.  For R = 5 the default has 1608 quads with 9
+        surface nodes within 0.26 of the pole; the corner angles stay within
+        about 30-143 degrees for quads and 27-110 for triangles (bisection
+        at most halves the fan's smallest angle, 45 degrees; see
+        :func:`mesh_quality`).
 
     Raises
     ------
     ValueError
         For a non-positive size, h_far < h_contact, growth outside [1, 2],
-        an unknown kind, a negative refine or a contact point outside the
-        half disk.
+        an unknown kind, a negative refine, a contact point outside the
+        half disk or one off a pole and the centre but within a few
+        elements of them, where pinning a node onto it would distort the
+        elements by more than a factor 1.5.
     RuntimeError
-        If the triangulation came out with a degenerate element (not seen in
-        practice; the check guards the Jacobians the caller relies on).
+        If an element came out degenerate (not seen in practice; the check
+        guards the Jacobians the caller relies on).
 
     Examples
     --------
@@ -547,8 +569,10 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     mesh = _graded_triangles(lambda p: spacing / (scale * h_contact) * base(p), k)
     if kind == "quad":
         mesh = _split_into_quads(mesh)
-    mesh = _pin_contact_node(_smoothed(mesh), target, where)
-    mesh = _finish_half_disk(type(mesh), center[:, None] + radius * mesh.p, mesh.t, center, radius)
+    mesh, node = _pin_contact_node(_smoothed(mesh), target, where)
+    p = center[:, None] + radius * mesh.p
+    p[:, node] = contact_point if where == "interior" else center + radius * target
+    mesh = _finish_half_disk(type(mesh), p, mesh.t, center, radius)
     for _ in range(refine):
         fine = mesh.refined()  # skfem re-sorts refined triangles, so re-orient them
         mesh = _finish_half_disk(type(mesh), fine.p, fine.t, center, radius)

@@ -215,29 +215,60 @@ def test_graded_resolves_the_hertz_contact_radius(which, request):
     assert np.count_nonzero(surface_arc_from_pole(m) <= 0.26) >= 8
 
 
+def surface_facets_from_pole(m, center=(0.0, 0.0)):
+    """Surface facet lengths and midpoint angles from the bottom pole, ordered along the arc."""
+    f = m.facets[:, m.boundaries["surface"]]
+    mid = m.p[:, f].mean(axis=1) - np.asarray(center)[:, None]
+    order = np.argsort(np.arctan2(mid[1], mid[0]))
+    length = np.linalg.norm(m.p[:, f[0]] - m.p[:, f[1]], axis=0)[order]
+    return length, np.sort(np.arctan2(mid[1], mid[0])) + np.pi / 2
+
+
 @pytest.mark.parametrize("which", ["graded_quad", "graded_tri"])
 def test_graded_sizes_follow_the_size_field(which, request):
     m = request.getfixturevalue(which)
-    f = m.facets[:, m.boundaries["surface"]]
-    mid = m.p[:, f].mean(axis=1)
-    length = np.linalg.norm(m.p[:, f[0]] - m.p[:, f[1]], axis=0)
-    order = np.argsort(np.arctan2(mid[1], mid[0]))
-    length = length[order]
-    near = np.linalg.norm(mid[:, order] - POLE[:, None], axis=0) < 0.3
-    assert 0.7 * 0.03 < length[near].mean() < 1.3 * 0.03
-    assert length.max() < 1.3 * R / 6
-    # geometric growth: neighbouring surface facets differ by a modest factor
+    length, angle = surface_facets_from_pole(m)
+    # inside the fine zone (0.15 R) the spacing is the bisection level nearest h, within sqrt(4/3)
+    near = R * angle < 0.15 * R - 0.03
+    assert np.all(np.abs(np.log(length[near] / 0.03)) <= np.log(np.sqrt(4 / 3)))
+    # graded: the far spacing reaches h_far = R / 6 within the level factor sqrt(2), never above 1.3 R / 6
+    assert R / 6 / np.sqrt(2) < length.max() < 1.3 * R / 6
+    # one bisection level at a time along the arc, and coarser away from the contact only
     ratio = length[1:] / length[:-1]
-    assert np.max(np.maximum(ratio, 1 / ratio)) < 1.5
+    assert np.max(np.maximum(ratio, 1 / ratio)) <= 2 * (1 + 1e-9)
+    assert np.all(np.diff(length[angle < np.pi / 2]) >= -1e-12 * R)
 
 
-@pytest.mark.parametrize("which, lo, hi", [("graded_quad", 33, 142), ("graded_tri", 30, 110)])
-def test_graded_quality(which, lo, hi, request):
+@pytest.mark.parametrize("which", ["graded_quad", "graded_tri", "small_quad"])
+def test_graded_area_is_the_inscribed_polygon(which, request):
+    m = request.getfixturevalue(which)
+    # the axis passes through the centre, so the polygon is the fan of the surface facets' triangles
+    f = m.facets[:, m.boundaries["surface"]]
+    a, b = m.p[:, f[0]], m.p[:, f[1]]
+    dtheta = np.abs(np.arctan2(a[0] * b[1] - a[1] * b[0], np.sum(a * b, axis=0)))
+    assert dtheta.sum() == pytest.approx(np.pi, rel=1e-12)
+    assert integral_of_one(m) == pytest.approx(0.5 * R ** 2 * np.sum(np.sin(dtheta)), rel=1e-12)
+    # second order in the facet angle: each chord cuts off R^2 (dtheta - sin dtheta) / 2 <= R^2 dtheta^3 / 12
+    deficit = np.pi * R ** 2 / 2 - integral_of_one(m)
+    assert 0 < deficit <= R ** 2 * np.sum(dtheta ** 3) / 12 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("which", ["graded_quad", "graded_tri"])
+def test_graded_quality(which, request):
     q = mesh_quality(request.getfixturevalue(which))
-    # quads straight from the triangle split reach ~145 degrees; the optimiser brings them to ~136
-    assert q["min_angle"] > lo and q["max_angle"] < hi
-    assert q["min_scaled_jacobian"] > 0.5
-    assert q["max_size_ratio"] < 1.5
+    # longest-edge bisection at most halves the smallest angle of the starting fan, 45 degrees
+    # (Rivara 1984); snapping onto the circle and smoothing must not spoil that
+    assert q["min_angle"] > 45 / 2 and q["max_angle"] < 180 - 45 / 2
+    assert q["min_scaled_jacobian"] > np.sin(np.radians(45 / 2))
+    # elements sharing a facet are about one bisection level apart: sqrt of an area ratio 2 to 4
+    assert q["max_size_ratio"] < 2
+
+
+def test_graded_scales_with_the_radius():
+    small = half_disk(radius=2.0, h_contact=0.05, center=(1.0, -1.0))
+    big = half_disk(radius=2e6, h_contact=5e4, center=(1e6, -1e6))
+    np.testing.assert_array_equal(big.t, small.t)
+    np.testing.assert_allclose(big.p, 1e6 * small.p, rtol=0, atol=1e-12 * 2e6)
 
 
 def test_graded_small_mesh_stiffness(small_quad):
@@ -276,6 +307,20 @@ def test_graded_contact_point_and_center():
     assert near_contact >= 7 and near_pole <= 2
 
 
+@pytest.mark.parametrize("cp", [(2.0 * np.cos(0.3), 2.0 * np.sin(0.3)), (0.0, -0.7), (0.55, 0.9)],
+                         ids=["surface", "axis", "interior"])
+def test_graded_contact_point_off_the_levels_becomes_a_node(cp):
+    # points that no bisection level hits: a node is moved onto each, the mesh stays valid and fine there
+    m = half_disk(radius=2.0, h_contact=0.05, contact_point=cp, kind="tri")
+    assert_half_disk(m, radius=2.0)
+    # a surface point is the node snapped onto the circle, so equal to round-off only
+    assert np.min(np.linalg.norm(m.p - np.array(cp)[:, None], axis=0)) <= 1e-15 * 2.0
+    assert mesh_quality(m)["min_angle"] > 45 / 2 / 1.5
+    h = np.linalg.norm(np.diff(m.p[:, m.facets], axis=1)[:, 0], axis=0)
+    mid = m.p[:, m.facets].mean(axis=1)
+    assert h[np.linalg.norm(mid - np.array(cp)[:, None], axis=0) < 0.1].max() < 2 * 0.05
+
+
 @pytest.mark.parametrize("kwargs, name", [
     (dict(radius=0.0), "radius"),
     (dict(h_contact=0.0), "h_contact"),
@@ -289,6 +334,9 @@ def test_graded_contact_point_and_center():
     (dict(refine=1.5), "refine"),
     (dict(contact_point=(0.0, -6.0)), "contact_point"),
     (dict(contact_point=(-1.0, 0.0)), "contact_point"),
+    (dict(contact_point=(5.0 * np.sin(0.001), -5.0 * np.cos(0.001))), "contact_point"),  # 5e-3 from the pole
+    (dict(contact_point=(0.0, 0.005)), "contact_point"),                                   # 5e-3 from the centre
+    (dict(order=3), "order"),
     (dict(center=(0.0, 0.0, 0.0)), "center"),
 ])
 def test_graded_rejects_bad_input(kwargs, name):
