@@ -36,6 +36,7 @@ __all__ = ["bar", "half_disk", "half_disk_paper", "mesh_quality", "node_count_wi
 
 _PAPER_ROWS, _PAPER_LAYERS = 18, 4  # 19 x 5 = 95 nodes, 18 x 4 = 72 quads
 _SMOOTHING_PASSES = 10
+_FANS = (2, 3)  # apex angles 90 and 60 degrees: isotropic triangles at the surface
 
 
 # --------------------------------------------------------------------- checks
@@ -300,17 +301,22 @@ def _onto_circle(mesh):
 
 
 def _fan_levels(h):
-    """``(k, spacing)``: the fan of k in {3, 4} whose refined surface spacing pi / (k 2^m) is nearest h.
+    """``(k, spacing)``: the largest surface spacing pi / (k 2^m) <= h of a fan of k = 2 or 3.
 
-    Bisection only halves sizes, so the spacing near the contact is one of
-    these; with both fans it is within a factor sqrt(4/3) = 1.15 of h.
+    Bisection only halves sizes, so the spacing at the contact is one of
+    these; with both fans (2, 3, 4, 6, 8, 12, ... arcs) it is at most h and
+    more than 2 h / 3.  Fans of more triangles would have finer steps, but
+    their triangles are long in the radial direction (1.5 times the surface
+    spacing at k = 5), and the sphere's contact force came out further from
+    the converged one (two balls at h_contact = 0.06: +2.8 % against Hertz
+    at k = 5, +2.4 % at k = 3, +2.0 % converged).
     """
     options = []
-    for k in (3, 4):
-        m = max(0, round(np.log2(np.pi / (k * h))))
-        options.append((abs(np.log(np.pi / (k * 2 ** m) / h)), k, np.pi / (k * 2 ** m)))
-    _, k, spacing = min(options)
-    return k, spacing
+    for k in _FANS:
+        m = max(0, int(np.ceil(np.log2(np.pi / (k * h)) - 1e-9)))
+        options.append((np.pi / (k * 2 ** m), -k))
+    spacing, k = max(options)
+    return -k, spacing
 
 
 def _graded_triangles(size, k):
@@ -349,7 +355,7 @@ def _smoothed(mesh, passes=_SMOOTHING_PASSES):
     return mesh
 
 
-def _pin_contact_node(mesh, target, where):
+def _pin_contact_node(mesh, target, where, contact_point):
     """Warp the unit half disk so that the node nearest ``target`` (of the same kind) lands on it.
 
     Angles and radii are mapped piecewise linearly, each fixing the axis, the
@@ -382,7 +388,7 @@ def _pin_contact_node(mesh, target, where):
         stretch += [(t1 + np.pi / 2) / (t0 + np.pi / 2), (np.pi / 2 - t1) / (np.pi / 2 - t0)]
     if not 2 / 3 <= min(stretch) <= max(stretch) <= 3 / 2:
         raise ValueError(f"contact_point must be a pole, the centre or a few elements (h_contact) "
-                         f"away from them and from the boundary, got {target!r} on the unit half disk")
+                         f"away from them (and from the boundary if inside), got {contact_point!r}")
     q = r * np.array([np.cos(th), np.sin(th)])
     q[0, p[0] == 0] = 0.0
     q[:, index] = target  # exactly, not to the round-off of the polar map
@@ -439,10 +445,12 @@ def _check_half_disk_args(radius, h_contact, h_far, growth, zone, kind, refine, 
             _point("center", center))
 
 
-def _contact_node(contact_point):
+def _contact_node(contact_point, center, radius):
     """``(point, where)``: the contact point on the unit half disk, snapped onto the boundary when
-    within 1e-9 of it; ``where`` is "surface", "axis" or "interior"."""
-    q = _point("contact_point", contact_point)
+    within 1e-9 R of it; ``where`` is "surface", "axis" or "interior"."""
+    if contact_point is None:
+        return np.array([0.0, -1.0]), "axis"  # the bottom pole
+    q = (_point("contact_point", contact_point) - center) / radius
     r, tol = np.linalg.norm(q), 1e-9
     if r > 1 + tol or q[0] < -tol:
         raise ValueError(f"contact_point must lie in the closed half disk, got {contact_point!r}")
@@ -461,7 +469,7 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     The target edge length is ``h_contact`` within ``zone`` of the contact
     point, then grows linearly with the distance (geometrically from layer to
     layer) up to ``h_far``.  The mesh is made with scikit-fem alone: a fan of
-    k = 3 or 4 triangles around the centre is refined by bisection
+    k = 2 or 3 triangles around the centre is refined by bisection
     (``Mesh.refined(marked)``, red-green-blue) wherever a triangle is larger
     than the target, every new surface node is moved onto the circle after
     each pass, and the interior nodes are then smoothed (``Mesh.smoothed``),
@@ -472,11 +480,12 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     included, since a faceted sphere behaves like a cone in contact.
 
     Bisection halves sizes, so the element sizes come in levels a factor 2
-    apart: the surface spacing at the contact is pi R / (k 2^m), the one of
-    these nearest ``h_contact`` (within a factor sqrt(4/3) = 1.15; 0.0307
-    for R = 5 and h_contact = 0.03), and a level is kept wherever the target
-    is within a factor sqrt(2) of it.  Neighbouring surface facets differ by
-    1 or 2, neighbouring elements by about sqrt(2) in size.
+    apart: the surface spacing at the contact is pi R / (k 2^m) for a fan
+    of k = 2 or 3, the largest of these that is at most ``h_contact`` (so
+    between 2/3 and 1 times it: 0.0205 for R = 5 and h_contact = 0.03),
+    and elsewhere a level is kept wherever the target is within a factor
+    sqrt(2) of it.  Neighbouring surface facets differ by a factor 1 or 2,
+    neighbouring elements by about sqrt(2) in size.
 
     Parameters
     ----------
@@ -484,8 +493,8 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         Sphere radius R (length unit of the caller), > 0.
     h_contact : float
         Element edge length near the contact point, 0 < h_contact < R: the
-        spacing of the surface nodes there, to the factor above (quads cut
-        from a triangle have edges of about h and 0.58 h).
+        largest spacing of the surface nodes there, which is above 2/3 of it
+        (quads cut from a triangle have edges of about h and 0.58 h).
     h_far : float, optional
         Largest element edge length (to a factor sqrt(2)), >= h_contact.
         Default R / 6.
@@ -528,11 +537,11 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         Boundaries ``"axis"`` (r = 0 exactly) and ``"surface"`` (every node
         on the circle), counter-clockwise elements.  The mesh is deterministic
         (no random numbers) and scales with R: the same call at 10^6 R gives
-        10^6 times the nodes.  For R = 5 the default has 1608 quads with 9
-        surface nodes within 0.26 of the pole; the corner angles stay within
-        about 30-143 degrees for quads and 27-110 for triangles (bisection
-        at most halves the fan's smallest angle, 45 degrees; see
-        :func:`mesh_quality`).
+        10^6 times the nodes.  For R = 5 the default has 3621 quads with 13
+        surface nodes within 0.26 of the pole (spacing 0.0205); the corner
+        angles stay within about 32-143 degrees for quads and 25-107 for
+        triangles (bisection at most halves the fans' smallest angle, 45
+        degrees; see :func:`mesh_quality`).
 
     Raises
     ------
@@ -550,7 +559,7 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
     --------
     >>> from skfem_contact.meshes import half_disk, node_count_within
     >>> m = half_disk(radius=5.0, h_contact=0.03)
-    >>> 1000 <= m.t.shape[1] <= 3000
+    >>> 2000 <= m.t.shape[1] <= 5000
     True
     >>> node_count_within(m, "surface", (0.0, -5.0), 0.26) >= 8
     True
@@ -559,17 +568,15 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         radius, h_contact, h_far, growth, zone, kind, refine, center)
     if order not in (1, 2) or isinstance(order, bool):
         raise ValueError(f"order must be 1 or 2, got {order!r}")
-    target, where = _contact_node((0.0, -1.0) if contact_point is None
-                                  else (_point("contact_point", contact_point) - center) / radius)
+    target, where = _contact_node(contact_point, center, radius)
     # Built on the unit half disk, so every radius gets the same (scaled) mesh;
     # quads come three to a triangle of twice their size.
     scale = (2.0 if kind == "quad" else 1.0) / radius
     k, spacing = _fan_levels(scale * h_contact)
-    base = _sizing(scale * h_contact, scale * h_far, growth, zone / radius, target)
-    mesh = _graded_triangles(lambda p: spacing / (scale * h_contact) * base(p), k)
+    mesh = _graded_triangles(_sizing(spacing, scale * h_far, growth, zone / radius, target), k)
     if kind == "quad":
         mesh = _split_into_quads(mesh)
-    mesh, node = _pin_contact_node(_smoothed(mesh), target, where)
+    mesh, node = _pin_contact_node(_smoothed(mesh), target, where, contact_point)
     p = center[:, None] + radius * mesh.p
     p[:, node] = contact_point if where == "interior" else center + radius * target
     mesh = _finish_half_disk(type(mesh), p, mesh.t, center, radius)

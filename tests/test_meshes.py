@@ -194,18 +194,32 @@ def test_paper_mesh_rejects_bad_input(kwargs, name):
 
 
 # --------------------------------------------------------- graded half disk
-def test_graded_quad_default(graded_quad):
-    m = graded_quad
-    assert isinstance(m, skfem.MeshQuad1) and m.t.shape[0] == 4
-    assert 1000 <= m.t.shape[1] <= 3000
-    assert_half_disk(m)
+def expected_count(m, h_contact, h_far=R / 6, zone=0.15 * R, growth=1.2):
+    """Element count of the size field h(d) = min(h_far, h_c + (growth - 1) max(0, d - zone)).
+
+    d is the distance from the pole, h_c the spacing the mesh has at the pole. Triangles are
+    equilateral of edge h (area sqrt(3)/4 h^2); quads come three to a triangle of edge 2 h that
+    follows the field of 2 h_c and 2 h_far, so their own size grows at half the slope.
+    """
+    h_c = surface_facets_from_pole(m)[0][0]
+    assert 2 / 3 * h_contact < h_c <= h_contact
+    r = (np.arange(600) + 0.5) / 600 * R
+    th = (np.arange(600) + 0.5) / 600 * np.pi - np.pi / 2
+    r, th = np.meshgrid(r, th)
+    d = np.hypot(r * np.cos(th), r * np.sin(th) + R)
+    quad = m.t.shape[0] == 4
+    h = np.minimum(h_far, h_c + (growth - 1) / (2 if quad else 1) * np.maximum(0.0, d - zone))
+    area = np.sqrt(3) / 4 * h ** 2 * (4 / 3 if quad else 1)
+    return np.sum(r / area) * (R / 600) * (np.pi / 600)
 
 
-def test_graded_tri_default(graded_tri):
-    m = graded_tri
-    assert isinstance(m, skfem.MeshTri1) and m.t.shape[0] == 3
-    assert 1000 <= m.t.shape[1] <= 3000
+@pytest.mark.parametrize("which, cls", [("graded_quad", skfem.MeshQuad1), ("graded_tri", skfem.MeshTri1)])
+def test_graded_default_kind_and_count(which, cls, request):
+    m = request.getfixturevalue(which)
+    assert type(m) is cls
     assert_half_disk(m)
+    # sizes come in bisection levels within sqrt(2) of the target, so areas within a factor 2
+    assert 0.5 < m.t.shape[1] / expected_count(m, 0.03) < 2
 
 
 @pytest.mark.parametrize("which", ["graded_quad", "graded_tri"])
@@ -228,9 +242,9 @@ def surface_facets_from_pole(m, center=(0.0, 0.0)):
 def test_graded_sizes_follow_the_size_field(which, request):
     m = request.getfixturevalue(which)
     length, angle = surface_facets_from_pole(m)
-    # inside the fine zone (0.15 R) the spacing is the bisection level nearest h, within sqrt(4/3)
+    # inside the fine zone (0.15 R) the spacing is the largest bisection level <= h, above 2 h / 3
     near = R * angle < 0.15 * R - 0.03
-    assert np.all(np.abs(np.log(length[near] / 0.03)) <= np.log(np.sqrt(4 / 3)))
+    assert np.all((2 / 3 * 0.03 < length[near]) & (length[near] <= 0.03))
     # graded: the far spacing reaches h_far = R / 6 within the level factor sqrt(2), never above 1.3 R / 6
     assert R / 6 / np.sqrt(2) < length.max() < 1.3 * R / 6
     # one bisection level at a time along the arc, and coarser away from the contact only
@@ -256,10 +270,12 @@ def test_graded_area_is_the_inscribed_polygon(which, request):
 @pytest.mark.parametrize("which", ["graded_quad", "graded_tri"])
 def test_graded_quality(which, request):
     q = mesh_quality(request.getfixturevalue(which))
-    # longest-edge bisection at most halves the smallest angle of the starting fan, 45 degrees
-    # (Rivara 1984); snapping onto the circle and smoothing must not spoil that
-    assert q["min_angle"] > 45 / 2 and q["max_angle"] < 180 - 45 / 2
-    assert q["min_scaled_jacobian"] > np.sin(np.radians(45 / 2))
+    # longest-edge bisection at most halves the smallest angle of the starting fan, 45 degrees for
+    # the fan of 2 right triangles (Rivara 1984); snapping onto the circle and smoothing must not
+    # spoil that. A triangle's other two angles are then >= 22.5 degrees each.
+    lo = 45 / 2
+    assert q["min_angle"] > lo and q["max_angle"] < 180 - (2 * lo if which == "graded_tri" else lo)
+    assert q["min_scaled_jacobian"] > np.sin(np.radians(lo))
     # elements sharing a facet are about one bisection level apart: sqrt of an area ratio 2 to 4
     assert q["max_size_ratio"] < 2
 
@@ -281,10 +297,11 @@ def test_graded_is_deterministic(small_quad):
 
 
 def test_graded_counts_grow_with_finer_contact(graded_quad):
-    counts = [half_disk(h_contact=h).t.shape[1] for h in (0.12, 0.06)] + [graded_quad.t.shape[1]]
+    meshes_ = [half_disk(h_contact=h) for h in (0.12, 0.06)] + [graded_quad]
+    counts = [m.t.shape[1] for m in meshes_]
     assert counts[0] < counts[1] < counts[2]
-    # the contact zone dominates: between 2x and 4x per halving
-    assert all(2 < b / a < 4.5 for a, b in zip(counts, counts[1:]))
+    for m, h in zip(meshes_, (0.12, 0.06, 0.03)):
+        assert 0.5 < m.t.shape[1] / expected_count(m, h) < 2
 
 
 @pytest.mark.parametrize("kind", ["quad", "tri"])
