@@ -505,18 +505,17 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
         touches a plane.  It becomes a node (snapped exactly onto the circle
         or the axis when within 1e-9 R of it): the nearest node of its kind
         (surface, axis or interior) is moved onto it by a piecewise-linear
-        map of the polar angle and radius, which keeps the axis and the
-        circle and stretches any element by a factor of about 1 + h / d,
-        d the distance from the contact point to a pole or the centre.
+        map of the polar angle and radius that keeps the axis and the circle.
     center : (float, float)
         Sphere centre (r, z); the axis is the line x = center[0].
     kind : {"quad", "tri"}
         All bilinear quads (MeshQuad1) or all linear triangles (MeshTri1).
     growth : float, keyword-only
-        Slope plus one of the target size, in [1, 2]; 1.2 by default: one
-        element outwards multiplies the target by ``growth``, so a level of
-        elements is followed by the next, twice as large, after about
-        log 2 / log growth (3.8) of its elements.
+        One plus the slope of the target size, in [1, 2]; 1.2 by default:
+        one triangle outwards multiplies the target by ``growth``, so a level
+        is followed by the next, twice as large, after about
+        log 2 / log growth (3.8) of its triangles.  Quads come three to a
+        triangle of twice their size, so their size grows at half the slope.
     zone : float, keyword-only
         Radius of the uniformly fine disk around the contact point, >= 0.
         Default 0.15 R (2.9 x the Hertz radius a = 0.26 of the examples).
