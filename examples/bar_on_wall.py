@@ -22,7 +22,7 @@ Run ``python bar_on_wall.py`` to print the numbers and write ``bar_on_wall.png``
 import numpy as np
 
 import skfem_contact as sc
-from skfem_contact.meshes import bar
+from skfem_contact.model.meshes import bar
 
 HEIGHT = 0.05
 
@@ -56,7 +56,7 @@ if __name__ == "__main__":
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from skfem_contact.plots import plot_contact_force
+    from skfem_contact.apps.plots import plot_contact_force
 
     res, s = run()
     print(f"plateau force  {s['plateau_force']:.4f} N   (exact 1)")

@@ -18,7 +18,7 @@ Run ``python bars.py`` to print the numbers and write ``bars_force.png``.
 """
 import numpy as np
 
-from skfem_contact import paper
+from skfem_contact.apps import paper
 
 
 def run(n1=32):
@@ -38,7 +38,7 @@ if __name__ == "__main__":
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from skfem_contact.plots import plot_contact_force
+    from skfem_contact.apps.plots import plot_contact_force
 
     res, row = run()
     F, T = paper.bar_reference()

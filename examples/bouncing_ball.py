@@ -36,7 +36,7 @@ Run ``python bouncing_ball.py`` to print the table and write ``bouncing_ball.png
 import numpy as np
 
 import skfem_contact as sc
-from skfem_contact import meshes
+from skfem_contact.model import meshes
 
 R, DROP, G = 1.0, 0.05, 9.81
 MATERIAL = sc.Material(E=1e5, nu=0.3, rho=1.0)

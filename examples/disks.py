@@ -69,7 +69,7 @@ if __name__ == "__main__":
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from skfem_contact.plots import animate, plot_contact_force, plot_snapshot
+    from skfem_contact.apps.plots import animate, plot_contact_force, plot_snapshot
 
     res, s = run(fields_every=10)
     print(f"momentum before {s['momentum'][0]}, after {s['momentum'][1]} N s")

@@ -106,7 +106,7 @@ def run(nx=40, ny=4, v0=1.0):
 if __name__ == "__main__":
     import matplotlib
     matplotlib.use("Agg")
-    from skfem_contact.plots import plot_contact_force
+    from skfem_contact.apps.plots import plot_contact_force
 
     res, s = run()
     print(f"static tip deflection {s['tip'] * 1e3:.4f} mm (Euler-Bernoulli {s['tip_beam'] * 1e3:.4f} mm)")

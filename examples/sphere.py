@@ -20,7 +20,8 @@ Run ``python sphere.py`` to print the numbers and write ``sphere_force.png``
 """
 import numpy as np
 
-from skfem_contact import meshes, paper
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
 
 
 def run(v0=0.1, h_contact=0.06):
@@ -29,7 +30,7 @@ def run(v0=0.1, h_contact=0.06):
     Returns
     -------
     (Result, dict)
-        The run and its Table-1 row from :func:`skfem_contact.paper.run_sphere`:
+        The run and its Table-1 row from :func:`skfem_contact.apps.paper.run_sphere`:
         ``max_force`` (N, smoothed over T/40), ``duration`` (s) and the Hertz
         values ``hertz_max_force``, ``hertz_duration``.
     """
@@ -49,8 +50,8 @@ if __name__ == "__main__":
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import skfem_contact as sc
-    from skfem_contact.io import contact_pressure
-    from skfem_contact.plots import plot_contact_force
+    from skfem_contact.apps.io import contact_pressure
+    from skfem_contact.apps.plots import plot_contact_force
 
     v0 = 0.1
     res, row = run(v0)

@@ -32,8 +32,8 @@ and write ``spinning_bar.png``.
 import numpy as np
 
 import skfem_contact as sc
-from skfem_contact.contact import rotation_matrix
-from skfem_contact.meshes import bar
+from skfem_contact.model.contact import rotation_matrix
+from skfem_contact.model.meshes import bar
 
 LENGTH, HEIGHT = 1.0, 0.2
 MATERIAL = sc.Material(E=1e5, nu=0.3, rho=1.0)
@@ -84,7 +84,7 @@ if __name__ == "__main__":
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from skfem_contact.plots import plot_snapshot
+    from skfem_contact.apps.plots import plot_snapshot
 
     res, s = run(fields_every=500)
     print(f"impact at t = {s['impact_time']:.4f} s, corner {s['lever_y']:.4f} above the COM")

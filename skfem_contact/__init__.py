@@ -8,17 +8,17 @@ linear complementarity problem per step solved as convex QPs (qpsolvers) and
 cross-checked against our own Lemke.
 """
 from . import lcp
-from .bodies import ElasticBody, RigidBody
-from .contact import Contact
+from .model.bodies import ElasticBody, RigidBody
+from .model.contact import Contact
 from .errors import (CourantWarning, LCPError, LockingWarning, NonFiniteStep, RayTermination,
                      SimulationError, SkfemContactError, SkfemContactWarning, SolverNotFound,
                      StabilityError, TimeGridWarning)
-from .materials import Material
-from .obstacles import ImplicitSurface, RigidDisk, RigidPlane
-from .result import Result, load
-from .scene import Scene
-from .simulate import evolve, prepare, simulate
-from .timestep import TimeElement
+from .model.materials import Material
+from .model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
+from .dynamics.result import Result, load
+from .model.scene import Scene
+from .dynamics.simulate import evolve, prepare, simulate
+from .dynamics.timestep import TimeElement
 
 __all__ = ["Material", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
            "Result", "load", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",

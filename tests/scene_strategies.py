@@ -28,8 +28,8 @@ from scipy.spatial import Delaunay
 from skfem import MeshTri
 
 import skfem_contact as sc
-from skfem_contact.bodies import polygon_mesh
-from skfem_contact.meshes import bar
+from skfem_contact.model.bodies import polygon_mesh
+from skfem_contact.model.meshes import bar
 
 from conftest import rotated
 
@@ -219,7 +219,7 @@ def build(spec, rotation=None):
 
 def _facing(body, direction):
     """Boundary facets of ``body`` whose outward normal has a positive component along ``direction``."""
-    from skfem_contact.contact import outward_normals
+    from skfem_contact.model.contact import outward_normals
     f = body.mesh.boundary_facets()
     # strictly facing: a side facet whose normal is round-off along direction does not count
     return f[direction @ outward_normals(body.mesh, f) > 1e-6 * np.linalg.norm(direction)]

@@ -15,10 +15,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import skfem_contact as sc  # noqa: E402
-from skfem_contact import io, meshes, plots  # noqa: E402
-from skfem_contact.meshes import bar  # noqa: E402
-from skfem_contact.paper import bar_scene  # noqa: E402
-from skfem_contact.step import Stepper  # noqa: E402
+from skfem_contact.apps import io, plots  # noqa: E402
+from skfem_contact.model import meshes  # noqa: E402
+from skfem_contact.model.meshes import bar  # noqa: E402
+from skfem_contact.apps.paper import bar_scene  # noqa: E402
+from skfem_contact.dynamics.step import Stepper  # noqa: E402
 
 PACKAGE = pathlib.Path(sc.__file__).parent
 STEEL = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
@@ -143,10 +144,11 @@ def _reach(module):
 
 
 def test_the_run_file_the_exports_and_the_driver_import_only_downward():
-    assert "simulate" not in _reach("io") and "io" not in _reach("simulate")
-    assert "result" in _imports("io") and "result" in _imports("simulate")
-    assert _imports("result") == set()                    # the bottom: a run's data
-    assert importlib.import_module("skfem_contact.simulate").Result is sc.Result
+    io, simulate, result = "apps.io", "dynamics.simulate", "dynamics.result"
+    assert simulate not in _reach(io) and io not in _reach(simulate)
+    assert result in _imports(io) and result in _imports(simulate)
+    assert _imports(result) == set()                      # the bottom: a run's data
+    assert importlib.import_module("skfem_contact.dynamics.simulate").Result is sc.Result
 
 
 # --------------------------------------------------------------------- energy drift

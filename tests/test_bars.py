@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import paper
+from skfem_contact.apps import paper
 
 F_EXACT, T_EXACT = paper.bar_reference()
 

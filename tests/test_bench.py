@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from skfem_contact import bench
+from skfem_contact.apps import bench
 
 
 @pytest.fixture(scope="module")

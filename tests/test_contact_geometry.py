@@ -3,7 +3,7 @@ import numpy as np
 from skfem import MeshTri
 
 import skfem_contact as sc
-from skfem_contact import contact as C
+from skfem_contact.model import contact as C
 
 
 def test_kd_tree_rows_equal_all_pairs_rows_near_the_contact():

@@ -23,10 +23,11 @@ import pytest
 from skfem import MeshTri
 
 import skfem_contact as sc
-from skfem_contact import contact as C
-from skfem_contact import meshes, paper
-from skfem_contact.contact import rotation_matrix
-from skfem_contact.meshes import bar
+from skfem_contact.model import contact as C
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
+from skfem_contact.model.contact import rotation_matrix
+from skfem_contact.model.meshes import bar
 
 from conftest import ENERGY_RISE  # x the initial energy
 

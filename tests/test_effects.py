@@ -3,9 +3,10 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import meshes, paper
-from skfem_contact.meshes import bar
-from skfem_contact.system import System
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
+from skfem_contact.model.meshes import bar
+from skfem_contact.dynamics.system import System
 
 from conftest import UNIT
 

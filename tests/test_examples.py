@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from skfem_contact import paper
+from skfem_contact.apps import paper
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

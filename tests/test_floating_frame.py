@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact.meshes import bar
-from skfem_contact import paper
-from skfem_contact.paper import bar_scene
-from skfem_contact.system import System
+from skfem_contact.model.meshes import bar
+from skfem_contact.apps import paper
+from skfem_contact.apps.paper import bar_scene
+from skfem_contact.dynamics.system import System
 
 MAT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 

@@ -4,8 +4,8 @@ import pytest
 from skfem import MeshTri
 
 import skfem_contact as sc
-from skfem_contact.meshes import bar
-from skfem_contact.paper import bar_scene
+from skfem_contact.model.meshes import bar
+from skfem_contact.apps.paper import bar_scene
 
 MAT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 
@@ -96,7 +96,7 @@ def test_mass_proportional_damping_decays_energy_as_exp_minus_alpha_t():
 
 
 def test_damping_is_an_effect_only_when_given():
-    from skfem_contact.system import System
+    from skfem_contact.dynamics.system import System
     plain = sc.ElasticBody(bar(1.0, 0.2, 4), MAT)
     assert System(sc.Scene([plain])).C is None
     with pytest.raises(ValueError, match="damping"):

@@ -27,8 +27,9 @@ import pytest
 import skfem
 
 import skfem_contact as sc
-from skfem_contact import meshes, paper
-from skfem_contact.meshes import bar
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
+from skfem_contact.model.meshes import bar
 
 from conftest import ENERGY_RISE, FLOOR, PEN_EXACT, ROT, TOL, motion_dt, rotated
 

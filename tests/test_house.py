@@ -13,21 +13,24 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import paper
-from skfem_contact import step as step_module
+from skfem_contact.apps import paper
+from skfem_contact.dynamics import step as step_module
 from skfem_contact.lcp import solve_lcp
-from skfem_contact.meshes import bar
+from skfem_contact.model.meshes import bar
 
 PACKAGE = pathlib.Path(sc.__file__).parent
 
-# Circles known and accepted: none (io <-> simulate was broken by moving Result into
-# result.py).
+#: Circles known and accepted: none (io <-> simulate was broken by moving Result into
+#: dynamics/result.py).
 KNOWN_CIRCLES = set()
 
+#: The rooms of the package, bottom first: each imports only from the rooms before it.
+ROOMS = ["errors", "lcp", "model", "dynamics", "apps"]
+
 #: What a user runs: nothing of the method imports these.
-APPLICATIONS = {"skfem_contact.paper", "skfem_contact.study", "skfem_contact.bench",
-                "skfem_contact.effects_bench", "skfem_contact.__main__", "skfem_contact.plots",
-                "skfem_contact.io"}
+APPLICATIONS = {"skfem_contact.__main__"} | {
+    ".".join(("skfem_contact",) + p.relative_to(PACKAGE).with_suffix("").parts)
+    for p in (PACKAGE / "apps").glob("*.py") if p.stem != "__init__"} | {"skfem_contact.apps"}
 
 
 # ------------------------------------------------------------ the import graph
@@ -116,13 +119,13 @@ def test_the_cycle_finder_finds_a_planted_cycle():
 def test_the_graph_sees_lazy_and_relative_imports():
     graph = import_graph()
     # lazy, inside functions: bench imports step there
-    assert "skfem_contact.step" in graph["skfem_contact.bench"]
+    assert "skfem_contact.dynamics.step" in graph["skfem_contact.apps.bench"]
     # ``from .lcp.core import x`` runs skfem_contact.lcp too
-    assert {"skfem_contact.lcp", "skfem_contact.lcp.core"} <= graph["skfem_contact.step"]
+    assert {"skfem_contact.lcp", "skfem_contact.lcp.core"} <= graph["skfem_contact.dynamics.step"]
     assert "skfem_contact.errors" in graph["skfem_contact.lcp.core"]
     # names taken from the package itself: an edge to its __init__
-    assert "skfem_contact" in graph["skfem_contact.effects_bench"]
-    assert "skfem_contact" not in graph["skfem_contact.bodies"]      # ``from . import forms``
+    assert "skfem_contact" in graph["skfem_contact.apps.effects_bench"]
+    assert "skfem_contact" not in graph["skfem_contact.model.bodies"]      # ``from . import forms``
 
 
 def test_the_package_has_no_import_circle():
@@ -145,6 +148,32 @@ def test_the_method_never_imports_the_applications():
     for name, deps in graph.items():
         if name not in APPLICATIONS:
             assert not deps & APPLICATIONS, (name, deps & APPLICATIONS)
+
+
+def _room(name):
+    parts = name.split(".")
+    return parts[1] if len(parts) > 1 else None      # the package's front door: None
+
+
+def test_the_rooms_are_the_package_layout():
+    assert APPLICATIONS >= {"skfem_contact.apps.paper", "skfem_contact.apps.cli",
+                            "skfem_contact.apps.io"}
+    assert {_room(m) for m in _modules()} - {None, "__main__"} == set(ROOMS)
+
+
+def test_each_room_imports_only_the_rooms_below_it():
+    """errors < lcp < model < dynamics < apps; only apps may use the front door
+    (``from .. import Contact``), which imports every room."""
+    rank = {r: k for k, r in enumerate(ROOMS)}
+    for name, deps in import_graph().items():
+        room = _room(name)
+        if room not in rank:
+            continue                                 # skfem_contact itself, __main__
+        for dep in deps:
+            if dep == "skfem_contact":
+                assert room == "apps", (name, dep)
+            else:
+                assert rank[_room(dep)] <= rank[room], (name, dep)
 
 
 # --------------------------------------------------------- state and its owner
@@ -250,7 +279,7 @@ def test_new_operators_start_without_a_warm_guess():
 def test_the_systems_caches_hit_and_stay_its_own():
     """Unchanged rows give the same objects again (the step's operators are recognised
     at once), also stacked over two contacts; a moved body gives new rows."""
-    from skfem_contact.system import System, linearize
+    from skfem_contact.dynamics.system import System, linearize
     a = sc.ElasticBody(bar(0.2, 0.1, 4, 2), sc.Material(E=1e4, nu=0.3, rho=1.0))
     floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
     wall = sc.RigidPlane(point=(0.2, 0.0), normal=(-1.0, 0.0))
@@ -293,7 +322,7 @@ def test_importing_every_module_changes_neither_the_environment_nor_the_folder(t
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     got = json.loads(out.stdout.splitlines()[-1])
-    assert {"skfem_contact.bench", "skfem_contact.study", "skfem_contact.lcp.qp",
+    assert {"skfem_contact.apps.bench", "skfem_contact.apps.study", "skfem_contact.lcp.qp",
             "skfem_contact.__main__"} <= set(got["names"])
     assert got["env"] == {}
     assert got["cwd"][0] == got["cwd"][1]
@@ -302,7 +331,7 @@ def test_importing_every_module_changes_neither_the_environment_nor_the_folder(t
 def test_export_xdmf_leaves_the_working_folder_alone(tmp_path, monkeypatch):
     pytest.importorskip("meshio")
     pytest.importorskip("h5py")
-    from skfem_contact import io
+    from skfem_contact.apps import io
     res = sc.simulate(paper.bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     elsewhere = tmp_path / "cwd"
     elsewhere.mkdir()
@@ -337,7 +366,7 @@ def test_no_paper_function_has_a_mutable_default():
 
 def test_a_study_run_leaves_no_state_in_the_module():
     """The sphere's mesh was kept in a module dict that every run filled."""
-    from skfem_contact import study
+    from skfem_contact.apps import study
 
     def sizes():
         return {k: len(v) for k, v in vars(study).items() if isinstance(v, (dict, list, set))}

@@ -35,10 +35,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import skfem_contact as sc
-from skfem_contact import meshes, paper
-from skfem_contact.impact import body_mass_matrices, massless_nodes
-from skfem_contact.meshes import bar
-from skfem_contact.system import System
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
+from skfem_contact.dynamics.impact import body_mass_matrices, massless_nodes
+from skfem_contact.model.meshes import bar
+from skfem_contact.dynamics.system import System
 
 SDNV = dict(L=0.2, E=2e11, rho=8000.0, v0=100.0, gap=2e-3, H=0.01)
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import io
-from skfem_contact.contact import rotation_matrix
-from skfem_contact.meshes import bar, half_disk_paper
-from skfem_contact.paper import bar_scene
+from skfem_contact.apps import io
+from skfem_contact.model.contact import rotation_matrix
+from skfem_contact.model.meshes import bar, half_disk_paper
+from skfem_contact.apps.paper import bar_scene
 
 from conftest import UNIT
 

@@ -1,4 +1,4 @@
-"""Tests of skfem_contact.meshes: counts, geometry, orientation, boundaries, grading."""
+"""Tests of skfem_contact.model.meshes: counts, geometry, orientation, boundaries, grading."""
 import doctest
 
 import numpy as np
@@ -7,8 +7,8 @@ import skfem
 from skfem import Basis, BilinearForm, ElementQuad1, ElementTriP1, Functional
 from skfem.helpers import dot, grad
 
-from skfem_contact import meshes
-from skfem_contact.meshes import bar, half_disk, half_disk_paper, mesh_quality, node_count_within
+from skfem_contact.model import meshes
+from skfem_contact.model.meshes import bar, half_disk, half_disk_paper, mesh_quality, node_count_within
 
 R = 5.0
 POLE = np.array([0.0, -R])

@@ -4,10 +4,10 @@ import pytest
 import scipy.sparse as sp
 
 import skfem_contact as sc
-from skfem_contact.bench import block_dt, block_scene
-from skfem_contact.meshes import bar
-from skfem_contact.mobility import Mobility
-from skfem_contact.system import linearize, vertex_deformation
+from skfem_contact.apps.bench import block_dt, block_scene
+from skfem_contact.model.meshes import bar
+from skfem_contact.dynamics.mobility import Mobility
+from skfem_contact.dynamics.system import linearize, vertex_deformation
 
 
 def _block(nx, dt_factor, mass="consistent"):

@@ -10,8 +10,8 @@ import pytest
 import skfem
 
 import skfem_contact as sc
-from skfem_contact import models
-from skfem_contact.timestep import element_bound
+from skfem_contact.model import models
+from skfem_contact.dynamics.timestep import element_bound
 
 MAT = sc.Material(E=2.0e11, nu=0.3, rho=7850.0)
 PLANE = ("plane_stress", "plane_strain")

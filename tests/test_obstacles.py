@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact.meshes import bar
+from skfem_contact.model.meshes import bar
 
 from conftest import UNIT
 

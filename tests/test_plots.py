@@ -12,9 +12,9 @@ from matplotlib.collections import PathCollection, PolyCollection  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 import skfem_contact as sc  # noqa: E402
-from skfem_contact import plots  # noqa: E402
-from skfem_contact.meshes import bar  # noqa: E402
-from skfem_contact.paper import bar_scene  # noqa: E402
+from skfem_contact.apps import plots  # noqa: E402
+from skfem_contact.model.meshes import bar  # noqa: E402
+from skfem_contact.apps.paper import bar_scene  # noqa: E402
 
 MAT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 
@@ -121,8 +121,8 @@ def test_animate_without_pillow_writes_frames(bars, tmp_path, monkeypatch):
 
 def test_plot_contact_force_names_a_bad_contact_index():
     import skfem_contact as sc
-    from skfem_contact.paper import bar_scene
-    from skfem_contact.plots import plot_contact_force
+    from skfem_contact.apps.paper import bar_scene
+    from skfem_contact.apps.plots import plot_contact_force
     res = sc.simulate(bar_scene(4), dt=2e-6, t_end=1e-5)
     with pytest.raises(ValueError, match="contact"):
         plot_contact_force(res, contact=3)

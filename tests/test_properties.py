@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 import skfem_contact as sc
 from skfem_contact.lcp import lcp_residual, solve_lcp
 from skfem_contact.lcp.core import lcp_scales
-from skfem_contact.meshes import bar
+from skfem_contact.model.meshes import bar
 
 from conftest import FLOOR, PEN_EXACT, ROT, TOL, motion_dt, planted, rotated
 

@@ -9,8 +9,9 @@ import pytest
 import skfem
 
 import skfem_contact as sc
-from skfem_contact import io, meshes, paper
-from skfem_contact.meshes import bar
+from skfem_contact.apps import io, paper
+from skfem_contact.model import meshes
+from skfem_contact.model.meshes import bar
 
 F_EXACT, T_EXACT = paper.bar_reference()
 B = paper.BARS

@@ -85,8 +85,8 @@ import skfem_contact as sc
 from skfem_contact.errors import LCPError
 from skfem_contact.lcp import solve_lcp
 from skfem_contact.lcp.core import make_solution
-from skfem_contact.step import StepReport, Stepper
-from skfem_contact.system import body_fields, speed_bounds
+from skfem_contact.dynamics.step import StepReport, Stepper
+from skfem_contact.dynamics.system import body_fields, speed_bounds
 
 from conftest import ENERGY_RISE, PEN_EXACT, ROT
 from scene_strategies import build, scenes
@@ -104,7 +104,7 @@ PROFILE = settings(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                            HealthCheck.filter_too_much])
 
-_SIMULATE = importlib.import_module("skfem_contact.simulate")
+_SIMULATE = importlib.import_module("skfem_contact.dynamics.simulate")
 
 
 # ------------------------------------------------------------------ test hooks

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import checkpoint, paper
-from skfem_contact.meshes import bar
+from skfem_contact.dynamics import checkpoint
+from skfem_contact.apps import paper
+from skfem_contact.model.meshes import bar
 
 
 def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
@@ -26,7 +27,7 @@ def test_inaccurate_backend_answers_fall_back_to_lemke_and_are_recorded():
 def test_a_backend_that_fails_falls_back_and_the_result_says_so():
     """Duplicated constraints make -Q11 singular: quadprog refuses it, Lemke answers."""
     pytest.importorskip("quadprog")
-    from skfem_contact.meshes import bar
+    from skfem_contact.model.meshes import bar
     blk = sc.ElasticBody(bar(1.0, 0.5, 8, 4), sc.Material(E=1000.0, nu=0.3, rho=1.0),
                          velocity=(0.0, -1.0))
     floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))

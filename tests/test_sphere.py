@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact import meshes, paper
-from skfem_contact.system import System
+from skfem_contact.model import meshes
+from skfem_contact.apps import paper
+from skfem_contact.dynamics.system import System
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,9 @@ import pytest
 import skfem
 
 import skfem_contact as sc
-from skfem_contact import io, paper
-from skfem_contact.meshes import bar
+from skfem_contact.dynamics import checkpoint as ckpt_module
+from skfem_contact.apps import io, paper
+from skfem_contact.model.meshes import bar
 
 MAT = sc.Material(E=1000.0, nu=0.3, rho=1.0)
 
@@ -127,7 +128,7 @@ def test_a_killed_write_then_resume_gives_exactly_the_uninterrupted_run(tmp_path
         def dying_dump(obj, fh, protocol=None):
             fh.write(b"partial garbage")
             raise OSError("killed")
-        m.setattr(sc.checkpoint.pickle, "dump", dying_dump)
+        m.setattr(ckpt_module.pickle, "dump", dying_dump)
         with pytest.raises(OSError):
             _bars(checkpoint=path, every=10, resume=True)
     resumed = _bars(checkpoint=path, every=10, resume=True)
@@ -145,7 +146,7 @@ def test_a_fresh_run_killed_before_its_first_write_keeps_the_old_checkpoint(tmp_
     sc.simulate(paper.bar_scene(4), **short)
     old = sorted(p.name for p in tmp_path.glob("run.ckpt.*.hist"))
     with monkeypatch.context() as m:
-        m.setattr(sc.checkpoint.pickle, "dump", lambda *a, **k: (_ for _ in ()).throw(OSError("killed")))
+        m.setattr(ckpt_module.pickle, "dump", lambda *a, **k: (_ for _ in ()).throw(OSError("killed")))
         with pytest.raises(OSError):
             sc.simulate(paper.bar_scene(4), **short)
     resumed = _bars(checkpoint=path, every=10, resume=True)

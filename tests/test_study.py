@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from skfem_contact import paper, study
+from skfem_contact.apps import paper, study
 
 
 def _specs():

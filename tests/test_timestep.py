@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact.timestep import TimeElement
+from skfem_contact.dynamics.timestep import TimeElement
 
 
 def _weight(beta, gamma):

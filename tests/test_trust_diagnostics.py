@@ -13,10 +13,10 @@ import scipy.linalg as sla
 from skfem import MeshTri
 
 import skfem_contact as sc
-from skfem_contact import paper, plots
-from skfem_contact import step as step_module
+from skfem_contact.apps import paper, plots
+from skfem_contact.dynamics import step as step_module
 from skfem_contact.lcp.core import lcp_residual
-from skfem_contact.meshes import bar
+from skfem_contact.model.meshes import bar
 
 from conftest import FLOOR
 
@@ -119,7 +119,7 @@ def test_interior_facets_are_refused_as_contact_surface_traction_or_support():
 
 
 def test_axisymmetric_body_refuses_thickness_radial_gravity_and_a_tilted_plane():
-    from skfem_contact import meshes
+    from skfem_contact.model import meshes
     half = meshes.half_disk_paper(1.0)
     with pytest.raises(ValueError, match="thickness"):
         sc.ElasticBody(half, SOFT, model="axisymmetric", thickness=0.1)
@@ -348,7 +348,7 @@ def test_an_axisymmetric_body_keeps_its_centre_of_mass_on_the_axis():
     """A ball on a plane: ``com_position``/``com_velocity`` had an r component (up to
     9 % of v0, the mean radial breathing) although a body of revolution's COM is on
     the axis. The axial momentum balances the contact impulse exactly."""
-    from skfem_contact.meshes import half_disk_paper
+    from skfem_contact.model.meshes import half_disk_paper
     mesh = half_disk_paper(radius=5.0, center=(0.0, 5.0 + 1e-3))
     ball = sc.ElasticBody(mesh, sc.Material(E=1000.0, nu=0.3, rho=0.01), model="axisymmetric",
                           velocity=(0.0, -3.0))

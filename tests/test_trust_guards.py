@@ -5,8 +5,8 @@ import pytest
 import scipy.linalg as sla
 
 import skfem_contact as sc
-from skfem_contact import paper
-from skfem_contact.meshes import bar
+from skfem_contact.apps import paper
+from skfem_contact.model.meshes import bar
 
 SOFT = sc.Material(E=1e4, nu=0.0, rho=1.0)
 STEEL = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
@@ -138,7 +138,7 @@ def test_a_backend_bug_is_raised_not_absorbed_by_the_fallback(monkeypatch):
 # -- item 6: the stability guard refuses a dt at the limit --
 
 def test_the_stability_bound_is_never_below_omega_max_and_refuses_the_limit():
-    from skfem_contact.timestep import omega_max
+    from skfem_contact.dynamics.timestep import omega_max
     body = sc.ElasticBody(bar(0.5, 0.01, 200, 2), STEEL, model="plane_stress", thickness=0.02)
     assert body.K.shape[0] == 1206          # the iterative path, the bar
     exact = np.sqrt(sla.eigh(body.K.toarray(), body.M.toarray(), eigvals_only=True,
@@ -155,7 +155,7 @@ def test_the_stability_bound_is_never_below_omega_max_and_refuses_the_limit():
 def test_the_element_bound_holds_on_every_mesh_kind():
     from skfem import MeshQuad2, MeshTri, MeshTri2
 
-    from skfem_contact.timestep import element_bound, omega_max
+    from skfem_contact.dynamics.timestep import element_bound, omega_max
     bodies = [sc.ElasticBody(bar(0.5, 0.01, 40, 2), STEEL, model="plane_stress", thickness=0.02),
               sc.ElasticBody(bar(0.5, 0.01, 40, 2), STEEL, model="plane_stress", mass="lumped"),
               sc.ElasticBody(MeshTri.init_circle(3), STEEL),
@@ -209,13 +209,13 @@ def test_the_fingerprint_is_the_same_in_a_fresh_process():
     import subprocess
     import sys
     code = ("import sys; sys.path.insert(0, 'tests'); import test_trust_guards as T, skfem_contact as sc;"
-            "from skfem_contact import checkpoint as ck; s = T._resumable();"
+            "from skfem_contact.dynamics import checkpoint as ck; s = T._resumable();"
             "st, _, g = sc.prepare(s, dt=5e-3); print(ck.fingerprint(s, st.info, dict(a=1), g))")
     import pathlib
     root = pathlib.Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
                          check=True).stdout.split()
-    from skfem_contact import checkpoint as ck
+    from skfem_contact.dynamics import checkpoint as ck
     scene = _resumable()
     stepper, _, geom = sc.prepare(scene, dt=5e-3)
     assert out[-1] == ck.fingerprint(scene, stepper.info, dict(a=1), geom)

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact.meshes import bar
-from skfem_contact.paper import bar_scene
+from skfem_contact.model.meshes import bar
+from skfem_contact.apps.paper import bar_scene
 
 STEEL = dict(E=0.206e12, nu=0.0, rho=0.785e4)
 

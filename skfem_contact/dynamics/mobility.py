@@ -87,7 +87,7 @@ class Response:
 class Mobility:
     """Unconstrained responses ``A^{-1} e_j`` to unit loads on single DOFs, each solved once.
 
-    ``solver`` is a :class:`~skfem_contact.system.ConstrainedSolver`. The
+    ``solver`` is a :class:`~skfem_contact.dynamics.system.ConstrainedSolver`. The
     responses are stored as the columns of ``R`` (n x stored): sparse when the
     first ones are mostly round-off zeros, else dense (as rows of a
     C-ordered array, so that a few of them are read contiguously).

@@ -58,12 +58,12 @@ class Scene:
     ----------
     body_names, contact_names : list of str
         Each body's and contact's ``name=``, or an automatic one ("body 0",
-        "bar 1-bar 2"; see :func:`skfem_contact.naming.scene_names`); unique.
+        "bar 1-bar 2"; see :func:`skfem_contact.model.naming.scene_names`); unique.
 
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> steel = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
     >>> b1 = sc.ElasticBody(bar(0.08, 0.01, 4), steel, model="plane_stress",
     ...                     thickness=0.02, velocity=(0.01, 0.0))

@@ -8,12 +8,12 @@ from itertools import islice
 import numpy as np
 
 from . import checkpoint as ckpt
-from .errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
+from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
 from .impact import check_impact
-from .lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
-from .obstacles import ImplicitSurface
+from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
+from ..model.obstacles import ImplicitSurface
 from .result import Result
-from .scene import Scene
+from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
 from .system import System, body_diagnostics, body_fields, linearize, speed_bounds
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, omega_max
@@ -233,7 +233,7 @@ def evolve(stepper, state, geom, search="broad"):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene, cfl_dt
+    >>> from skfem_contact.apps.paper import bar_scene, cfl_dt
     >>> stepper, state, geom = sc.prepare(bar_scene(32), dt=cfl_dt(32))
     >>> for state, report, geom in sc.evolve(stepper, state, geom):
     ...     if state.step > 3 and report.P.sum() == 0.0:    # the bars have separated
@@ -387,7 +387,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         proportion to that mass (O(h)). ``"redistribution"``: the nodes that
         can carry a contact force have no mass (it is moved onto the body's
         other nodes, keeping total mass, centre of mass and inertia; see
-        :mod:`skfem_contact.impact`), no jump is needed and the trapezoidal
+        :mod:`skfem_contact.dynamics.impact`), no jump is needed and the trapezoidal
         rule keeps the energy, but for the work ``P g`` of a step in which a
         point closes from a gap ``g``. It needs the unconditionally stable
         ``beta, gamma`` and a deformable side in every contact; ``jumps`` has
@@ -400,7 +400,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     checkpoint : path, optional
         Write the state and histories there every ``every`` steps and at the end,
         atomically; each write appends only the steps since the last one to a
-        history file beside it (:mod:`skfem_contact.checkpoint`). With
+        history file beside it (:mod:`skfem_contact.dynamics.checkpoint`). With
         ``resume=True`` an existing checkpoint is continued.
     progress : bool, optional
         A tqdm progress bar on stderr (steps, time, active check points); by
@@ -427,7 +427,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> steel = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
     >>> b1 = sc.ElasticBody(bar(0.08, 0.01, 4), steel, model="plane_stress",
     ...                     thickness=0.02, velocity=(0.01, 0.0))

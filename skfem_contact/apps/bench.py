@@ -67,7 +67,7 @@ def block_nx(dofs):
 def block_scene(nx, ny=None, contact=True, width=None):
     """The block (``nx`` x ``ny`` quads) on the plane y = 0 under gravity; no Contact if not ``contact``."""
     import skfem_contact as sc
-    from .meshes import bar
+    from ..model.meshes import bar
     ny = nx if ny is None else ny
     width = BLOCK["side"] if width is None else width
     body = sc.ElasticBody(bar(width, width * ny / nx, nx, ny),
@@ -281,7 +281,7 @@ def capture_lcps(m):
     import numpy as np
 
     import skfem_contact as sc
-    from . import step as step_mod
+    from ..dynamics import step as step_mod
     ny = max(2, min(m - 1, 20))
     scene = block_scene(m - 1, ny=ny)
     stepper, state, geom = sc.prepare(scene, block_dt())
@@ -319,7 +319,7 @@ def planted(M, seed=0):
 
 def lcp_solvers():
     """Lemke, each installed qpsolvers backend, and OSQP at looser tolerances."""
-    from .lcp import available_solvers
+    from ..lcp import available_solvers
     out = [(s, None) for s in available_solvers()]
     if "osqp" in available_solvers():
         out += [("osqp", {"eps_abs": e, "eps_rel": e}) for e in (1e-4, 1e-6)]
@@ -330,8 +330,8 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None):
     """Rows of median ``solve_lcp`` call times and residuals per (size, problem, solver)."""
     import time
 
-    from .errors import SkfemContactError
-    from .lcp import lcp_residual, solve_lcp
+    from ..errors import SkfemContactError
+    from ..lcp import lcp_residual, solve_lcp
     rows = []
     for m in sizes:
         M, q_step, source = capture_lcps(m)

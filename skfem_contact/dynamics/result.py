@@ -4,7 +4,7 @@ Functions
 ---------
 save, load
     A :class:`Result` as NPZ (exact round trip) with a CSV of the scalar series
-    beside it, and back. ``skfem_contact.load`` and ``skfem_contact.io.load``
+    beside it, and back. ``skfem_contact.load`` and ``skfem_contact.apps.io.load``
     are :func:`load`.
 csv_columns
     The scalar series of a result, named after its contacts and bodies.
@@ -210,7 +210,7 @@ def csv_columns(result):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> names, cols = csv_columns(sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5))
     >>> names[2:4], cols.shape
     (['force_bar 1-bar 2', 'impulse_bar 1-bar 2'], (11, 23))
@@ -261,7 +261,7 @@ def save(result, path):
     --------
     >>> import tempfile, pathlib
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5)
     >>> npz, csv = res.save(pathlib.Path(tempfile.mkdtemp()) / "bars")
     >>> npz.name, csv.name, bool((sc.load(npz).contact_force == res.contact_force).all())

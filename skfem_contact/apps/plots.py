@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .io import _need_fields, _need_scene, _snapshot, contact_pressure, deformation
-from .obstacles import RigidDisk, RigidPlane
+from ..model.obstacles import RigidDisk, RigidPlane
 
 __all__ = ["plot_contact_force", "plot_energy", "check_point_gaps", "plot_gaps",
            "plot_check_points", "plot_snapshot", "animate"]
@@ -98,7 +98,7 @@ def plot_contact_force(results, contact=0, labels=None, exact=None, ax=None, tim
     --------
     >>> import matplotlib; matplotlib.use("Agg")
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=4e-5)
     >>> ax = plot_contact_force(res, "bar 1-bar 2")
     >>> len(ax.lines), ax.get_xlabel()
@@ -254,7 +254,7 @@ def check_point_gaps(result, contact=0):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> t, verts, G = check_point_gaps(res)
     >>> G.shape, bool(abs(G).max() < 1e-9)
@@ -306,7 +306,7 @@ def plot_gaps(result, contact=0, ax=None, time_unit=1.0):
     --------
     >>> import matplotlib; matplotlib.use("Agg")
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> len(plot_gaps(res).lines)       # two check points and the zero line
     3
@@ -344,7 +344,7 @@ def plot_check_points(result, contact=0, ax=None, time_unit=1.0):
     --------
     >>> import matplotlib; matplotlib.use("Agg")
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=4e-5, fields_every=2)
     >>> len(plot_check_points(res).lines)
     2
@@ -464,7 +464,7 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
 
     Every body is drawn as its elements at ``X + R (r0 + scale v)``: ``scale``
     magnifies the deformation ``v`` but not the rigid motion. Check vertices
-    under pressure (:func:`skfem_contact.io.contact_pressure`) are coloured
+    under pressure (:func:`skfem_contact.apps.io.contact_pressure`) are coloured
     markers; a RigidPlane is a line with a shaded strip on its solid side, a
     RigidDisk a circle, any other ImplicitSurface the contour ``g = 0``.
     With ``scale != 1`` a face pressed on an obstacle is drawn off it (a gap for
@@ -496,7 +496,7 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     --------
     >>> import matplotlib; matplotlib.use("Agg")
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> len(plot_snapshot(res, 1, scale=1e4).collections)   # two bars and the markers
     3
@@ -565,7 +565,7 @@ def animate(result, path, fps=20, scale=1.0, dpi=100):
     >>> import tempfile, pathlib
     >>> import matplotlib; matplotlib.use("Agg")
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> animate(res, pathlib.Path(tempfile.mkdtemp()) / "bars.gif")[0].suffix
     '.gif'

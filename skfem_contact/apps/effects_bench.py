@@ -13,7 +13,7 @@ import numpy as np
 
 
 def _time(make, repeat, **kw):
-    from .simulate import simulate
+    from ..dynamics.simulate import simulate
     runs = []
     for _ in range(repeat):
         scene, args = make()
@@ -37,8 +37,8 @@ def _bars_rotating():
 
 
 def _flight(gravity=None):
-    from . import Contact, ElasticBody, Material, RigidPlane, Scene
-    from .meshes import bar
+    from .. import Contact, ElasticBody, Material, RigidPlane, Scene
+    from ..model.meshes import bar
     body = ElasticBody(bar(1.0, 0.2, 40, 8), Material(E=1e3, nu=0.3, rho=1.0), velocity=(1.0, 0.0))
     wall = RigidPlane(point=(100.0, 0.0), normal=(-1.0, 0.0))
     return Scene([body], contacts=[Contact(body, wall)], gravity=gravity), dict(dt=1e-3, t_end=0.5)
@@ -47,8 +47,8 @@ def _flight(gravity=None):
 def _passing_blocks():
     """Two blocks flying apart, whole boundaries as contact surfaces: the narrow phase
     would pair every check point with every segment at every step."""
-    from . import Contact, ElasticBody, Material, Scene
-    from .meshes import bar
+    from .. import Contact, ElasticBody, Material, Scene
+    from ..model.meshes import bar
     mat = Material(E=1e3, nu=0.3, rho=1.0)
     a = ElasticBody(bar(1.0, 1.0, 24, 24), mat, velocity=(-0.5, 0.0))
     b = ElasticBody(bar(1.0, 1.0, 24, 24, origin=(3.0, 0.0)), mat, velocity=(0.5, 0.0))
@@ -56,8 +56,8 @@ def _passing_blocks():
 
 
 def _hammer(rigid):
-    from . import Contact, ElasticBody, Material, RigidBody, Scene
-    from .meshes import bar
+    from .. import Contact, ElasticBody, Material, RigidBody, Scene
+    from ..model.meshes import bar
     unit = Material(E=1.0, nu=0.0, rho=1.0)
     rod = ElasticBody(bar(1.0, 0.05, 128), unit, model="plane_stress", thickness=20.0)
     shape = bar(0.1, 0.05, 4, 1, origin=(-0.1, 0.0))   # as many check points as the rod face has nodes
@@ -115,7 +115,7 @@ def paper_bar_step(n1=10, repeat=7):
     and ``total_ms`` (scene building, assembly, factorisation and the loop, per step).
     """
     from . import paper
-    from .simulate import simulate
+    from ..dynamics.simulate import simulate
     loop, total = [], []
     for _ in range(repeat):
         t0 = time.perf_counter()

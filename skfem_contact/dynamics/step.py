@@ -19,9 +19,9 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import LCPError, NonFiniteStep
-from .lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
-from .lcp.core import make_solution
+from ..errors import LCPError, NonFiniteStep
+from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
+from ..lcp.core import make_solution
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds
 
@@ -68,7 +68,7 @@ class StepReport:
 class Operators:
     """Condensed contact operators for the rows ``(D, D_G)``, reused while they hold.
 
-    ``W = M* D^T`` (a :class:`~skfem_contact.mobility.Response`, applied to
+    ``W = M* D^T`` (a :class:`~skfem_contact.dynamics.mobility.Response`, applied to
     vectors) and ``-Q11`` are built at once from the kept unit-load responses
     (a solve only for a DOF touched for the first time). The jump operators
     ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C`` are built on the first
@@ -416,7 +416,7 @@ class Stepper:
         return self.kss.solve(f0), te.dt * state.Udot + 0.5 * te.dt**2 * (sysm.M0inv @ FG)
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
-    #: :func:`skfem_contact.simulate.evolve`).
+    #: :func:`skfem_contact.dynamics.simulate.evolve`).
     geometry_iterations = 3
 
     def shifted(self, end, report):

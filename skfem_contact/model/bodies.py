@@ -19,7 +19,7 @@ boundaries, supports and loads as given, and the assembled matrices and mass
 properties as cached results. Whatever depends on the dimension or the
 kinematic hypothesis (element, forms, measure, strain, rigid fields, the
 frame's DOFs) comes from its model, :attr:`ElasticBody.kinematics`
-(:mod:`skfem_contact.models`).
+(:mod:`skfem_contact.model.models`).
 """
 import warnings
 from functools import cached_property
@@ -28,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 from skfem import FacetBasis, asm
 
-from .errors import LockingWarning
+from ..errors import LockingWarning
 from .materials import Material
 from .models import finite_vector, kinematic_model
 
@@ -111,7 +111,7 @@ class ElasticBody:
     material : Material
     model : {"plane_stress", "plane_strain", "axisymmetric"} or KinematicModel
         The kinematic model by name, or an instance of a
-        :class:`~skfem_contact.models.KinematicModel` subclass (which carries
+        :class:`~skfem_contact.model.models.KinematicModel` subclass (which carries
         its own thickness). ``body.model`` is its name, ``body.kinematics`` the
         model itself.
     thickness : float, optional
@@ -373,7 +373,7 @@ class RigidBody(ElasticBody):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> hammer = sc.RigidBody(bar(0.1, 0.1, 1, 1), mass=2.0, model="plane_stress",
     ...                       thickness=0.1, velocity=(1.0, 0.0))
     >>> round(hammer.mass_total, 12)

@@ -12,14 +12,14 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .bodies import ElasticBody
-from .contact import Contact
-from .errors import CourantWarning
-from .lcp import DEFAULT_SOLVER
-from .materials import Material
-from .meshes import bar
-from .scene import Scene
-from .simulate import simulate
+from ..model.bodies import ElasticBody
+from ..model.contact import Contact
+from ..errors import CourantWarning
+from ..lcp import DEFAULT_SOLVER
+from ..model.materials import Material
+from ..model.meshes import bar
+from ..model.scene import Scene
+from ..dynamics.simulate import simulate
 
 #: The two-bar example's data, SI (read-only: ``dict(BARS, v0=...)`` makes a variant).
 BARS = MappingProxyType(dict(E=0.206e12, nu=0.0, rho=0.785e4, v0=0.01, L1=0.08, L2=0.16,
@@ -151,7 +151,7 @@ def hertz(v0, p=None, mass=None):
 def sphere_scene(mesh, v0, p=None, mass="consistent"):
     """The axisymmetric sphere touching the plane ``z = -R`` at t = 0, moving at ``-v0``."""
     p = SPHERE if p is None else p
-    from .obstacles import RigidPlane
+    from ..model.obstacles import RigidPlane
     ball = ElasticBody(mesh, Material(E=p["E"], nu=p["nu"], rho=p["rho"]), model="axisymmetric",
                        velocity=(0.0, -v0), mass=mass, name="sphere")
     plane = RigidPlane(point=(0.0, -p["R"]), normal=(0.0, 1.0))
@@ -232,9 +232,9 @@ def impact_table(bars=(16, 64), sphere_h=("paper", 0.06), v0=0.1):
 
     Returns a markdown table: plateau, RMS error, duration, peak and energy of
     the bars; peak (T/40 average), duration and energy of the sphere. Run it
-    with ``python -c "from skfem_contact.paper import impact_table; print(impact_table())"``.
+    with ``python -c "from skfem_contact.apps.paper import impact_table; print(impact_table())"``.
     """
-    from .meshes import half_disk, half_disk_paper
+    from ..model.meshes import half_disk, half_disk_paper
     F_ref, T_ref = bar_reference()
     lines = [f"| example | impact | plateau N (exact {F_ref:.2f}) | RMS error | duration us "
              f"(exact {T_ref * 1e6:.2f}) | peak N | energy end/start |", "|---|---|---|---|---|---|---|"]

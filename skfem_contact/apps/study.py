@@ -25,7 +25,7 @@ are recorded as such), lumped mass, velocity jumps off, and the LCP solver
 Every sweep of the discretisation (mesh, dt/CFL, mass) is run with both
 impact laws, ``impact="jumps"`` (the paper's velocity jumps) and
 ``impact="redistribution"`` (no mass at the contact nodes, see
-:mod:`skfem_contact.impact`); the figures draw one line per law (solid:
+:mod:`skfem_contact.dynamics.impact`); the figures draw one line per law (solid:
 jumps, dashed: redistribution).
 
 Every run is a plain dict (a *spec*) executed by the top-level
@@ -105,7 +105,7 @@ def _spec(case, family, point, **kw):
 
 
 def _solvers():
-    from .lcp import available_solvers
+    from ..lcp import available_solvers
     have = available_solvers()
     return [b for b in QP_BACKENDS if b in have] + ["lemke"]
 
@@ -214,7 +214,8 @@ def _sphere_mesh(h):
     at a time in pool or Dask workers, each with its own cache, so a mesh is built
     once per worker (up to 0.7 s) and no cache object has to travel with every spec.
     """
-    from . import meshes, paper
+    from ..model import meshes
+    from . import paper
     R = paper.SPHERE["R"]
     return meshes.half_disk_paper(R) if h == "paper" else meshes.half_disk(R, h_contact=h)
 
@@ -242,7 +243,7 @@ def _setup(spec):
 def _wall_scene(n, mass="consistent"):
     """The bar on a rigid wall: L = E = rho = A = 1 (height 0.05, thickness 20), v0 = 1."""
     import skfem_contact as sc
-    from .meshes import bar
+    from ..model.meshes import bar
     H = WALL["height"]
     body = sc.ElasticBody(bar(WALL["L"], H, n), sc.Material(E=1.0, nu=0.0, rho=1.0),
                           model="plane_stress", thickness=1.0 / H, velocity=(WALL["v0"], 0.0),
@@ -313,8 +314,8 @@ def run_spec(spec, min_time=0.3, max_repeats=3):
 
     import numpy as np
 
-    from .errors import SkfemContactError
-    from .simulate import simulate
+    from ..errors import SkfemContactError
+    from ..dynamics.simulate import simulate
 
     row = {c: spec.get(c) for c in COLUMNS}
     row.update(worker=_worker_name(), status="ok", repeats=0)

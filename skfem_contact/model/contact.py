@@ -8,7 +8,7 @@ The paper (eqs 47-50) linearises the gap of check point ``j`` at the pose of
 Names here: ``G0`` is ``G_0`` (between elastic bodies the gap of the
 undeformed surfaces placed rigidly at ``t_i``, as in the paper; against a
 rigid obstacle ``G(V) - D V`` of the deformed check points, see
-:func:`skfem_contact.system.linearize`), ``D`` the deformation rows and ``DG``
+:func:`skfem_contact.dynamics.system.linearize`), ``D`` the deformation rows and ``DG``
 the rigid rows ``D_G``. A row is assembled from *entries* ``(body, vertex, weight)``: the
 check point enters with weight -1 and the target point on a segment of the
 other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
@@ -101,7 +101,7 @@ class Contact:
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> steel = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
     >>> b1 = sc.ElasticBody(bar(0.08, 0.01, 4), steel, model="plane_stress", thickness=0.02)
     >>> b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.08, 0.0)), steel,

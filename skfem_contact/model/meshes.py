@@ -91,7 +91,7 @@ def bar(length, height, nx, ny=1, origin=(0.0, 0.0)):
 
     Examples
     --------
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> m = bar(0.08, 0.01, 4, origin=(0.08, 0.0))
     >>> m.t.shape[1], m.p.shape[1], len(m.boundaries["left"])
     (4, 10, 1)
@@ -249,7 +249,7 @@ def half_disk_paper(radius=5.0, center=(0.0, 0.0)):
 
     Examples
     --------
-    >>> from skfem_contact.meshes import half_disk_paper
+    >>> from skfem_contact.model.meshes import half_disk_paper
     >>> m = half_disk_paper()
     >>> m.t.shape[1], m.p.shape[1], len(m.boundaries["axis"]), len(m.boundaries["surface"])
     (72, 95, 18, 26)
@@ -556,7 +556,7 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
 
     Examples
     --------
-    >>> from skfem_contact.meshes import half_disk, node_count_within
+    >>> from skfem_contact.model.meshes import half_disk, node_count_within
     >>> m = half_disk(radius=5.0, h_contact=0.03)
     >>> 2000 <= m.t.shape[1] <= 5000
     True
@@ -606,7 +606,7 @@ def quadratic(mesh, circle=None):
 
     Examples
     --------
-    >>> from skfem_contact.meshes import bar, quadratic
+    >>> from skfem_contact.model.meshes import bar, quadratic
     >>> q = quadratic(bar(0.08, 0.01, 4))
     >>> type(q).__name__, q.p.shape[1], sorted(q.boundaries)     # 10 vertices, 13 mid-nodes, 4 centres
     ('MeshQuad2', 27, ['bottom', 'left', 'right', 'top'])
@@ -654,7 +654,7 @@ def node_count_within(mesh, boundary, point, distance):
 
     Examples
     --------
-    >>> from skfem_contact.meshes import bar, node_count_within
+    >>> from skfem_contact.model.meshes import bar, node_count_within
     >>> node_count_within(bar(1.0, 1.0, 4, 4), "bottom", (0.0, 0.0), 0.5)
     3
     """
@@ -693,7 +693,7 @@ def mesh_quality(mesh):
 
     Examples
     --------
-    >>> from skfem_contact.meshes import bar, mesh_quality
+    >>> from skfem_contact.model.meshes import bar, mesh_quality
     >>> q = mesh_quality(bar(2.0, 1.0, 2, 1))
     >>> round(q["min_angle"], 6), round(q["max_aspect"], 6)
     (90.0, 1.0)

@@ -27,8 +27,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from . import forms
-from .errors import StabilityError
+from ..model import forms
+from ..errors import StabilityError
 
 #: The default (trapezoidal, unconditionally stable) time parameters.
 DEFAULT_BETA, DEFAULT_GAMMA = 0.5, 0.5

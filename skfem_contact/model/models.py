@@ -1,6 +1,6 @@
 """Kinematic models: what a body's dimension and kinematic hypothesis decide.
 
-An :class:`~skfem_contact.bodies.ElasticBody` keeps the bookkeeping (mesh,
+An :class:`~skfem_contact.model.bodies.ElasticBody` keeps the bookkeeping (mesh,
 DOF maps, supports, loads, cached mass properties) and asks its model for
 everything that depends on the dimension or the hypothesis:
 

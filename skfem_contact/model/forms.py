@@ -1,7 +1,7 @@
 """Weak forms in scikit-fem style: elasticity, mass and loads, for any kinematic model.
 
 Each factory takes the pieces of a body's kinematic model
-(:mod:`skfem_contact.models`): ``weight(x)``, the measure's factor (the
+(:mod:`skfem_contact.model.models`): ``weight(x)``, the measure's factor (the
 thickness ``t`` of a plane body, ``2 pi r`` for an axisymmetric one, 1 in 3D),
 so that assembled matrices and forces are totals over the whole body, and
 ``strain(u, x)``, the symmetric gradient and the hoop strain (None where the

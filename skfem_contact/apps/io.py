@@ -4,7 +4,7 @@ Functions
 ---------
 save, load, csv_columns
     The histories of a :class:`~skfem_contact.Result` as NPZ (exact round trip)
-    with a CSV of the scalar series beside it (from :mod:`skfem_contact.result`,
+    with a CSV of the scalar series beside it (from :mod:`skfem_contact.dynamics.result`,
     which owns a run's file; exported here too).
 deformation
     Rigid placement and deformation of a body at a field snapshot.
@@ -25,8 +25,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from skfem import Basis, MeshQuad1, MeshTri1
 
-from .contact import rotation_matrix
-from .result import csv_columns, load, save
+from ..model.contact import rotation_matrix
+from ..dynamics.result import csv_columns, load, save
 
 __all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
            "contact_pressure", "export_vtk", "export_xdmf"]
@@ -83,7 +83,7 @@ def deformation(result, k, i):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> body = sc.ElasticBody(bar(1.0, 0.2, 4), sc.Material(E=1e3, nu=0.3, rho=1.0),
     ...                       angular_velocity=2.0)
     >>> res = sc.simulate(sc.Scene([body]), dt=0.01, t_end=0.5, fields_every=25)
@@ -172,7 +172,7 @@ def nodal_stress(result, k, i, basis=None):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> body = sc.ElasticBody(bar(1.0, 0.2, 4), sc.Material(E=1e3, nu=0.3, rho=1.0),
     ...                       angular_velocity=2.0)
     >>> res = sc.simulate(sc.Scene([body]), dt=0.01, t_end=0.5, fields_every=25)
@@ -276,7 +276,7 @@ def tributary_areas(contact, loaded=None):
     Examples
     --------
     >>> import skfem_contact as sc
-    >>> from skfem_contact.meshes import bar
+    >>> from skfem_contact.model.meshes import bar
     >>> body = sc.ElasticBody(bar(1.0, 0.5, 2, 1), sc.Material(E=1.0, nu=0.0, rho=1.0),
     ...                       thickness=2.0)
     >>> c = sc.Contact(body, sc.RigidPlane(point=(1.0, 0.0), normal=(-1.0, 0.0)))
@@ -311,7 +311,7 @@ def contact_pressure(result, k, i):
 
     Examples
     --------
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> import skfem_contact as sc
     >>> res = sc.simulate(bar_scene(8), dt=1e-6, t_end=2e-5, fields_every=10)
     >>> p = contact_pressure(res, 1, 0)     # bar 1 at 10 us: about 40.2 N / 2e-4 m^2
@@ -417,7 +417,7 @@ def export_vtk(result, folder, basename="run"):
     --------
     >>> import tempfile
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> export_vtk(res, tempfile.mkdtemp()).name
     'run.pvd'
@@ -481,7 +481,7 @@ def export_xdmf(result, path):
     --------
     >>> import tempfile, pathlib
     >>> import skfem_contact as sc
-    >>> from skfem_contact.paper import bar_scene
+    >>> from skfem_contact.apps.paper import bar_scene
     >>> res = sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5, fields_every=5)
     >>> export_xdmf(res, pathlib.Path(tempfile.mkdtemp()) / "bars.xdmf").suffix  # doctest: +SKIP
     '.xdmf'

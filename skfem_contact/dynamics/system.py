@@ -17,7 +17,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .contact import _placed, elastic_rows, rotation_matrix
+from ..model.contact import _placed, elastic_rows, rotation_matrix
 from .impact import body_mass_matrices
 
 
