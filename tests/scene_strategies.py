@@ -416,8 +416,10 @@ def scenes(draw, kind="any", n_bodies=(1, 4), obstacles=(0, 2), harsh=False):
     if n == 1 and not free:
         n_obs = max(n_obs, 1)
     obs = tuple(draw(obstacle(collinear=collinear, axi=axi)) for _ in range(n_obs))
-    if any(b.support is not None for b in bodies):
-        # a rigid obstacle driven into a supported body is an infeasible scene
+    if any(b.support is not None for b in bodies) or (len(obs) > 1 and any(b.rigid for b in bodies)):
+        # a rigid obstacle driven into a supported body is an infeasible scene, and so
+        # is a rigid body crushed between two obstacles that close in (the library stops
+        # with an LCPError: tests/test_roundoff_jams.py)
         obs = tuple(replace(o, velocity=(0.0, 0.0)) for o in obs)
     gravity = None
     if not free and draw(st.integers(0, 2)) == 0:

@@ -110,3 +110,15 @@ def test_duplicate_rows_are_grouped_and_distinct_rows_are_not():
     assert list(duplicate_groups(M, q)) == [0, 1, 2, 3, 1]
     q[4] += 1e-6 * np.abs(q).max()                  # the same row with another gap: distinct
     assert list(duplicate_groups(M, q)) == [0, 1, 2, 3, 4]
+
+
+def test_a_rigid_body_crushed_between_closing_planes_still_stops_with_a_clear_error():
+    """Real infeasibility, far beyond the round-off, is not relaxed away."""
+    from skfem_contact.model.meshes import bar
+    block = sc.RigidBody(bar(0.1, 0.05, 4), density=1000.0)
+    wall = sc.RigidPlane(point=(0.1 + 1e-4, 0.0), normal=(-1.0, 0.0))
+    piston = sc.RigidPlane(point=(-1e-4, 0.0), normal=(1.0, 0.0), velocity=(1.0, 0.0))
+    scene = sc.Scene([block], [sc.Contact(block, wall), sc.Contact(block, piston)])
+    with pytest.raises(sc.SimulationError, match="infeasible") as err:
+        sc.simulate(scene, dt=1e-5, t_end=1e-3)
+    assert err.value.result is not None and err.value.result.penetration.max() <= 1e-12
