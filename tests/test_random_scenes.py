@@ -123,12 +123,14 @@ class VerifiedLcp(Stepper):
     """
 
     def _lcp(self, M, q, report, solver=None, slack=0.0):
+        # the exact answer first, on every row, then on the closing rows (verified);
+        # only then the library's round-off relaxation, which moves the answer by O(slack)
         try:
-            return super()._lcp(M, q, report, solver, slack=slack)
+            return super()._lcp(M, q, report, solver)
         except LCPError:
             sol = self._reduced(np.asarray(M, float), np.asarray(q, float))
             if sol is None:
-                raise
+                return super()._lcp(M, q, report, solver, slack=slack)
             return sol
 
     def _reduced(self, M, q):
