@@ -14,7 +14,10 @@ a lighter one, at rest, into an obstacle close behind it.
 Properties, each its own test with its own examples:
 
 * **every skip is safe**: the same run with the skip turned off gives the same
-  answer to ``SAME = 1e-9`` relative, both with the end-state geometry re-solve off
+  answer to ``SAME = 1e-9`` relative, both runs solving their LCPs to ``TIGHT = 1e-12``
+  (at the default 1e-8, rank-deficient problems differed by up to 2.3e-7; where a
+  scene's LCPs cannot be met at 1e-12, both run at the default and must agree to
+  ``AT_TOL = 100`` times it, see :func:`skip_differences`), both with the end-state geometry re-solve off
   (``geometry_iterations=0``: the re-solve is triggered by a penetration above 1e-9 h,
   and where the two runs' round-off puts them on either side of that threshold, one
   re-solves and the other does not: 1e-7 to 1e-6 of the motion was seen, unrelated
@@ -73,6 +76,7 @@ A falsifying example is printed as a ``SceneSpec(...)``; paste it into
 ``scene_strategies.build`` to replay it.
 """
 import importlib
+import inspect
 import os
 from dataclasses import dataclass
 
@@ -92,6 +96,8 @@ from conftest import ENERGY_RISE, PEN_EXACT, ROT
 from scene_strategies import build, scenes
 
 SAME = 1e-9
+TIGHT = 1e-12       # the LCP tolerance of the skip comparisons
+AT_TOL = 100        # their bound, in units of the default tol, where TIGHT cannot be met
 MOMENTUM = 1e-10
 
 _PER_TEST = {"ci": 35, "long": 1112}
@@ -105,6 +111,7 @@ PROFILE = settings(
                            HealthCheck.filter_too_much])
 
 _SIMULATE = importlib.import_module("skfem_contact.dynamics.simulate")
+DEFAULT_TOL = inspect.signature(sc.simulate).parameters["tol"].default
 
 
 # ------------------------------------------------------------------ test hooks
@@ -214,7 +221,7 @@ class Run:
     states: list            # index 0: t = 0
 
 
-def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
+def run(built, search="broad", stepper=Stepper, geometry_iterations=None, tol=None):
     """Simulate ``built`` with ``stepper`` (patched into the driver), keeping every state.
 
     ``geometry_iterations`` (default: the library's) bounds the end-state re-solves.
@@ -242,7 +249,7 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
     _SIMULATE.Stepper = Recording
     try:
         res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt, search=search,
-                          callback=accepted,
+                          callback=accepted, **({} if tol is None else {"tol": tol}),
                           **({"energy_guard": None} if geometry_iterations == 0 else {}))
     finally:
         _SIMULATE.Stepper = original
@@ -250,9 +257,9 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None):
     return Run(built, res, log["system"], log["states"])
 
 
-def reference(built, stepper):
+def reference(built, stepper, tol=None):
     """The run with a skip turned off, through a test hook (:class:`VerifiedLcp`)."""
-    return run(built, stepper=stepper, geometry_iterations=0)
+    return run(built, stepper=stepper, geometry_iterations=0, tol=tol)
 
 
 def node_fields(r):
@@ -287,10 +294,29 @@ def differences(a, b):
                 contact=_rel(contact_impulses(a), contact_impulses(b), m * v / built.steps))
 
 
-def same(d):
+def same(d, bound=SAME):
     """The motion is unique; the split of the force among redundant rows (two-way
     contacts) is not, so ``contact`` is reported but not required to agree."""
-    return d["displacement"] <= SAME and d["velocity"] <= SAME
+    return d["displacement"] <= bound and d["velocity"] <= bound
+
+
+def skip_differences(a, b):
+    """``(differences, bound)`` of two runs of a skip comparison, ``a(tol)`` and ``b(tol)``.
+
+    An LCP answer is accepted at a relative residual ``tol`` (1e-8 by default), and
+    where the polish cannot make it exact (rank-deficient rows: rigid bodies, two-way
+    pairs) two runs that pose the same problem with other rows can differ by ~10 tol:
+    1e-9 to 2.3e-7 of the motion in 26 of 2224 examples of the long profile. So both
+    runs solve to ``TIGHT``; those 26 then agreed to 5e-12 but for two scenes whose
+    LCPs no solver meets at 1e-12. Where a run cannot, both are run again at the
+    library's default and compared to ``AT_TOL`` times it (a loosened bound).
+    """
+    try:
+        return differences(a(TIGHT), b(TIGHT)), SAME
+    except sc.SimulationError as err:
+        if "LCP solution" not in str(err):
+            raise
+    return differences(a(None), b(None)), AT_TOL * DEFAULT_TOL
 
 
 def v_max(r):
@@ -356,17 +382,18 @@ def pen_bound(r):
 @given(scenes(kind="any"))
 def test_broad_phase_is_safe(spec):
     built = build(spec)
-    d = differences(run(built, search="broad", geometry_iterations=0),
-                    run(built, search="all", geometry_iterations=0))
-    assert same(d), d
+    d, bound = skip_differences(lambda tol: run(built, search="broad", geometry_iterations=0, tol=tol),
+                                lambda tol: run(built, search="all", geometry_iterations=0, tol=tol))
+    assert same(d, bound), d
 
 
 @PROFILE
 @given(st.sampled_from(["collinear", "collinear", "plane"]).flatmap(lambda k: scenes(kind=k)))
 def test_rotation_switch_is_safe(spec):
-    d = differences(run(build(spec), geometry_iterations=0),
-                    run(build(spec, rotation=True), geometry_iterations=0))
-    assert same(d), d
+    d, bound = skip_differences(lambda tol: run(build(spec), geometry_iterations=0, tol=tol),
+                                lambda tol: run(build(spec, rotation=True), geometry_iterations=0,
+                                                tol=tol))
+    assert same(d, bound), d
 
 
 @pytest.mark.parametrize("hook", [NoLcpSkip, NoImpulseSkip], ids=["lcp", "impulse"])
@@ -374,8 +401,9 @@ def test_rotation_switch_is_safe(spec):
 @given(spec=scenes(kind="any"))
 def test_lcp_and_impulse_skips_are_safe(hook, spec):
     built = build(spec)
-    d = differences(run(built, geometry_iterations=0), reference(built, hook))
-    assert same(d), d
+    d, bound = skip_differences(lambda tol: run(built, geometry_iterations=0, tol=tol),
+                                lambda tol: reference(built, hook, tol=tol))
+    assert same(d, bound), d
 
 
 # ------------------------------------------------------------------ invariants
