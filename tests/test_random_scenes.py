@@ -204,11 +204,23 @@ class NoImpulseSkip(VerifiedLcp):
     """The impulse LCP on every closed set (the library skips it when nothing
     approaches, and zeroes impulses below 1e-10 of the step's speed scale)."""
 
+    #: steps whose impulse LCP no solver could answer, whose approach speeds were all
+    #: round-off (below 1e-9 of the speed scale): the library's own answer is taken
+    unsolvable_roundoff = 0
+
     def _solve_S(self, ops, r, closed, P, report, solver):
         S = np.zeros(r.size)
         if closed.any():
             idx = np.flatnonzero(closed)
-            S[closed] = self._lcp(ops.jump_block(idx), r[idx], report, solver).z
+            try:
+                S[closed] = self._lcp(ops.jump_block(idx), r[idx], report, solver).z
+            except LCPError:
+                # every approach is round-off: an LCP on such data has no meaningful
+                # answer, and the library's threshold (1e-10) decides; a real approach raises
+                if -r[idx].min() > 1e-9 * report.speed_scale:
+                    raise
+                type(self).unsolvable_roundoff += 1
+                return super()._solve_S(ops, r, closed, P, report, solver)
         return S
 
 
