@@ -10,7 +10,7 @@ infeasible), and three rigid bodies resting against each other and a disk
 round-off it accepts (``Stepper.penetration_tol``, 1e-9 h, for gaps), and counts
 it in ``res.stats["relaxed_lcps"]``. Both scenes failed before.
 
-Duplicate rows: two axisymmetric cylinder stacks (the linear-momentum property)
+Duplicate rows: axisymmetric cylinder stacks (the linear-momentum property)
 in which two-way contact meeting node on node gave pairs of rows that are one
 constraint (``M``'s rows equal to 3e-12): daqp stopped at a residual of 8e-6 and
 Lemke at 0.43. ``solve_lcp`` now merges such rows where the solvers fail
@@ -51,10 +51,14 @@ RESTING_STACK = SceneSpec(
     mach=0.00031716135659656895, cfl=1.0, steps=15, gravity=None, two_way=True, whole=True)
 
 
-#: two and three elastic cylinders on the axis, two-way contact, no loads
+#: elastic cylinders on the axis, two-way contact, no loads; the last two have rows that
+#: are nearly one constraint (equal to 2e-5, M's condition 1e16): answered by the
+#: regularised LCP (``M + eps I``, checked on ``M``)
 CYLINDER_STACKS = [
     SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=0.9647670216649921, aspect=1.0, refine=3, corners=(), angle=0.0, E=2819966.439286255, nu=0.25, rho=321.8901984174337, lumped=False, gap=1.8134630851587565, lateral=0.0, velocity=(0.43333333333333335, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=0.862192792945714, aspect=1.0, refine=2, corners=(), angle=0.0, E=10000000.0, nu=0.25, rho=1000.0, lumped=True, gap=4.104478458919752e-85, lateral=0.0, velocity=(-4.573464881811042e-289, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=0.7023182691999303, aspect=0.5, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.45, rho=678.1856199478326, lumped=False, gap=1.0, lateral=0.0, velocity=(-0.8194738789802386, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.04999999999988487, mach=0.00047343199152040236, cfl=0.25, steps=32, gravity=None, two_way=True, whole=True),
     SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=0.9056139571377334, aspect=1.0, refine=2, corners=(), angle=0.0, E=8976140.275737885, nu=0.25, rho=518.8938659639223, lumped=False, gap=0.0, lateral=0.0, velocity=(0.43333333333333335, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.304042902003746, aspect=0.5, refine=3, corners=(), angle=0.0, E=1000000.0, nu=0.3, rho=1000.0, lumped=False, gap=0.0, lateral=0.0, velocity=(5.007486383279717e-08, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.304042902003746, aspect=0.5, refine=3, corners=(), angle=0.0, E=1000000.0, nu=0.3, rho=1000.0, lumped=False, gap=0.0, lateral=0.0, velocity=(-0.10000005007486384, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.005110921614219747, mach=0.0005967143998830348, cfl=0.5, steps=23, gravity=None, two_way=True, whole=True),
+    SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=1.1570975075905174, aspect=1.0, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.45, rho=810.6857887290693, lumped=False, gap=2.2573738295381545, lateral=0.0, velocity=(0.8989055213378417, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.1570975075905174, aspect=1.0, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.45, rho=810.6857887290693, lumped=True, gap=2.2573738295381545, lateral=0.0, velocity=(-0.7989055213378418, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.1570975075905174, aspect=1.0, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.25, rho=810.6857887290693, lumped=False, gap=2.2573738295381545, lateral=0.0, velocity=(-0.8989055213378417, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.05, mach=0.009999769744141627, cfl=0.25, steps=30, gravity=None, two_way=True, whole=True),
+    SceneSpec(bodies=(BodySpec(shape='cylinder', rigid=False, size=1.4279757119669112, aspect=0.5, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.3, rho=2520.657881228779, lumped=True, gap=0.0, lateral=0.0, velocity=(0.10000005960464478, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto'), BodySpec(shape='cylinder', rigid=False, size=1.4279757119669112, aspect=0.5, refine=3, corners=(), angle=0.0, E=10000000.0, nu=0.25, rho=2520.657881228779, lumped=True, gap=0.0, lateral=0.0, velocity=(-0.10000005960464478, 0.0), spin=0.0, body_force=None, traction=None, support=None, rotation='auto')), obstacles=(), model='axisymmetric', direction=1.5707963267948966, length=0.4371696491588904, mach=0.0005884969444272329, cfl=1.0, steps=23, gravity=None, two_way=True, whole=False),
 ]
 
 
@@ -77,7 +81,8 @@ def test_a_block_jammed_between_two_moving_planes_moves_with_them():
 
 def test_a_resting_stack_of_rigid_bodies_runs_through_its_round_off_overlaps():
     built, res = _run(RESTING_STACK)
-    assert res.stats["relaxed_lcps"] >= 1
+    # answered relaxed, or (since the regularised solve) by the regularised LCP
+    assert res.stats["relaxed_lcps"] + res.stats["fallbacks"] >= 1
     assert res.penetration.max() <= 1e-9 * built.h
     assert res.energy_drift.max() <= 1e-3
     assert _momentum_kept(built, res) <= 1e-10       # no obstacles, no loads
@@ -90,7 +95,7 @@ def _momentum_kept(built, res):
     return float(np.abs(p - p[0]).max() / scale)
 
 
-@pytest.mark.parametrize("spec", CYLINDER_STACKS, ids=["three", "stack"])
+@pytest.mark.parametrize("spec", CYLINDER_STACKS, ids=["three", "stack", "near-1", "near-2"])
 def test_cylinder_stacks_with_duplicate_rows_keep_momentum_and_energy(spec):
     built, res = _run(spec)
     assert res.stats["fallbacks"] >= 1             # the merged solve answered a step

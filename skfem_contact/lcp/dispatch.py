@@ -142,7 +142,7 @@ def solve_lcp(M, q, solver=DEFAULT_SOLVER, tol=1e-8, fallback="lemke", options=N
     return sol
 
 
-def _solve_with_fallback(M, q, solver, tol, fallback, options):
+def _solve_with_fallback(M, q, solver, tol, fallback, options, rescue=True):
     try:
         sol = _run(M, q, solver, tol, options)
     except LCPError as err:
@@ -156,7 +156,11 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options):
     try:
         sol = _run(M, q, fallback, tol, None)
     except LCPError as err:
-        sol = _solve_merged(M, q, solver, tol, fallback, options)
+        sol = None
+        if rescue:                   # degenerate problems: merged rows, then regularised
+            sol = _solve_merged(M, q, solver, tol, fallback, options)
+            if sol is None:
+                sol = _solve_regularised(M, q, solver, tol, fallback, options)
         if sol is None:
             both = LCPError(f"{first_err}; the fallback {fallback!r} failed too: {err}")
             both.residual = first_res
@@ -205,7 +209,8 @@ def _solve_merged(M, q, solver, tol, fallback, options):
     if keep.size == q.size:
         return None
     try:
-        sub = _solve_with_fallback(M[np.ix_(keep, keep)], q[keep], solver, tol, fallback, options)
+        sub = _solve_with_fallback(M[np.ix_(keep, keep)], q[keep], solver, tol, fallback, options,
+                                   rescue=False)
     except LCPError:
         return None
     count = np.bincount(label, minlength=q.size)
@@ -216,3 +221,35 @@ def _solve_merged(M, q, solver, tol, fallback, options):
     sol.fell_back = True
     sol.message = f"{q.size - keep.size} duplicate rows merged; {sub.solver} answered"
     return sol
+
+
+def _solve_regularised(M, q, solver, tol, fallback, options):
+    """The LCP of ``M + eps I`` (``eps`` 1e-10, 1e-8, 1e-6 of the mean diagonal), or None.
+
+    Rows that are nearly one constraint (two-way contact on matching meshes: rows equal
+    to 2e-5) leave ``M`` singular to round-off (condition 1e16), and no solver meets a
+    relative residual of 1e-8 on it. The regularised problem is strictly convex, so it
+    has one answer and the solvers reach it; that answer is accepted only if it passes
+    the check on the original ``M`` (:func:`~skfem_contact.lcp.core.make_solution`),
+    which it does when ``eps z`` is below ``tol`` of the slack scale, and only if
+    ``eps z`` is below ``tol`` of the deepest ``-q``: an infeasible problem (a rigid
+    body crushed between closing walls) has ``z ~ 1/eps``, and must still fail.
+    """
+    d = float(np.mean(np.abs(np.diag(M)))) if q.size else 0.0
+    if not d > 0.0:
+        return None
+    for rel in (1e-10, 1e-8, 1e-6):
+        try:
+            sub = _solve_with_fallback(M + rel * d * np.eye(q.size), q, solver, tol, fallback,
+                                       options, rescue=False)
+        except LCPError:
+            continue
+        sol = make_solution(M, q, sub.z, tol, sub.solver, requested=solver)
+        # the residual is judged on the answer's own force scale, which an infeasible
+        # problem inflates to 1/eps: the shift eps z must be round-off of the gaps
+        shift = rel * d * float(np.abs(sub.z).max(initial=0.0))
+        if sol.found and shift <= tol * float(np.max(-q, initial=0.0)):
+            sol.fell_back = True
+            sol.message = f"regularised by {rel:.0e} of the mean diagonal; {sub.solver} answered"
+            return sol
+    return None
