@@ -55,10 +55,12 @@ def test_changelog_sections_run_newest_first():
 
 def test_installed_metadata_is_this_trees_pyproject():
     """A stale install (pyproject bumped, package not reinstalled) would report an old version."""
-    try:
-        url = json.loads(metadata.distribution(DIST).read_text("direct_url.json") or "{}").get("url")
-    except metadata.PackageNotFoundError:
-        pytest.skip(f"{DIST} is not installed")
+    # the installed one, not the egg-info that pip's build leaves in the source tree
+    # (first on sys.path under pytest, without a direct_url.json: the test skipped in CI)
+    found = [d for d in metadata.distributions(name=DIST) if d.read_text("direct_url.json")]
+    if not found:
+        pytest.skip(f"{DIST} is not installed by pip")
+    url = json.loads(found[0].read_text("direct_url.json")).get("url")
     if url != ROOT.as_uri():
         pytest.skip(f"{DIST} was installed from {url}, not from this tree ({ROOT})")
     assert metadata.version(DIST) == pyproject_version(), \
