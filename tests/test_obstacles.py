@@ -82,3 +82,21 @@ def test_obstacle_arguments_are_checked():
         sc.RigidPlane(normal=(0.0, 0.0))
     with pytest.raises(ValueError, match="g and grad"):
         sc.ImplicitSurface(1.0, None)
+
+
+def test_a_check_point_at_a_containers_centre_runs():
+    """At a disk's centre ``g`` is a cone: the library's own grad was refused by the
+    finite-difference check, and a point exactly there gave NaN rows (0/0). The gap
+    there is the radius in every direction, so the point is far open and the run must
+    be the free flight."""
+    import skfem
+    import skfem_contact as sc
+    mesh = skfem.MeshTri.init_symmetric().scaled(0.02)
+    body = sc.RigidBody(mesh, density=1000.0, velocity=(0.1, 0.0))
+    centre = mesh.p[:, 0]                        # a corner: a check point of the surface
+    assert np.array_equal(centre, [0.0, 0.0])
+    box = sc.RigidDisk(center=tuple(centre), radius=0.1, inside=True)
+    assert np.all(np.isfinite(box.grad(centre[:, None])))
+    res = sc.simulate(sc.Scene([body], [sc.Contact(body, box)]), dt=1e-3, t_end=0.1)
+    assert np.allclose(res.com_velocity[:, 0], [0.1, 0.0], rtol=0, atol=1e-15)
+    assert res.contact_force.max() == 0.0

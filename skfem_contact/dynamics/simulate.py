@@ -11,7 +11,7 @@ from . import checkpoint as ckpt
 from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
 from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
-from ..model.obstacles import ImplicitSurface
+from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
 from .result import Result
 from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
@@ -188,9 +188,15 @@ def _check_time_grid(dt, t_end):
 
 
 def _check_grads(scene):
-    """A user's ``grad`` must be the gradient of its ``g`` at the first check points."""
+    """A user's ``grad`` must be the gradient of its ``g`` at the first check points.
+
+    The library's planes and disks are exact by construction and are not checked: at
+    a disk's centre ``g`` is a cone, no difference matches any gradient, and a check
+    point there was refused (property suite).
+    """
     for k, c in enumerate(scene.contacts):
-        if not c.elastic_target and isinstance(c.b, ImplicitSurface):
+        if (not c.elastic_target and isinstance(c.b, ImplicitSurface)
+                and not isinstance(c.b, (RigidPlane, RigidDisk))):
             try:
                 c.b.check_grad(c.a.mesh.p[:, c.check_vertices], c.a.size)
             except ValueError as err:

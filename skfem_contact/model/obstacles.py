@@ -171,7 +171,11 @@ class RigidDisk(ImplicitSurface):
 
         def grad(x):
             d = x - self.center[:, None]
-            return -sign * d / np.linalg.norm(d, axis=0)
+            r = np.linalg.norm(d, axis=0)
+            # at the centre the gap is the radius in every direction: take x, not 0/0
+            # (a check point there gave NaN rows; property suite)
+            d = np.where(r > 0.0, d, np.array([[1.0], [0.0]]))
+            return -sign * d / np.where(r > 0.0, r, 1.0)
 
         super().__init__(g, grad, velocity, name)
 
