@@ -320,11 +320,16 @@ def skip_differences(a, b):
     pairs) two runs that pose the same problem with other rows can differ by ~10 tol:
     1e-9 to 2.3e-7 of the motion in 26 of 2224 examples of the long profile. So both
     runs solve to ``TIGHT``; those 26 then agreed to 5e-12 but for two scenes whose
-    LCPs no solver meets at 1e-12. Where a run cannot, both are run again at the
-    library's default and compared to ``AT_TOL`` times it (a loosened bound).
+    LCPs no solver meets at 1e-12. Where a run cannot, or meets one only relaxed
+    (``res.stats["relaxed_lcps"]``), both are run again at the library's default and
+    compared to ``AT_TOL`` times it (a loosened bound).
     """
     try:
-        return differences(a(TIGHT), b(TIGHT)), SAME
+        ra, rb = a(TIGHT), b(TIGHT)
+        # an LCP met only relaxed (by the accepted overlap) was not met at TIGHT: its
+        # answer moves by O(overlap), 7e-7 of the motion in a 10^4-profile scene
+        if not (ra.res.stats["relaxed_lcps"] or rb.res.stats["relaxed_lcps"]):
+            return differences(ra, rb), SAME
     except sc.SimulationError as err:
         if "LCP solution" not in str(err):
             raise
