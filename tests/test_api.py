@@ -254,3 +254,24 @@ def test_a_failure_of_the_method_still_names_its_step(monkeypatch):
     with pytest.raises(sc.SimulationError, match=r"^step 1 \(t = 0 s .*failed: no acceptable") as err:
         sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5)
     assert isinstance(err.value.__cause__, sc.LCPError) and err.value.result.t.size == 1
+
+
+def test_save_and_load_refuse_a_path_that_is_not_one(tmp_path):
+    import skfem_contact as sc
+    from skfem_contact.apps.paper import bar_scene
+    res = sc.simulate(bar_scene(4), dt=2e-6, t_end=4e-6)
+    for bad in (5, None, ["run"]):
+        with pytest.raises(ValueError, match="path"):
+            res.save(bad)
+        with pytest.raises(ValueError, match="path"):
+            sc.load(bad)
+
+
+def test_a_name_that_is_not_a_string_is_refused_before_the_first_step():
+    import skfem_contact as sc
+    from skfem_contact.model.meshes import bar
+    body = sc.ElasticBody(bar(0.1, 0.02, 4), sc.Material(E=1e7, nu=0.3, rho=1000.0))
+    plane = sc.RigidPlane(point=(0.0, -1e-3), normal=(0.0, 1.0))
+    for bad in (3, ""):
+        with pytest.raises(ValueError, match=r"contacts\[0\]\.name"):
+            sc.Scene([body], [sc.Contact(body, plane, name=bad)])

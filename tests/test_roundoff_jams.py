@@ -127,3 +127,10 @@ def test_a_rigid_body_crushed_between_closing_planes_still_stops_with_a_clear_er
     with pytest.raises(sc.SimulationError, match="infeasible") as err:
         sc.simulate(scene, dt=1e-5, t_end=1e-3)
     assert err.value.result is not None and err.value.result.penetration.max() <= 1e-12
+
+
+@pytest.mark.parametrize("rtol", [-1.0, 0.0, 1.0, float("nan"), "1e-10"])
+def test_duplicate_groups_refuses_a_bad_rtol(rtol):
+    from skfem_contact.lcp.dispatch import duplicate_groups
+    with pytest.raises(ValueError, match="rtol"):
+        duplicate_groups(np.eye(2), np.zeros(2), rtol=rtol)

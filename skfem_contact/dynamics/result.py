@@ -14,6 +14,7 @@ and the exporters (``io``) both build on it.
 """
 import json
 from dataclasses import dataclass, field
+import os
 from pathlib import Path
 
 import numpy as np
@@ -141,6 +142,8 @@ _ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_v
 
 def _npz_path(path, must_exist=False):
     """``path`` with ``.npz`` added unless it ends in it (as ``numpy.savez`` does)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ValueError(f"path must be a str or os.PathLike, got {path!r}")
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")

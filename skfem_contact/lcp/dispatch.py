@@ -182,6 +182,8 @@ def duplicate_groups(M, q, rtol=1e-10):
     Candidates are paired by their diagonal and ``q`` first, so the cost is
     ``O(n log n)`` plus a row comparison per candidate pair.
     """
+    if not (isinstance(rtol, (int, float)) and 0.0 < rtol < 1.0):
+        raise ValueError(f"rtol must be a number in (0, 1), got {rtol!r}")
     n = q.size
     label = np.arange(n)
     if n < 2:
