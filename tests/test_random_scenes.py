@@ -93,11 +93,12 @@ from skfem_contact.dynamics.step import StepReport, Stepper
 from skfem_contact.dynamics.system import body_fields, speed_bounds
 
 from conftest import ENERGY_RISE, PEN_EXACT, ROT
-from scene_strategies import build, scenes
+from scene_strategies import BodySpec, SceneSpec, build, scenes
 
 SAME = 1e-9
 TIGHT = 1e-12       # the LCP tolerance of the skip comparisons
 AT_TOL = 100        # their bound, in units of the default tol, where TIGHT cannot be met
+TWIN = 10           # a skip may move the motion by this many round-off spreads (roundoff_spread)
 MOMENTUM = 1e-10
 
 _PER_TEST = {"ci": 35, "long": 1112}
@@ -233,7 +234,7 @@ class Run:
     states: list            # index 0: t = 0
 
 
-def run(built, search="broad", stepper=Stepper, geometry_iterations=None, tol=None):
+def run(built, search="broad", stepper=Stepper, geometry_iterations=None, tol=None, ulp=False):
     """Simulate ``built`` with ``stepper`` (patched into the driver), keeping every state.
 
     ``geometry_iterations`` (default: the library's) bounds the end-state re-solves.
@@ -260,7 +261,8 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None, tol=No
     original = _SIMULATE.Stepper
     _SIMULATE.Stepper = Recording
     try:
-        res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt, search=search,
+        dt = built.dt * (1.0 + 2.0**-50) if ulp else built.dt     # the round-off twin
+        res = sc.simulate(built.scene, dt=dt, t_end=built.steps * dt, search=search,
                           callback=accepted, **({} if tol is None else {"tol": tol}),
                           **({"energy_guard": None} if geometry_iterations == 0 else {}))
     finally:
@@ -323,17 +325,47 @@ def skip_differences(a, b):
     LCPs no solver meets at 1e-12. Where a run cannot, or meets one only relaxed
     (``res.stats["relaxed_lcps"]``), both are run again at the library's default and
     compared to ``AT_TOL`` times it (a loosened bound).
+
+    Where the two differ by more than the bound, the scene's own sensitivity to
+    round-off decides: :func:`roundoff_spread` runs ``a`` again with its initial
+    step moved by ~1 ulp, and the skip passes if it moves the answer by
+    no more than ``TWIN`` times that spread (a loosened bound, see there).
     """
     try:
         ra, rb = a(TIGHT), b(TIGHT)
+        tol, bound = TIGHT, SAME
         # an LCP met only relaxed (by the accepted overlap) was not met at TIGHT: its
         # answer moves by O(overlap), 7e-7 of the motion in a 10^4-profile scene
-        if not (ra.res.stats["relaxed_lcps"] or rb.res.stats["relaxed_lcps"]):
-            return differences(ra, rb), SAME
+        if ra.res.stats["relaxed_lcps"] or rb.res.stats["relaxed_lcps"]:
+            ra = None
     except sc.SimulationError as err:
         if "LCP solution" not in str(err):
             raise
-    return differences(a(None), b(None)), AT_TOL * DEFAULT_TOL
+        ra = None
+    if ra is None:
+        ra, rb = a(None), b(None)
+        tol, bound = None, AT_TOL * DEFAULT_TOL
+    d = differences(ra, rb)
+    if same(d, bound):
+        return d, bound
+    return d, max(bound, TWIN * roundoff_spread(a, ra, tol))
+
+
+def roundoff_spread(a, ra, tol):
+    """How far ~1 ulp of the input moves the motion of run ``ra``: ``a`` run again with
+    its step ``dt`` times ``1 + 2^-50`` (the one input every scene has).
+
+    Two-way contact meeting node on node poses LCPs whose rows are near duplicates
+    (condition numbers of 1e9 to 1e16 were seen). Their solution is unique, but the
+    split between the rows is set by round-off, and the two rows act on different
+    nodes, so the next steps' motion depends on that split: a 1e-16 change of the
+    Delassus matrix (the unit responses computed in another order, because the
+    skip-off run touched a DOF one step earlier) moved a 3-disk scene's velocities by
+    2.1e-9 in 15 steps, and so did this twin. Such a scene's motion is determined
+    only to this spread, by any method; a skip is safe if it moves it no more.
+    """
+    d = differences(ra, a(tol, ulp=True))
+    return max(d["displacement"], d["velocity"])
 
 
 def v_max(r):
@@ -399,7 +431,8 @@ def pen_bound(r):
 @given(scenes(kind="any"))
 def test_broad_phase_is_safe(spec):
     built = build(spec)
-    d, bound = skip_differences(lambda tol: run(built, search="broad", geometry_iterations=0, tol=tol),
+    d, bound = skip_differences(lambda tol, ulp=False: run(built, search="broad", geometry_iterations=0,
+                                                           tol=tol, ulp=ulp),
                                 lambda tol: run(built, search="all", geometry_iterations=0, tol=tol))
     assert same(d, bound), d
 
@@ -407,7 +440,8 @@ def test_broad_phase_is_safe(spec):
 @PROFILE
 @given(st.sampled_from(["collinear", "collinear", "plane"]).flatmap(lambda k: scenes(kind=k)))
 def test_rotation_switch_is_safe(spec):
-    d, bound = skip_differences(lambda tol: run(build(spec), geometry_iterations=0, tol=tol),
+    d, bound = skip_differences(lambda tol, ulp=False: run(build(spec), geometry_iterations=0, tol=tol,
+                                                           ulp=ulp),
                                 lambda tol: run(build(spec, rotation=True), geometry_iterations=0,
                                                 tol=tol))
     assert same(d, bound), d
@@ -418,7 +452,7 @@ def test_rotation_switch_is_safe(spec):
 @given(spec=scenes(kind="any"))
 def test_lcp_and_impulse_skips_are_safe(hook, spec):
     built = build(spec)
-    d, bound = skip_differences(lambda tol: run(built, geometry_iterations=0, tol=tol),
+    d, bound = skip_differences(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol, ulp=ulp),
                                 lambda tol: reference(built, hook, tol=tol))
     assert same(d, bound), d
 
@@ -530,3 +564,40 @@ def test_no_nan(spec):
               *res.energy.values()]
     assert all(np.all(np.isfinite(a)) for a in arrays)
     assert all(np.all(np.isfinite(s.V)) and np.all(np.isfinite(s.Udot)) for s in r.states)
+
+
+# ------------------------------------------------------------------ the 10^4 profile's two impulse-skip scenes
+def _three_disks(middle, cfl, mach):
+    """Three plane-stress disks in a row, two-way contact, the middle one driven."""
+    rest = BodySpec(shape="disk", nu=0.0)
+    return SceneSpec(bodies=(rest, middle, rest), obstacles=(), model="plane_stress", direction=0.0,
+                     length=0.05, mach=mach, cfl=cfl, steps=15, gravity=None, two_way=True,
+                     whole=False)
+
+
+def test_impulse_floor_follows_the_lcp_tolerance():
+    """An approach of 3e-12 of the speed scale, left by LCPs solved to 1e-12, was
+    skipped by a fixed floor of 1e-10 and resolved by the skip-off reference: 1e-8 of
+    the velocity apart (10^4 profile). The floor is now ``min(1e-10, tol / 100)``."""
+    spec = _three_disks(BodySpec(shape="disk", nu=0.0, velocity=(1.0, 0.0),
+                                 traction=("half", (1e-6, 0.0))), cfl=0.5, mach=1e-3)
+    built = build(spec)
+    d = differences(run(built, geometry_iterations=0, tol=TIGHT),
+                    reference(built, NoImpulseSkip, tol=TIGHT))
+    assert same(d), d
+
+
+def test_a_roundoff_sensitive_scene_is_judged_by_its_twin():
+    """Node-on-node two-way contact: the skip-off reference and the 1-ulp twin move the
+    motion alike (2.1e-9 in the 10^4 profile), more than SAME; the skip, no more than
+    ``TWIN`` spreads."""
+    spec = _three_disks(BodySpec(shape="disk", nu=0.0, body_force=(0.5390625, 0.0625),
+                                 traction=("half", (1.5329584461070972e-08, 0.0))),
+                        cfl=0.25, mach=1e-2)
+    built = build(spec)
+    lib = run(built, geometry_iterations=0, tol=TIGHT)
+    d = differences(lib, reference(built, NoImpulseSkip, tol=TIGHT))
+    spread = roundoff_spread(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
+                                                        ulp=ulp), lib, TIGHT)
+    assert spread > SAME                      # the scene is round-off sensitive ...
+    assert same(d, TWIN * spread), (d, spread)    # ... and the skip moves it no more

@@ -194,6 +194,11 @@ class Stepper:
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)
         self.redone_steps = 0         # steps done again with a contact the broad phase skipped
+        #: An approach speed, relative to the step's speed scale, below which no impulse
+        #: is solved: 1e-10, or 1e-2 of ``tol`` where that is smaller. The LCPs leave
+        #: approaches of O(tol) behind; a floor above ``tol`` would treat those
+        #: differently from a solver that resolves them, by more than ``tol``.
+        self.jump_floor = min(1e-10, 1e-2 * tol)
 
     # -- operators ---------------------------------------------------------
     def operators(self, D, DG):
@@ -206,7 +211,7 @@ class Stepper:
     def _lcp(self, M, q, report, solver=None, slack=0.0):
         """Solve one LCP; where no solver can, solve it again with every row relaxed by
         ``slack``, the round-off the row accepts (a gap of ``penetration_tol``, or a
-        speed of 1e-10 of the speed scale).
+        speed of ``jump_floor`` of the speed scale).
 
         A rigid body that fits its gap between two walls to 1e-17 m is jammed: the
         rows' round-off makes the LCP infeasible, or solvable only to a residual
@@ -355,9 +360,9 @@ class Stepper:
 
         In resting contact the approach speeds ``-r`` are round-off (1e-22 N s
         impulses were seen), yet each nonzero impulse costs a solve: an impulse
-        counts only if it changes an approach speed by more than 1e-10 of the
-        step's speed scale, the larger of the bodies' speed bound
-        (``report.speed_scale``) and ``dt C P``. The scale is the scene's, never the
+        counts only if it changes an approach speed by more than ``jump_floor``
+        (1e-10, or ``tol / 100`` where smaller) of the step's speed scale, the
+        larger of the bodies' speed bound (``report.speed_scale``) and ``dt C P``. The scale is the scene's, never the
         rows': taken as ``max |r|`` over the LCP's rows, it made a 1e-7 approach
         count or not depending on which far-open rows were in the LCP.
         """
@@ -366,14 +371,14 @@ class Stepper:
             return S
         idx = np.flatnonzero(closed)
         r_max = report.speed_scale
-        if -r[idx].min() <= 1e-10 * r_max:     # resting: no jump operators needed
+        if -r[idx].min() <= self.jump_floor * r_max:     # resting: no jump operators needed
             return S
         C = ops.jump_block(idx)
         scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
-        if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
+        if -r[idx].min() <= self.jump_floor * scale:      # nothing approaches: S = 0 solves the LCP
             return S
-        S[closed] = self._lcp(C, r[idx], report, solver, slack=1e-10 * scale).z
-        if np.abs(C @ S[closed]).max() <= 1e-10 * scale:
+        S[closed] = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale).z
+        if np.abs(C @ S[closed]).max() <= self.jump_floor * scale:
             S[:] = 0.0
         return S
 
