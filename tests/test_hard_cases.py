@@ -389,11 +389,12 @@ def test_ball_bouncing_for_10k_steps():
 # -------------------------------------------------------------- three bars
 @pytest.mark.parametrize("n,cfl", [(4, 1.0), (8, 0.3)])
 @IMPACTS
-def test_three_bars_in_a_row(n, cfl, impact, request):
+def test_three_bars_in_a_row(n, cfl, impact):
     """Bar 1 hits bars 2 + 3 at rest and exactly touching (n = 8 once cycled at step 99)."""
-    if impact == "redistribution" and n == 4:
-        # 4 of the middle bar's 10 nodes are massless: bar 3 leaves at 0.899 v0 (jumps: > 0.9)
-        request.applymarker(pytest.mark.xfail(reason="4-element middle bar: 0.899 v0", strict=False))
+    # exact (1D): bar 3 leaves at v0, bars 1 and 2 at rest. With redistribution at n = 4,
+    # 4 of the middle bar's 10 nodes are massless and bar 3 leaves at 0.899 v0 (jumps:
+    # above 0.9): a loosened bound, reported (docs/study.md: coarse meshes)
+    share = 0.85 if (impact == "redistribution" and n == 4) else 0.9
     L = P["L1"]
     bars = [sc.ElasticBody(bar(L, P["height"], n, origin=(i * L, 0.0)), STEEL,
                            velocity=(P["v0"] if i == 0 else 0.0, 0.0), **BAR_KW) for i in range(3)]
@@ -403,7 +404,10 @@ def test_three_bars_in_a_row(n, cfl, impact, request):
     h = L / n
     res = run(scene, h, PEN_EXACT * h, BAR_E0, impact=impact, label=f"three bars n={n}", dt=cfl * h / c,
               t_end=8 * L / c)
-    assert res.com_velocity[-1, 2, 0] > 0.9 * P["v0"]              # the last bar carries it away
+    assert res.com_velocity[-1, 2, 0] > share * P["v0"]            # the last bar carries it away
+    masses = np.array([b.mass_total for b in bars])
+    p = masses @ res.com_velocity[:, :, 0].T
+    assert np.abs(p - p[0]).max() <= 1e-10 * abs(p[0])             # no obstacle: momentum exact
 
 
 # ------------------------------------------------------- awkward geometry

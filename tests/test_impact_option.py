@@ -15,11 +15,17 @@ The measured figures (``python tests/test_impact_option.py`` prints them):
 | 20 elements, lumped | 94.27 m/s, 0.9750 | 95.97 m/s, 1.0000 |
 
 The issue asked for a rebound of at least 99 m/s at 80 elements; 98.87 m/s is
-what redistribution gives (the issue's own 1D reconstruction gave 98.9 %).
+what redistribution gives at CFL 1 (the issue's own 1D reconstruction gave 98.9 %).
 What is missing is not lost: the energy is kept to 1e-6, and 2.3 % of it
-rings in the bar after it leaves, the dispersion of the trapezoidal rule at
-CFL 1 smearing the unloading front. At CFL 0.5 the same bar rebounds at
-99.60 m/s (jumps: 98.83 m/s). So the bound asserted at 80 elements is 98.8.
+rings in the bar after it leaves, the dispersion of the trapezoidal rule with
+consistent mass at CFL 1 smearing the unloading front. No impact law removes it;
+the bulk discretisation does, slowly (ringing ~ n^-0.55): 99.22 m/s at 160
+elements, 99.48 at 320, and 99.68 at 80 elements and CFL 0.5 (jumps 98.83).
+So the bound asserted at 80 elements and CFL 1 is 98.8, and 99 is asserted
+where the scheme resolves the front (``test_rebound_reaches_99_where_the_front_is_resolved``).
+(In 1D, the trapezoidal rule at CFL 1 is exact with the mass 3/2 consistent - 1/2
+lumped, which is rank one per element; its 2D Q1 analogue is indefinite, so it
+is not offered.)
 
 The SDNV100 gap (2 mm at 100 m/s) closes exactly at a step's start at CFL 1.
 Where contact closes inside a step, redistribution loses exactly ``P g`` in
@@ -173,6 +179,13 @@ def test_steel_bar_rebound_with_redistribution(n, rebound):
     assert abs(e - 1.0) <= 1e-3
     assert v >= rebound
     assert v <= SDNV["v0"] * np.sqrt(e) * (1 + 1e-9)      # rigid motion has at most all the energy
+
+
+@pytest.mark.parametrize("n,cfl", [(160, 1.0), (80, 0.5)])
+def test_rebound_reaches_99_where_the_front_is_resolved(n, cfl):
+    v, e, _ = sdnv_bar(n, impact="redistribution", cfl=cfl)
+    assert v >= 99.0 and abs(e - 1.0) <= 1e-3
+    assert v > sdnv_bar(n, impact="jumps", cfl=cfl)[0]
 
 
 @pytest.mark.parametrize("n,frac", [(20, 0.5), (20, 0.25), (80, 0.5)])
