@@ -15,6 +15,9 @@ the materials and the length scale, so that a scene is scale-free:
   in units of ``v_ref / (steps * dt)``: each load changes a velocity by about
   ``v_ref`` over the run.
 
+The impact law (``impact``) is drawn too: redistribution where the scene admits
+it (:attr:`Built.impact`), so every property holds for both laws.
+
 Bodies are placed one after the other along the scene's direction ``d``,
 each beyond a line normal to ``d`` that bounds the bodies before it, so that
 nothing overlaps at t = 0 (the library refuses overlap). Obstacles are placed
@@ -28,6 +31,8 @@ from scipy.spatial import Delaunay
 from skfem import MeshTri
 
 import skfem_contact as sc
+from skfem_contact.dynamics.impact import IMPACT_LAWS, check_impact
+from skfem_contact.dynamics.system import System
 from skfem_contact.model.bodies import polygon_mesh
 from skfem_contact.model.meshes import bar
 
@@ -81,6 +86,7 @@ class SceneSpec:
     gravity: tuple = None       # along and across d, units a_ref
     two_way: bool = True
     whole: bool = True          # contact surfaces: whole boundaries, or the facets facing the target
+    impact: str = "jumps"       # the impact law asked for (Built.impact: the one that applies)
 
 
 # ---------------------------------------------------------------- meshes
@@ -134,6 +140,7 @@ class Built:
     v_ref: float                # m/s
     obstacles: list             # (obstacle, description dict) for the penetration check
     spec: SceneSpec
+    impact: str = "jumps"       # spec.impact where the scene admits it, else "jumps"
 
 
 def _p_wave(b, model):
@@ -214,7 +221,20 @@ def build(spec, rotation=None):
                                 else _facing(b, -desc_normal(desc, b))) for b in bodies]
     gravity = None if spec.gravity is None else vec(np.asarray(spec.gravity) * a_ref)
     scene = sc.Scene(bodies, contacts, gravity=gravity)
-    return Built(scene, dt, spec.steps, min(_h(m) for m in placed), v_ref, obstacles, spec)
+    return Built(scene, dt, spec.steps, min(_h(m) for m in placed), v_ref, obstacles, spec,
+                 impact=_impact_law(spec.impact, scene))
+
+
+def _impact_law(impact, scene):
+    """``impact`` if the scene admits it (the library refuses redistribution up front
+    where no node can be massless, or where too few nodes are left to carry the mass)."""
+    if impact == "redistribution":
+        try:
+            check_impact(impact, scene)
+            System(scene, impact=impact)
+        except ValueError:
+            return "jumps"
+    return impact
 
 
 def _facing(body, direction):
@@ -432,7 +452,7 @@ def scenes(draw, kind="any", n_bodies=(1, 4), obstacles=(0, 2), harsh=False):
         mach=10.0 ** (_unit(draw, -2.0, np.log10(5e-2)) if harsh else _unit(draw, -3.5, -2.0)),
         cfl=draw(st.sampled_from([1.0, 2.0, 4.0] if harsh else [0.25, 0.5, 1.0])),
         steps=draw(st.integers(15, 40)), gravity=gravity, two_way=draw(st.booleans()),
-        whole=draw(st.booleans()))
+        whole=draw(st.booleans()), impact=draw(st.sampled_from(IMPACT_LAWS)))
 
 
 @st.composite
@@ -451,4 +471,5 @@ def chains(draw):
                      direction=np.pi / 2 if axi else _unit(draw, -np.pi, np.pi),
                      length=0.05 * 10.0 ** _unit(draw, -1.0, 1.0), mach=10.0 ** _unit(draw, -3.0, -2.0),
                      cfl=draw(st.sampled_from([0.25, 0.5, 1.0])), steps=draw(st.integers(15, 40)),
-                     two_way=draw(st.booleans()), whole=draw(st.booleans()))
+                     two_way=draw(st.booleans()), whole=draw(st.booleans()),
+                     impact=draw(st.sampled_from(IMPACT_LAWS)))

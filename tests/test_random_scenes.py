@@ -263,7 +263,7 @@ def run(built, search="broad", stepper=Stepper, geometry_iterations=None, tol=No
     try:
         dt = built.dt * (1.0 + 2.0**-50) if ulp else built.dt     # the round-off twin
         res = sc.simulate(built.scene, dt=dt, t_end=built.steps * dt, search=search,
-                          callback=accepted, **({} if tol is None else {"tol": tol}),
+                          callback=accepted, impact=built.impact, **({} if tol is None else {"tol": tol}),
                           **({"energy_guard": None} if geometry_iterations == 0 else {}))
     finally:
         _SIMULATE.Stepper = original
