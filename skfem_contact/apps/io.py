@@ -26,6 +26,7 @@ import numpy as np
 from skfem import Basis, MeshQuad1, MeshTri1
 
 from ..model.contact import rotation_matrix
+from ..model.materials import Material
 from ..dynamics.result import csv_columns, load, save
 
 __all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
@@ -128,8 +129,23 @@ def _grad_and_value(basis, v):
     return np.array([gx.grad, gy.grad]), np.array([np.asarray(gx), np.asarray(gy)])
 
 
+def _voigt_stress(body, grad, value, x):
+    """Stress (xx, yy, xy, zz) of an anisotropic body, ``C`` times the Voigt strain, Pa.
+
+    Plane strain's ``s_zz`` needs the 3D ``C``'s out-of-plane row, which a 3x3 ``C``
+    does not hold: it is NaN (and so is the von Mises stress)."""
+    axi = body.kinematics.hoop
+    e = [grad[0, 0], grad[1, 1]] + ([value[0] / x[0]] if axi else []) + [grad[0, 1] + grad[1, 0]]
+    s = np.einsum("ij,j...->i...", body.voigt, np.array(e))
+    if axi:
+        return s[0], s[1], s[3], s[2]
+    return s[0], s[1], s[2], s[0] * (0.0 if body.model == "plane_stress" else np.nan)
+
+
 def _stress_qp(body, grad, value, x):
     """Stress components (xx, yy, xy, zz) at quadrature points, body frame, Pa."""
+    if not isinstance(body.material, Material):
+        return _voigt_stress(body, grad, value, x)
     lam, mu = body.material.lame(body.model)
     exx, eyy = grad[0, 0], grad[1, 1]
     exy = 0.5 * (grad[0, 1] + grad[1, 0])
@@ -155,6 +171,10 @@ def nodal_stress(result, k, i, basis=None):
     strain, or axisymmetric with the hoop strain ``u_r / r``) is L2-projected
     onto the body's own nodal basis (:meth:`skfem.CellBasis.project`) and
     rotated to the global frame.
+    An ``AnisotropicMaterial``'s stress is ``C`` times the Voigt strain (in
+    plane strain its ``zz``, hence ``von_mises``, is NaN: a 3x3 ``C`` has no
+    out-of-plane row); a body with its own stiffness form or matrices has no
+    constitutive matrix and is refused (ValueError; ``export_vtk`` writes NaN).
 
     Parameters
     ----------
@@ -181,6 +201,9 @@ def nodal_stress(result, k, i, basis=None):
     """
     _, dv, theta = deformation(result, k, i)
     body = result.scene.bodies[i]
+    if body.voigt is None:
+        raise ValueError(f"i: body {i} has the user's own stiffness (a form or matrices), no "
+                         "constitutive matrix, so its stress is not known")
     basis = _scalar_basis(body) if basis is None else basis
     R = rotation_matrix(theta)
     grad, value = _grad_and_value(basis, R.T @ dv)    # body-frame deformation v
@@ -350,7 +373,10 @@ def _pad3(a):
 
 def _point_data(result, k, i, basis):
     snap = result.fields[k]
-    s = nodal_stress(result, k, i, basis)
+    if result.scene.bodies[i].voigt is None:    # the user's own K: no stress to show
+        s = dict.fromkeys(("von_mises", "xx", "yy", "xy", "zz"), np.full(basis.N, np.nan))
+    else:
+        s = nodal_stress(result, k, i, basis)
     return {"displacement": _pad3(snap["displacement"][i]), "velocity": _pad3(snap["velocity"][i]),
             "von_mises": s["von_mises"], "stress_xx": s["xx"], "stress_yy": s["yy"],
             "stress_xy": s["xy"], "stress_zz": s["zz"],

@@ -46,7 +46,8 @@ def fingerprint(scene, info, settings=None, geom=None):
       closure values and the module globals they name (values, or the name of
       a module or class), recursively;
     - a probe: the contact rows at t = 0 (``geom``), the values the callables
-      give at the check points;
+      give at the check points, and every body's assembled ``K`` and ``M`` (a
+      user's stiffness or mass form is hashed through what it assembles);
     - the time step, ``beta``, ``gamma`` (``info``) and the solver settings
       (``settings``: solver, tol, its options, crosscheck, jumps, search, ...).
 
@@ -59,6 +60,7 @@ def fingerprint(scene, info, settings=None, geom=None):
     """
     h = _Hasher()
     h.feed(scene)
+    h.feed([(b.K_full, b.M_full) for b in scene.bodies])
     h.feed((info["dt"], info["beta"], info["gamma"], settings))
     if geom is not None:
         h.feed((geom.G0, geom.D, geom.DG, geom.rate, geom.contact_of_row, geom.check))

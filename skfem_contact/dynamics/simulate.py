@@ -141,14 +141,18 @@ def courant_number(scene, dt):
 
     ``cfl = max c_d dt / h_min`` with the dilatational wave speed
     ``c_d = sqrt((lambda + 2 mu) / rho)`` of each body's model (the fastest wave;
-    plane stress uses its reduced lambda) and ``h_min``, its shortest element edge.
+    plane stress uses its reduced lambda; an anisotropic ``C`` its fastest plane wave)
+    and ``h_min``, its shortest element edge. A body given by its own stiffness form
+    or matrices has no wave speed: it counts ``omega_max / 2`` for ``c_d / h_min``
+    (exact for a uniform bar with lumped mass, up to sqrt(3) high with consistent mass).
     ``(0, inf)`` without a deformable body.
     """
     speeds = []
     for b in scene.bodies:
         if b.deformable:
-            lam, mu = b.material.lame(b.model)
-            speeds.append(np.sqrt((lam + 2.0 * mu) / b.material.rho) / b.h_min)
+            c = b.dilatational_speed
+            speeds.append(c / b.h_min if c is not None
+                          else omega_max(b.K, b.M, cap=element_bound(b)) / 2.0)
     if not speeds:
         return 0.0, float("inf")
     return float(max(speeds) * dt), float(1.0 / max(speeds))

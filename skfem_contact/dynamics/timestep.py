@@ -210,9 +210,11 @@ def element_bound(body):
     """
     if body.K.shape[0] == 0:
         return 0.0
+    if body.stiffness_form is None:          # matrices assembled elsewhere: no elements
+        return np.inf
     basis = body.basis
-    Ke = _element_matrices(body.kinematics.stiffness(body.material), basis)
-    Me = _element_matrices(body.kinematics.mass(body.material.rho), basis)
+    Ke = _element_matrices(body.stiffness_form, basis)
+    Me = _element_matrices(body.mass_form, basis)
     dofs = basis.element_dofs.T                           # (n_elements, n_local)
     if not _sums_to(Ke, dofs, body.K_full):
         return np.inf
@@ -224,7 +226,10 @@ def element_bound(body):
             return np.inf
     elif not _sums_to(Me, dofs, body.M_full):
         return np.inf
-    L = np.linalg.cholesky(Me)
+    try:
+        L = np.linalg.cholesky(Me)
+    except np.linalg.LinAlgError:            # a user's mass form with a singular element
+        return np.inf
     A = np.linalg.solve(L, np.swapaxes(np.linalg.solve(L, Ke), 1, 2))
     top = np.linalg.eigvalsh(0.5 * (A + np.swapaxes(A, 1, 2)))[:, -1]
     return float(np.sqrt(max(top.max(), 0.0) * (1.0 + 1e-12)))

@@ -26,10 +26,11 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import FacetBasis, asm
+import scipy.sparse.linalg as spla
+from skfem import BilinearForm, FacetBasis, asm
 
 from ..errors import LockingWarning
-from .materials import Material
+from .materials import AnisotropicMaterial, Material, _check_positive
 from .models import finite_vector, kinematic_model
 
 
@@ -83,6 +84,48 @@ def _boundary_dict(mesh, given, argname, value):
     return out
 
 
+class _Given:
+    """A stiffness and mass assembled elsewhere (:meth:`ElasticBody.from_matrices`)."""
+
+    def __init__(self, K, M):
+        self.K, self.M = K, M
+
+
+def _symmetric_matrix(name, A, n):
+    """``A`` as a finite, symmetric (1e-12 relative) (n, n) CSR matrix, or ValueError naming ``name``."""
+    A = sp.csr_matrix(A, dtype=float) if sp.issparse(A) or np.ndim(A) == 2 else None
+    if A is None or A.shape != (n, n):
+        raise ValueError(f"{name} must be an ({n}, {n}) matrix over the body's DOFs, got "
+                         f"{'shape ' + str(A.shape) if A is not None else 'no 2D array'}")
+    if not np.all(np.isfinite(A.data)):
+        raise ValueError(f"{name} must be finite")
+    scale = abs(A).max()
+    if scale == 0.0 or abs(A - A.T).max() > 1e-12 * scale:
+        raise ValueError(f"{name} must be symmetric and nonzero: max |{name} - {name}^T| = "
+                         f"{abs(A - A.T).max():.3g}, max |{name}| = {scale:.3g}")
+    return A
+
+
+def _check_positive_definite(name, M):
+    """ValueError naming ``name`` unless the symmetric ``M`` is positive definite.
+
+    A symmetric elimination without pivoting (SuperLU on the diagonal) has the
+    inertia of ``M`` in its pivots (Sylvester); a positive definite ``M`` never
+    needs an off-diagonal pivot, so one is a refusal too. Pivots are compared
+    with the largest, so the check is scale-free.
+    """
+    try:
+        lu = spla.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+        d = lu.U.diagonal()
+        ok = np.array_equal(lu.perm_r, lu.perm_c) and d.min() > 1e-14 * d.max()
+    except RuntimeError:                # exactly singular
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} must be positive definite (a mass matrix is): its symmetric "
+                         "elimination meets a pivot <= 0")
+
+
 def hrz_lumped(M, node_dofs):
     """HRZ-lumped (diagonal) ``M``: each component keeps its total mass.
 
@@ -108,7 +151,21 @@ class ElasticBody:
         mesh's own (P1, Q1, P2, Q2). Every surface node, vertex or mid-node,
         is a check point. For ``model="axisymmetric"`` the coordinates are
         (r, z) with r >= 0.
-    material : Material
+    material : Material, AnisotropicMaterial or skfem.BilinearForm
+        The constitutive model: an isotropic :class:`Material`, an
+        :class:`~skfem_contact.model.materials.AnisotropicMaterial` (a Voigt
+        matrix ``C``), or the user's own stiffness form. A form is assembled
+        as given on :attr:`basis` (the body's vector basis), so it must carry
+        the measure itself (the thickness ``t`` of a plane body, ``2 pi r``
+        of an axisymmetric one) to give the whole body's ``K`` (N/m); its
+        ``K`` must be symmetric with the rigid motions of the model as null
+        space (checked, to 1e-9 relative), else ValueError naming
+        ``material``. With a form give ``density`` or a mass form as
+        ``mass``. Stress output (:func:`~skfem_contact.apps.io.nodal_stress`)
+        and the locking check need a constitutive matrix, so a form has
+        neither; its Courant number is estimated from ``omega_max`` (see
+        :func:`~skfem_contact.dynamics.simulate.courant_number`). To bring
+        matrices assembled elsewhere, see :meth:`from_matrices`.
     model : {"plane_stress", "plane_strain", "axisymmetric"} or KinematicModel
         The kinematic model by name, or an instance of a
         :class:`~skfem_contact.model.models.KinematicModel` subclass (which carries
@@ -121,8 +178,12 @@ class ElasticBody:
         Initial translational velocity, m/s.
     angular_velocity : float
         Initial spin about the centre of mass, rad/s (plane models only).
-    mass : {"consistent", "lumped"}
-        Consistent mass, or HRZ-lumped (diagonal) mass.
+    mass : {"consistent", "lumped"} or skfem.BilinearForm
+        Consistent mass, or HRZ-lumped (diagonal) mass; or, with a stiffness
+        form as ``material``, the user's own (consistent) mass form, assembled
+        as given (with its measure, like the stiffness form); its ``M`` must be
+        symmetric positive definite, else ValueError naming ``mass``. The mass
+        properties (mass, centre of mass, ``M0``, mean-axis rows) follow from it.
     supports : dict, optional
         ``{boundary: components}``; components ``"xy"``, ``"x"`` or ``"y"``
         (``"r"``, ``"z"`` for axisymmetric). A supported body has no rigid part.
@@ -137,6 +198,8 @@ class ElasticBody:
         not in the paper, off by default. It damps the deformation only, never
         the floating frame's rigid motion.
     name : str, optional
+    density : float, optional
+        kg/m^3, with a stiffness form as ``material`` only (a material carries its own ``rho``).
 
     Examples
     --------
@@ -147,28 +210,35 @@ class ElasticBody:
     ...                      model="plane_stress", thickness=0.02, velocity=(0.01, 0.0))
     >>> round(bar.mass_total, 6)
     0.1256
+
+    The same bar from the user's own scikit-fem form (Lame parameters of nu = 0,
+    thickness 0.02 m in the form) and a density:
+
+    >>> from skfem import BilinearForm
+    >>> from skfem.helpers import ddot, sym_grad, trace
+    >>> mu = 0.206e12 / 2.0
+    >>> form = BilinearForm(lambda u, v, w: 0.02 * 2.0 * mu * ddot(sym_grad(u), sym_grad(v)))
+    >>> own = sc.ElasticBody(mesh, form, model="plane_stress", thickness=0.02, density=0.785e4)
+    >>> bool(abs(own.K - bar.K).max() <= 1e-12 * abs(bar.K).max())
+    True
     """
 
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
                  velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
                  supports=None, body_force=None, tractions=None, rotation="auto",
-                 damping=(0.0, 0.0), name=None):
-        if not isinstance(material, Material):
-            raise ValueError(f"material must be a skfem_contact.Material, got {type(material)}")
+                 damping=(0.0, 0.0), name=None, density=None):
         self.kinematics = kinematic_model(model, thickness)
         self.order = self.kinematics.check_mesh(mesh)
-        self.mesh, self.material, self.model = mesh, material, self.kinematics.name
+        self.mesh, self.model = mesh, self.kinematics.name
+        self._constitute(material, density, mass)
         self.thickness = self.kinematics.thickness
         self.velocity = self.kinematics.vector("velocity", velocity)
         self.angular_velocity = self.kinematics.spin("angular_velocity", angular_velocity)
         self.kinematics.check_motion(self.velocity, self.angular_velocity)
-        if mass not in ("consistent", "lumped"):
-            raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
-        self.mass_kind = mass
         self.supports = _boundary_dict(mesh, supports, "supports", self.kinematics.components)
         self.body_force = None if body_force is None else self.kinematics.vector("body_force", body_force)
         self.tractions = _boundary_dict(mesh, tractions, "tractions", self.kinematics.vector)
-        locking = self.kinematics.locking_message(material, mesh)
+        locking = self.voigt is not None and self.kinematics.locking_message(material, mesh)
         if locking:
             warnings.warn(locking, LockingWarning, stacklevel=2)
         if rotation not in ("auto", True, False):
@@ -177,10 +247,152 @@ class ElasticBody:
         self.damping = _check_damping(damping)
         self.name = name
         self.node_dofs          # the DOF layout is checked now, not deep inside a run
+        self._check_user_matrices()
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
                 f"{self.mesh.p.shape[1]} nodes, mass={self.mass_kind!r})")
+
+    # -- the constitutive model: a material, the user's forms, or matrices ----
+    def _constitute(self, material, density, mass):
+        """Set the stiffness and mass sources (``stiffness_form``, ``mass_form`` or the
+        given matrices) from the ``material``, ``density`` and ``mass`` arguments."""
+        mass_form = mass if isinstance(mass, BilinearForm) else None
+        if mass_form is None and mass not in ("consistent", "lumped"):
+            raise ValueError(f"mass must be 'consistent', 'lumped' or a BilinearForm, got {mass!r}")
+        self.mass_kind = "consistent" if mass_form is not None else mass
+        self.material, self.density, self._given = material, None, None
+        if isinstance(material, (Material, AnisotropicMaterial)):
+            if density is not None:
+                raise ValueError("density: the material carries its own density (rho); leave it out")
+            if mass_form is not None:
+                raise ValueError("mass: a mass form goes with a stiffness form as material; "
+                                 "this material carries its own density (rho)")
+            self.stiffness_form = self.kinematics.stiffness(material)
+            self.mass_form = self.kinematics.mass(material.rho)
+        elif isinstance(material, BilinearForm):
+            if (density is None) == (mass_form is None):
+                raise ValueError("density: with a stiffness form as material, give exactly one of "
+                                 "density (kg/m^3) and mass=BilinearForm")
+            self.stiffness_form = material
+            if density is not None:
+                self.density = _check_positive("density", density)
+            self.mass_form = mass_form or self.kinematics.mass(self.density)
+        elif isinstance(material, _Given):
+            if density is not None or mass_form is not None:
+                raise ValueError("mass: the matrices carry the mass; give neither density nor a mass form")
+            self.stiffness_form = self.mass_form = None
+            self._given, self.material = material, None
+        else:
+            raise ValueError("material must be a skfem_contact.Material, an AnisotropicMaterial or "
+                             f"a skfem BilinearForm (or use ElasticBody.from_matrices), got {type(material)}")
+
+    @classmethod
+    def from_matrices(cls, basis, K, M, model="plane_strain", thickness=None, **kwargs):
+        """A body whose stiffness and mass were assembled elsewhere.
+
+        Parameters
+        ----------
+        basis : skfem.Basis or skfem.Mesh
+            The mesh, or the vector basis ``K`` and ``M`` were assembled on; it
+            must number the DOFs as the body's own :attr:`basis` does (the
+            mesh's element in an ``ElementVector``), else ValueError naming ``basis``.
+        K : (N, N) sparse or array
+            Stiffness over all N DOFs (supports not yet applied), N/m, in the
+            body's measure (thickness or ``2 pi r`` included). Symmetric (1e-12
+            relative), with the model's rigid motions as null space (1e-9
+            relative to ``|K| |phi|``), else ValueError naming ``K``.
+        M : (N, N) sparse or array
+            Consistent mass over all DOFs, kg; symmetric positive definite,
+            else ValueError naming ``M``. ``mass="lumped"`` HRZ-lumps it. The
+            mass properties (mass, centre of mass, ``M0``, mean-axis rows)
+            follow from it.
+        model, thickness, **kwargs
+            As for :class:`ElasticBody` (``thickness`` only weighs the loads
+            here; ``K`` and ``M`` carry their own). Without a constitutive
+            matrix there is no stress output and no locking check.
+
+        Examples
+        --------
+        >>> import skfem_contact as sc
+        >>> from skfem_contact.model.meshes import bar
+        >>> ref = sc.ElasticBody(bar(0.08, 0.01, 4), sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+        ...                      model="plane_stress", thickness=0.02)
+        >>> copy = sc.ElasticBody.from_matrices(ref.basis, ref.K_full, ref.M_full,
+        ...                                     model="plane_stress", thickness=0.02)
+        >>> bool(copy.mass_total == ref.mass_total)
+        True
+        """
+        kin = kinematic_model(model, thickness)
+        mesh = getattr(basis, "mesh", basis)
+        if hasattr(basis, "mesh"):
+            own = kin.basis(mesh)
+            if (type(basis.elem) is not type(own.elem) or basis.N != own.N
+                    or not np.array_equal(basis.element_dofs, own.element_dofs)):
+                raise ValueError(f"basis: K and M must be on the body's vector basis "
+                                 f"(ElementVector({mesh.elem.__name__}()), {own.N} DOFs), got "
+                                 f"{type(basis.elem).__name__} with {basis.N} DOFs")
+        return cls(mesh, _Given(K, M), model=kin, **kwargs)
+
+    def _check_user_matrices(self):
+        """Refuse a user's K or M that the method cannot carry (shape, symmetry, definiteness,
+        null space), naming the argument; our own materials' matrices are right by construction."""
+        if isinstance(self.material, (Material, AnisotropicMaterial)):
+            return
+        given, names = self._given, (("K", "M") if self._given is not None else ("material", "mass"))
+        K = _symmetric_matrix(names[0], given.K if given else asm(self.stiffness_form, self.basis),
+                              self.basis.N)
+        M = _symmetric_matrix(names[1], given.M if given else asm(self.mass_form, self.basis),
+                              self.basis.N)
+        if given or self.density is None:
+            _check_positive_definite(names[1], M)
+        if given:
+            self._given = _Given(K, M)
+        else:
+            self.K_full = K                             # assembled once
+        labels = self.kinematics.translations + self.kinematics.rotations
+        Phi = self.rigid_modes(labels, free=False)
+        bad = [lab for lab, phi in zip(labels, Phi.T)
+               if np.abs(K @ phi).max() > 1e-9 * (abs(K) @ np.abs(phi)).max()]
+        if bad:
+            raise ValueError(f"{names[0]}: the stiffness must not resist rigid motion, but K phi != 0 "
+                             f"for the rigid mode(s) {bad} of {self.model}")
+
+    @property
+    def voigt(self):
+        """The constitutive matrix in Voigt form under the body's model, Pa, or None for the
+        user's own form or matrices (orders of :class:`~skfem_contact.model.materials.AnisotropicMaterial`)."""
+        if isinstance(self.material, (Material, AnisotropicMaterial)):
+            return self.kinematics.voigt(self.material)
+        return None
+
+    @cached_property
+    def dilatational_speed(self):
+        """The fastest wave speed of the material under the body's model, m/s; None for the
+        user's own form or matrices."""
+        if self.voigt is None:
+            return None
+        return self.kinematics.dilatational_speed(self.material)
+
+    def mirror_invariant(self, image, axis):
+        """Whether K and M are their own mirror image about a line along ``axis`` (2,).
+
+        ``image`` is each node's mirror node (the mesh is known to be symmetric).
+        An isotropic material is invariant by isotropy; an anisotropic one, or a
+        user's form or matrices, is checked on the matrices (1e-12 relative).
+        """
+        if isinstance(self.material, Material):
+            return True
+        a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        R = 2.0 * np.outer(a, a) - np.eye(2)             # reflects the displacement
+        nd = self.node_dofs
+        rows = np.concatenate([nd[i, image] for i in range(2) for _ in range(2)])
+        cols = np.concatenate([nd[j] for _ in range(2) for j in range(2)])
+        vals = np.concatenate([np.full(nd.shape[1], R[i, j]) for i in range(2) for j in range(2)])
+        P = sp.csr_matrix((vals, (rows, cols)), shape=(self.basis.N,) * 2)
+        P.eliminate_zeros()
+        return all(abs(P @ A @ P.T - A).max() <= 1e-12 * abs(A).max()
+                   for A in (self.K_full, self.M_full))
 
     # -- geometry --------------------------------------------------------
     @cached_property
@@ -251,11 +463,16 @@ class ElasticBody:
     # -- assembled matrices and loads: all DOFs, then the free ones ------
     @cached_property
     def K_full(self):
-        return asm(self.kinematics.stiffness(self.material), self.basis).tocsr()
+        """Stiffness over all DOFs, N/m: the given matrix, or the stiffness form assembled."""
+        if self._given is not None:
+            return self._given.K
+        return asm(self.stiffness_form, self.basis).tocsr()
 
     @cached_property
     def M_full(self):
-        M = asm(self.kinematics.mass(self.material.rho), self.basis).tocsr()
+        """Mass over all DOFs, kg: the given matrix or the mass form assembled; HRZ-lumped
+        for ``mass="lumped"``."""
+        M = self._given.M if self._given is not None else asm(self.mass_form, self.basis).tocsr()
         return M if self.mass_kind == "consistent" else hrz_lumped(M, self.node_dofs)
 
     @cached_property
@@ -400,6 +617,7 @@ class RigidBody(ElasticBody):
             if not np.isfinite(mass) or mass <= 0.0:
                 raise ValueError(f"mass must be a finite number > 0, got {mass!r}")
             self.material = Material(E=1.0, nu=0.0, rho=mass / self.mass_total)
+            self.mass_form = self.kinematics.mass(self.material.rho)
             for key in ("M_full", "mass_total", "com", "r0", "inertia"):
                 self.__dict__.pop(key, None)
 

@@ -7,6 +7,7 @@ so that assembled matrices and forces are totals over the whole body, and
 ``strain(u, x)``, the symmetric gradient and the hoop strain (None where the
 model has none, else ``(u_r, r)``).
 """
+import numpy as np
 from skfem import BilinearForm, LinearForm
 from skfem.helpers import ddot, dot, trace
 
@@ -30,6 +31,29 @@ def elasticity(lam, mu, strain, weight):
             tu, tv = tu + ur / r, tv + vr / r
             inner = inner + ur * vr / r**2
         return (lam * tu * tv + 2.0 * mu * inner) * weight(w.x)
+
+    return stiffness
+
+
+def _voigt(e, hoop):
+    """Strain in Voigt order with engineering shear: ``(e_xx, e_yy, [u_r / r,] 2 e_xy)``."""
+    normal = [e[0, 0], e[1, 1]] + ([hoop[0] / hoop[1]] if hoop is not None else [])
+    return normal + [2.0 * e[0, 1]]
+
+
+def voigt_elasticity(C, strain, weight):
+    """Stiffness form ``int eps(v)^T C eps(u) weight`` of a Voigt matrix ``C`` (Pa).
+
+    The strain vector is :func:`_voigt`'s (the orders of
+    :class:`~skfem_contact.model.materials.AnisotropicMaterial`); ``strain`` and
+    ``weight`` as for :func:`elasticity`.
+    """
+    terms = [(i, j, float(c)) for (i, j), c in np.ndenumerate(C) if c != 0.0]
+
+    @BilinearForm
+    def stiffness(u, v, w):
+        eu, ev = _voigt(*strain(u, w.x)), _voigt(*strain(v, w.x))
+        return sum(c * ev[i] * eu[j] for i, j, c in terms) * weight(w.x)
 
     return stiffness
 

@@ -30,6 +30,7 @@ from skfem import Basis, ElementQuad1, ElementQuad2, ElementTriP1, ElementTriP2,
 from skfem.helpers import sym_grad
 
 from . import forms
+from .materials import AnisotropicMaterial, Material, isotropic_voigt, locking_ratio
 
 
 _NUMBERS = {2: "two", 3: "three"}
@@ -74,6 +75,8 @@ class KinematicModel:
     translations = ()
     rotations = ()
     locks = True
+    #: whether the hoop strain u_r / r is a strain (axisymmetric): 4x4 Voigt matrices
+    hoop = False
     thickness = 1.0
     #: element class -> polynomial order along a facet, of the elements the model carries
     elements = {}
@@ -109,9 +112,27 @@ class KinematicModel:
         return material.lame_3d
 
     def stiffness(self, material):
-        """The stiffness :class:`~skfem.BilinearForm` of an isotropic ``material``."""
+        """The stiffness :class:`~skfem.BilinearForm` of a :class:`Material` or an
+        :class:`AnisotropicMaterial` (its ``C`` as given: see :meth:`voigt`)."""
+        if isinstance(material, AnisotropicMaterial):
+            return forms.voigt_elasticity(self.voigt(material), self.strain, self.weight)
         lam, mu = self.lame(material)
         return forms.elasticity(lam, mu, self.strain, self.weight)
+
+    def voigt(self, material):
+        """The Voigt matrix of ``material`` under this model, Pa (orders of
+        :class:`AnisotropicMaterial`): an isotropic one's from :meth:`lame`."""
+        size = 4 if self.hoop else 3
+        if isinstance(material, Material):
+            return isotropic_voigt(*self.lame(material), size)
+        return material.voigt("axisymmetric" if self.hoop else "plane")
+
+    def dilatational_speed(self, material):
+        """The fastest wave speed of ``material`` under this model, m/s (for the Courant number)."""
+        if isinstance(material, Material):
+            lam, mu = self.lame(material)
+            return float(np.sqrt((lam + 2.0 * mu) / material.rho))
+        return material.dilatational_speed("axisymmetric" if self.hoop else "plane")
 
     def mass(self, rho):
         """The consistent mass :class:`~skfem.BilinearForm`, ``rho`` in kg/m^3."""
@@ -176,9 +197,25 @@ class KinematicModel:
         return np.zeros(0, dtype=np.int64)
 
     def locking_message(self, material, mesh):
-        """Why this body would lock (nearly incompressible, linear elements), or None."""
+        """Why this body would lock (nearly incompressible, linear elements), or None.
+
+        An :class:`AnisotropicMaterial` locks like an isotropic one of nu >= 0.45
+        when its :func:`~skfem_contact.model.materials.locking_ratio` (volumetric over
+        smallest deviatoric stiffness) is at least that of nu = 0.45.
+        """
         elem = mesh.elem.__name__
-        if not self.locks or material.nu < 0.45 or self.order_of(mesh) != 1:
+        if not self.locks or self.order_of(mesh) != 1:
+            return None
+        if isinstance(material, AnisotropicMaterial):
+            C = self.voigt(material)
+            ratio, limit = locking_ratio(C), locking_ratio(isotropic_voigt(9.0, 1.0, C.shape[0]))
+            if ratio < limit:
+                return None
+            return (f"material: C's volumetric stiffness is {ratio:.3g} times its smallest "
+                    f"deviatoric stiffness ({limit:.3g} is that of an isotropic nu = 0.45), with "
+                    f"linear elements ({elem}) in {self.name}: the body locks, it comes out too "
+                    "stiff. Use quadratic elements or a less incompressible C.")
+        if material.nu < 0.45:
             return None
         nu = material.nu
         ratio = 2.0 * (1.0 + nu) / (3.0 * (1.0 - 2.0 * nu))
@@ -307,6 +344,7 @@ class Axisymmetric(Planar):
     axes = {"r": 0, "z": 1, "x": 0, "y": 1}
     translations = ("y",)
     rotations = ()
+    hoop = True
 
     def __init__(self, thickness=None):
         if thickness is not None:

@@ -35,7 +35,8 @@ def _symmetric_body(body, center, axis, tol):
     mesh = body.mesh
     image = _mirror_map(mesh.p, center, axis, tol)
     return (image is not None and _same_cells(mesh.t, image)
-            and _mirror_map(body.basis.doflocs, center, axis, tol) is not None)
+            and _mirror_map(body.basis.doflocs, center, axis, tol) is not None
+            and body.mirror_invariant(image, axis))     # an anisotropic C may not be
 
 
 def _symmetric_facets(mesh, facets, center, axis, tol):
