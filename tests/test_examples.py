@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user"}
+              "disks", "skfem_user", "anisotropic_block"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -108,3 +108,13 @@ def test_skfem_user_static_and_impact_match_simple_theory():
     c = np.sqrt(Ep / ex.RHO)
     assert s["plateau_force"] == pytest.approx(ex.RHO * c * ex.HEIGHT * 1.0, rel=0.02)
     assert s["duration"] == pytest.approx(2 * ex.LENGTH / c, rel=0.03)
+
+
+def test_anisotropic_block_lands_with_rho_c_a_v0_whichever_way_it_is_given():
+    ex = _example("anisotropic_block")
+    runs = {how: ex.land(how) for how in ("form", "material", "matrices")}
+    _, s = runs["form"]
+    assert s["plateau_force"] == pytest.approx(s["exact_force"], rel=2e-3)     # 1D wave theory
+    F = runs["form"][0].contact_force
+    for how in ("material", "matrices"):
+        assert np.abs(runs[how][0].contact_force - F).max() <= 1e-12 * F.max()

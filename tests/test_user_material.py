@@ -27,7 +27,7 @@ E, NU = 1e9, 0.3
 
 def _at_rest_with(body, u):
     """A result of ``body`` at rest whose last snapshot has the displacement ``u`` (2, n)."""
-    res = sc.simulate(sc.Scene([body]), dt=1e-2, t_end=2e-2, fields_every=1)
+    res = sc.simulate(sc.Scene([body]), dt=1e-6, t_end=2e-6, fields_every=1)
     return dataclasses.replace(res, fields=res.fields[:-1] + [dict(res.fields[-1], displacement=[u])])
 
 
@@ -164,6 +164,20 @@ def test_matrices_from_plain_skfem_run_as_the_material(material_run, skfem_matri
     _same_run(ref, sc.simulate(_strike_scene(body), dt=dt, t_end=150 * dt))
 
 
+def test_damping_of_given_matrices_is_the_materials(material_run, skfem_matrices):
+    # Rayleigh damping C = alpha M + beta K is built from whatever K and M the body has
+    dt, _ = material_run
+    basis, K, mass = skfem_matrices
+    kw = dict(model="plane_strain", velocity=(0.2, -1.0), angular_velocity=3.0,
+              damping=(50.0, 1e-6))
+    own = sc.ElasticBody(basis.mesh, sc.Material(E, NU, RHO), **kw)
+    # the material's own matrices, handed over: the same run to the last bit
+    given = sc.ElasticBody.from_matrices(basis, own.K_full, own.M_full, **kw)
+    ref = sc.simulate(_strike_scene(own), dt=dt, t_end=150 * dt)
+    assert ref.energy["total"][-1] < 0.99 * ref.energy["total"][0]       # it does damp
+    _same_run(ref, sc.simulate(_strike_scene(given), dt=dt, t_end=150 * dt), rel=0.0)
+
+
 def test_lumping_a_given_mass_gives_the_materials_lumped_mass(skfem_matrices):
     basis, K, mass = skfem_matrices
     given = sc.ElasticBody.from_matrices(basis, K, asm(mass, basis), mass="lumped")
@@ -193,16 +207,20 @@ def test_the_courant_number_uses_the_anisotropic_wave_speed():
     assert dt1 == pytest.approx(body.h_min / 2000.0, rel=1e-9)
 
 
-def test_a_form_body_counts_its_courant_number_from_omega_max():
-    # a uniform bar of 2-node elements, lumped mass: omega_max = 2 c / h exactly
-    n = 16
-    mesh = bar(1.0, 1.0 / n, n, 1)
-    form = linear_elasticity(0.0, 0.5 * E)      # nu = 0: a bar's uniaxial stress
-    body = sc.ElasticBody(mesh, form, density=RHO, mass="lumped", model="plane_stress")
-    cfl, dt1 = courant_number(sc.Scene([body]), 1e-6)
-    c = np.sqrt(E / RHO)
-    # the shortest wave here is the thickness mode, h = L / n both ways: ~ h / c, no faster
-    assert 0.5 * body.h_min / c <= dt1 <= 1.5 * body.h_min / c
+@pytest.mark.parametrize("mass", ["lumped", "consistent"])
+def test_a_form_body_counts_its_courant_number_from_omega_max(mass):
+    # without a C the estimate is omega_max dt / 2: exact for a uniform lumped bar, and
+    # never below the wave-speed count of the same material (it warns no later)
+    from skfem import MeshTri
+    for mesh in (bar(1.0, 1.0 / 16, 16, 1), bar(W, H, 4, 8), MeshTri.init_sqsymmetric().refined(2)):
+        for nu in (0.0, 0.3):
+            own = sc.ElasticBody(mesh, linear_elasticity(*lame_parameters(E, nu)), density=RHO,
+                                 mass=mass)
+            ref = sc.ElasticBody(mesh, sc.Material(E, nu, RHO), mass=mass)
+            ratio = courant_number(sc.Scene([own]), 1e-6)[0] / courant_number(sc.Scene([ref]), 1e-6)[0]
+            assert 1.0 - 1e-9 <= ratio <= 2.6
+            if mass == "lumped" and nu == 0.0 and mesh.t.shape[1] == 16:
+                assert ratio == pytest.approx(1.0, rel=1e-9)
 
 
 def test_locking_is_seen_in_an_isotropic_c_as_in_the_material():

@@ -143,8 +143,10 @@ def courant_number(scene, dt):
     ``c_d = sqrt((lambda + 2 mu) / rho)`` of each body's model (the fastest wave;
     plane stress uses its reduced lambda; an anisotropic ``C`` its fastest plane wave)
     and ``h_min``, its shortest element edge. A body given by its own stiffness form
-    or matrices has no wave speed: it counts ``omega_max / 2`` for ``c_d / h_min``
-    (exact for a uniform bar with lumped mass, up to sqrt(3) high with consistent mass).
+    or matrices has no wave speed: it counts ``omega_max / 2`` for ``c_d / h_min``,
+    exact for a uniform bar with lumped mass; on Q1 and P1 blocks it came out 1.0-1.4
+    times the material's count with lumped mass and 2.0-2.5 times with consistent
+    mass, never below (it warns early, not late; ``tests/test_user_material.py``).
     ``(0, inf)`` without a deformable body.
     """
     speeds = []
