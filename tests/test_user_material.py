@@ -268,6 +268,21 @@ def test_stress_of_an_anisotropic_body_is_c_times_the_strain():
     assert np.all(out["zz"] == 0.0)
 
 
+@pytest.mark.parametrize("model", ["plane_stress", "plane_strain", "axisymmetric"])
+def test_stress_of_an_isotropic_c_is_the_materials(model):
+    # a non-affine field (hoop strain too): C e in the Voigt order of each model
+    mesh = bar(0.04, 0.02, 4, 2, origin=(0.01, 0.0))
+    x, y = mesh.p
+    u = 1e-4 * np.vstack([x**2 + x * y, x * y**2 / 0.02])
+    out = [io.nodal_stress(_at_rest_with(sc.ElasticBody(mesh, m, model=model), u), -1, 0)
+           for m in (sc.Material(E, NU, RHO), sc.AnisotropicMaterial(_iso_voigt(model), RHO))]
+    scale = np.abs(out[0]["xx"]).max()
+    for key in ("xx", "yy", "xy") + (("zz", "von_mises") if model != "plane_strain" else ()):
+        assert np.abs(out[1][key] - out[0][key]).max() <= 1e-13 * scale, key
+    if model == "plane_strain":      # a 3x3 C has no out-of-plane row: not known, not 0
+        assert np.all(np.isnan(out[1]["zz"])) and np.all(np.isnan(out[1]["von_mises"]))
+
+
 def test_stress_of_a_form_body_is_refused():
     form = linear_elasticity(*lame_parameters(E, NU))
     body = sc.ElasticBody(bar(W, H, 2, 2), form, density=RHO)
@@ -367,6 +382,8 @@ def test_bad_forms_and_densities_are_refused(skfem_matrices):
 
     with pytest.raises(ValueError, match="^material: the stiffness must not resist rigid motion"):
         sc.ElasticBody(mesh, springs, density=RHO)
+    # held by a support it has no rigid motion: an elastic foundation is a model like any
+    sc.ElasticBody(mesh, springs, density=RHO, supports={"left": "xy"})
 
     @BilinearForm
     def negative(u, v, w):

@@ -158,8 +158,8 @@ class ElasticBody:
         as given on :attr:`basis` (the body's vector basis), so it must carry
         the measure itself (the thickness ``t`` of a plane body, ``2 pi r``
         of an axisymmetric one) to give the whole body's ``K`` (N/m); its
-        ``K`` must be symmetric with the rigid motions of the model as null
-        space (checked, to 1e-9 relative), else ValueError naming
+        ``K`` must be symmetric and, without supports, have the rigid motions
+        of the model as null space (checked, to 1e-9 relative), else ValueError naming
         ``material``. With a form give ``density`` or a mass form as
         ``mass``. Stress output (:func:`~skfem_contact.apps.io.nodal_stress`)
         and the locking check need a constitutive matrix, so a form has
@@ -300,8 +300,8 @@ class ElasticBody:
         K : (N, N) sparse or array
             Stiffness over all N DOFs (supports not yet applied), N/m, in the
             body's measure (thickness or ``2 pi r`` included). Symmetric (1e-12
-            relative), with the model's rigid motions as null space (1e-9
-            relative to ``|K| |phi|``), else ValueError naming ``K``.
+            relative) and, for a free body, with the model's rigid motions as
+            null space (1e-9 relative to ``|K| |phi|``), else ValueError naming ``K``.
         M : (N, N) sparse or array
             Consistent mass over all DOFs, kg; symmetric positive definite,
             else ValueError naming ``M``. ``mass="lumped"`` HRZ-lumps it. The
@@ -350,6 +350,8 @@ class ElasticBody:
             self._given = _Given(K, M)
         else:
             self.K_full = K                             # assembled once
+        if self.supported:
+            return          # its supports hold it: a K with springs to the ground is fine
         labels = self.kinematics.translations + self.kinematics.rotations
         Phi = self.rigid_modes(labels, free=False)
         bad = [lab for lab, phi in zip(labels, Phi.T)
