@@ -354,6 +354,8 @@ def test_bad_matrices_are_refused(skfem_matrices):
         sc.ElasticBody.from_matrices(basis, K, M * np.nan)
     with pytest.raises(ValueError, match="^basis: K and M must be on the body's vector basis"):
         sc.ElasticBody.from_matrices(_other_basis(basis), K, M)
+    with pytest.raises(ValueError, match="^from_matrices: a RigidBody has no stiffness"):
+        sc.RigidBody.from_matrices(basis, K, M)
 
 
 def _other_basis(basis):

@@ -215,12 +215,19 @@ class ElasticBody:
     thickness 0.02 m in the form) and a density:
 
     >>> from skfem import BilinearForm
-    >>> from skfem.helpers import ddot, sym_grad, trace
+    >>> from skfem.helpers import ddot, sym_grad
     >>> mu = 0.206e12 / 2.0
     >>> form = BilinearForm(lambda u, v, w: 0.02 * 2.0 * mu * ddot(sym_grad(u), sym_grad(v)))
     >>> own = sc.ElasticBody(mesh, form, model="plane_stress", thickness=0.02, density=0.785e4)
     >>> bool(abs(own.K - bar.K).max() <= 1e-12 * abs(bar.K).max())
     True
+
+    or with the user's own mass form instead of a density (kg, the thickness in it):
+
+    >>> from skfem.helpers import dot
+    >>> mass = BilinearForm(lambda u, v, w: 0.02 * 0.785e4 * dot(u, v))
+    >>> round(sc.ElasticBody(mesh, form, model="plane_stress", mass=mass).mass_total, 6)
+    0.1256
     """
 
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
@@ -323,6 +330,8 @@ class ElasticBody:
         >>> bool(copy.mass_total == ref.mass_total)
         True
         """
+        if not cls.deformable:
+            raise ValueError("from_matrices: a RigidBody has no stiffness; give its density or mass")
         kin = kinematic_model(model, thickness)
         mesh = getattr(basis, "mesh", basis)
         if hasattr(basis, "mesh"):
