@@ -79,7 +79,7 @@ class Material:
         return lam, mu
 
 
-def _relative_check(name, C):
+def _check_voigt(name, C):
     """``C`` as a finite, symmetric, positive definite square array, or ValueError naming ``name``."""
     C = np.array(C, dtype=float)
     if C.ndim != 2 or C.shape[0] != C.shape[1] or C.shape[0] not in (3, 4):
@@ -142,7 +142,7 @@ class AnisotropicMaterial:
     rho: float
 
     def __post_init__(self):
-        C = _relative_check("C", self.C)
+        C = _check_voigt("C", self.C)
         C.setflags(write=False)
         object.__setattr__(self, "C", C)
         object.__setattr__(self, "rho", _check_positive("rho", self.rho))

@@ -208,6 +208,7 @@ class KinematicModel:
             return None
         if isinstance(material, AnisotropicMaterial):
             C = self.voigt(material)
+            # lambda / mu = 2 nu / (1 - 2 nu) = 9 at nu = 0.45, where the isotropic warning starts
             ratio, limit = locking_ratio(C), locking_ratio(isotropic_voigt(9.0, 1.0, C.shape[0]))
             if ratio < limit:
                 return None
