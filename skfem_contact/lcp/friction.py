@@ -1,0 +1,367 @@
+"""Coulomb frictional contact problems, ``u = W r + q`` with Coulomb's law per contact.
+
+This is the discrete problem of one step with friction, in the form Siconos
+calls *FrictionContact* (Acary & Brogliato 2008, ch. 13): contact ``i`` has a
+local frame, normal first, then one tangent (2D) or two (3D), and
+
+* ``r_i = (r_n, r_t)``: the force (or impulse) the contact carries, N (N s);
+* ``u_i = (u_n, u_t)``: the normal gap (``u_n >= 0`` open) and the slip over the
+  step, m (or the velocities, m/s, for impulses);
+* ``W`` (``n d`` x ``n d``, symmetric PSD): the Delassus operator, ``u`` per ``r``;
+  ``q``: ``u`` without contact forces.
+
+Coulomb's law with friction coefficient ``mu_i``:
+
+* ``r_n >= 0``, ``u_n >= 0``, ``r_n u_n = 0`` (Signorini, the frictionless LCP);
+* ``|r_t| <= mu r_n``; stick (``u_t = 0``) where ``|r_t| < mu r_n``; slip where
+  ``|r_t| = mu r_n``, with ``r_t = -mu r_n u_t / |u_t|`` (friction opposes slip).
+
+Equivalently (De Saxce): ``K_mu ∋ r ⊥ u + mu |u_t| e_n ∈ K_mu*``, ``K_mu`` the cone
+``|r_t| <= mu r_n``. :func:`coulomb_residual` measures this, unit-free. With every
+``mu = 0`` the problem is the LCP ``(W_nn, q_n)`` on the normal rows.
+
+Three methods, each checked by the same residual:
+
+``"lemke"`` (2D)
+    The exact 2D cone as an LCP (Stewart & Trinkle 1996): ``r_t = a - b`` with
+    ``a, b >= 0`` and a slip multiplier ``beta``; the matrix is not symmetric, so
+    our Lemke solves it (the QP backends cannot).
+``"nsgs"`` (2D, 3D)
+    Non-smooth block Gauss-Seidel (Jean & Moreau; Siconos' NSGS): each contact's
+    local problem solved exactly in 2D (stick, open or slip, by enumeration), by
+    a projected fixed point in 3D, sweeping until the residual meets ``tol``.
+``"tresca"`` (2D)
+    A fixed point on the Tresca threshold: with the normal forces ``s`` of the
+    last pass, the box-constrained convex QP ``min 1/2 r^T W r + q^T r``,
+    ``r_n >= 0``, ``|r_t| <= mu s``, through a qpsolvers backend; ``s <- r_n``
+    until the residual meets ``tol``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import LCPError
+from .lemke import lemke
+
+#: The methods :func:`solve_friction` knows, by dimension, in the order it tries them.
+METHODS = {2: ("lemke", "nsgs", "tresca"), 3: ("nsgs",)}
+_TINY = 1e-300
+
+
+@dataclass
+class FrictionSolution:
+    """The answer to a frictional contact problem.
+
+    Attributes
+    ----------
+    r, u : (n, d) ndarray
+        Forces (normal, tangents) and gaps / slips of each contact.
+    status : (n,) ndarray of str
+        ``"open"``, ``"stick"`` or ``"slip"`` (judged at ``tol``).
+    residual : float
+        :func:`coulomb_residual` of ``r``.
+    found : bool
+        ``residual <= tol``.
+    solver : str
+        The method that answered.
+    iterations : int
+        Pivots (Lemke), sweeps (NSGS) or QPs (Tresca).
+    """
+
+    r: np.ndarray
+    u: np.ndarray
+    status: np.ndarray
+    residual: float
+    found: bool
+    solver: str
+    iterations: int = 0
+    time: float = 0.0
+
+
+def _check(W, q, mu, dim):
+    """``(W, q, mu, n)`` as float arrays, or a ValueError naming the argument."""
+    if dim not in METHODS:
+        raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+    q = np.asarray(q, dtype=float)
+    W = np.asarray(W, dtype=float)
+    if q.ndim != 1 or q.size % dim:
+        raise ValueError(f"q must be 1-D with a multiple of dim={dim} entries, got shape {q.shape}")
+    if W.shape != (q.size, q.size):
+        raise ValueError(f"W must have shape {(q.size, q.size)}, got {W.shape}")
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(q))):
+        raise ValueError("W and q must be finite")
+    scale = max(float(np.abs(W).max(initial=0.0)), _TINY)
+    if np.abs(W - W.T).max(initial=0.0) > 1e-10 * scale:
+        raise ValueError("W must be symmetric (a Delassus operator)")
+    n = q.size // dim
+    mu = np.broadcast_to(np.asarray(mu, dtype=float), (n,)).copy() if np.ndim(mu) == 0 \
+        else np.asarray(mu, dtype=float)
+    if mu.shape != (n,) or not np.all(np.isfinite(mu)) or np.any(mu < 0):
+        raise ValueError(f"mu must be one number >= 0 or {n} of them, got {mu!r}")
+    return W, q, mu, n
+
+
+def _mean_diagonal(W):
+    d = float(np.trace(W)) / W.shape[0] if W.size else 1.0
+    return d if d > 0 else max(float(np.abs(W).max(initial=0.0)), 1.0)
+
+
+def project_cone(y, mu):
+    """Project ``y`` (n, d) onto the Coulomb cones ``|r_t| <= mu r_n``, row by row."""
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    yn, yt = y[:, 0], y[:, 1:]
+    nt = np.linalg.norm(yt, axis=1)
+    out = np.zeros_like(y)
+    inside = nt <= mu * yn
+    out[inside] = y[inside]
+    polar = mu * nt <= -yn                            # in the polar cone: projects to 0
+    side = ~inside & ~polar
+    a = (yn[side] + mu[side] * nt[side]) / (1.0 + mu[side] ** 2)
+    out[side, 0] = a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direction = np.where(nt[side, None] > 0, yt[side] / nt[side, None], 0.0)
+    out[side, 1:] = (mu[side] * a)[:, None] * direction
+    return out
+
+
+def coulomb_residual(W, q, mu, r, dim=2):
+    """Relative residual of Coulomb's law at ``r``: zero iff ``r`` solves the problem.
+
+    The De Saxce natural map ``r - P_K(r - rho (u + mu |u_t| e_n))``, with ``rho``
+    one over the mean diagonal of ``W``, in its largest norm over the contacts,
+    relative to the larger of the largest force and the force the deepest
+    penetration calls for (``max(-q_n) rho``), as :func:`~.core.lcp_residual` is
+    for the frictionless LCP. It does not change when ``W`` and ``q`` are rescaled.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> W, q = np.eye(2), np.array([-1.0, 0.5])     # pressed, pushed sideways
+    >>> coulomb_residual(W, q, 0.2, np.array([1.0, -0.2]))   # slips at mu r_n
+    0.0
+    """
+    W, q, mu, n = _check(W, q, mu, dim)
+    r = np.asarray(r, dtype=float).reshape(n, dim)
+    u = (W @ r.ravel() + q).reshape(n, dim)
+    rho = 1.0 / _mean_diagonal(W)
+    y = u.copy()
+    y[:, 0] += mu * np.linalg.norm(u[:, 1:], axis=1)
+    err = np.linalg.norm(r - project_cone(r - rho * y, mu), axis=1)
+    scale = max(float(np.linalg.norm(r, axis=1).max(initial=0.0)),
+                rho * float(np.max(-q.reshape(n, dim)[:, 0], initial=0.0)), _TINY)
+    return float(err.max(initial=0.0) / scale)
+
+
+def _status(r, u, rho, tol):
+    """Open where the normal force is round-off, else slip where the slip moves by more
+    than ``tol`` of the forces' scale (``rho |u_t|`` in force units), else stick."""
+    scale = max(float(np.abs(r).max(initial=0.0)), _TINY)
+    out = np.full(r.shape[0], "stick", dtype=object)
+    out[rho * np.linalg.norm(u[:, 1:], axis=1) > 10 * tol * scale] = "slip"
+    out[r[:, 0] <= 10 * tol * scale] = "open"
+    return out.astype(str)
+
+
+def _solution(W, q, mu, r, dim, tol, solver, iterations, t0):
+    n = q.size // dim
+    r = np.asarray(r, dtype=float).reshape(n, dim)
+    u = (W @ r.ravel() + q).reshape(n, dim)
+    res = coulomb_residual(W, q, mu, r, dim)
+    return FrictionSolution(r=r, u=u, status=_status(r, u, 1.0 / _mean_diagonal(W), tol), residual=res,
+                            found=bool(res <= tol), solver=solver, iterations=iterations,
+                            time=time.perf_counter() - t0)
+
+
+# --------------------------------------------------------------------- Lemke (2D)
+def stewart_trinkle(W, q, mu):
+    """The 2D frictional problem as an LCP ``(M, b)`` in ``z = (r_n, a, b, beta)``.
+
+    ``r_t = a - b``; ``beta`` is the slip multiplier: ``w_a = beta + u_t``,
+    ``w_b = beta - u_t`` and ``w_beta = mu r_n - a - b``. Where the contact
+    slips, ``beta = |u_t|`` and ``a + b = mu r_n``; where it sticks, ``u_t = 0``.
+    """
+    n = q.size // 2
+    N, T = np.arange(n) * 2, np.arange(n) * 2 + 1
+    Wnn, Wnt = W[np.ix_(N, N)], W[np.ix_(N, T)]
+    Wtn, Wtt = W[np.ix_(T, N)], W[np.ix_(T, T)]
+    I, Z = np.eye(n), np.zeros((n, n))
+    M = np.block([[Wnn, Wnt, -Wnt, Z],
+                  [Wtn, Wtt, -Wtt, I],
+                  [-Wtn, -Wtt, Wtt, I],
+                  [np.diag(mu), -I, -I, Z]])
+    b = np.concatenate([q[N], q[T], -q[T], np.zeros(n)])
+    return M, b
+
+
+def _lemke(W, q, mu, tol, options):
+    n = q.size // 2
+    M, b = stewart_trinkle(W, q, mu)
+    sol = lemke(M, b, tol=min(tol, 1e-10), **options)
+    z = sol.z
+    return np.column_stack([z[:n], z[n:2 * n] - z[2 * n:3 * n]]), sol.iterations
+
+
+# --------------------------------------------------------------------- NSGS
+def _local_2d(Wii, qi, mu):
+    """The one-contact 2D problem ``u = Wii r + qi``, solved exactly by enumeration."""
+    if qi[0] >= 0.0:                                     # open: no force needed
+        return np.zeros(2)
+    try:
+        r = np.linalg.solve(Wii, -qi)                    # stick
+        if r[0] >= 0.0 and abs(r[1]) <= mu * r[0]:
+            return r
+    except np.linalg.LinAlgError:
+        pass
+    best = None
+    for s in (1.0, -1.0):                                # slip with u_t of sign s
+        den = Wii[0, 0] - s * mu * Wii[0, 1]
+        if den <= 0.0:
+            continue
+        rn = -qi[0] / den
+        r = np.array([rn, -s * mu * rn])
+        ut = Wii[1] @ r + qi[1]
+        if s * ut >= 0.0 and (best is None or abs(ut) < abs(best[1])):
+            best = (r, ut)
+    if best is not None:
+        return best[0]
+    return np.array([-qi[0] / Wii[0, 0], 0.0]) if Wii[0, 0] > 0 else np.zeros(2)
+
+
+def _local_3d(Wii, qi, mu, r0, sweeps=200):
+    """The one-contact 3D problem by the projected fixed point ``r <- P_K(r - rho y)``."""
+    rho = 1.0 / max(np.linalg.eigvalsh(Wii).max(), _TINY)
+    r = r0.copy()
+    for _ in range(sweeps):
+        u = Wii @ r + qi
+        y = u.copy()
+        y[0] += mu * np.linalg.norm(u[1:])
+        new = project_cone((r - rho * y)[None, :], np.array([mu]))[0]
+        if np.linalg.norm(new - r) <= 1e-15 * max(np.linalg.norm(new), _TINY):
+            return new
+        r = new
+    return r
+
+
+def _nsgs(W, q, mu, dim, tol, options):
+    n = q.size // dim
+    max_sweeps = int(options.get("max_sweeps", 1000 + 50 * n))
+    r = np.zeros((n, dim))
+    blocks = [slice(i * dim, (i + 1) * dim) for i in range(n)]
+    for sweep in range(1, max_sweeps + 1):
+        for i, b in enumerate(blocks):
+            Wii = W[b, b]
+            qi = q[b] + W[b] @ r.ravel() - Wii @ r[i]
+            r[i] = _local_2d(Wii, qi, mu[i]) if dim == 2 else _local_3d(Wii, qi, mu[i], r[i])
+        if coulomb_residual(W, q, mu, r, dim) <= tol:
+            return r, sweep
+    return r, max_sweeps
+
+
+# --------------------------------------------------------------------- Tresca QPs (2D)
+def _tresca(W, q, mu, tol, options):
+    from qpsolvers import solve_qp
+
+    backend = options.get("backend", "daqp")
+    max_qps = int(options.get("max_qps", 100))
+    n = q.size // 2
+    N, T = np.arange(n) * 2, np.arange(n) * 2 + 1
+    s = np.zeros(n)
+    r = np.zeros((n, 2))
+    for k in range(1, max_qps + 1):
+        lb, ub = np.empty(2 * n), np.empty(2 * n)
+        lb[N], ub[N] = 0.0, np.inf
+        lb[T], ub[T] = -mu * s, mu * s
+        x = solve_qp(W, q, lb=lb, ub=ub, solver=backend)
+        if x is None:
+            raise LCPError(f"tresca: the {backend} QP of pass {k} found no answer")
+        r = x.reshape(n, 2)
+        # the QP's own answer is exact only to the backend's tolerance: polish the normal
+        # forces on the threshold the pass used before judging Coulomb
+        if coulomb_residual(W, q, mu, r, 2) <= tol:
+            return r, k
+        s = np.maximum(r[:, 0], 0.0)
+    return r, max_qps
+
+
+_SOLVERS = {"lemke": lambda W, q, mu, dim, tol, o: _lemke(W, q, mu, tol, o),
+            "nsgs": _nsgs,
+            "tresca": lambda W, q, mu, dim, tol, o: _tresca(W, q, mu, tol, o)}
+
+
+def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallback=True):
+    """Solve the frictional contact problem ``u = W r + q`` under Coulomb's law.
+
+    Parameters
+    ----------
+    W : (n d, n d) array_like
+        The Delassus operator, symmetric PSD, in contact frames (normal first).
+    q : (n d,) array_like
+        Gaps and slips without contact forces (``u_n >= 0`` is open).
+    mu : float or (n,) array_like
+        Friction coefficients, >= 0.
+    dim : {2, 3}
+    solver : {"lemke", "nsgs", "tresca"}, optional
+        Default: the first of :data:`METHODS` for ``dim``.
+    tol : float
+        Acceptance threshold on :func:`coulomb_residual`.
+    options : dict, optional
+        ``max_sweeps`` (NSGS), ``max_qps`` and ``backend`` (Tresca), ``max_pivots`` (Lemke).
+    fallback : bool
+        Where the method fails or misses ``tol``, try the others of ``dim``.
+
+    Returns
+    -------
+    FrictionSolution
+
+    Raises
+    ------
+    LCPError
+        No method met ``tol`` (the message gives each one's residual or error).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> W = np.array([[2.0, 0.0], [0.0, 1.0]])
+    >>> sol = solve_friction(W, np.array([-2.0, 1.0]), mu=0.25)   # pressed, pushed: slips
+    >>> sol.r.round(12).tolist(), sol.status.tolist()
+    ([[1.0, -0.25]], ['slip'])
+    """
+    t0 = time.perf_counter()
+    W, q, mu, n = _check(W, q, mu, dim)
+    options = dict(options or {})
+    unknown = set(options) - {k for keys in _OPTIONS.values() for k in keys}
+    if unknown:
+        raise ValueError(f"options: unknown keys {sorted(unknown)}; known: "
+                         f"{sorted({k for keys in _OPTIONS.values() for k in keys})}")
+    order = METHODS[dim]
+    solver = order[0] if solver is None else solver
+    if solver not in order:
+        raise ValueError(f"solver must be one of {order} for dim={dim}, got {solver!r}")
+    if np.all(q.reshape(n, dim)[:, 0] >= 0.0):          # nothing pressed: every contact open
+        return _solution(W, q, mu, np.zeros((n, dim)), dim, tol, solver, 0, t0)
+    tried = [solver] + ([m for m in order if m != solver] if fallback else [])
+    # solve in units where W's mean diagonal and the deepest gap are 1: the methods'
+    # own tolerances (pivots, QP backends) are absolute, and the Lemke matrix mixes W
+    # with identity blocks, so only a unit problem is scale-free
+    d = _mean_diagonal(W)
+    ws = float(np.max(-q.reshape(n, dim)[:, 0]))
+    Wu, qu = W / d, q / ws
+    failures = []
+    for name in tried:
+        try:
+            own = {k: v for k, v in options.items() if k in _OPTIONS[name]}
+            r, its = _SOLVERS[name](Wu, qu, mu, dim, tol, own)
+        except (LCPError, np.linalg.LinAlgError) as err:
+            failures.append(f"{name}: {err}")
+            continue
+        sol = _solution(W, q, mu, np.asarray(r) * (ws / d), dim, tol, name, its, t0)
+        if sol.found:
+            return sol
+        failures.append(f"{name}: residual {sol.residual:.3g} > tol={tol:g}")
+    raise LCPError("no method solved the frictional contact problem: " + "; ".join(failures))
+
+
+_OPTIONS = {"lemke": ("max_pivots",), "nsgs": ("max_sweeps",), "tresca": ("max_qps", "backend")}
