@@ -222,7 +222,7 @@ def _gaps_at(result, k, c):
     x_all, _ = _placed(result, k, c.a)
     x = x_all[:, c.check_vertices]
     if not c.elastic_target:
-        xs = x - (c.b.velocity * result.fields[k]["t"])[:, None]
+        xs = x - c.b.offset(result.fields[k]["t"])[:, None]
         return np.asarray(c.b.g(xs)) / np.linalg.norm(c.b.grad(xs), axis=0)
     xb, _ = _placed(result, k, c.b)
     i0, i1 = c.segments
@@ -385,10 +385,10 @@ def _view(result, k, scale):
     t = result.fields[k]["t"]
     for ob in _obstacles(result.scene):
         if isinstance(ob, RigidPlane):
-            q = ob.point + ob.velocity * t
+            q = ob.point + ob.offset(t)
             near = [centre - ob.normal * (ob.normal @ (centre - q))]
         elif isinstance(ob, RigidDisk) and ob.radius <= 2 * size:
-            c = ob.center + ob.velocity * t
+            c = ob.center + ob.offset(t)
             near = [c - ob.radius, c + ob.radius]
         else:
             continue
@@ -407,7 +407,7 @@ def _obstacles(scene):
 
 def _draw_plane(ax, plane, t, view):
     """The plane's trace across the view, and a thin shaded strip on the obstacle side."""
-    q = plane.point + plane.velocity * t
+    q = plane.point + plane.offset(t)
     tangent = np.array([-plane.normal[1], plane.normal[0]])
     span = np.hypot(view[1] - view[0], view[3] - view[2])
     ends = np.array([q - span * tangent, q + span * tangent])
@@ -419,14 +419,14 @@ def _draw_plane(ax, plane, t, view):
 
 def _draw_disk(ax, disk, t):
     from matplotlib.patches import Circle
-    centre = disk.center + disk.velocity * t
+    centre = disk.center + disk.offset(t)
     ax.add_patch(Circle(centre, disk.radius, facecolor="none" if disk.inside else "0.75",
                         edgecolor="k", lw=1.5, zorder=0))
 
 
 def _draw_implicit(ax, surface, t, view):
     x, y = np.meshgrid(np.linspace(view[0], view[1], 200), np.linspace(view[2], view[3], 200))
-    pts = np.vstack([x.ravel(), y.ravel()]) - (surface.velocity * t)[:, None]
+    pts = np.vstack([x.ravel(), y.ravel()]) - surface.offset(t)[:, None]
     ax.contour(x, y, np.asarray(surface.g(pts)).reshape(x.shape), levels=[0.0], colors="k")
 
 

@@ -121,7 +121,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     X = np.array([b.com for b in scene.bodies])
     state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
                   theta=np.zeros(len(scene.bodies)))
-    geom = linearize(system, state.X, state.theta, state.t, V=state.V)
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt)
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
@@ -289,7 +289,8 @@ def _safe_step(stepper, before, geom, reach, search):
         state, report = stepper.step(before, geom)
         nxt_reach = _reach(stepper, state) if search == "broad" else None
         # a user's g or grad that goes bad mid-run is a failed step too
-        nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V)
+        nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
+                        dt=stepper.te.dt)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
@@ -299,7 +300,8 @@ def _safe_step(stepper, before, geom, reach, search):
         missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)
         if missed:
             reach = [None if k in missed else r for k, r in enumerate(reach)]
-            redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V)
+            redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
+                             dt=stepper.te.dt)
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != geom.size:
                 geom = redo
@@ -347,6 +349,8 @@ def _reach(stepper, state):
         if c.elastic_target:
             ib = sysm.scene.index(c.b)
             v, d = v + speed[ib], d + deform[ib]
+        elif hasattr(c.b, "speed_bound"):      # a prescribed motion: its speed over the step
+            v += c.b.speed_bound(state.t, dt)
         else:
             v += np.linalg.norm(c.b.velocity)
         out.append(3.0 * (v * dt + g * dt**2) + d + 1e-9 * c.a.size)
@@ -468,7 +472,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         payload = store.read()
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
         guard = payload["guard"]
-        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V,
+                         dt=stepper.te.dt)
     else:
         rec.add(state, None, geom, len(scene.contacts))
         guard = _EnergyGuard(energy_guard, rec.rows[0], stepper)
@@ -507,11 +512,13 @@ def _info(stepper):
 class _EnergyGuard:
     """Stops a run whose energy grows beyond what its loads and obstacles supplied.
 
-    The energy balance ``E(t) = E(0) + W_obstacles(t)`` holds for a sound run
-    up to the scheme's error (``E`` already subtracts the loads' work); the
-    obstacles' work is bounded by ``StepReport.obstacle_work``. The gain is
-    measured against the run's energy scale: the initial kinetic plus strain
-    energy, or the largest work so far when the run starts from rest.
+    The energy balance ``E(t) = E(0)`` holds for a sound run up to the
+    scheme's error and the impacts' losses: ``E`` (the recorded total) already
+    subtracts the work of the loads, loads in time included, and of moving
+    obstacles (:attr:`State.work <skfem_contact.dynamics.step.State>`). The
+    gain is measured against the run's energy scale: the initial kinetic plus
+    strain energy, or the largest work so far, so that legitimate external
+    work (a force pulse, a plane that pushes) raises the scale with it.
     """
 
     def __init__(self, factor, first, stepper):
@@ -523,22 +530,21 @@ class _EnergyGuard:
         dt = stepper.te.dt
         still = sum(0.5 * b.mass_total * (1e-8 * b.size / dt) ** 2 for b in stepper.system.bodies)
         self.scale = max(first["kinetic"] + first["strain"], still)
-        self.obstacle_work = 0.0
 
     def check(self, row, report, state):
         if self.factor is None:
             return
-        self.obstacle_work += getattr(report, "obstacle_work", 0.0)
-        self.scale = max(self.scale, abs(row["potential"]), self.obstacle_work)
+        # the work so far, loads' and obstacles': the largest |potential| reached
+        self.scale = max(self.scale, abs(row["potential"]))
         E = row["kinetic"] + row["strain"] + row["potential"]
-        gain = E - self.E0 - self.obstacle_work
+        gain = E - self.E0
         if gain > self.factor * self.scale:
             raise SimulationError(
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
-                f"initial {self.E0:.6g} J plus the obstacles' work {self.obstacle_work:.6g} J by "
-                f"{gain:.6g} J, more than energy_guard = {self.factor:g} times the energy scale "
-                f"{self.scale:.6g} J: the run is blowing up (check the obstacles' g and grad, the "
-                f"loads, dt). simulate(..., energy_guard=None) switches this guard off")
+                f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
+                f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
+                f"energy scale {self.scale:.6g} J: the run is blowing up (check the obstacles' g "
+                f"and grad, the loads, dt). simulate(..., energy_guard=None) switches this guard off")
 
 
 def _check_count(name, value):

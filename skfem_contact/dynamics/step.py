@@ -36,7 +36,7 @@ class State:
     Udot: np.ndarray     # rigid velocities (m/s, rad/s)
     X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
     theta: np.ndarray    # (n_bodies,) frame rotations, rad
-    work: float = 0.0    # work of the external loads since t = 0, J
+    work: float = 0.0    # work of the external loads and moving obstacles since t = 0, J
     step: int = 0
 
 
@@ -60,7 +60,7 @@ class StepReport:
     jumps_dropped: int = 0
     late_rows: int = 0          # rows left out as far open that the answer made penetrate
     relaxed_lcps: int = 0       # LCPs met only to the accepted overlap (round-off jams)
-    obstacle_work: float = 0.0  # J, bound on the work moving obstacles did on the bodies
+    obstacle_work: float = 0.0  # J, the work moving obstacles did on the bodies this step
     U3: np.ndarray = None       # the step's rigid increments U_G (m, rad)
     speed_scale: float = 0.0    # m/s, the bodies' largest speed bound at t_i (round-off scale)
 
@@ -432,7 +432,7 @@ class Stepper:
         """Return ``(new_state, report)`` for the step from ``state`` with rows ``geom``."""
         te, sysm = self.te, self.system
         dt = te.dt
-        FV, FG = sysm.loads(state.theta)
+        FV, FG = self.step_loads(state)
         V3, U3 = self.predictor(state, FV, FG)
         G0, D, DG = geom.G0, geom.D, geom.DG
         report = StepReport(P=np.zeros(G0.size), S=np.zeros(G0.size),
@@ -463,10 +463,11 @@ class Stepper:
                 if not np.isfinite(P.sum() + S.sum()):
                     raise NonFiniteStep(_non_finite(sysm, geom, report.P + report.S,
                                                     "the contact force or impulse"))
-                # a moving obstacle does work: at most (P dt + S) . rate on the body (the
-                # force's point moves with the obstacle; an impulse dissipates in its frame)
+                # a moving obstacle's work on the bodies: its force's, P dt . rate (exact where
+                # the gap stays closed: the point then moves with the obstacle), and an
+                # impulse's S . rate (the rest of its energy change is lost in the obstacle's frame)
                 if geom.rate.any():
-                    report.obstacle_work = float((dt * report.P + report.S) @ np.maximum(geom.rate, 0.0))
+                    report.obstacle_work = float((dt * report.P + report.S) @ geom.rate)
                 if S.any():
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.Y @ S
@@ -476,7 +477,23 @@ class Stepper:
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
                                 "motion; check the loads and the obstacles' g and grad")
         report.U3 = U3
-        return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
+        new = self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG)
+        if report.obstacle_work:
+            new = replace(new, work=new.work + report.obstacle_work)
+        return new, report
+
+    def step_loads(self, state):
+        """``(F_V, F_G)``, the loads of the step from ``state``: the W-weighted mean over it.
+
+        Constant loads are themselves; loads in time enter through the time
+        element's quadrature (:attr:`TimeElement.load_weights`), whose work
+        ``F* . (V3 - V1)`` over the step is the trapezoidal rule's exact
+        energy balance for ``beta = gamma = 1/2``.
+        """
+        sysm, te = self.system, self.te
+        if not sysm.time_varying:
+            return sysm.loads(state.theta)
+        return sysm.loads(state.theta, [(w, state.t + c * te.dt) for w, c in te.load_weights])
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system

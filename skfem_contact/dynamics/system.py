@@ -158,11 +158,30 @@ class System:
             F = F + body.M_full @ (body._translations @ self.scene.gravity)
         return F if np.any(F) else None
 
-    def loads(self, thetas):
-        """``(F_V, F_G)`` at the given rotations: deformation loads in body frames, rigid loads."""
+    @property
+    def time_varying(self):
+        """True if some load is a function of time."""
+        return any(b.time_loads for b in self.bodies)
+
+    def _body_load(self, i, samples):
+        """Load on body ``i``: constant part plus ``sum w F_t(t)`` over ``samples`` ``[(w, t)]``."""
+        F, b = self._global_loads[i], self.bodies[i]
+        if samples is None or not b.time_loads:
+            return F
+        F = np.zeros(b.basis.N) if F is None else F.copy()
+        for w, t in samples:
+            F += w * (b.F_at(t) - b.F_full)
+        return F
+
+    def loads(self, thetas, samples=None):
+        """``(F_V, F_G)`` at the given rotations: deformation loads in body frames, rigid loads.
+
+        ``samples``, ``[(w, t)]``: the loads given in time enter as ``sum w F(t)``
+        (the time element's quadrature over a step); without, only the constant ones.
+        """
         FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
-            F = self._global_loads[i]
+            F = self._body_load(i, samples)
             if F is None:
                 continue
             Fb = F
@@ -334,8 +353,11 @@ def vertex_deformation(system, V, i, vertices, out=None):
     return out
 
 
-def linearize(system, X, theta, t=0.0, reach=None, V=None):
+def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """Gap rows of every contact at the poses ``(X, theta)`` and time ``t``.
+
+    ``dt`` (s), the step the rows are for, gives the gap rate of an obstacle
+    with a prescribed ``position(t)`` (its motion over ``[t, t + dt]``).
 
     With ``reach`` (per contact, m) a broad phase leaves out the contacts
     whose check points are all farther than that from their target; a contact
@@ -372,7 +394,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
             v = None
             if V is not None:      # one buffer per contact: zero away from its check points
                 v = system.deformation_at(k, ia, V, c.check_vertices)
-            rows = c.b.rows(c, (X[ia], theta[ia]), t, v)
+            # a user's own obstacle class may not take dt: only a prescribed motion needs it
+            rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
+                getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
         D, DG = system.gap_matrices(rows, key=k)

@@ -81,6 +81,25 @@ class TimeElement:
         return (self.beta + self.gamma / 2.0 + 0.25) / 2.0
 
     @property
+    def load_weights(self):
+        """``((w, c), ...)``: the load over a step is ``F* = sum w F(t_i + c dt)``.
+
+        The weighted residual gives ``F* = <F> = int W F / int W``. With the
+        W-moments ``<xi> = gamma - 1/2`` and ``<xi^2> = 2 beta - gamma + 1/2``
+        (``xi = 2 tau/dt - 1``) it is exact for a load quadratic over the step,
+        interpolated at ``tau = 0, dt/2, dt``: ``w = (beta - gamma + 1/2,
+        1/2 - 2 beta + gamma, beta)``, the moments of the shape functions.
+        Higher powers would need moments of W that ``beta``, ``gamma`` do not
+        fix. The trapezoidal pair gives ``(F(t_i) + F(t_i + dt))/2``; the
+        paper's ``(1/4, 1/2, 1/4)``. Zero weights are left out.
+
+        >>> TimeElement(dt=1e-3).load_weights
+        ((0.5, 0.0), (0.5, 1.0))
+        """
+        w = (self.beta - self.gamma + 0.5, 0.5 - 2.0 * self.beta + self.gamma, self.beta)
+        return tuple((wk, c) for wk, c in zip(w, (0.0, 0.5, 1.0)) if wk != 0.0)
+
+    @property
     def mass_coef(self):
         """Coefficient of M in K*: ``2/dt^2``."""
         return 2.0 / self.dt**2

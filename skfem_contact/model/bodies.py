@@ -126,10 +126,16 @@ class ElasticBody:
     supports : dict, optional
         ``{boundary: components}``; components ``"xy"``, ``"x"`` or ``"y"``
         (``"r"``, ``"z"`` for axisymmetric). A supported body has no rigid part.
-    body_force : (2,) float, optional
-        Constant force per volume, N/m^3, in the global frame.
+    body_force : (2,) float or callable, optional
+        Force per volume, N/m^3, in the global frame: constant, or a function
+        of time ``body_force(t)`` (t in s) returning the (2,) vector.
     tractions : dict, optional
-        ``{boundary: (tx, ty)}`` constant tractions, Pa, in the global frame.
+        ``{boundary: (tx, ty)}`` tractions, Pa, in the global frame; each value
+        constant or a function of time returning the (2,) vector, e.g.
+        ``{"top": lambda t: (0.0, -1e5 * np.sin(np.pi * t / 1e-3) * (t < 1e-3))}``,
+        a half-sine pulse of 1 ms. A load in time enters each step through the
+        time element's own quadrature (:meth:`TimeElement.load_weights
+        <skfem_contact.dynamics.timestep.TimeElement.load_weights>`).
     rotation : {"auto", True, False}
         Whether the floating frame may rotate. ``"auto"`` lets the scene decide.
     damping : (alpha, beta), optional
@@ -166,8 +172,8 @@ class ElasticBody:
             raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
         self.mass_kind = mass
         self.supports = _boundary_dict(mesh, supports, "supports", self.kinematics.components)
-        self.body_force = None if body_force is None else self.kinematics.vector("body_force", body_force)
-        self.tractions = _boundary_dict(mesh, tractions, "tractions", self.kinematics.vector)
+        self.body_force = None if body_force is None else self._load("body_force", body_force)
+        self.tractions = _boundary_dict(mesh, tractions, "tractions", self._load)
         locking = self.kinematics.locking_message(material, mesh)
         if locking:
             warnings.warn(locking, LockingWarning, stacklevel=2)
@@ -181,6 +187,13 @@ class ElasticBody:
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
                 f"{self.mesh.p.shape[1]} nodes, mass={self.mass_kind!r})")
+
+    def _load(self, name, value):
+        """A constant load vector, or a callable of t whose value at t = 0 is one."""
+        if callable(value):
+            self.kinematics.vector(f"{name}(0.0)", value(0.0))
+            return value
+        return self.kinematics.vector(name, value)
 
     # -- geometry --------------------------------------------------------
     @cached_property
@@ -258,16 +271,47 @@ class ElasticBody:
         M = asm(self.kinematics.mass(self.material.rho), self.basis).tocsr()
         return M if self.mass_kind == "consistent" else hrz_lumped(M, self.node_dofs)
 
+    def _load_bases(self):
+        """``(name, value, basis)`` of each load: ``body_force``, then each traction."""
+        out = [] if self.body_force is None else [("body_force", self.body_force, self.basis)]
+        for key, trac in self.tractions.items():
+            out.append((f"tractions[{key!r}]", trac, FacetBasis(
+                self.mesh, self.basis.elem, facets=boundary_facets(self.mesh, key, "tractions"))))
+        return out
+
     @cached_property
     def F_full(self):
-        """Constant external load vector (global frame), N; zeros without loads."""
+        """Constant external load vector (global frame), N; zeros without loads.
+
+        Loads given as functions of time are not in it: see :attr:`time_loads`.
+        """
         F = np.zeros(self.basis.N)
-        if self.body_force is not None:
-            F += asm(self.kinematics.load(self.body_force), self.basis)
-        for key, trac in self.tractions.items():
-            fb = FacetBasis(self.mesh, self.basis.elem,
-                            facets=boundary_facets(self.mesh, key, "tractions"))
-            F += asm(self.kinematics.load(trac), fb)
+        for _, value, basis in self._load_bases():
+            if not callable(value):
+                F += asm(self.kinematics.load(value), basis)
+        return F
+
+    @cached_property
+    def time_loads(self):
+        """``[(name, f, B)]``, the loads given as functions of time ``f(t)``.
+
+        ``B`` (N_all, dim) holds the load vectors of unit densities along each
+        axis: the load at ``t`` is ``B @ f(t)``, N (the density is uniform in
+        space, so the vector is linear in ``f(t)``).
+        """
+        out = []
+        for name, f, basis in self._load_bases():
+            if callable(f):
+                dim = self.node_dofs.shape[0]
+                B = np.column_stack([asm(self.kinematics.load(e), basis) for e in np.eye(dim)])
+                out.append((name, f, B))
+        return out
+
+    def F_at(self, t):
+        """The external load vector at time ``t`` (s), global frame, all DOFs, N."""
+        F = self.F_full
+        for name, f, B in self.time_loads:
+            F = F + B @ self.kinematics.vector(f"{name}({t!r})", f(t))
         return F
 
     @cached_property

@@ -5,8 +5,11 @@ obstacle. A check point ``a_j`` placed rigidly at ``t_i`` gives the row
 
     G_j = g(a_j)/|grad g| + grad g/|grad g| . du_j + (rate of the obstacle) tau,
 
-so gaps stay in length units. An obstacle may translate with a constant
-``velocity``; its motion enters as a known gap rate.
+so gaps stay in length units. An obstacle translates with a constant
+``velocity`` or along a prescribed ``position(t)``; its motion enters as a
+known gap rate. Obstacles are immutable: a run reads them at every step, and
+an attribute changed mid-run (a plane's ``velocity``) moved it to
+``point + v t`` at once, a jump in position with no warning.
 """
 import numpy as np
 
@@ -14,7 +17,34 @@ from .bodies import _vector2
 from .contact import Rows, _placed
 
 
-class ImplicitSurface:
+class _Frozen(type):
+    """Freezes an obstacle once its (outermost) ``__init__`` has returned."""
+
+    def __call__(cls, *args, **kwargs):
+        obj = super().__call__(*args, **kwargs)
+        object.__setattr__(obj, "_frozen", True)
+        return obj
+
+
+#: The sub-steps over which a prescribed motion's speed is sampled (:meth:`ImplicitSurface.speed_bound`).
+SPEED_SAMPLES = 8
+
+
+def _motion(velocity, position):
+    """``(velocity, position)`` checked: a constant (2,) velocity, or a callable ``position(t)``."""
+    if position is None:
+        return _vector2("velocity", velocity), None
+    if not callable(position):
+        raise ValueError(f"position must be a callable of t (s) returning the obstacle's "
+                         f"translation (2,) m, got {position!r}")
+    if np.any(_vector2("velocity", velocity)):
+        raise ValueError("velocity: give either a constant velocity or position=callable(t), "
+                         "not both (the velocity of a prescribed motion is its derivative)")
+    _vector2("position(0.0)", position(0.0))
+    return np.zeros(2), position
+
+
+class ImplicitSurface(metaclass=_Frozen):
     """A rigid obstacle ``{x : g(x) > 0}`` given by ``g`` and ``grad g``.
 
     Parameters
@@ -25,9 +55,23 @@ class ImplicitSurface:
     grad : callable
         ``grad(x)`` returning (2, n).
     velocity : (2,) float
-        Constant translation velocity of the obstacle, m/s.
+        Constant translation velocity of the obstacle, m/s: at time t the
+        obstacle is moved by ``velocity * t``.
     name : str, optional
         What contact names and CSV columns call it (default "plane", "disk", "surface").
+    position : callable, optional
+        A prescribed translation instead: ``position(t)`` (t in s) returns the
+        obstacle's displacement (2,), m, from where ``g`` puts it. Its velocity
+        is not asked for: over a step ``[t, t + dt]`` the gap rate is the
+        central difference about the step's midpoint,
+        ``(position(t + dt) - position(t)) / dt``, which puts the obstacle
+        exactly at ``position(t + dt)`` at the step's end, where the force LCP
+        closes the gaps.
+
+    Notes
+    -----
+    An obstacle is immutable: setting an attribute after construction raises
+    ``AttributeError`` (build a new one, or prescribe the motion).
 
     Examples
     --------
@@ -36,13 +80,62 @@ class ImplicitSurface:
     ...                        np.zeros(x.shape[1])]))
     >>> float(wall.g(np.array([[0.5], [0.0]]))[0])
     -0.5
+
+    A wall that oscillates by 1 mm at 50 Hz:
+
+    >>> shaker = ImplicitSurface(wall.g, wall.grad,
+    ...                          position=lambda t: (1e-3 * np.sin(2 * np.pi * 50 * t), 0.0))
+    >>> float(shaker.g(np.array([[0.5], [0.0]]) - shaker.offset(0.005)[:, None])[0])
+    -0.501
     """
 
-    def __init__(self, g, grad, velocity=(0.0, 0.0), name=None):
+    def __init__(self, g, grad, velocity=(0.0, 0.0), name=None, position=None):
         if not (callable(g) and callable(grad)):
             raise ValueError("g and grad must be callables of x with shape (2, n)")
         self.g, self.grad, self.name = g, grad, name
-        self.velocity = _vector2("velocity", velocity)
+        self.velocity, self.position = _motion(velocity, position)
+
+    def __setattr__(self, name, value):
+        if getattr(self, "_frozen", False):
+            raise AttributeError(
+                f"{type(self).__name__} is immutable: {name} cannot change after construction "
+                f"(a run reads the obstacle at every step, and a plane whose velocity changed "
+                f"mid-run jumped to point + v t). Build a new obstacle, or prescribe its motion "
+                f"with position=callable(t)")
+        object.__setattr__(self, name, value)
+
+    def offset(self, t):
+        """The obstacle's translation at time ``t`` (s), (2,) m."""
+        if self.position is None:
+            return self.velocity * t
+        return _vector2(f"position({t!r})", self.position(t))
+
+    def step_velocity(self, t, dt=None):
+        """The translation velocity over the step ``[t, t + dt]``, (2,) m/s.
+
+        The constant ``velocity``, or the central difference of ``position``
+        about the step's midpoint (exact for the gap at the step's end).
+        """
+        if self.position is None:
+            return self.velocity
+        if dt is None:
+            raise ValueError("dt: a prescribed position needs the step size for its rate")
+        return (self.offset(t + dt) - self.offset(t)) / dt
+
+    def speed_bound(self, t, dt):
+        """A bound on the obstacle's speed over ``[t, t + dt]``, m/s, for the broad phase.
+
+        Exact for a constant velocity. For a prescribed position, the largest
+        secant speed over :data:`SPEED_SAMPLES` sub-steps, doubled: it bounds
+        the speed of a motion whose speed changes by less than itself within
+        ``dt / 8``; whatever it misses, the driver's end-of-step check finds
+        (a contact skipped that the step's end state violates is added and the
+        step done again).
+        """
+        if self.position is None:
+            return float(np.linalg.norm(self.velocity))
+        d = np.array([self.offset(t + k * dt / SPEED_SAMPLES) for k in range(SPEED_SAMPLES + 1)])
+        return 2.0 * float(np.linalg.norm(np.diff(d, axis=0), axis=1).max()) * SPEED_SAMPLES / dt
 
     def _at(self, x, t):
         """``(G0, n)``: normalised gap and outward unit normal at points ``x``, time ``t``.
@@ -50,7 +143,7 @@ class ImplicitSurface:
         Non-finite values (a NaN ``g``, a zero or NaN ``grad``) are passed on:
         the stepper stops on them, naming the contact and the check point.
         """
-        xs = x - (self.velocity * t)[:, None]
+        xs = x - self.offset(t)[:, None]
         grad = np.asarray(self.grad(xs), dtype=float)
         g = np.asarray(self.g(xs), dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -98,11 +191,12 @@ class ImplicitSurface:
                 f"(at {bad.size} of {x.shape[1]} check points). grad must be d g / d x, "
                 f"pointing into the obstacle (where g > 0)")
 
-    def rows(self, contact, pose_a, t=0.0, v=None):
+    def rows(self, contact, pose_a, t=0.0, v=None, dt=None):
         """Gap rows of the check points of ``contact`` against this obstacle.
 
         ``v`` (2, n_vertices), the body-frame deformation, places the deformed
-        check points; ``G0`` is then their gap.
+        check points; ``G0`` is then their gap. ``dt`` (s), the step the rows
+        are for, gives a prescribed motion's rate (:meth:`step_velocity`).
         """
         from .contact import rotation_matrix
         body = contact.a
@@ -112,7 +206,7 @@ class ImplicitSurface:
         n_body = n.T @ rotation_matrix(pose_a[1])
         entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
         return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
-                    rate=n.T @ self.velocity)
+                    rate=n.T @ self.step_velocity(t, dt))
 
     def __repr__(self):
         return f"{type(self).__name__}()"
@@ -121,6 +215,9 @@ class ImplicitSurface:
 class RigidPlane(ImplicitSurface):
     """A rigid half-plane; ``normal`` points out of the obstacle.
 
+    ``velocity``, ``position`` and ``name`` are those of :class:`ImplicitSurface`:
+    a constant velocity, m/s, or a prescribed translation ``position(t)``, m.
+
     Examples
     --------
     >>> plane = RigidPlane(point=(0.0, -5.0), normal=(0.0, 1.0))
@@ -128,7 +225,8 @@ class RigidPlane(ImplicitSurface):
     0.5
     """
 
-    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0), name=None):
+    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0), name=None,
+                 position=None):
         self.point = _vector2("point", point)
         n = _vector2("normal", normal)
         if np.linalg.norm(n) == 0.0:
@@ -136,11 +234,11 @@ class RigidPlane(ImplicitSurface):
         self.normal = n / np.linalg.norm(n)
         super().__init__(lambda x: self.normal @ (self.point[:, None] - x),
                          lambda x: -np.repeat(self.normal[:, None], x.shape[1], axis=1),
-                         velocity, name)
+                         velocity, name, position)
 
     def _at(self, x, t):
         # closed form: the generic path evaluates g and grad through lambdas
-        xs = x - (self.velocity * t)[:, None]
+        xs = x - self.offset(t)[:, None]
         n = np.repeat(self.normal[:, None], x.shape[1], axis=1)
         return self.normal @ (self.point[:, None] - xs), n
 
@@ -151,6 +249,8 @@ class RigidPlane(ImplicitSurface):
 class RigidDisk(ImplicitSurface):
     """A rigid disk; the body stays outside it, or inside it with ``inside=True``.
 
+    ``velocity``, ``position`` and ``name`` are those of :class:`ImplicitSurface`.
+
     Examples
     --------
     >>> disk = RigidDisk(center=(0.0, 0.0), radius=1.0)
@@ -158,7 +258,8 @@ class RigidDisk(ImplicitSurface):
     0.5
     """
 
-    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0), name=None):
+    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0), name=None,
+                 position=None):
         self.center = _vector2("center", center)
         self.radius = float(radius)
         if not np.isfinite(self.radius) or self.radius <= 0.0:
@@ -177,7 +278,7 @@ class RigidDisk(ImplicitSurface):
             d = np.where(r > 0.0, d, np.array([[1.0], [0.0]]))
             return -sign * d / np.where(r > 0.0, r, 1.0)
 
-        super().__init__(g, grad, velocity, name)
+        super().__init__(g, grad, velocity, name, position)
 
     def __repr__(self):
         return f"RigidDisk(center={tuple(self.center)}, radius={self.radius}, inside={self.inside})"

@@ -116,6 +116,10 @@ class Scene:
             raise ValueError(f"contacts: a plane against an axisymmetric body must be normal to "
                              f"the axis, normal=(0, +-1); got {tuple(c.b.normal)} (a tilted "
                              "plane is a cone in (r, z))")
+        if getattr(c.b, "position", None) is not None and not isinstance(c.b, RigidPlane):
+            raise ValueError("contacts: an obstacle of an axisymmetric body with a prescribed "
+                             "position must be a RigidPlane (normal to the axis: only its axial "
+                             "motion counts); a curved one could move off the axis")
         v = c.b.velocity
         if abs(v[0]) > 1e-12 * np.linalg.norm(v):
             raise ValueError(f"contacts: an obstacle of an axisymmetric body can only move along "
@@ -132,10 +136,12 @@ class Scene:
     def _loads(self, body):
         """``(name, F)`` for each constant load of ``body``: global frame, all DOFs, N."""
         out = []
-        if body.body_force is not None:
+        if body.body_force is not None and not callable(body.body_force):
             out.append(("body_force", asm(body.kinematics.load(body.body_force),
                                           body.basis)))
         for key, trac in body.tractions.items():
+            if callable(trac):
+                continue
             fb = FacetBasis(body.mesh, body.basis.elem,
                             facets=boundary_facets(body.mesh, key, "tractions"))
             out.append((f"tractions[{key!r}]", asm(body.kinematics.load(trac), fb)))
@@ -150,9 +156,14 @@ class Scene:
         The moment is the loads' work on the rotation mode, ``Phi_theta . F``, the
         very entry the rigid equations receive; zero to round-off (1e-12 of
         ``sum |F| x size``) counts as zero. Only the total matters to the rigid
-        motion (equal shears on opposite faces cancel).
+        motion (equal shears on opposite faces cancel). A load in time,
+        ``B f(t)``, cancels nothing at every t: it is torque-free only if each
+        unit load in ``B`` has no moment, whatever ``f`` does.
         """
         rot = body.rigid_modes(("theta",), free=False)[:, 0]
+        for name, _, B in body.time_loads:
+            if np.any(np.abs(rot @ B) > 1e-12 * np.abs(B).sum(axis=0) * body.size):
+                return name
         loads = self._loads(body)
         moments = [rot @ F for _, F in loads]
         scale = sum(np.abs(F).sum() for _, F in loads) * body.size
@@ -187,6 +198,8 @@ class Scene:
         """
         bodies = self.bodies if bodies is None else bodies
         contacts = self.contacts if contacts is None else contacts
+        if any(b.time_loads for b in bodies):
+            return None          # a load in time may turn: no fixed line to mirror about
         vecs = [b.velocity for b in bodies]
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
