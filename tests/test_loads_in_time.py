@@ -130,3 +130,179 @@ def test_a_constant_load_given_as_a_function_gives_the_constant_answer():
     body = sc.ElasticBody(bar(1.0, 1.0, 1, 1), MAT, model="plane_stress", supports={"left": "xy"},
                           tractions={"right": (P, 0.0)})
     assert np.abs(const - _run(body, 1e-3, 0.05)).max() <= 1e-12 * np.abs(const).max()
+
+
+# -- a force pulse and a pushing plane: energy = initial + external work --------------
+
+def _pulse(T, p):
+    return lambda t: (-p * np.sin(np.pi * t / T) if t < T else 0.0, 0.0)
+
+
+def test_a_force_pulse_does_its_work_and_gives_its_impulse():
+    """A free block struck on its right face by a half-sine traction pulse (no contact)."""
+    T, p, H, thick = 2e-3, 1e4, 0.1, 0.05
+    blk = sc.ElasticBody(bar(0.2, H, 4, 2), MAT, model="plane_stress", thickness=thick,
+                         tractions={"right": _pulse(T, p)})
+    scene = sc.Scene([blk])
+    # f(t) could turn: the rule keeps the rotation (the unit y-load has a moment)
+    assert scene.effects()["bodies"][0]["rotation"] is True
+    dt = 5e-5
+    res = sc.simulate(scene, dt=dt, t_end=4e-3, fields_every=1, energy_guard=1e-6)
+    # the work, by the trapezoidal rule from the nodal displacements and the load
+    from skfem import FacetBasis, asm
+    from skfem_contact.model.bodies import boundary_facets
+    fb = FacetBasis(blk.mesh, blk.basis.elem, facets=boundary_facets(blk.mesh, "right"))
+    unit = asm(blk.kinematics.load(np.array([1.0, 0.0])), fb)[blk.node_dofs]   # (2, n_nodes)
+    F = np.array([_pulse(T, p)(t)[0] for t in res.t])
+    u = np.array([f["displacement"][0] for f in res.fields])
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (F[1:] + F[:-1]) *
+                                            np.einsum("ij,nij->n", unit, np.diff(u, axis=0)))])
+    E = res.energy["kinetic"] + res.energy["strain"]
+    assert work[-1] > 0.0
+    assert np.abs(E - work).max() <= 1e-3 * work.max()
+    # the library's own balance (its potential is minus the same work)
+    assert np.abs(res.energy["total"]).max() <= 1e-10 * work.max()
+    # momentum: the pulse's impulse, -p H thick 2T/pi, to the scheme's O(dt^2)
+    m = blk.mass_total
+    assert m * res.com_velocity[-1, 0, 0] == pytest.approx(-p * H * thick * 2 * T / np.pi, rel=1e-3)
+    assert np.abs(res.rotation).max() <= 1e-12          # no moment: it does not turn
+
+
+A_PUSH, W_PUSH = 1e-3, 2.0 * np.pi * 10.0
+
+
+def _pushed_block(plane_kw, gap=0.0):
+    blk = sc.ElasticBody(bar(0.2, 0.1, 4, 2, origin=(-0.1, gap)), MAT, model="plane_stress",
+                         thickness=0.05, mass="lumped")
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0), **plane_kw)
+    return sc.Scene([blk], [sc.Contact(blk, floor, "bottom")]), blk
+
+
+def _lift(t):
+    """Up by A (1 - cos W t): from rest, pushing for W t < pi/2, then slowing down."""
+    return (0.0, A_PUSH * (1.0 - np.cos(W_PUSH * t)))
+
+
+@pytest.mark.parametrize("impact", ["redistribution", "jumps"])
+def test_a_plane_that_pushes_does_the_work_of_its_force(impact):
+    scene, blk = _pushed_block(dict(position=_lift))
+    dt = 2e-4
+    res = sc.simulate(scene, dt=dt, t_end=0.05, energy_guard=1e-3, impact=impact)
+    force, S = res.contact_force[:, 0], res.impulse[:, 0]
+    assert force.max() > 0.0 and force[-20:].max() == 0.0        # it pushed, then let go
+    # the plane's work: its force (the step's W-weighted mean) times its exact speed at
+    # the force's time, and its impulses (at each step's start) times its speed there
+    speed = lambda t: A_PUSH * W_PUSH * np.sin(W_PUSH * t)
+    work = np.cumsum(dt * force * speed(res.force_time) + S * speed(res.t - dt))
+    E = res.energy["kinetic"] + res.energy["strain"]
+    assert np.abs(E - work).max() <= 1e-3 * work.max()
+    # momentum: m v = the plane's impulse; the block leaves at about the plane's top speed
+    m = blk.mass_total
+    assert m * res.com_velocity[-1, 0, 1] == pytest.approx(dt * force.sum() + S.sum(), rel=1e-9)
+    assert res.com_velocity[-1, 0, 1] == pytest.approx(A_PUSH * W_PUSH, rel=0.15)
+    # the library's balance counts the plane's work: conserved without velocity jumps;
+    # with them the contact nodes' jumps to the plane's speed lose energy, never gain it
+    drift = res.energy["total"] / work.max()
+    if impact == "redistribution":
+        assert S.max() == 0.0 and np.abs(drift).max() <= 1e-4
+    else:
+        assert S.max() > 0.0 and drift.max() <= 1e-9 and -drift.min() <= 5e-3
+
+
+def test_the_broad_phase_bounds_a_prescribed_motion():
+    """A plane 5 mm below a block, rising fast: the broad phase must not skip it."""
+    rise = lambda t: (0.0, 0.5 * 200.0 * t**2)          # 200 m/s^2 from rest
+    scene, _ = _pushed_block(dict(position=rise), gap=5e-3)
+    plane = scene.contacts[0].b
+    t, dt = 4e-3, 1e-3
+    exact = 200.0 * (t + dt)                              # the largest speed over the step
+    assert plane.speed_bound(t, dt) >= exact
+    broad = sc.simulate(scene, dt=2e-4, t_end=0.012, search="broad")
+    every = sc.simulate(scene, dt=2e-4, t_end=0.012, search="all")
+    assert broad.contact_force.max() > 0.0
+    assert np.array_equal(broad.contact_force, every.contact_force)
+    assert broad.info["redone_steps"] == 0
+
+
+def test_a_constant_velocity_is_the_same_motion_given_as_a_position():
+    v = (0.0, 0.05)
+    moving, _ = _pushed_block(dict(velocity=v), gap=1e-3)
+    prescribed, _ = _pushed_block(dict(position=lambda t: (0.0, 0.05 * t)), gap=1e-3)
+    a = sc.simulate(moving, dt=2e-4, t_end=0.03)
+    b = sc.simulate(prescribed, dt=2e-4, t_end=0.03)
+    assert a.contact_force.max() > 0.0
+    assert np.allclose(a.contact_force, b.contact_force, rtol=0.0, atol=1e-9 * a.contact_force.max())
+    assert np.allclose(a.energy["total"], b.energy["total"], rtol=0.0,
+                       atol=1e-9 * np.abs(a.energy["kinetic"]).max())
+
+
+# -- obstacles are immutable; bad input is refused up front ---------------------------
+
+@pytest.mark.parametrize("obstacle", [
+    lambda: sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0)),
+    lambda: sc.RigidDisk(center=(0.0, 0.0), radius=1.0),
+    lambda: sc.ImplicitSurface(lambda x: -x[1], lambda x: np.vstack([0 * x[0], -1 + 0 * x[0]]))])
+def test_an_obstacle_cannot_be_changed_after_construction(obstacle):
+    """Setting ``plane.velocity`` mid-run moved the plane to ``point + v t`` at once."""
+    ob = obstacle()
+    with pytest.raises(AttributeError, match="immutable"):
+        ob.velocity = np.array([0.0, 1.0])
+    with pytest.raises(AttributeError, match="immutable"):
+        ob.name = "moved"
+
+
+def test_a_user_obstacle_subclass_may_set_its_attributes_in_its_own_init():
+    class Bump(sc.ImplicitSurface):
+        def __init__(self, height):
+            super().__init__(lambda x: x[1] - height, lambda x: np.vstack([0 * x[0], 1 + 0 * x[0]]))
+            self.height = height
+    bump = Bump(0.5)
+    assert bump.height == 0.5
+    with pytest.raises(AttributeError, match="immutable"):
+        bump.height = 0.6
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: _spring_mass(lambda t: (1.0, 2.0, 3.0)), r"tractions\['right'\]\(0.0\)"),
+    (lambda: sc.ElasticBody(bar(1.0, 1.0, 1, 1), MAT, body_force=lambda t: np.nan), r"body_force\(0.0\)"),
+    (lambda: sc.RigidPlane(position=(0.0, 1.0)), "position must be a callable"),
+    (lambda: sc.RigidPlane(position=lambda t: (0.0, t), velocity=(0.0, 1.0)), "velocity: give either"),
+    (lambda: sc.RigidDisk(position=lambda t: (0.0,)), r"position\(0.0\)")])
+def test_bad_loads_and_motions_are_refused_naming_the_argument(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_a_curved_obstacle_moving_along_a_function_is_refused_for_an_axisymmetric_body():
+    ball = sc.ElasticBody(bar(1.0, 1.0, 2, 2, origin=(0.0, 1.0)), MAT, model="axisymmetric")
+    disk = sc.RigidDisk(center=(0.0, -1.0), radius=1.0, position=lambda t: (0.0, t))
+    with pytest.raises(ValueError, match="prescribed position must be a RigidPlane"):
+        sc.Scene([ball], [sc.Contact(ball, disk, "bottom")])
+    plane = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0), position=lambda t: (0.0, t))
+    sc.Scene([ball], [sc.Contact(ball, plane, "bottom")])
+
+
+def test_a_load_in_time_is_seen_by_the_rotation_rule():
+    shear = sc.ElasticBody(bar(1.0, 0.2, 4, 1), MAT, tractions={"top": lambda t: (np.sin(t), 0.0)})
+    on, why = sc.Scene([shear]).rotation_reason(shear)
+    assert on and "tractions['top']" in why
+    uniform = sc.ElasticBody(bar(1.0, 0.2, 4, 1), MAT, body_force=lambda t: (np.sin(t), np.cos(t)))
+    assert sc.Scene([uniform]).rotation_reason(uniform)[0] is False     # no moment at any t
+    # against a plane the mirror argument needs a fixed load direction: rotation stays on
+    floor = sc.RigidPlane(point=(0.0, -0.1), normal=(0.0, 1.0))
+    pushed = sc.ElasticBody(bar(1.0, 0.2, 4, 1), MAT, body_force=lambda t: (0.0, -np.sin(t)))
+    assert sc.Scene([pushed], [sc.Contact(pushed, floor, "bottom")]).rotation_reason(pushed)[0]
+
+
+@pytest.mark.parametrize("what", ["load", "plane"])
+def test_resuming_with_a_changed_function_is_refused(tmp_path, what):
+    def scene(amplitude):
+        if what == "load":
+            return sc.Scene([_spring_mass(lambda t: (amplitude * np.sin(OMEGA * t), 0.0))])
+        return _pushed_block(dict(position=lambda t: (0.0, amplitude * 1e-6 * t)))[0]
+    path = tmp_path / "run.ckpt"
+    sc.simulate(scene(P), dt=1e-3, t_end=5e-3, checkpoint=path)
+    same = sc.simulate(scene(P), dt=1e-3, t_end=8e-3, checkpoint=path, resume=True)
+    assert same.t.size == 9
+    with pytest.raises(ValueError, match="checkpoint"):
+        sc.simulate(scene(2 * P), dt=1e-3, t_end=1e-2, checkpoint=path, resume=True)
