@@ -95,8 +95,11 @@ class ImplicitSurface(metaclass=_Frozen):
         self.g, self.grad, self.name = g, grad, name
         self.velocity, self.position = _motion(velocity, position)
 
+    #: set on the instance by the metaclass once construction is over
+    _frozen = False
+
     def __setattr__(self, name, value):
-        if getattr(self, "_frozen", False):
+        if self._frozen:
             raise AttributeError(
                 f"{type(self).__name__} is immutable: {name} cannot change after construction "
                 f"(a run reads the obstacle at every step, and a plane whose velocity changed "
