@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user"}
+              "disks", "skfem_user", "hammer"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -108,3 +108,15 @@ def test_skfem_user_static_and_impact_match_simple_theory():
     c = np.sqrt(Ep / ex.RHO)
     assert s["plateau_force"] == pytest.approx(ex.RHO * c * ex.HEIGHT * 1.0, rel=0.02)
     assert s["duration"] == pytest.approx(2 * ex.LENGTH / c, rel=0.03)
+
+
+def test_hammer_gets_the_pulse_impulse_and_never_gains_energy():
+    ex = _example("hammer")
+    res, s = ex.run()
+    # impulse-momentum over the pulse, to the trapezoidal rule's O(dt^2) (40 steps: 5e-4)
+    assert s["v_pulse"] == pytest.approx(s["v_exact"], rel=1e-3)
+    assert s["first_contact"] > ex.T_PULSE and s["peak_force"] > 0.0
+    assert s["momentum_error"] <= 1e-3
+    # the pulse's work is counted: the total never rises above round-off
+    assert s["work"] == pytest.approx(0.5 * ex.MASS * s["v_exact"] ** 2, rel=2e-3)
+    assert s["max_gain"] <= 1e-9
