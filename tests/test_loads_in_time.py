@@ -306,3 +306,94 @@ def test_resuming_with_a_changed_function_is_refused(tmp_path, what):
     assert same.t.size == 9
     with pytest.raises(ValueError, match="checkpoint"):
         sc.simulate(scene(2 * P), dt=1e-3, t_end=1e-2, checkpoint=path, resume=True)
+
+
+# -- a support that moves: u_p(t) prescribed on a boundary ----------------------------
+
+A_SUP, W_SUP = 1e-3, 2.0 * np.pi * 5.0
+
+
+def _shaken(u=None, **kw):
+    """A bar clamped on the left, its right end moved along x by ``A (1 - cos W t)``."""
+    u = u or (lambda t: (A_SUP * (1.0 - np.cos(W_SUP * t)), 0.0))
+    return sc.ElasticBody(bar(1.0, 0.2, 4, 1), MAT, model="plane_stress",
+                          supports={"left": "xy", "right": ("x", u)}, **kw)
+
+
+def _shaken_exact(body, t):
+    """Modal solution of ``M_ff u'' + K_ff u = -K_fp u_p - M_fp u_p''`` from rest, and the
+    energy of the whole body (all DOFs, the prescribed ones at u_p and u_p')."""
+    (_, _, _, p), = body.moving_supports
+    f = body.free_dofs
+    K, M = body.K_full.toarray(), body.M_full.toarray()
+    e = np.ones(p.size)
+    c0 = -A_SUP * K[np.ix_(f, p)] @ e                       # the constant part of the load
+    c1 = A_SUP * (K[np.ix_(f, p)] @ e - W_SUP**2 * M[np.ix_(f, p)] @ e)   # times cos W t
+    lam, Phi = eigh(K[np.ix_(f, f)], M[np.ix_(f, f)])
+    w = np.sqrt(lam)
+    a0, a1 = Phi.T @ c0, Phi.T @ c1 / (lam - W_SUP**2)
+    wt = np.outer(w, t)
+    q = (a0 / lam)[:, None] * (1.0 - np.cos(wt)) + a1[:, None] * (np.cos(W_SUP * t)[None] - np.cos(wt))
+    qd = (a0 / w)[:, None] * np.sin(wt) + a1[:, None] * (w[:, None] * np.sin(wt)
+                                                         - W_SUP * np.sin(W_SUP * t)[None])
+    u, ud = np.zeros((t.size, body.basis.N)), np.zeros((t.size, body.basis.N))
+    u[:, f], ud[:, f] = (Phi @ q).T, (Phi @ qd).T
+    u[:, p] = A_SUP * (1.0 - np.cos(W_SUP * t))[:, None]
+    ud[:, p] = A_SUP * W_SUP * np.sin(W_SUP * t)[:, None]
+    energy = 0.5 * np.einsum("ni,ij,nj->n", ud, M, ud) + 0.5 * np.einsum("ni,ij,nj->n", u, K, u)
+    return u[:, f], energy
+
+
+def test_a_moving_support_drives_the_body_at_second_order():
+    body = _shaken()
+    errors = []
+    for dt in (1e-3, 5e-4, 2.5e-4):
+        V = _run(body, dt, 0.2)
+        exact, _ = _shaken_exact(body, np.arange(V.shape[0]) * dt)
+        errors.append(np.abs(V - exact).max() / np.abs(exact).max())
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert errors[0] < 0.01 and np.all((ratios > 3.6) & (ratios < 4.4)), (errors, ratios)
+
+
+def test_a_moving_support_does_the_work_of_its_reaction():
+    body = _shaken()
+    dt = 5e-4
+    res = sc.simulate(sc.Scene([body]), dt=dt, t_end=0.2, fields_every=1, energy_guard=1e-3)
+    _, E_exact = _shaken_exact(body, res.t)
+    scale = E_exact.max()
+    # the energies count the prescribed DOFs, and the support's work is what changes them
+    E = res.energy["kinetic"] + res.energy["strain"]
+    assert np.abs(E - E_exact).max() <= 1e-3 * scale
+    assert np.abs(-res.energy["potential"] - (E_exact - E_exact[0])).max() <= 1e-3 * scale
+    assert np.abs(res.energy["total"] - res.energy["total"][0]).max() <= 1e-5 * scale
+    # the fields show the support where it was moved
+    (_, _, _, p), = body.moving_supports
+    right = np.flatnonzero(np.isin(body.node_dofs[0], p))
+    ux = np.array([fl["displacement"][0][0, right] for fl in res.fields])
+    assert np.allclose(ux, A_SUP * (1.0 - np.cos(W_SUP * res.t))[:, None], rtol=0.0, atol=1e-15)
+
+
+def test_bad_moving_supports_are_refused():
+    with pytest.raises(ValueError, match=r"supports\['right'\]\[1\]\(0.0\)"):
+        _shaken(lambda t: 0.0)
+    with pytest.raises(ValueError, match=r"supports\['bottom'\]: a moving support shares DOFs"):
+        sc.ElasticBody(bar(1.0, 0.2, 4, 1), MAT, supports={"left": "xy",
+                                                           "bottom": ("y", lambda t: (0.0, t))})
+    with pytest.raises(ValueError, match="damping"):
+        sc.prepare(sc.Scene([_shaken(damping=(1.0, 0.0))]), dt=1e-3)
+    floor = sc.RigidPlane(point=(0.0, -0.1), normal=(0.0, 1.0))
+    body = _shaken()
+    with pytest.raises(ValueError, match=r"supports\['right'\]: contact 0"):
+        sc.prepare(sc.Scene([body], [sc.Contact(body, floor, "right")]), dt=1e-3)
+    with pytest.raises(ValueError, match=r"supports\['right'\]: contact 0"):   # a corner is shared
+        sc.prepare(sc.Scene([body], [sc.Contact(body, floor, "top")]), dt=1e-3)
+
+
+def test_resuming_with_a_changed_support_motion_is_refused(tmp_path):
+    def scene(a):
+        return sc.Scene([_shaken(lambda t: (a * (1.0 - np.cos(W_SUP * t)), 0.0))])
+    path = tmp_path / "run.ckpt"
+    sc.simulate(scene(A_SUP), dt=1e-3, t_end=5e-3, checkpoint=path)
+    assert sc.simulate(scene(A_SUP), dt=1e-3, t_end=8e-3, checkpoint=path, resume=True).t.size == 9
+    with pytest.raises(ValueError, match="checkpoint"):
+        sc.simulate(scene(2 * A_SUP), dt=1e-3, t_end=1e-2, checkpoint=path, resume=True)

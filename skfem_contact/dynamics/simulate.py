@@ -108,7 +108,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     check_options(solver, solver_options)
     check_tol(tol)
     check_impact(impact, scene, te)
-    system = System(scene, impact)
+    system = System(scene, impact, dt=te.dt)
     info = dict(dt=te.dt, beta=te.beta, gamma=te.gamma, omega_dt_limit=te.omega_dt_limit,
                 labels=system.labels, impact=impact, mass_variants=system.mass_variants,
                 body_names=scene.body_names, contact_names=scene.contact_names)

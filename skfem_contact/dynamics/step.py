@@ -433,6 +433,11 @@ class Stepper:
         te, sysm = self.te, self.system
         dt = te.dt
         FV, FG = self.step_loads(state)
+        moving = None
+        if any(sysm.supports_moving):        # prescribed support motion: a known load on V
+            moving = sysm.support_samples(state.t, dt)
+            FV_support = sysm.support_loads(moving, te)
+            FV = FV + FV_support
         V3, U3 = self.predictor(state, FV, FG)
         G0, D, DG = geom.G0, geom.D, geom.DG
         report = StepReport(P=np.zeros(G0.size), S=np.zeros(G0.size),
@@ -480,6 +485,9 @@ class Stepper:
         new = self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG)
         if report.obstacle_work:
             new = replace(new, work=new.work + report.obstacle_work)
+        if moving is not None:
+            new = replace(new, work=new.work + sysm.support_work(moving, te, state.V, Vdot_p, V3,
+                                                                 FV_support))
         return new, report
 
     def step_loads(self, state):

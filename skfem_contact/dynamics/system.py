@@ -61,8 +61,10 @@ class ConstrainedSolver:
 class System:
     """Block-diagonal K, M, Phi, M0 and loads of a scene, with DOF offsets."""
 
-    def __init__(self, scene, impact="jumps"):
+    def __init__(self, scene, impact="jumps", dt=None):
         self.scene, self.impact = scene, impact
+        #: the step, s: the velocity of a moving support follows the time element's interpolant
+        self.dt = dt
         self.bodies = scene.bodies
         self.labels = scene.rigid_labels()
         nv = [b.free_dofs.size for b in self.bodies]
@@ -94,6 +96,10 @@ class System:
         #: per body: full DOF number -> position among its free DOFs (-1 if fixed)
         self.free_maps = [self._free_map(b) for b in self.bodies]
         self._global_loads = [self._global_load(b) for b in self.bodies]
+        self.supports_moving = [_SupportMotion(b, m[0]) if b.support_motions else None
+                                for b, m in zip(self.bodies, masses)]
+        if any(self.supports_moving):
+            _check_moving_supports(scene)
         # the caches of linearize, this System's alone (see the methods that use them)
         self._gap_cache = {}          # contact index -> (row signature, D, D_G)
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
@@ -162,6 +168,44 @@ class System:
     def time_varying(self):
         """True if some load is a function of time."""
         return any(b.time_loads for b in self.bodies)
+
+    def support_samples(self, t, dt):
+        """Per body, the moving supports' ``(u(t), u(t + dt/2), u(t + dt))`` on their DOFs, or None."""
+        return [None if sm is None else sm.samples(t, dt) for sm in self.supports_moving]
+
+    def support_loads(self, samples, te):
+        """``F_V`` of the moving supports over a step: ``-K_fp <u_p> - M_fp <u_p''>``.
+
+        ``<u_p>`` and ``<u_p''>`` are the W-means of the motion's quadratic
+        interpolant through ``samples`` (:meth:`support_samples`): the weights of
+        :attr:`TimeElement.load_weights` and ``4 (u1 - 2 u2 + u3) / dt^2``.
+        """
+        FV = np.zeros(self.n_dofs)
+        for i, (sm, u) in enumerate(zip(self.supports_moving, samples)):
+            if sm is not None:
+                mean, acc = sm.means(u, te)
+                FV[self.vslice(i)] = -(sm.K_fp @ mean + sm.M_fp @ acc)
+        return FV
+
+    def support_work(self, samples, te, V1, Vdot1, V3, FV_support):
+        """J: the moving supports' work over a step, less what ``F_V . (V3 - V1)`` counted.
+
+        The reaction and any load at the prescribed DOFs, ``(K <u> + M <u''>)_p``
+        (their W-means over the step, the deformation's from the time element's
+        quadratic), times the prescribed displacement ``u_p(t + dt) - u_p(t)``.
+        The support's equivalent load is internal: its ``F_V . dV`` is taken off.
+        """
+        dt, W = te.dt, -FV_support @ (V3 - V1)
+        for i, (sm, u) in enumerate(zip(self.supports_moving, samples)):
+            if sm is None:
+                continue
+            sl = self.vslice(i)
+            a = 2.0 * (V3[sl] - V1[sl] - dt * Vdot1[sl]) / dt**2
+            v_mean = V1[sl] + te.theta1 * dt * Vdot1[sl] + 0.5 * te.theta2 * dt**2 * a
+            mean, acc = sm.means(u, te)
+            R = sm.K_pf @ v_mean + sm.K_pp @ mean + sm.M_pf @ a + sm.M_pp @ acc
+            W += R @ (u[2] - u[0])
+        return W
 
     def _body_load(self, i, samples):
         """Load on body ``i``: constant part plus ``sum w F_t(t)`` over ``samples`` ``[(w, t)]``."""
@@ -412,8 +456,68 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     np.concatenate(chk))
 
 
+class _SupportMotion:
+    """The prescribed DOFs ``p`` of one body's moving supports and their coupling blocks.
+
+    ``M`` is the body's mass on all DOFs as the impact law has it.
+    """
+
+    def __init__(self, body, M):
+        if any(body.damping):
+            raise ValueError("damping: a body with a moving support must be undamped (the "
+                             "damping of the prescribed motion is not modelled)")
+        self.body = body
+        self.p = np.concatenate([dofs for *_, dofs in body.moving_supports])
+        f = body.free_dofs
+        K = body.K_full
+        self.K_fp, self.K_pf, self.K_pp = K[f][:, self.p], K[self.p][:, f], K[self.p][:, self.p]
+        self.M_fp, self.M_pf, self.M_pp = M[f][:, self.p], M[self.p][:, f], M[self.p][:, self.p]
+        self.M = M
+
+    def at(self, t):
+        return self.body.support_motion(t)[self.p]
+
+    def samples(self, t, dt):
+        return self.at(t), self.at(t + 0.5 * dt), self.at(t + dt)
+
+    @staticmethod
+    def means(u, te):
+        """``(<u>, <u''>)`` of the quadratic through ``u = (u1, u2, u3)`` at ``tau = 0, dt/2, dt``."""
+        mean = sum(w * u[int(round(2 * c))] for w, c in te.load_weights)
+        return mean, 4.0 * (u[0] - 2.0 * u[1] + u[2]) / te.dt**2
+
+    def velocity(self, t, dt):
+        """The prescribed velocity at ``t``: the end slope of the step's quadratic that ends
+        there (the start slope of the first step at t = 0), m/s."""
+        if dt is None:
+            raise ValueError("dt: a moving support's velocity needs the step (System(..., dt=))")
+        if t <= 0.0:
+            u1, u2, u3 = self.samples(t, dt)
+            return (-3.0 * u1 + 4.0 * u2 - u3) / dt
+        u1, u2, u3 = self.samples(t - dt, dt)
+        return (u1 - 4.0 * u2 + 3.0 * u3) / dt
+
+
+def _check_moving_supports(scene):
+    """A contact surface on a moving support's nodes is refused: the rows do not see it move."""
+    for k, c in enumerate(scene.contacts):
+        sides = [(c.a, c.check_vertices)] + ([(c.b, c.segment_vertices)] if c.elastic_target else [])
+        for body, verts in sides:
+            for name, _, comps, dofs in body.moving_supports:
+                if np.intersect1d(body.node_dofs[:, verts], dofs).size:
+                    raise ValueError(f"{name}: contact {k} has check points or segments on the "
+                                     f"moving support's nodes, which its rows cannot follow")
+
+
 def body_diagnostics(system, i, state):
-    """COM position and velocity, kinetic and strain energy of body ``i`` at ``state``."""
+    """COM position and velocity, kinetic and strain energy of body ``i`` at ``state``.
+
+    A body with moving supports has its energies on all DOFs, the prescribed ones
+    at their displacement and velocity at ``state.t``.
+    """
+    sm = system.supports_moving[i]
+    if sm is not None:
+        return _moving_diagnostics(system, i, state, sm)
     b, lab = system.bodies[i], system.labels[i]
     v, vd = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
     ud = dict(zip(lab, state.Udot[system.uslice(i)]))
@@ -432,6 +536,20 @@ def body_diagnostics(system, i, state):
     return com, vcom, kinetic, 0.5 * v @ (K @ v)
 
 
+def _moving_diagnostics(system, i, state, sm):
+    """:func:`body_diagnostics` of a supported body whose supports move (no rigid part)."""
+    b = system.bodies[i]
+    u, ud = np.zeros(b.basis.N), np.zeros(b.basis.N)
+    u[b.free_dofs], ud[b.free_dofs] = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
+    u[sm.p], ud[sm.p] = sm.at(state.t), sm.velocity(state.t, system.dt)
+    T = b._translations
+    com = state.X[i] + T.T @ (sm.M @ u) / b.mass_total
+    vcom = T.T @ (sm.M @ ud) / b.mass_total
+    if b.model == "axisymmetric":       # as body_diagnostics: the COM stays on the axis
+        com[0], vcom[0] = 0.0, 0.0
+    return com, vcom, 0.5 * ud @ (sm.M @ ud), 0.5 * u @ (b.K_full @ u)
+
+
 def body_fields(system, i, state):
     """Global nodal displacement and velocity of body ``i``, each (2, n_nodes): every node of ``mesh.p``.
 
@@ -441,6 +559,9 @@ def body_fields(system, i, state):
     b, lab = system.bodies[i], system.labels[i]
     full_v, full_vd = np.zeros(b.basis.N), np.zeros(b.basis.N)
     full_v[b.free_dofs], full_vd[b.free_dofs] = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
+    sm = system.supports_moving[i]
+    if sm is not None:
+        full_v[sm.p], full_vd[sm.p] = sm.at(state.t), sm.velocity(state.t, system.dt)
     v, vd = full_v[b.node_dofs], full_vd[b.node_dofs]
     R = rotation_matrix(state.theta[i])
     rel = R @ (b.r0 + v)

@@ -126,6 +126,12 @@ class ElasticBody:
     supports : dict, optional
         ``{boundary: components}``; components ``"xy"``, ``"x"`` or ``"y"``
         (``"r"``, ``"z"`` for axisymmetric). A supported body has no rigid part.
+        A support may move: ``{boundary: (components, u)}`` with ``u(t)`` (t in
+        s) returning the (2,) displacement, m, global frame, of which the named
+        components are prescribed, e.g. ``{"left": "xy", "right": ("x", lambda
+        t: (1e-3 * np.sin(50.0 * t), 0.0))}``. It enters each step as a known
+        motion of those DOFs (:meth:`support_motion`); no contact surface may
+        hold its nodes.
     body_force : (2,) float or callable, optional
         Force per volume, N/m^3, in the global frame: constant, or a function
         of time ``body_force(t)`` (t in s) returning the (2,) vector.
@@ -171,7 +177,9 @@ class ElasticBody:
         if mass not in ("consistent", "lumped"):
             raise ValueError(f"mass must be 'consistent' or 'lumped', got {mass!r}")
         self.mass_kind = mass
-        self.supports = _boundary_dict(mesh, supports, "supports", self.kinematics.components)
+        given = _boundary_dict(mesh, supports, "supports", self._support)
+        self.supports = {key: comps for key, (comps, _) in given.items()}
+        self.support_motions = {key: u for key, (_, u) in given.items() if u is not None}
         self.body_force = None if body_force is None else self._load("body_force", body_force)
         self.tractions = _boundary_dict(mesh, tractions, "tractions", self._load)
         locking = self.kinematics.locking_message(material, mesh)
@@ -183,10 +191,19 @@ class ElasticBody:
         self.damping = _check_damping(damping)
         self.name = name
         self.node_dofs          # the DOF layout is checked now, not deep inside a run
+        if self.support_motions:
+            self.moving_supports    # and supports that move, against the others
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
                 f"{self.mesh.p.shape[1]} nodes, mass={self.mass_kind!r})")
+
+    def _support(self, name, value):
+        """``(components, u)`` of a support; ``u`` None unless it is a prescribed motion."""
+        if isinstance(value, tuple) and len(value) == 2 and callable(value[1]):
+            self.kinematics.vector(f"{name}[1](0.0)", value[1](0.0))
+            return self.kinematics.components(name, value[0]), value[1]
+        return self.kinematics.components(name, value), None
 
     def _load(self, name, value):
         """A constant load vector, or a callable of t whose value at t = 0 is one."""
@@ -255,6 +272,37 @@ class ElasticBody:
     @cached_property
     def free_dofs(self):
         return np.setdiff1d(np.arange(self.basis.N), self.fixed_dofs)
+
+    @cached_property
+    def moving_supports(self):
+        """``[(name, u, components, dofs)]`` of the supports with a prescribed motion.
+
+        Each DOF of ``dofs`` (among :attr:`fixed_dofs`) follows component
+        ``components[k]`` of ``u(t)``; a DOF held by two supports is refused.
+        """
+        out, held = [], [self.kinematics.imposed_dofs(self.mesh, self.node_dofs, self.size)]
+        for key, comps in self.supports.items():
+            if key not in self.support_motions:
+                nodes = np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))
+                held += [self.node_dofs[c, nodes] for c in comps]
+        held = np.concatenate(held)
+        for key, u in self.support_motions.items():
+            nodes = np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))
+            comps = np.repeat(self.supports[key], nodes.size)
+            dofs = self.node_dofs[comps, np.tile(nodes, len(self.supports[key]))]
+            if np.intersect1d(dofs, held).size:
+                raise ValueError(f"supports[{key!r}]: a moving support shares DOFs with another "
+                                 f"support (a node on both boundaries): give them apart")
+            held = np.concatenate([held, dofs])
+            out.append((f"supports[{key!r}]", u, comps, dofs))
+        return out
+
+    def support_motion(self, t):
+        """(N_all,) displacement the moving supports prescribe at ``t`` (s), m; 0 elsewhere."""
+        u = np.zeros(self.basis.N)
+        for name, f, comps, dofs in self.moving_supports:
+            u[dofs] = self.kinematics.vector(f"{name}[1]({t!r})", f(t))[comps]
+        return u
 
     @property
     def supported(self):

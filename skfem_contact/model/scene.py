@@ -198,8 +198,8 @@ class Scene:
         """
         bodies = self.bodies if bodies is None else bodies
         contacts = self.contacts if contacts is None else contacts
-        if any(b.time_loads for b in bodies):
-            return None          # a load in time may turn: no fixed line to mirror about
+        if any(b.time_loads or b.support_motions for b in bodies):
+            return None          # a load or support motion in time may turn: no fixed mirror line
         vecs = [b.velocity for b in bodies]
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
