@@ -42,9 +42,10 @@ Properties, each its own test with its own examples:
   by ``v dt``; the bound is ``|L(t) - L(0)| <= dt v_max I + 1e-10 L_scale``, with
   ``I`` the total contact impulse of the run (sum over contacts and steps of
   ``dt sum P + sum S``) and ``v_max`` twice the largest node speed.
-* **energy**: ``E(t) <= E(0) + W_obs(t) + 1e-3 E_scale`` where ``E`` is the library's
-  total (kinetic + strain - work of the loads), ``W_obs`` the work of moving obstacles
-  (:func:`obstacle_work`) and ``E_scale`` the largest of the largest
+* **energy**: ``E(t) <= E(0) + 1e-3 E_scale`` where ``E`` is the library's
+  total (kinetic + strain - work of the loads and of moving obstacles; the latter
+  bounded independently by :func:`obstacle_work`, which enters the scale) and
+  ``E_scale`` the largest of the largest
   kinetic + strain energy reached, the largest ``|work|`` and ``m v_ref^2 / 2``.
 * **penetration**, measured independently of the library's rows, from the
   deformed node positions: a check point of ``Contact(a, b)`` inside the
@@ -505,7 +506,9 @@ def test_energy_never_rises(spec):
     r = run(build(spec))
     E = r.res.energy
     scale = energy_scale(r)
-    rise = (E["total"] - E["total"][0] - obstacle_work(r)).max()
+    # the library's total counts the obstacles' work (their forces' exactly, an impulse's
+    # S . rate): subtracting this bound as well would count it twice
+    rise = (E["total"] - E["total"][0]).max()
     assert rise <= ENERGY_RISE * scale, rise / scale
 
 

@@ -35,7 +35,9 @@ class Result:
         centroid of W, ``t[i] - (1 - theta1) dt`` (the step midpoint for gamma = 1/2)
     impulse : (n+1, n_contacts) N s, velocity-jump impulses ``sum S`` at the step's start
     energy : dict of (n+1,) J: ``kinetic``, ``strain``, ``potential`` (minus the work
-        of the external loads) and ``total`` (their sum, conserved without contact)
+        done on the bodies by the external loads, loads in time included, by moving
+        obstacles and by moving supports) and ``total`` (their sum, conserved but for
+        the losses of impacts and damping)
     energy_drift : (n+1,) the change of ``energy["total"]`` relative to the run's
         energy scale (see :attr:`energy_drift`)
     com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
@@ -93,8 +95,9 @@ class Result:
         scale: a drop from rest starts at ``E(0) = 0`` (``E[-1] / E[0]`` is
         then -inf), and a potential has an arbitrary zero. A run in which
         nothing moves and no load acts has ``E_scale = 0`` and a drift of 0.
-        The work of moving obstacles is not recorded per step: in a scene with
-        one it is part of the drift.
+        The work of moving obstacles (their force's ``P dt . rate``, an
+        impulse's ``S . rate``) and of moving supports (their reaction's) is in
+        the potential, so it is not part of the drift.
 
         Examples
         --------
