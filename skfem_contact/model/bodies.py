@@ -159,6 +159,20 @@ class ElasticBody:
     ...                      model="plane_stress", thickness=0.02, velocity=(0.01, 0.0))
     >>> round(bar.mass_total, 6)
     0.1256
+
+    A half-sine pulse of 1 ms on the right end, and a left end moved along x:
+
+    >>> import numpy as np
+    >>> from skfem_contact.model.meshes import bar as bar_mesh       # named boundaries
+    >>> mesh = bar_mesh(0.08, 0.01, 4)
+    >>> pulse = lambda t: (-1e5 * np.sin(np.pi * t / 1e-3) if t < 1e-3 else 0.0, 0.0)   # Pa
+    >>> struck = sc.ElasticBody(mesh, sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+    ...                         model="plane_stress", thickness=0.02, tractions={"right": pulse},
+    ...                         supports={"left": ("x", lambda t: (1e-3 * t, 0.0))})      # m
+    >>> round(float(struck.F_at(0.5e-3).sum()), 6)                   # N: -1e5 Pa x 0.01 x 0.02 m^2
+    -20.0
+    >>> float(struck.support_motion(2.0).max())                     # m, at t = 2 s
+    0.002
     """
 
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
