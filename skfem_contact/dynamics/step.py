@@ -36,7 +36,7 @@ class State:
     Udot: np.ndarray     # rigid velocities (m/s, rad/s)
     X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
     theta: np.ndarray    # (n_bodies,) frame rotations, rad
-    work: float = 0.0    # work of the external loads and moving obstacles since t = 0, J
+    work: float = 0.0    # work of the loads, moving obstacles and supports since t = 0, J
     step: int = 0
 
 
