@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user", "hammer"}
+              "disks", "skfem_user", "anisotropic_block", "hammer"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -120,3 +120,13 @@ def test_hammer_gets_the_pulse_impulse_and_never_gains_energy():
     # the pulse's work is counted: the total never rises above round-off
     assert s["work"] == pytest.approx(0.5 * ex.MASS * s["v_exact"] ** 2, rel=2e-3)
     assert s["max_gain"] <= 1e-9
+
+
+def test_anisotropic_block_lands_with_rho_c_a_v0_whichever_way_it_is_given():
+    ex = _example("anisotropic_block")
+    runs = {how: ex.land(how) for how in ("form", "material", "matrices")}
+    _, s = runs["form"]
+    assert s["plateau_force"] == pytest.approx(s["exact_force"], rel=2e-3)     # 1D wave theory
+    F = runs["form"][0].contact_force
+    for how in ("material", "matrices"):
+        assert np.abs(runs[how][0].contact_force - F).max() <= 1e-12 * F.max()
