@@ -187,10 +187,22 @@ class ElasticBody:
     supports : dict, optional
         ``{boundary: components}``; components ``"xy"``, ``"x"`` or ``"y"``
         (``"r"``, ``"z"`` for axisymmetric). A supported body has no rigid part.
-    body_force : (2,) float, optional
-        Constant force per volume, N/m^3, in the global frame.
+        A support may move: ``{boundary: (components, u)}`` with ``u(t)`` (t in
+        s) returning the (2,) displacement, m, global frame, of which the named
+        components are prescribed, e.g. ``{"left": "xy", "right": ("x", lambda
+        t: (1e-3 * np.sin(50.0 * t), 0.0))}``. It enters each step as a known
+        motion of those DOFs (:meth:`support_motion`); no contact surface may
+        hold its nodes.
+    body_force : (2,) float or callable, optional
+        Force per volume, N/m^3, in the global frame: constant, or a function
+        of time ``body_force(t)`` (t in s) returning the (2,) vector.
     tractions : dict, optional
-        ``{boundary: (tx, ty)}`` constant tractions, Pa, in the global frame.
+        ``{boundary: (tx, ty)}`` tractions, Pa, in the global frame; each value
+        constant or a function of time returning the (2,) vector, e.g.
+        ``{"top": lambda t: (0.0, -1e5 * np.sin(np.pi * t / 1e-3) * (t < 1e-3))}``,
+        a half-sine pulse of 1 ms. A load in time enters each step through the
+        time element's own quadrature (:meth:`TimeElement.load_weights
+        <skfem_contact.dynamics.timestep.TimeElement.load_weights>`).
     rotation : {"auto", True, False}
         Whether the floating frame may rotate. ``"auto"`` lets the scene decide.
     damping : (alpha, beta), optional
@@ -228,6 +240,20 @@ class ElasticBody:
     >>> mass = BilinearForm(lambda u, v, w: 0.02 * 0.785e4 * dot(u, v))
     >>> round(sc.ElasticBody(mesh, form, model="plane_stress", mass=mass).mass_total, 6)
     0.1256
+
+    A half-sine pulse of 1 ms on the right end, and a left end moved along x:
+
+    >>> import numpy as np
+    >>> from skfem_contact.model.meshes import bar as bar_mesh       # named boundaries
+    >>> mesh = bar_mesh(0.08, 0.01, 4)
+    >>> pulse = lambda t: (-1e5 * np.sin(np.pi * t / 1e-3) if t < 1e-3 else 0.0, 0.0)   # Pa
+    >>> struck = sc.ElasticBody(mesh, sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+    ...                         model="plane_stress", thickness=0.02, tractions={"right": pulse},
+    ...                         supports={"left": ("x", lambda t: (1e-3 * t, 0.0))})      # m
+    >>> round(float(struck.F_at(0.5e-3).sum()), 6)                   # N: -1e5 Pa x 0.01 x 0.02 m^2
+    -20.0
+    >>> float(struck.support_motion(2.0).max())                     # m, at t = 2 s
+    0.002
     """
 
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
@@ -242,9 +268,11 @@ class ElasticBody:
         self.velocity = self.kinematics.vector("velocity", velocity)
         self.angular_velocity = self.kinematics.spin("angular_velocity", angular_velocity)
         self.kinematics.check_motion(self.velocity, self.angular_velocity)
-        self.supports = _boundary_dict(mesh, supports, "supports", self.kinematics.components)
-        self.body_force = None if body_force is None else self.kinematics.vector("body_force", body_force)
-        self.tractions = _boundary_dict(mesh, tractions, "tractions", self.kinematics.vector)
+        given = _boundary_dict(mesh, supports, "supports", self._support)
+        self.supports = {key: comps for key, (comps, _) in given.items()}
+        self.support_motions = {key: u for key, (_, u) in given.items() if u is not None}
+        self.body_force = None if body_force is None else self._load("body_force", body_force)
+        self.tractions = _boundary_dict(mesh, tractions, "tractions", self._load)
         locking = self.voigt is not None and self.kinematics.locking_message(material, mesh)
         if locking:
             warnings.warn(locking, LockingWarning, stacklevel=2)
@@ -255,6 +283,8 @@ class ElasticBody:
         self.name = name
         self.node_dofs          # the DOF layout is checked now, not deep inside a run
         self._check_user_matrices()
+        if self.support_motions:
+            self.moving_supports    # and supports that move, against the others
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
@@ -405,6 +435,20 @@ class ElasticBody:
         return all(abs(P @ A @ P.T - A).max() <= 1e-12 * abs(A).max()
                    for A in (self.K_full, self.M_full))
 
+    def _support(self, name, value):
+        """``(components, u)`` of a support; ``u`` None unless it is a prescribed motion."""
+        if isinstance(value, tuple) and len(value) == 2 and callable(value[1]):
+            self.kinematics.vector(f"{name}[1](0.0)", value[1](0.0))
+            return self.kinematics.components(name, value[0]), value[1]
+        return self.kinematics.components(name, value), None
+
+    def _load(self, name, value):
+        """A constant load vector, or a callable of t whose value at t = 0 is one."""
+        if callable(value):
+            self.kinematics.vector(f"{name}(0.0)", value(0.0))
+            return value
+        return self.kinematics.vector(name, value)
+
     # -- geometry --------------------------------------------------------
     @cached_property
     def size(self):
@@ -466,6 +510,37 @@ class ElasticBody:
     def free_dofs(self):
         return np.setdiff1d(np.arange(self.basis.N), self.fixed_dofs)
 
+    @cached_property
+    def moving_supports(self):
+        """``[(name, u, components, dofs)]`` of the supports with a prescribed motion.
+
+        Each DOF of ``dofs`` (among :attr:`fixed_dofs`) follows component
+        ``components[k]`` of ``u(t)``; a DOF held by two supports is refused.
+        """
+        out, held = [], [self.kinematics.imposed_dofs(self.mesh, self.node_dofs, self.size)]
+        for key, comps in self.supports.items():
+            if key not in self.support_motions:
+                nodes = np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))
+                held += [self.node_dofs[c, nodes] for c in comps]
+        held = np.concatenate(held)
+        for key, u in self.support_motions.items():
+            nodes = np.unique(self.facet_nodes(boundary_facets(self.mesh, key)))
+            comps = np.repeat(self.supports[key], nodes.size)
+            dofs = self.node_dofs[comps, np.tile(nodes, len(self.supports[key]))]
+            if np.intersect1d(dofs, held).size:
+                raise ValueError(f"supports[{key!r}]: a moving support shares DOFs with another "
+                                 f"support (a node on both boundaries): give them apart")
+            held = np.concatenate([held, dofs])
+            out.append((f"supports[{key!r}]", u, comps, dofs))
+        return out
+
+    def support_motion(self, t):
+        """(N_all,) displacement the moving supports prescribe at ``t`` (s), m; 0 elsewhere."""
+        u = np.zeros(self.basis.N)
+        for name, f, comps, dofs in self.moving_supports:
+            u[dofs] = self.kinematics.vector(f"{name}[1]({t!r})", f(t))[comps]
+        return u
+
     @property
     def supported(self):
         """True if the body has supports, hence no rigid part."""
@@ -486,16 +561,47 @@ class ElasticBody:
         M = self._given.M if self._given is not None else asm(self.mass_form, self.basis).tocsr()
         return M if self.mass_kind == "consistent" else hrz_lumped(M, self.node_dofs)
 
+    def _load_bases(self):
+        """``(name, value, basis)`` of each load: ``body_force``, then each traction."""
+        out = [] if self.body_force is None else [("body_force", self.body_force, self.basis)]
+        for key, trac in self.tractions.items():
+            out.append((f"tractions[{key!r}]", trac, FacetBasis(
+                self.mesh, self.basis.elem, facets=boundary_facets(self.mesh, key, "tractions"))))
+        return out
+
     @cached_property
     def F_full(self):
-        """Constant external load vector (global frame), N; zeros without loads."""
+        """Constant external load vector (global frame), N; zeros without loads.
+
+        Loads given as functions of time are not in it: see :attr:`time_loads`.
+        """
         F = np.zeros(self.basis.N)
-        if self.body_force is not None:
-            F += asm(self.kinematics.load(self.body_force), self.basis)
-        for key, trac in self.tractions.items():
-            fb = FacetBasis(self.mesh, self.basis.elem,
-                            facets=boundary_facets(self.mesh, key, "tractions"))
-            F += asm(self.kinematics.load(trac), fb)
+        for _, value, basis in self._load_bases():
+            if not callable(value):
+                F += asm(self.kinematics.load(value), basis)
+        return F
+
+    @cached_property
+    def time_loads(self):
+        """``[(name, f, B)]``, the loads given as functions of time ``f(t)``.
+
+        ``B`` (N_all, dim) holds the load vectors of unit densities along each
+        axis: the load at ``t`` is ``B @ f(t)``, N (the density is uniform in
+        space, so the vector is linear in ``f(t)``).
+        """
+        out = []
+        for name, f, basis in self._load_bases():
+            if callable(f):
+                dim = self.node_dofs.shape[0]
+                B = np.column_stack([asm(self.kinematics.load(e), basis) for e in np.eye(dim)])
+                out.append((name, f, B))
+        return out
+
+    def F_at(self, t):
+        """The external load vector at time ``t`` (s), global frame, all DOFs, N."""
+        F = self.F_full
+        for name, f, B in self.time_loads:
+            F = F + B @ self.kinematics.vector(f"{name}({t!r})", f(t))
         return F
 
     @cached_property
