@@ -77,6 +77,9 @@ class Result:
     crosscheck: np.ndarray
     solver: list
     crosscheck_backend: np.ndarray = None
+    #: (n+1, n_contacts) N: the tangential force ``sum P_t`` of each contact, along
+    #: ``t = (-n_y, n_x)`` on body ``a``'s check points; None without friction
+    friction_force: np.ndarray = None
     stats: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     fields: list = field(default_factory=list)

@@ -50,10 +50,12 @@ class _Recorder:
             self.snapshot(state, report, geom)
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
-        force, imp = np.zeros(n_contacts), np.zeros(n_contacts)
+        force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
         if report is not None and report.P.size:
             np.add.at(force, report.contact_of_row, report.P)
             np.add.at(imp, report.contact_of_row, report.S)
+            if report.Pt.size:
+                np.add.at(tangential, report.contact_of_row, report.Pt)
         self.rows.append(dict(
             t=state.t, force=force, impulse=imp, com=[d[0] for d in diag], vcom=[d[1] for d in diag],
             kinetic=sum(d[2] for d in diag), strain=sum(d[3] for d in diag), potential=-state.work,
@@ -65,7 +67,9 @@ class _Recorder:
             fell_back=bool(report and report.fell_back),
             dropped=report.jumps_dropped if report else 0,
             late=report.late_rows if report else 0,
-            relaxed=report.relaxed_lcps if report else 0))
+            relaxed=report.relaxed_lcps if report else 0,
+            tangential=tangential, friction_work=report.friction_work if report else 0.0,
+            stick=report.stick if report else 0, slip=report.slip if report else 0))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -79,6 +83,10 @@ class _Recorder:
                      late_rows=sum(x.get("late", 0) for x in r),
                      relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
+        friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
+        if friction:
+            energy["friction"] = np.cumsum([x["friction_work"] for x in r])
+            stats.update(stick=sum(x["stick"] for x in r), slip=sum(x["slip"] for x in r))
         return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                       impulse=np.array([x["impulse"] for x in r]), energy=energy,
                       com_position=np.array([x["com"] for x in r]),
@@ -90,6 +98,7 @@ class _Recorder:
                       crosscheck=np.array([x["crosscheck"] for x in r]),
                       crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
                       solver=[x["solver"] for x in r], stats=stats, info=info,
+                      friction_force=np.array([x["tangential"] for x in r]) if friction else None,
                       fields=self.fields, scene=self.system.scene)
 
 

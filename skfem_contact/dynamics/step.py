@@ -18,10 +18,12 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
+from ..lcp.friction import solve_friction
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds
 
@@ -63,6 +65,11 @@ class StepReport:
     obstacle_work: float = 0.0  # J, the work moving obstacles did on the bodies this step
     U3: np.ndarray = None       # the step's rigid increments U_G (m, rad)
     speed_scale: float = 0.0    # m/s, the bodies' largest speed bound at t_i (round-off scale)
+    Pt: np.ndarray = field(default_factory=lambda: np.zeros(0))   # tangential forces, N
+    St: np.ndarray = field(default_factory=lambda: np.zeros(0))   # tangential impulses, N s
+    friction_work: float = 0.0  # J, what friction dissipated this step, Pt . slip (>= 0)
+    stick: int = 0              # rows that stuck / slipped this step (frictional rows only)
+    slip: int = 0
 
 
 class Operators:
@@ -382,23 +389,34 @@ class Stepper:
             S[:] = 0.0
         return S
 
-    def _contact(self, geom, V3, U3, G3p, r, G_start, report):
+    def _contact(self, geom, V3, U3, G3p, r, G_start, report, slip=None):
         """Solve on the rows that can touch; add any that the answer makes penetrate.
 
         Far-open rows only dilute the LCP (their large gaps set the residual's
         scale) and would each cost a solve per DOF they touch, so the operators
         are built on the candidate rows alone. The end state is then checked on
         every row (a sparse product), and a row it would make penetrate joins.
+        ``slip``, ``(s3p, r_t)`` where the scene has friction: the rows' slips at
+        the step's end without contact and their tangential approach speeds; the
+        operators are then built on the rows and their slip rows, stacked.
         Returns the rows, their operators, ``P``, ``S`` and the end ``V3``, ``U3``.
         """
         dt = self.te.dt
         cand = (G3p > 0.0) | (G_start >= 0.0)
+        T = geom.tangent
         while True:
             rows = np.flatnonzero(cand)
             every = rows.size == cand.size      # the same objects: the operators are found at once
             sub = slice(None) if every else rows
-            ops = self.operators(geom.D if every else geom.D[rows], geom.DG if every else geom.DG[rows])
-            P, S = self._closed_set(ops, G3p[sub], r[sub], report)
+            D, DG = (geom.D, geom.DG) if every else (geom.D[rows], geom.DG[rows])
+            if slip is None:
+                ops = self.operators(D, DG)
+                P, S = self._closed_set(ops, G3p[sub], r[sub], report)
+            else:
+                Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
+                ops = self.operators(sp.vstack([D, Dt]).tocsr(), np.vstack([DG, DGt]))
+                P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
+                                                 slip[1][sub], T.mu[sub], report)
             V3c = V3 - ops.W @ P
             if S.any():
                 V3c -= ops.jump_displacement(S)
@@ -410,9 +428,98 @@ class Stepper:
                 report.late_rows += int(np.count_nonzero(late))
             if not late.any():
                 if self.crosscheck:
-                    self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
+                    if slip is None:
+                        self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
+                    else:
+                        self._crosscheck_friction(ops, (G3p[sub], slip[0][sub], r[sub],
+                                                        slip[1][sub], T.mu[sub]), P, S, report)
                 return rows, ops, P, S, V3c, U3c
             cand |= late
+
+    # -- friction ----------------------------------------------------------------
+    #: The frictional methods: the step's, and the cross-check's reference.
+    friction_solver, friction_reference = "lemke", "nsgs"
+
+    def _friction(self, W, q, mu, report, solver=None):
+        """Solve the frictional problem on stacked rows ``[normal; slip]`` (``W``, ``q``
+        in that order); return the multipliers stacked the same way."""
+        m = mu.size
+        order = np.column_stack([np.arange(m), m + np.arange(m)]).ravel()
+        sol = solve_friction(W[np.ix_(order, order)], q[order], mu, dim=2,
+                             solver=solver or self.friction_solver, tol=self.tol)
+        if solver is None:
+            _answered(report, sol.solver)
+            report.residual = max(report.residual, sol.residual)
+            report.iterations += max(sol.iterations, 0)
+        out = np.empty(2 * m)
+        out[:m], out[m:] = sol.r[:, 0], sol.r[:, 1]
+        return out, sol
+
+    def _closed_set_friction(self, ops, G3p, s3p, r, rt, mu, report, solver=None):
+        """:meth:`_closed_set` with Coulomb friction: ``(P, S)`` stacked ``[normal; slip]``.
+
+        The force problem is Coulomb's on the end gaps and slips over the step
+        (``u = -(G3, s3)``: the step's force ``P`` sticks or slips the point over
+        the whole step); the impulses ``S`` on the closed rows obey Coulomb's law
+        on the velocities after the jump. The closed set is iterated as without
+        friction, and impulses that make it cycle are dropped the same way.
+        """
+        m = G3p.size
+        closed, seen = np.zeros(m, dtype=bool), set()
+        keep = np.ones(m, dtype=bool)
+        S = np.zeros(2 * m)
+        g3p = np.concatenate([G3p, s3p])
+        for it in range(4 * m + 4):
+            q = -(g3p + ops.q12(S)) if S.any() else -g3p
+            P, sol = self._friction(ops.force_matrix, q, mu, report, solver)
+            now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
+            if not self.jumps or np.array_equal(now & keep, closed):
+                break
+            key = (now & keep).tobytes()
+            if key in seen:
+                flip = (now & keep) ^ closed
+                keep &= ~flip
+                report.jumps_dropped += int(np.count_nonzero(flip))
+                seen.clear()
+            seen.add(key)
+            closed = now & keep
+            S_before, S = S, self._solve_S_friction(ops, r, rt, closed, P, mu, report, solver)
+            if not S.any() and not S_before.any():
+                break
+        else:
+            raise LCPError(f"the closed set did not settle after {4 * m + 4} iterations")
+        report.closed_set_iterations += it + 1
+        if solver is None:
+            report.stick += int(np.count_nonzero(sol.status == "stick"))
+            report.slip += int(np.count_nonzero(sol.status == "slip"))
+        return P, S
+
+    def _solve_S_friction(self, ops, r, rt, closed, P, mu, report, solver):
+        """Impulses on the closed rows, with Coulomb's law on the jump (no impulse where
+        nothing approaches: a point that only slides keeps its tangential speed)."""
+        m = r.size
+        S = np.zeros(2 * m)
+        idx = np.flatnonzero(closed)
+        if idx.size == 0 or -r[idx].min() <= self.jump_floor * report.speed_scale:
+            return S
+        both = np.concatenate([idx, m + idx])
+        C = ops.jump_block(both)
+        scale = max(report.speed_scale, self.te.dt * np.abs(C @ P[both]).max(initial=0.0))
+        if -r[idx].min() <= self.jump_floor * scale:
+            return S
+        z, _ = self._friction(C, np.concatenate([r[idx], rt[idx]]), mu[idx], report, solver)
+        S[both] = z
+        if np.abs(C @ z).max() <= self.jump_floor * scale:
+            S[:] = 0.0
+        return S
+
+    def _crosscheck_friction(self, ops, problem, P, S, report):
+        """:meth:`_crosscheck` for a frictional step: the reference method on the same rows."""
+        ref = self._closed_set_friction(ops, *problem, StepReport(speed_scale=report.speed_scale),
+                                        solver=self.friction_reference)
+        d = self._difference(ops, (P, S), ref)
+        report.crosscheck = max(report.crosscheck, d)
+        report.crosscheck_backend = max(report.crosscheck_backend, d)
 
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):
@@ -468,7 +575,20 @@ class Stepper:
                 # impulse remove it too over-corrects and the closed set never settles.
                 r = -(2.0 / dt) * np.minimum(G_start, 0.0) - Gdot_minus
                 report.speed_scale = float(speed_bounds(sysm, state).max(initial=0.0))
-                rows, ops, P, S, V3, U3 = self._contact(geom, V3, U3, G3p, r, G_start, report)
+                T, slip = geom.tangent, None
+                if T is not None:            # slips over the step without contact; slip speeds
+                    slip = (T.DG @ U3 + T.D @ (V3 - state.V) + T.rate * dt,
+                            -(T.DG @ state.Udot + T.D @ state.Vdot + T.rate))
+                rows, ops, P, S, V3, U3 = self._contact(geom, V3, U3, G3p, r, G_start, report, slip)
+                if T is not None:
+                    k = rows.size
+                    report.Pt, report.St = np.zeros(G0.size), np.zeros(G0.size)
+                    report.Pt[rows], report.St[rows] = P[k:], S[k:]
+                    s3 = T.DG[rows] @ U3 + T.D[rows] @ (V3 - state.V) + T.rate[rows] * dt
+                    report.friction_work = float(P[k:] @ s3)
+                    if T.rate.any():
+                        report.obstacle_work += float((dt * P[k:] + S[k:]) @ T.rate[rows])
+                    P, S = P[:k], S[:k]
                 report.P[rows], report.S[rows], report.lcp_solved = P, S, True
                 if not np.isfinite(P.sum() + S.sum()):
                     raise NonFiniteStep(_non_finite(sysm, geom, report.P + report.S,
@@ -477,11 +597,12 @@ class Stepper:
                 # the gap stays closed: the point then moves with the obstacle), and an
                 # impulse's S . rate (the rest of its energy change is lost in the obstacle's frame)
                 if geom.rate.any():
-                    report.obstacle_work = float((dt * report.P + report.S) @ geom.rate)
-                if S.any():
+                    report.obstacle_work += float((dt * report.P + report.S) @ geom.rate)
+                Sall = S if T is None else np.concatenate([S, report.St[rows]])
+                if Sall.any():
                     report.jumped = True
-                    Vdot_p = state.Vdot - ops.Y @ S
-                    Udot_p = state.Udot - ops.M0iDGt @ S
+                    Vdot_p = state.Vdot - ops.Y @ Sall
+                    Udot_p = state.Udot - ops.M0iDGt @ Sall
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
         if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "

@@ -339,10 +339,23 @@ class Geometry:
     rate: np.ndarray
     contact_of_row: np.ndarray
     check: np.ndarray        # per row: index into its contact's check_vertices
+    #: the slip rows, one per row, where a contact of the scene has friction (else None):
+    #: ``s = D_G,t U_G + D_t (V - V_i) + rate_t tau``, Coulomb's ``mu`` per row
+    tangent: "Tangent" = None
 
     @property
     def size(self):
         return self.G0.size
+
+
+@dataclass
+class Tangent:
+    """The slip rows of a :class:`Geometry`: row ``j`` is the tangent of its row ``j``."""
+
+    D: sp.csr_matrix
+    DG: np.ndarray
+    rate: np.ndarray
+    mu: np.ndarray
 
 
 def _same_entries(a, b):
@@ -420,6 +433,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
+    friction = any(c.friction > 0.0 for c in scene.contacts)
+    Ts, TGs, trate, mus = [], [], [], []
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
         rk = None if reach is None else reach[k]
@@ -449,11 +464,19 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
+        if friction:
+            Dt, DGt = system.gap_matrices(rows.tangent(), key=(k, "t"))
+            Ts.append(Dt); TGs.append(DGt); trate.append(rows.tangent_rate)
+            mus.append(np.full(rows.size, c.friction))
     if not G0:
         return system.empty_geometry()
     D, DG = system.stacked(Ds, DGs)
+    tangent = None
+    if friction:
+        tangent = Tangent(sp.vstack(Ts).tocsr(), np.vstack(TGs), np.concatenate(trate),
+                          np.concatenate(mus))
     return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
-                    np.concatenate(chk))
+                    np.concatenate(chk), tangent)
 
 
 class _SupportMotion:

@@ -130,11 +130,21 @@ def project_cone(y, mu):
 def coulomb_residual(W, q, mu, r, dim=2):
     """Relative residual of Coulomb's law at ``r``: zero iff ``r`` solves the problem.
 
-    The De Saxce natural map ``r - P_K(r - rho (u + mu |u_t| e_n))``, with ``rho``
-    one over the mean diagonal of ``W``, in its largest norm over the contacts,
-    relative to the larger of the largest force and the force the deepest
-    penetration calls for (``max(-q_n) rho``), as :func:`~.core.lcp_residual` is
-    for the frictionless LCP. It does not change when ``W`` and ``q`` are rescaled.
+    Per contact, the largest of
+
+    * Signorini: ``|min(r_n / zs, u_n / ws)|``;
+    * the cone: ``max(0, |r_t| - mu r_n) / zs``;
+    * the friction law: ``min(|u_t| / ws, |r_t + mu r_n u_t / |u_t|| / zs)``, either
+      it sticks or it slips with the force at the cone, against the slip,
+
+    with the force scale ``zs``, the larger of the largest force and the force
+    the deepest penetration calls for (``max(-q_n) rho``), and ``ws = zs / rho``
+    the gap or speed that force makes (``rho`` one over the mean diagonal of
+    ``W``), as :func:`~.core.lcp_residual` is for the frictionless LCP. It does
+    not change when ``W`` and ``q`` are rescaled. The De Saxce natural map
+    ``r - P_K(r - rho (u + mu |u_t| e_n))`` vanishes on the same set, but it
+    subtracts ``rho |u_t|`` from itself, and a point sliding fast under a small
+    impulse then shows ``1e-16 |u_t| / |r|`` of round-off (1e-7 in a sliding block).
 
     Examples
     --------
@@ -147,12 +157,21 @@ def coulomb_residual(W, q, mu, r, dim=2):
     r = np.asarray(r, dtype=float).reshape(n, dim)
     u = (W @ r.ravel() + q).reshape(n, dim)
     rho = 1.0 / _mean_diagonal(W)
-    y = u.copy()
-    y[:, 0] += mu * np.linalg.norm(u[:, 1:], axis=1)
-    err = np.linalg.norm(r - project_cone(r - rho * y, mu), axis=1)
-    scale = max(float(np.linalg.norm(r, axis=1).max(initial=0.0)),
-                rho * float(np.max(-q.reshape(n, dim)[:, 0], initial=0.0)), _TINY)
-    return float(err.max(initial=0.0) / scale)
+    zs = max(float(np.linalg.norm(r, axis=1).max(initial=0.0)),
+             rho * float(np.max(-q.reshape(n, dim)[:, 0], initial=0.0)), _TINY)
+    ws = zs / rho
+    rn, rt, un, ut = r[:, 0], r[:, 1:], u[:, 0], u[:, 1:]
+    nut = np.linalg.norm(ut, axis=1)
+    signorini = np.abs(np.minimum(rn / zs, un / ws))
+    cone = np.maximum(np.linalg.norm(rt, axis=1) - mu * np.maximum(rn, 0.0), 0.0) / zs
+    with np.errstate(invalid="ignore", divide="ignore"):
+        along = np.where(nut[:, None] > 0, ut / nut[:, None], 0.0)
+    slip = np.linalg.norm(rt + (mu * np.maximum(rn, 0.0))[:, None] * along, axis=1) / zs
+    law = np.minimum(nut / ws, slip)
+    err = np.maximum(np.maximum(signorini, cone), law)
+    if not np.all(np.isfinite(err)):
+        return float("inf")
+    return float(err.max(initial=0.0))
 
 
 def _status(r, u, rho, tol):
@@ -286,6 +305,43 @@ def _tresca(W, q, mu, tol, options):
     return r, max_qps
 
 
+def polish(W, q, mu, r, dim):
+    """Re-solve the equations of ``r``'s contact states exactly (least squares).
+
+    Sticking contacts: ``u = 0`` for ``(r_n, r_t)``; slipping ones: ``u_n = 0``
+    for ``r_n``, with ``r_t = -mu r_n`` along the slip; open ones carry nothing.
+    Methods stop within their tolerance, and on rank-deficient ``W`` (points on
+    one rigid face) far from round-off; the states, once found, fix the answer.
+    """
+    n = q.size // dim
+    r = np.asarray(r, dtype=float).reshape(n, dim)
+    u = (W @ r.ravel() + q).reshape(n, dim)
+    rho = 1.0 / _mean_diagonal(W)
+    st = _status(r, u, rho, 1e-9)
+    cols, rows = [], []
+    for i in range(n):
+        b = slice(i * dim, (i + 1) * dim)
+        if st[i] == "stick":
+            for k in range(dim):
+                e = np.zeros(q.size)
+                e[i * dim + k] = 1.0
+                cols.append(e)
+            rows.extend(range(i * dim, (i + 1) * dim))
+        elif st[i] == "slip":
+            ut = u[i, 1:]
+            e = np.zeros(q.size)
+            e[i * dim] = 1.0
+            e[i * dim + 1:(i + 1) * dim] = -mu[i] * ut / np.linalg.norm(ut)
+            cols.append(e)
+            rows.append(i * dim)
+        del b
+    if not cols:
+        return np.zeros((n, dim))
+    B = np.array(cols).T                                   # r = B x
+    x = np.linalg.lstsq(W[rows] @ B, -q[rows], rcond=None)[0]
+    return (B @ x).reshape(n, dim)
+
+
 _SOLVERS = {"lemke": lambda W, q, mu, dim, tol, o: _lemke(W, q, mu, tol, o),
             "nsgs": _nsgs,
             "tresca": lambda W, q, mu, dim, tol, o: _tresca(W, q, mu, tol, o)}
@@ -358,6 +414,10 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
             failures.append(f"{name}: {err}")
             continue
         sol = _solution(W, q, mu, np.asarray(r) * (ws / d), dim, tol, name, its, t0)
+        if not sol.found:              # the states are right, the values within the method's tol
+            better = _solution(W, q, mu, polish(Wu, qu, mu, r, dim) * (ws / d), dim, tol, name,
+                               its, t0)
+            sol = better if better.residual < sol.residual else sol
         if sol.found:
             return sol
         failures.append(f"{name}: residual {sol.residual:.3g} > tol={tol:g}")

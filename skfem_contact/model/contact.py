@@ -18,6 +18,8 @@ other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
 """
 from dataclasses import dataclass
 
+import numbers
+
 import numpy as np
 
 from .bodies import ElasticBody, boundary_facets
@@ -111,7 +113,13 @@ class Contact:
     2
     """
 
-    def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed"):
+    def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
+                 friction=0.0):
+        if isinstance(friction, bool) or not isinstance(friction, numbers.Real) \
+                or not np.isfinite(friction) or friction < 0:
+            raise ValueError(f"friction must be a finite number >= 0 (Coulomb's mu), got {friction!r}")
+        #: Coulomb's friction coefficient; 0 is frictionless, with no tangential unknowns
+        self.friction = float(friction)
         if not isinstance(a, ElasticBody):
             raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
         if a is b:
@@ -154,14 +162,35 @@ class Rows:
     entries: list
     check: np.ndarray       # (m,) index into Contact.check_vertices
     rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
+    tangent_rate: np.ndarray = None  # (m,) the obstacle's velocity along tangent(normal), m/s
 
     def __post_init__(self):
         if self.rate is None:
             self.rate = np.zeros(self.G0.size)
+        if self.tangent_rate is None:
+            self.tangent_rate = np.zeros(self.G0.size)
+
+    def tangent(self):
+        """The slip rows of these rows: the same points, along ``t = (-n_y, n_x)``.
+
+        Row ``j`` measures the obstacle's (or target's) displacement along ``t_j``
+        relative to check point ``j``; a positive tangential force pushes the check
+        point along ``t_j`` (and the target the other way), as a positive normal
+        force pushes it along ``n_j``. ``G0`` is zero: a slip is an increment.
+        """
+        entries = [(body, verts, w, perpendicular(nb), lever) for body, verts, w, nb, lever in self.entries]
+        return Rows(G0=np.zeros(self.size), normal=perpendicular(self.normal), entries=entries,
+                    check=self.check, rate=self.tangent_rate)
 
     @property
     def size(self):
         return self.G0.size
+
+
+def perpendicular(n):
+    """Rows ``n`` (m, 2) turned by +90 degrees: the tangents ``(-n_y, n_x)``."""
+    n = np.asarray(n, dtype=float)
+    return np.column_stack([-n[:, 1], n[:, 0]])
 
 
 def _placed(body, pose, vertices, v=None):

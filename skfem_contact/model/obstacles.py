@@ -208,8 +208,9 @@ class ImplicitSurface(metaclass=_Frozen):
         m = G0.size
         n_body = n.T @ rotation_matrix(pose_a[1])
         entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
+        v_obs = self.step_velocity(t, dt)
         return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
-                    rate=n.T @ self.step_velocity(t, dt))
+                    rate=n.T @ v_obs, tangent_rate=np.column_stack([-n[1], n[0]]) @ v_obs)
 
     def __repr__(self):
         return f"{type(self).__name__}()"
