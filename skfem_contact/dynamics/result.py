@@ -59,6 +59,24 @@ class Result:
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
         dict of ``vertices`` of body ``a`` and their forces ``P``, N)
     body_names, contact_names : list of str, the scene's names (``info``)
+    reactions : (n+1, n_bodies, 2) N, the force the supports exert on each body over
+        the step ending at ``t[i]`` (zero for a free body, and in row 0): the
+        time element's W-weighted balance at the fixed DOFs, at ``force_time``
+        like ``contact_force`` (see :mod:`skfem_contact.dynamics.reactions`)
+    momentum : (n+1, n_bodies, 2) N s, each body's linear momentum ``sum M xdot``
+        over all its DOFs (``mass_total * com_velocity``)
+    angular_momentum : (n+1, n_bodies) kg m^2/s, each body's angular momentum
+        about the origin ``sum_ab M_ab x_a x xdot_b`` of its nodal motion (0 for
+        axisymmetric bodies)
+    final_state : State, the state at ``t[-1]``: ``simulate(..., initial_state=res.final_state)``
+        continues the run (not saved to file)
+
+    For a supported body (no floating frame) ``com_position`` and
+    ``com_velocity`` are those of its displacement field, ``com + sum_ab M_ab
+    u_b / m`` and ``sum_ab M_ab udot_b / m`` with the dynamics' mass on all
+    DOFs, the supports' rows included (which couple to the moving nodes with a
+    consistent mass); for a free body they are the frame's, the centre of mass
+    by the mean-axis conditions.
     """
 
     t: np.ndarray
@@ -79,6 +97,10 @@ class Result:
     info: dict = field(default_factory=dict)
     fields: list = field(default_factory=list)
     scene: object = None
+    reactions: np.ndarray = None
+    momentum: np.ndarray = None
+    angular_momentum: np.ndarray = None
+    final_state: object = None
 
     @property
     def energy_drift(self):
@@ -137,7 +159,7 @@ class Result:
 FORMAT = 1
 _ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
            "rotation", "angular_velocity", "penetration", "residual", "crosscheck",
-           "crosscheck_backend")
+           "crosscheck_backend", "reactions", "momentum", "angular_momentum")
 
 
 def _npz_path(path, must_exist=False):
@@ -274,7 +296,8 @@ def save(result, path):
     meta = dict(format=FORMAT, energy_keys=list(result.energy),
                 n_bodies=int(result.com_position.shape[1]),
                 n_contacts=int(result.contact_force.shape[1]), n_snapshots=len(result.fields))
-    arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS}
+    arrays = {name: np.asarray(getattr(result, name)) for name in _ARRAYS
+              if getattr(result, name) is not None}
     arrays.update({f"energy_{k}": np.asarray(v) for k, v in result.energy.items()})
     arrays["solver"] = np.array(result.solver, dtype=str)
     arrays.update(_field_arrays(result.fields))

@@ -12,6 +12,8 @@ from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, T
 from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
+from .initial import check_initial_state, initial_state as _initial_state
+from .reactions import SupportForces, momenta
 from .result import Result
 from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
@@ -25,11 +27,13 @@ ENERGY_GUARD = 0.5
 class _Recorder:
     """Collects one row of histories per step."""
 
-    def __init__(self, system, fields_every=None):
+    def __init__(self, system, te, fields_every=None):
         self.system = system
         self.rows = []
         self.fields_every = fields_every
         self.fields = []
+        self.reactions = SupportForces(system, te)
+        self.last = None            # the state of the last row: a step's start for its reactions
 
     def snapshot(self, state, report, geom):
         sysm = self.system
@@ -49,6 +53,10 @@ class _Recorder:
         if self.fields_every and state.step % self.fields_every == 0:
             self.snapshot(state, report, geom)
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
+        reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
+            else self.reactions(self.last, state)
+        momentum, angular = momenta(sysm, state)
+        self.last = state
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
         force, imp = np.zeros(n_contacts), np.zeros(n_contacts)
         if report is not None and report.P.size:
@@ -65,7 +73,8 @@ class _Recorder:
             fell_back=bool(report and report.fell_back),
             dropped=report.jumps_dropped if report else 0,
             late=report.late_rows if report else 0,
-            relaxed=report.relaxed_lcps if report else 0))
+            relaxed=report.relaxed_lcps if report else 0,
+            reaction=reaction, momentum=momentum, angular=angular))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -90,7 +99,11 @@ class _Recorder:
                       crosscheck=np.array([x["crosscheck"] for x in r]),
                       crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
                       solver=[x["solver"] for x in r], stats=stats, info=info,
-                      fields=self.fields, scene=self.system.scene)
+                      fields=self.fields, scene=self.system.scene,
+                      reactions=np.array([x["reaction"] for x in r]),
+                      momentum=np.array([x["momentum"] for x in r]),
+                      angular_momentum=np.array([x["angular"] for x in r]),
+                      final_state=self.last)
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
@@ -117,10 +130,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
         wmax = max(omega_max(b.K, b.M, cap=element_bound(b)) for b in scene.bodies)
         info["omega_max_dt"] = te.check_stable(wmax)
     _check_grads(scene)
-    Vdot, Udot = system.initial_velocities()
-    X = np.array([b.com for b in scene.bodies])
-    state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
-                  theta=np.zeros(len(scene.bodies)))
+    state = _initial_state(system)      # the initial fields split by the mean-axis conditions
     geom = linearize(system, state.X, state.theta, state.t, V=state.V)
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
@@ -356,8 +366,8 @@ def _reach(stepper, state):
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,
              tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
              solver_options=None, checkpoint=None, every=100, resume=False, progress=None,
-             search="broad", energy_guard=ENERGY_GUARD, impact="jumps"):
-    """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
+             search="broad", energy_guard=ENERGY_GUARD, impact="jumps", initial_state=None):
+    """Simulate ``scene`` from t = 0 (or ``initial_state.t``) to ``t_end`` with steps ``dt``.
 
     Parameters
     ----------
@@ -425,6 +435,16 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         (so that a drop from rest is guarded too). The default 0.5 (a 50 %
         gain) is far above any gain of a sound run and catches a run that
         blows up while every value stays finite. None switches it off.
+    initial_state : State, optional
+        Continue from this state instead of the scene's initial one: a run's
+        ``res.final_state``, or the state :func:`prepare` returns (possibly
+        changed with ``dataclasses.replace``). The time goes on from its ``t``
+        (and the step count from its ``step``) to ``t_end``, which must then be
+        a whole number of steps later; its ``work`` carries the loads' work so
+        far. It must be a state of this very scene: one of another (other
+        shapes, or a scene whose bodies, contacts or obstacles differ) is a
+        ``ValueError``. The initial fields of the bodies are not applied again,
+        and a state is not checked for overlap (it is the run's own).
 
     Returns
     -------
@@ -443,8 +463,21 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     >>> res = sc.simulate(scene, dt=2e-6, t_end=1e-4)
     >>> bool(38.0 < res.contact_force[5:12, 0].mean() < 42.0)
     True
+
+    The same run in two halves, the second continuing from the first's end:
+
+    >>> first = sc.simulate(scene, dt=2e-6, t_end=5e-5)
+    >>> second = sc.simulate(scene, dt=2e-6, t_end=1e-4, initial_state=first.final_state)
+    >>> round(second.t[0] * 1e6), bool(abs(second.com_velocity[-1] - res.com_velocity[-1]).max() < 1e-9)
+    (50, True)
     """
-    n = _check_time_grid(dt, t_end)
+    t0 = 0.0
+    if initial_state is not None:
+        if not isinstance(initial_state, State):
+            raise ValueError(f"initial_state must be a State (res.final_state, or prepare()'s), "
+                             f"got {type(initial_state)}")
+        t0 = float(initial_state.t)
+    n = _check_time_grid(dt, t_end - t0)
     if search not in ("broad", "all"):
         raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     _check_count("fields_every", fields_every)
@@ -454,19 +487,31 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         raise ValueError(f"energy_guard must be a finite number > 0 or None, got {energy_guard!r}")
     stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps,
                                    solver_options, impact)
+    settings = dict(solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps,
+                    solver_options=solver_options, fields_every=fields_every, search=search,
+                    energy_guard=energy_guard, impact=impact)
+    if initial_state is not None:
+        check_initial_state(initial_state, stepper.system)
+        state = initial_state
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
+        try:
+            check_rows_finite(stepper.system, geom, "the contact rows of initial_state")
+        except NonFiniteStep as err:
+            raise ValueError(f"initial_state: {err}") from None
+        settings["initial_state"] = initial_state       # a resumed run must start from it too
+    n += state.step                                      # the step the run ends on
     stepper.info["t_end_requested"] = float(t_end)
     stepper.info["crosscheck_reference"] = stepper.crosscheck_reference if crosscheck else None
-    rec = _Recorder(stepper.system, fields_every)
+    rec = _Recorder(stepper.system, stepper.te, fields_every)
     store = None
     if checkpoint is not None:
-        fp = ckpt.fingerprint(scene, stepper.info, dict(
-            solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps, solver_options=solver_options,
-            fields_every=fields_every, search=search, energy_guard=energy_guard, impact=impact), geom)
+        fp = ckpt.fingerprint(scene, stepper.info, settings, geom)
         store = ckpt.Checkpoint(checkpoint, fp)
     guard = None
     if resume and checkpoint is not None and os.path.exists(checkpoint):
         payload = store.read()
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
+        rec.last = state
         guard = payload["guard"]
         geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
     else:

@@ -38,6 +38,7 @@ class State:
     theta: np.ndarray    # (n_bodies,) frame rotations, rad
     work: float = 0.0    # work of the external loads since t = 0, J
     step: int = 0
+    scene_key: str = ""  # hash of the scene it was made on (dynamics.initial.scene_key)
 
 
 @dataclass

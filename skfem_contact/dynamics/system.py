@@ -73,6 +73,10 @@ class System:
         # the impact law decides the mass: the body's own, or none at the contact nodes
         masses = body_mass_matrices(scene, impact, self.labels)
         self.body_M = [m[1] for m in masses]
+        self.body_M_full = [m[0] for m in masses]     # all DOFs: the supports' rows (reactions)
+        # sum over all rows of M v per component: a support's rows carry mass too
+        self.com_rows = [np.asarray(b._translations.T @ m[0][:, b.free_dofs]) for b, m in
+                         zip(self.bodies, masses)]
         self.mass_variants = [m[2] for m in masses]
         self.M = _block_diag(self.body_M)
         # Rayleigh damping of the deformation, only where a body asks for it
@@ -133,7 +137,10 @@ class System:
 
     # -- initial state ------------------------------------------------------
     def initial_velocities(self):
-        """``(Vdot, Udot)`` at t = 0 from each body's velocity and spin."""
+        """``(Vdot, Udot)`` at t = 0 from each body's uniform velocity and spin.
+
+        The initial fields add to these (:func:`skfem_contact.dynamics.initial.initial_state`).
+        """
         Vdot, Udot = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             rigid = {"x": b.velocity[0], "y": b.velocity[1], "theta": b.angular_velocity}
@@ -394,10 +401,11 @@ def body_diagnostics(system, i, state):
     v, vd = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
     ud = dict(zip(lab, state.Udot[system.uslice(i)]))
     M, K = system.body_M[i], b.K       # the mass the dynamics uses (see impact.py)
-    T = b._translations[b.free_dofs]
+    # the field's own centre of mass, sum_ab M_ab x_b / m: all rows, a support's included
+    TM = system.com_rows[i]
     R = rotation_matrix(state.theta[i])
-    com = state.X[i] + R @ (T.T @ (M @ v)) / b.mass_total
-    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (T.T @ (M @ vd)) / b.mass_total
+    com = state.X[i] + R @ (TM @ v) / b.mass_total
+    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (TM @ vd) / b.mass_total
     if b.model == "axisymmetric":
         # the r "translation" is a uniform radial expansion, not a motion of the COM:
         # a body of revolution keeps its centre of mass on the axis

@@ -137,6 +137,19 @@ class ElasticBody:
         not in the paper, off by default. It damps the deformation only, never
         the floating frame's rigid motion.
     name : str, optional
+    initial_displacement, initial_velocity : callable or (2, n_nodes) array, optional
+        Initial fields in the global frame, m and m/s: nodal values at the
+        columns of ``mesh.p``, or a function ``f(x)`` of such coordinates
+        ((2, n) in, (2, n) out), sampled at the nodes here (``body.initial_displacement``
+        and ``body.initial_velocity`` hold the samples; None for none). A run
+        splits them by the mean-axis conditions into the floating frame's
+        rigid motion and a deformation (:mod:`skfem_contact.dynamics.initial`).
+        ``velocity`` and ``angular_velocity`` add to the rigid part of the
+        field's split: the node velocities are ``velocity + angular_velocity
+        e_z x (x - x_G) + initial_velocity``, ``x`` the initially displaced
+        nodes and ``x_G`` their centre of mass. On a supported body both must
+        vanish on the supports (and the axis of an axisymmetric body): refused
+        otherwise.
 
     Examples
     --------
@@ -147,12 +160,19 @@ class ElasticBody:
     ...                      model="plane_stress", thickness=0.02, velocity=(0.01, 0.0))
     >>> round(bar.mass_total, 6)
     0.1256
+
+    A bar stretched by 1 % and at rest (a callable of the coordinates):
+
+    >>> pulled = sc.ElasticBody(mesh, sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+    ...                         initial_displacement=lambda x: [0.01 * x[0], 0.0 * x[1]])
+    >>> pulled.initial_displacement.shape, pulled.initial_velocity is None
+    ((2, 6), True)
     """
 
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
                  velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
                  supports=None, body_force=None, tractions=None, rotation="auto",
-                 damping=(0.0, 0.0), name=None):
+                 damping=(0.0, 0.0), name=None, initial_displacement=None, initial_velocity=None):
         if not isinstance(material, Material):
             raise ValueError(f"material must be a skfem_contact.Material, got {type(material)}")
         self.kinematics = kinematic_model(model, thickness)
@@ -177,6 +197,37 @@ class ElasticBody:
         self.damping = _check_damping(damping)
         self.name = name
         self.node_dofs          # the DOF layout is checked now, not deep inside a run
+        self.initial_displacement = self._initial_field("initial_displacement", initial_displacement)
+        self.initial_velocity = self._initial_field("initial_velocity", initial_velocity)
+
+    def _initial_field(self, name, given):
+        """``given`` sampled at the nodes, (2, n_nodes), or None if absent or zero.
+
+        Only the samples are kept: they are all a run uses, and they enter a
+        checkpoint's fingerprint as arrays (a callable's closure need not be
+        reachable). A field that does not vanish on a fixed DOF is refused: the
+        supports hold those DOFs at zero for the whole run.
+        """
+        if given is None:
+            return None
+        p = self.mesh.p
+        try:
+            value = np.array(given(p.copy()) if callable(given) else given, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{name}: not a (2, n_nodes) array of numbers ({err})") from None
+        if value.shape != p.shape or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name}: expected {p.shape} finite nodal values (the columns of "
+                             f"mesh.p), got shape {value.shape}"
+                             + ("" if value.shape != p.shape else " with NaN or inf"))
+        full = np.zeros(self.basis.N)
+        full[self.node_dofs] = value
+        bad = np.abs(full[self.fixed_dofs]) > 1e-12 * np.abs(value).max(initial=0.0)
+        if bad.any():
+            node = int(np.nonzero(np.isin(self.node_dofs, self.fixed_dofs[bad]))[1][0])
+            raise ValueError(f"{name}: the field does not vanish on the supports (or the axis): "
+                             f"{int(bad.sum())} fixed DOFs, e.g. at node {node}, "
+                             f"x = {tuple(np.round(p[:, node], 12))}")
+        return value if value.any() else None
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "

@@ -187,6 +187,8 @@ class Scene:
         """
         bodies = self.bodies if bodies is None else bodies
         contacts = self.contacts if contacts is None else contacts
+        if any(b.initial_displacement is not None or b.initial_velocity is not None for b in bodies):
+            return None         # an initial field is a motion off any line, unless proven otherwise
         vecs = [b.velocity for b in bodies]
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
@@ -250,6 +252,8 @@ class Scene:
             return bool(body.rotation), f"rotation={body.rotation} set by the user"
         if body.angular_velocity != 0.0:
             return True, "initial spin"
+        if body.initial_displacement is not None or body.initial_velocity is not None:
+            return True, "an initial field (initial_displacement, initial_velocity) can turn it"
         load = self._load_with_moment(body)
         if load is not None:
             return True, f"the loads have a moment about the centre of mass ({load} the largest)"

@@ -1,0 +1,91 @@
+"""What the supports do, and each body's momentum: histories for :class:`Result`.
+
+Reactions
+    The force the supports exert on a body is what the equation of motion
+    needs at its fixed DOFs ``c`` (the free ones ``f`` are solved for):
+    ``R = M_cf a + C_cf <vdot> + K_cf <v> - F_c``, summed per component. It is
+    taken in the time element's own balance, the W-weighted one the step
+    solves on the free DOFs, ``M a + C <vdot> + K <v> = F* - D^T P`` with the
+    step's constant acceleration ``a`` and ``<v> = v1 + theta1 dt vdot1 +
+    theta2 dt^2/2 a``, ``<vdot> = vdot1 + theta1 dt a`` (``vdot1`` after the
+    jump): not at the step's ends, where that equation does not hold. So,
+    like ``contact_force``, ``reactions[i]`` is the weighted force over the
+    step ending at ``t[i]`` (at ``force_time[i]``; row 0 is zero), and a
+    velocity jump's share at the supports, ``M_cf`` times the jump, enters
+    as that impulse over ``dt``. Then ``sum dt reactions`` is the supports'
+    impulse exactly: the momentum balance of the body (:func:`momenta`) holds
+    step by step. Summing all rows, ``1^T K = 0`` leaves ``dp/dt = R + F +
+    contact``.
+
+    Not counted: a contact force acting on a supported node itself (a contact
+    surface that reaches into the support passes that force straight to it).
+
+Momentum
+    Computed from the nodal motion the run reports (:func:`~skfem_contact.dynamics.system.body_fields`),
+    with the dynamics' own mass on all DOFs (the supports' rows included,
+    whose mass couples to the moving nodes): ``p = sum_ab M_ab xdot_b``,
+    ``m`` times ``com_velocity``; and the angular momentum about the origin,
+    ``L = sum_ab M_ab x_a x xdot_b``, for plane models (0 for axisymmetric
+    bodies, which cannot turn).
+"""
+import numpy as np
+
+from .system import body_fields
+
+
+class SupportForces:
+    """The reaction rows of a scene's supported bodies, built once per run."""
+
+    def __init__(self, system, te):
+        self.system, self.te = system, te
+        self.rows = {}          # body index -> (M rows, K rows, alpha, beta, load) summed per component
+        for i, b in enumerate(system.bodies):
+            if not b.supported:
+                continue
+            c, f = b.fixed_dofs, b.free_dofs
+            T = b._translations[c].T                          # sums the fixed rows per component
+            if b.model == "axisymmetric":
+                T = T * np.array([[0.0], [1.0]])              # radial sums cancel around the axis
+            F = system._global_loads[i]
+            self.rows[i] = (np.asarray(T @ system.body_M_full[i][c][:, f]),
+                            np.asarray(T @ b.K_full[c][:, f]), b.damping[0], b.damping[1],
+                            np.zeros(2) if F is None else T @ F[c])
+
+    def __call__(self, before, after):
+        """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``."""
+        out = np.zeros((len(self.system.bodies), 2))
+        if not self.rows:
+            return out
+        dt, th1, th2 = self.te.dt, self.te.theta1, self.te.theta2
+        for i, (Mr, Kr, alpha, beta, Fr) in self.rows.items():
+            s = self.system.vslice(i)
+            v1, vd1, v3, vd3 = before.V[s], before.Vdot[s], after.V[s], after.Vdot[s]
+            # the step's constant acceleration and the velocity after the jump, from its ends
+            a = 2.0 * (dt * vd3 - (v3 - v1)) / dt**2
+            vd1p = vd3 - dt * a
+            v_mean = v1 + th1 * dt * vd1p + 0.5 * th2 * dt**2 * a
+            vd_mean = vd1p + th1 * dt * a
+            out[i] = Mr @ ((vd3 - vd1) / dt) + Kr @ v_mean - Fr
+            if alpha or beta:
+                out[i] += alpha * (Mr @ vd_mean) + beta * (Kr @ vd_mean)
+        return out
+
+
+def momenta(system, state):
+    """``(p, L)``: (n_bodies, 2) linear momentum, N s, and (n_bodies,) angular momentum
+    about the origin, kg m^2/s, of each body's nodal motion (see the module's text)."""
+    nb = len(system.bodies)
+    p, L = np.zeros((nb, 2)), np.zeros(nb)
+    for i, b in enumerate(system.bodies):
+        disp, vel = body_fields(system, i, state)
+        x = b.mesh.p + disp
+        full_v, full_w = np.zeros(b.basis.N), np.zeros(b.basis.N)
+        full_v[b.node_dofs] = vel
+        full_w[b.node_dofs] = [-x[1], x[0]]              # e_z x x: L = (e_z x x) . M xdot
+        Mv = system.body_M_full[i] @ full_v
+        p[i] = b._translations.T @ Mv
+        if b.model == "axisymmetric":
+            p[i, 0] = 0.0
+        else:
+            L[i] = full_w @ Mv
+    return p, L
