@@ -21,16 +21,24 @@ Reactions
     surface that reaches into the support passes that force straight to it).
 
 Momentum
-    Computed from the nodal motion the run reports (:func:`~skfem_contact.dynamics.system.body_fields`),
-    with the dynamics' own mass on all DOFs (the supports' rows included,
-    whose mass couples to the moving nodes): ``p = sum_ab M_ab xdot_b``,
-    ``m`` times ``com_velocity``; and the angular momentum about the origin,
-    ``L = sum_ab M_ab x_a x xdot_b``, for plane models (0 for axisymmetric
-    bodies, which cannot turn).
+    Of the nodal motion, with the dynamics' own mass on all DOFs (the
+    supports' rows included, whose mass couples to the moving nodes):
+    ``p = sum_ab M_ab xdot_b``, which is ``m`` times ``com_velocity``; and the
+    angular momentum about the origin in the method's small-deformation
+    kinematics, ``L = sum_ab M_ab xbar_a x xdotbar_b`` with the undeformed
+    nodes placed rigidly, ``xbar = x_G + R r0``, and ``xdotbar = xdot_G +
+    omega e_z x R r0 + R vdot`` (the deformation is left out of the levers, as
+    in the contact rows). For a free body the mean-axis conditions make that
+    ``m x_G x xdot_G + J_G omega``, which the method balances exactly; for a
+    supported one it is ``sum_ab M_ab x_a x udot_b`` about the reference nodes.
+    Plane models only (0 for axisymmetric bodies, which cannot turn). With the
+    deformed levers the nodal ``L`` differs at first order in the strain (the
+    inertia a deformation changes, ``2 omega sum_M r0 . v``): 2e-4 of ``L`` in
+    two colliding blocks, which the floating frame leaves out.
 """
 import numpy as np
 
-from .system import body_fields
+from ..model.contact import rotation_matrix
 
 
 class SupportForces:
@@ -73,12 +81,17 @@ class SupportForces:
 
 def momenta(system, state):
     """``(p, L)``: (n_bodies, 2) linear momentum, N s, and (n_bodies,) angular momentum
-    about the origin, kg m^2/s, of each body's nodal motion (see the module's text)."""
+    about the origin, kg m^2/s, of each body (see the module's text)."""
     nb = len(system.bodies)
     p, L = np.zeros((nb, 2)), np.zeros(nb)
+    u = system.rigid_parts(state.Udot)
     for i, b in enumerate(system.bodies):
-        disp, vel = body_fields(system, i, state)
-        x = b.mesh.p + disp
+        R = rotation_matrix(state.theta[i])
+        arm = R @ b.r0                                   # the undeformed nodes, placed rigidly
+        full = np.zeros(b.basis.N)
+        full[b.free_dofs] = state.Vdot[system.vslice(i)]
+        vel = u[i, :2, None] + u[i, 2] * np.array([-arm[1], arm[0]]) + R @ full[b.node_dofs]
+        x = state.X[i][:, None] + arm
         full_v, full_w = np.zeros(b.basis.N), np.zeros(b.basis.N)
         full_v[b.node_dofs] = vel
         full_w[b.node_dofs] = [-x[1], x[0]]              # e_z x x: L = (e_z x x) . M xdot

@@ -66,8 +66,10 @@ class Result:
     momentum : (n+1, n_bodies, 2) N s, each body's linear momentum ``sum M xdot``
         over all its DOFs (``mass_total * com_velocity``)
     angular_momentum : (n+1, n_bodies) kg m^2/s, each body's angular momentum
-        about the origin ``sum_ab M_ab x_a x xdot_b`` of its nodal motion (0 for
-        axisymmetric bodies)
+        about the origin in the small-deformation kinematics: ``m x_G x xdot_G
+        + J_G omega`` for a free body, ``sum_ab M_ab x_a x udot_b`` about the
+        reference nodes for a supported one (see
+        :mod:`skfem_contact.dynamics.reactions`; 0 for axisymmetric bodies)
     final_state : State, the state at ``t[-1]``: ``simulate(..., initial_state=res.final_state)``
         continues the run (not saved to file)
 
