@@ -123,7 +123,8 @@ def test_free_bodies_momentum_and_angular_momentum():
     assert np.abs(p - p[0]).max() <= 1e-10 * p0
     assert np.abs(res.angular_velocity[-1]).max() > 0.0                # it did turn them
     assert np.abs(L - L[0]).max() <= 1e-6 * abs(L[0])
-    frame = [m.mass_total * np.cross(res.com_position[:, k], res.com_velocity[:, k])
+    x, v = res.com_position, res.com_velocity
+    frame = [m.mass_total * (x[:, k, 0] * v[:, k, 1] - x[:, k, 1] * v[:, k, 0])
              + m.inertia[0, 0] * res.angular_velocity[:, k] for k, m in enumerate((a, b))]
     assert np.abs(res.angular_momentum.T - frame).max() <= 1e-10 * p0 * R
     assert np.all(res.reactions == 0.0)

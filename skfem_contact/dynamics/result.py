@@ -71,7 +71,7 @@ class Result:
         reference nodes for a supported one (see
         :mod:`skfem_contact.dynamics.reactions`; 0 for axisymmetric bodies)
     final_state : State, the state at ``t[-1]``: ``simulate(..., initial_state=res.final_state)``
-        continues the run (not saved to file)
+        continues the run (in memory only: None after :func:`load`)
 
     For a supported body (no floating frame) ``com_position`` and
     ``com_velocity`` are those of its displacement field, ``com + sum_ab M_ab
@@ -102,7 +102,9 @@ class Result:
     reactions: np.ndarray = None
     momentum: np.ndarray = None
     angular_momentum: np.ndarray = None
-    final_state: object = None
+    #: The :class:`~skfem_contact.dynamics.step.State` at ``t[-1]``: not a history, so not
+    #: a field, and not written by :func:`save` (None after :func:`load`).
+    final_state = None
 
     @property
     def energy_drift(self):

@@ -88,22 +88,25 @@ class _Recorder:
                      late_rows=sum(x.get("late", 0) for x in r),
                      relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
-        return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
-                      impulse=np.array([x["impulse"] for x in r]), energy=energy,
-                      com_position=np.array([x["com"] for x in r]),
-                      com_velocity=np.array([x["vcom"] for x in r]),
-                      rotation=np.array([x["theta"] for x in r]),
-                      angular_velocity=np.array([x["omega"] for x in r]),
-                      penetration=np.array([x["pen"] for x in r]),
-                      residual=np.array([x["residual"] for x in r]),
-                      crosscheck=np.array([x["crosscheck"] for x in r]),
-                      crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
-                      solver=[x["solver"] for x in r], stats=stats, info=info,
-                      fields=self.fields, scene=self.system.scene,
-                      reactions=np.array([x["reaction"] for x in r]),
-                      momentum=np.array([x["momentum"] for x in r]),
-                      angular_momentum=np.array([x["angular"] for x in r]),
-                      final_state=self.last)
+        nan2 = np.full((len(self.system.bodies), 2), np.nan)
+        result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
+                        impulse=np.array([x["impulse"] for x in r]), energy=energy,
+                        com_position=np.array([x["com"] for x in r]),
+                        com_velocity=np.array([x["vcom"] for x in r]),
+                        rotation=np.array([x["theta"] for x in r]),
+                        angular_velocity=np.array([x["omega"] for x in r]),
+                        penetration=np.array([x["pen"] for x in r]),
+                        residual=np.array([x["residual"] for x in r]),
+                        crosscheck=np.array([x["crosscheck"] for x in r]),
+                        crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
+                        solver=[x["solver"] for x in r], stats=stats, info=info,
+                        fields=self.fields, scene=self.system.scene,
+                        # rows of a checkpoint written before these histories lack them: NaN
+                        reactions=np.array([x.get("reaction", nan2) for x in r]),
+                        momentum=np.array([x.get("momentum", nan2) for x in r]),
+                        angular_momentum=np.array([x.get("angular", nan2[:, 0]) for x in r]))
+        result.final_state = self.last
+        return result
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
