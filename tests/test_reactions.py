@@ -55,12 +55,12 @@ def test_clamped_bar_at_rest_under_gravity_carries_its_weight(mass):
     assert np.abs(res.momentum).max() <= 1e-9 * W * dt
 
 
-def striker_scene(mass="consistent"):
+def striker_scene(mass="consistent", x=0.5):
     beam = sc.ElasticBody(bar(1.0, 0.05, 20, 2), MAT, model="plane_stress", thickness=0.05,
                           supports={"left": "xy"}, mass=mass)
     R = 0.05
     m = MeshTri.init_circle(2)
-    disk = sc.ElasticBody(MeshTri(m.p * R + np.array([[0.5], [0.05 + R + 1e-4]]), m.t), MAT,
+    disk = sc.ElasticBody(MeshTri(m.p * R + np.array([[x], [0.05 + R + 1e-4]]), m.t), MAT,
                           model="plane_stress", thickness=0.05, velocity=(0.0, -5.0))
     return beam, disk, sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top")])
 
@@ -82,6 +82,16 @@ def test_struck_clamped_beam_momentum_balances_the_reactions(impact):
     assert np.abs(p - p[0] - impulse).max() <= 1e-9 * p0
     assert np.all(res.reactions[:, 1] == 0.0)                       # a free body has none
     assert np.abs(res.momentum[:, 0] - beam.mass_total * res.com_velocity[:, 0]).max() <= 1e-12 * p0
+
+
+def test_a_contact_force_on_a_supported_node_gives_nan_not_a_wrong_reaction():
+    """Struck right above the clamp, the contact force acts on the clamped corner node too,
+    which the rows leave out: those steps' reactions are NaN; before contact they are numbers."""
+    beam, disk, scene = striker_scene(x=0.0)
+    res = sc.simulate(scene, dt=2e-6, t_end=60 * 2e-6)
+    touching = res.contact_force[:, 0] > 0
+    assert touching.any() and np.isnan(res.reactions[touching, 0]).all()
+    assert np.isfinite(res.reactions[:np.argmax(touching), 0]).all()
 
 
 def test_supported_body_com_velocity_is_that_of_its_velocity_field():

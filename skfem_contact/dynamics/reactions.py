@@ -18,7 +18,11 @@ Reactions
     contact``.
 
     Not counted: a contact force acting on a supported node itself (a contact
-    surface that reaches into the support passes that force straight to it).
+    surface that reaches into the support passes that force straight to it,
+    and the step's rows keep no entries at fixed DOFs). Rather than a wrong
+    figure, a step in which a contact may have pushed on a supported node (a
+    check point on one, or one within a segment's length of a supported
+    segment vertex) gives NaN for that body.
 
 Momentum
     Of the nodal motion, with the dynamics' own mass on all DOFs (the
@@ -58,12 +62,61 @@ class SupportForces:
             self.rows[i] = (np.asarray(T @ system.body_M_full[i][c][:, f]),
                             np.asarray(T @ b.K_full[c][:, f]), b.damping[0], b.damping[1],
                             np.zeros(2) if F is None else T @ F[c])
+        self.hazards = list(self._hazards())
 
-    def __call__(self, before, after):
-        """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``."""
+    def _hazards(self):
+        """``(contact, body, check mask or None, (points, reach) or None)`` where a contact can
+        push on a supported node: its check points there, or its segments' vertices."""
+        scene = self.system.scene
+        for k, c in enumerate(scene.contacts):
+            for side, body in (("a", c.a), ("b", c.b if c.elastic_target else None)):
+                if body is None or not body.supported:
+                    continue
+                i = scene.index(body)
+                held = np.isin(body.node_dofs, body.fixed_dofs).any(axis=0)   # per node
+                if side == "a" and held[c.check_vertices].any():
+                    yield k, i, held[c.check_vertices], None
+                if side == "b" and held[c.segment_vertices].any():
+                    seg = c.segments[:, held[c.segments].any(axis=0)]
+                    e = body.mesh.p[:, seg[1]] - body.mesh.p[:, seg[0]]
+                    pts = body.mesh.p[:, np.intersect1d(seg, np.flatnonzero(held))]
+                    yield k, i, None, (pts, float(np.hypot(*e).max()))
+
+    def _pushed_on_supports(self, before, report):
+        """Bodies whose supported nodes a contact may have pushed in this step."""
+        out = set()
+        if report is None or not report.P.size or not self.hazards:
+            return out
+        sysm = self.system
+        loaded = (report.P > 0.0) | (report.S > 0.0)
+        for k, i, mask, near in self.hazards:
+            rows = loaded & (report.contact_of_row == k)
+            if not rows.any():
+                continue
+            chk = report.check[rows]
+            if mask is not None and mask[chk].any():
+                out.add(i)
+            elif near is not None:
+                c = sysm.scene.contacts[k]
+                ia = sysm.scene.index(c.a)
+                x = c.a.mesh.p[:, c.check_vertices[chk]] - c.a.com[:, None]
+                x = before.X[ia][:, None] + rotation_matrix(before.theta[ia]) @ x
+                pts, reach = near
+                # the deformation moves both sides: a margin of their largest displacement
+                grow = np.abs(before.V[sysm.vslice(ia)]).max(initial=0.0) + \
+                    np.abs(before.V[sysm.vslice(i)]).max(initial=0.0)
+                d = np.hypot(*(x[:, :, None] - pts[:, None, :])).min()
+                if d <= 1.01 * reach + 2.0 * grow:
+                    out.add(i)
+        return out
+
+    def __call__(self, before, after, report=None):
+        """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``
+        (``report``: the step's, to see contact forces on supported nodes)."""
         out = np.zeros((len(self.system.bodies), 2))
         if not self.rows:
             return out
+        unknown = self._pushed_on_supports(before, report)
         dt, th1, th2 = self.te.dt, self.te.theta1, self.te.theta2
         for i, (Mr, Kr, alpha, beta, Fr) in self.rows.items():
             s = self.system.vslice(i)
@@ -76,6 +129,8 @@ class SupportForces:
             out[i] = Mr @ ((vd3 - vd1) / dt) + Kr @ v_mean - Fr
             if alpha or beta:
                 out[i] += alpha * (Mr @ vd_mean) + beta * (Kr @ vd_mean)
+            if i in unknown:
+                out[i] = np.nan
         return out
 
 

@@ -54,7 +54,7 @@ class _Recorder:
             self.snapshot(state, report, geom)
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
         reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
-            else self.reactions(self.last, state)
+            else self.reactions(self.last, state, report)
         momentum, angular = momenta(sysm, state)
         self.last = state
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
