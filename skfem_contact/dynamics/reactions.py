@@ -134,26 +134,43 @@ class SupportForces:
         return out
 
 
-def momenta(system, state):
-    """``(p, L)``: (n_bodies, 2) linear momentum, N s, and (n_bodies,) angular momentum
-    about the origin, kg m^2/s, of each body (see the module's text)."""
-    nb = len(system.bodies)
-    p, L = np.zeros((nb, 2)), np.zeros(nb)
-    u = system.rigid_parts(state.Udot)
-    for i, b in enumerate(system.bodies):
-        R = rotation_matrix(state.theta[i])
-        arm = R @ b.r0                                   # the undeformed nodes, placed rigidly
-        full = np.zeros(b.basis.N)
-        full[b.free_dofs] = state.Vdot[system.vslice(i)]
-        vel = u[i, :2, None] + u[i, 2] * np.array([-arm[1], arm[0]]) + R @ full[b.node_dofs]
-        x = state.X[i][:, None] + arm
-        full_v, full_w = np.zeros(b.basis.N), np.zeros(b.basis.N)
-        full_v[b.node_dofs] = vel
-        full_w[b.node_dofs] = [-x[1], x[0]]              # e_z x x: L = (e_z x x) . M xdot
-        Mv = system.body_M_full[i] @ full_v
-        p[i] = b._translations.T @ Mv
-        if b.model == "axisymmetric":
-            p[i, 0] = 0.0
-        else:
-            L[i] = full_w @ Mv
-    return p, L
+class Momenta:
+    """Each body's linear and angular momentum at a state: two rows per body, built once.
+
+    With ``xbar = x_G + R r0``, ``xdotbar = xdot_G + omega e_z x R r0 + R vdot``
+    and ``sum_M r0 = 0`` (the centre of mass):
+
+        p = m xdot_G + R sum_M vdot,
+        L = m x_G x xdot_G + x_G x R sum_M vdot + J_G omega + sum_M r0 x vdot,
+
+    where ``sum_M vdot`` (``System.com_rows``) and ``sum_M r0 x vdot`` are rows
+    of the dynamics' mass on all DOFs applied to the free ones; both vanish for
+    a free body by the mean-axis conditions (to round-off).
+    """
+
+    def __init__(self, system):
+        self.system = system
+        self.rows, self.polar = [], []
+        for b, M in zip(system.bodies, system.body_M_full):
+            lever = np.zeros(b.basis.N)
+            lever[b.node_dofs] = [-b.r0[1], b.r0[0]]          # e_z x r0, every node
+            self.rows.append(np.asarray(M[:, b.free_dofs].T @ lever))
+            self.polar.append(float(lever @ (M @ lever)))
+
+    def __call__(self, state):
+        """``(p, L)``: (n_bodies, 2) N s and (n_bodies,) kg m^2/s about the origin."""
+        sysm = self.system
+        nb = len(sysm.bodies)
+        p, L = np.zeros((nb, 2)), np.zeros(nb)
+        u = sysm.rigid_parts(state.Udot)
+        for i, b in enumerate(sysm.bodies):
+            vd = state.Vdot[sysm.vslice(i)]
+            R = rotation_matrix(state.theta[i])
+            p[i] = b.mass_total * u[i, :2] + R @ (sysm.com_rows[i] @ vd)
+            if b.model == "axisymmetric":
+                p[i, 0] = 0.0
+                continue
+            X = state.X[i]
+            L[i] = (X[0] * p[i, 1] - X[1] * p[i, 0] + self.polar[i] * u[i, 2]
+                    + self.rows[i] @ vd)
+        return p, L

@@ -13,7 +13,7 @@ from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
 from .initial import check_initial_state, initial_state as _initial_state
-from .reactions import SupportForces, momenta
+from .reactions import Momenta, SupportForces
 from .result import Result
 from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
@@ -33,6 +33,7 @@ class _Recorder:
         self.fields_every = fields_every
         self.fields = []
         self.reactions = SupportForces(system, te)
+        self.momenta = Momenta(system)
         self.last = None            # the state of the last row: a step's start for its reactions
 
     def snapshot(self, state, report, geom):
@@ -55,7 +56,7 @@ class _Recorder:
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
         reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
-        momentum, angular = momenta(sysm, state)
+        momentum, angular = self.momenta(state)
         self.last = state
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
         force, imp = np.zeros(n_contacts), np.zeros(n_contacts)
