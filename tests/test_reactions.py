@@ -55,9 +55,9 @@ def test_clamped_bar_at_rest_under_gravity_carries_its_weight(mass):
     assert np.abs(res.momentum).max() <= 1e-9 * W * dt
 
 
-def striker_scene(mass="consistent", x=0.5):
+def striker_scene(mass="consistent", x=0.5, damping=(0.0, 0.0)):
     beam = sc.ElasticBody(bar(1.0, 0.05, 20, 2), MAT, model="plane_stress", thickness=0.05,
-                          supports={"left": "xy"}, mass=mass)
+                          supports={"left": "xy"}, mass=mass, damping=damping)
     R = 0.05
     m = MeshTri.init_circle(2)
     disk = sc.ElasticBody(MeshTri(m.p * R + np.array([[x], [0.05 + R + 1e-4]]), m.t), MAT,
@@ -65,12 +65,14 @@ def striker_scene(mass="consistent", x=0.5):
     return beam, disk, sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top")])
 
 
-@pytest.mark.parametrize("impact", ["jumps", "redistribution"])
-def test_struck_clamped_beam_momentum_balances_the_reactions(impact):
-    """A disk strikes a cantilever near its tip: the change of the two bodies' momentum is the
+@pytest.mark.parametrize("impact, damping", [("jumps", (0.0, 0.0)), ("redistribution", (0.0, 0.0)),
+                                             ("jumps", (0.0, 1e-6))])
+def test_struck_clamped_beam_momentum_balances_the_reactions(impact, damping):
+    """A disk strikes a cantilever mid-span: the change of the two bodies' momentum is the
     time integral of the clamp's reaction, at every step, within 1e-9 of the striker's momentum
-    (measured: 3e-12); the beam's momentum is its mass times its COM velocity."""
-    beam, disk, scene = striker_scene()
+    (measured: 3e-12); the beam's momentum is its mass times its COM velocity. Stiffness-
+    proportional damping (beta K) moves no momentum: its force at the clamp is in the reaction."""
+    beam, disk, scene = striker_scene(damping=damping)
     dt = 2e-6
     res = sc.simulate(scene, dt=dt, t_end=250 * dt, impact=impact)
     p = res.momentum.sum(axis=1)
