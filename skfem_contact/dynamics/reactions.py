@@ -13,9 +13,10 @@ Reactions
     step ending at ``t[i]`` (at ``force_time[i]``; row 0 is zero), and a
     velocity jump's share at the supports, ``M_cf`` times the jump, enters
     as that impulse over ``dt``. Then ``sum dt reactions`` is the supports'
-    impulse exactly: the momentum balance of the body (:func:`momenta`) holds
-    step by step. Summing all rows, ``1^T K = 0`` leaves ``dp/dt = R + F +
-    contact``.
+    impulse exactly, and summing all rows, where ``1^T K = 0``, leaves ``dp/dt
+    = R + F + contact`` (:class:`Momenta`) step by step. A user's ``K`` with a
+    foundation (springs to the ground, allowed on a supported body) adds the
+    foundation's force to that balance; it is not a support reaction.
 
     Not counted: a contact force acting on a supported node itself (a contact
     surface that reaches into the support passes that force straight to it,
