@@ -1,0 +1,177 @@
+"""What the supports do, and each body's momentum: histories for :class:`Result`.
+
+Reactions
+    The force the supports exert on a body is what the equation of motion
+    needs at its fixed DOFs ``c`` (the free ones ``f`` are solved for):
+    ``R = M_cf a + C_cf <vdot> + K_cf <v> - F_c``, summed per component. It is
+    taken in the time element's own balance, the W-weighted one the step
+    solves on the free DOFs, ``M a + C <vdot> + K <v> = F* - D^T P`` with the
+    step's constant acceleration ``a`` and ``<v> = v1 + theta1 dt vdot1 +
+    theta2 dt^2/2 a``, ``<vdot> = vdot1 + theta1 dt a`` (``vdot1`` after the
+    jump): not at the step's ends, where that equation does not hold. So,
+    like ``contact_force``, ``reactions[i]`` is the weighted force over the
+    step ending at ``t[i]`` (at ``force_time[i]``; row 0 is zero), and a
+    velocity jump's share at the supports, ``M_cf`` times the jump, enters
+    as that impulse over ``dt``. Then ``sum dt reactions`` is the supports'
+    impulse exactly, and summing all rows, where ``1^T K = 0``, leaves ``dp/dt
+    = R + F + contact`` (:class:`Momenta`) step by step. A user's ``K`` with a
+    foundation (springs to the ground, allowed on a supported body) adds the
+    foundation's force to that balance; it is not a support reaction.
+
+    Not counted: a contact force acting on a supported node itself (a contact
+    surface that reaches into the support passes that force straight to it,
+    and the step's rows keep no entries at fixed DOFs). Rather than a wrong
+    figure, a step in which a contact may have pushed on a supported node (a
+    check point on one, or one within a segment's length of a supported
+    segment vertex) gives NaN for that body.
+
+Momentum
+    Of the nodal motion, with the dynamics' own mass on all DOFs (the
+    supports' rows included, whose mass couples to the moving nodes):
+    ``p = sum_ab M_ab xdot_b``, which is ``m`` times ``com_velocity``; and the
+    angular momentum about the origin in the method's small-deformation
+    kinematics, ``L = sum_ab M_ab xbar_a x xdotbar_b`` with the undeformed
+    nodes placed rigidly, ``xbar = x_G + R r0``, and ``xdotbar = xdot_G +
+    omega e_z x R r0 + R vdot`` (the deformation is left out of the levers, as
+    in the contact rows). For a free body the mean-axis conditions make that
+    ``m x_G x xdot_G + J_G omega``, which the method balances exactly; for a
+    supported one it is ``sum_ab M_ab x_a x udot_b`` about the reference nodes.
+    Plane models only (0 for axisymmetric bodies, which cannot turn). With the
+    deformed levers the nodal ``L`` differs at first order in the strain (the
+    inertia a deformation changes, ``2 omega sum_M r0 . v``): 2e-4 of ``L`` in
+    two colliding blocks, which the floating frame leaves out.
+"""
+import numpy as np
+
+from ..model.contact import rotation_matrix
+
+
+class SupportForces:
+    """The reaction rows of a scene's supported bodies, built once per run."""
+
+    def __init__(self, system, te):
+        self.system, self.te = system, te
+        self.rows = {}          # body index -> (M rows, K rows, alpha, beta, load) summed per component
+        for i, b in enumerate(system.bodies):
+            if not b.supported:
+                continue
+            c, f = b.fixed_dofs, b.free_dofs
+            T = b._translations[c].T                          # sums the fixed rows per component
+            if b.model == "axisymmetric":
+                T = T * np.array([[0.0], [1.0]])              # radial sums cancel around the axis
+            F = system._global_loads[i]
+            self.rows[i] = (np.asarray(T @ system.body_M_full[i][c][:, f]),
+                            np.asarray(T @ b.K_full[c][:, f]), b.damping[0], b.damping[1],
+                            np.zeros(2) if F is None else T @ F[c])
+        self.hazards = list(self._hazards())
+
+    def _hazards(self):
+        """``(contact, body, check mask or None, (points, reach) or None)`` where a contact can
+        push on a supported node: its check points there, or its segments' vertices."""
+        scene = self.system.scene
+        for k, c in enumerate(scene.contacts):
+            for side, body in (("a", c.a), ("b", c.b if c.elastic_target else None)):
+                if body is None or not body.supported:
+                    continue
+                i = scene.index(body)
+                held = np.isin(body.node_dofs, body.fixed_dofs).any(axis=0)   # per node
+                if side == "a" and held[c.check_vertices].any():
+                    yield k, i, held[c.check_vertices], None
+                if side == "b" and held[c.segment_vertices].any():
+                    seg = c.segments[:, held[c.segments].any(axis=0)]
+                    e = body.mesh.p[:, seg[1]] - body.mesh.p[:, seg[0]]
+                    pts = body.mesh.p[:, np.intersect1d(seg, np.flatnonzero(held))]
+                    yield k, i, None, (pts, float(np.hypot(*e).max()))
+
+    def _pushed_on_supports(self, before, report):
+        """Bodies whose supported nodes a contact may have pushed in this step."""
+        out = set()
+        if report is None or not report.P.size or not self.hazards:
+            return out
+        sysm = self.system
+        loaded = (report.P > 0.0) | (report.S > 0.0)
+        for k, i, mask, near in self.hazards:
+            rows = loaded & (report.contact_of_row == k)
+            if not rows.any():
+                continue
+            chk = report.check[rows]
+            if mask is not None and mask[chk].any():
+                out.add(i)
+            elif near is not None:
+                c = sysm.scene.contacts[k]
+                ia = sysm.scene.index(c.a)
+                x = c.a.mesh.p[:, c.check_vertices[chk]] - c.a.com[:, None]
+                x = before.X[ia][:, None] + rotation_matrix(before.theta[ia]) @ x
+                pts, reach = near
+                # the deformation moves both sides: a margin of their largest displacement
+                grow = np.abs(before.V[sysm.vslice(ia)]).max(initial=0.0) + \
+                    np.abs(before.V[sysm.vslice(i)]).max(initial=0.0)
+                d = np.hypot(*(x[:, :, None] - pts[:, None, :])).min()
+                if d <= 1.01 * reach + 2.0 * grow:
+                    out.add(i)
+        return out
+
+    def __call__(self, before, after, report=None):
+        """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``
+        (``report``: the step's, to see contact forces on supported nodes)."""
+        out = np.zeros((len(self.system.bodies), 2))
+        if not self.rows:
+            return out
+        unknown = self._pushed_on_supports(before, report)
+        dt, th1, th2 = self.te.dt, self.te.theta1, self.te.theta2
+        for i, (Mr, Kr, alpha, beta, Fr) in self.rows.items():
+            s = self.system.vslice(i)
+            v1, vd1, v3, vd3 = before.V[s], before.Vdot[s], after.V[s], after.Vdot[s]
+            # the step's constant acceleration and the velocity after the jump, from its ends
+            a = 2.0 * (dt * vd3 - (v3 - v1)) / dt**2
+            vd1p = vd3 - dt * a
+            v_mean = v1 + th1 * dt * vd1p + 0.5 * th2 * dt**2 * a
+            vd_mean = vd1p + th1 * dt * a
+            out[i] = Mr @ ((vd3 - vd1) / dt) + Kr @ v_mean - Fr
+            if alpha or beta:
+                out[i] += alpha * (Mr @ vd_mean) + beta * (Kr @ vd_mean)
+            if i in unknown:
+                out[i] = np.nan
+        return out
+
+
+class Momenta:
+    """Each body's linear and angular momentum at a state: two rows per body, built once.
+
+    With ``xbar = x_G + R r0``, ``xdotbar = xdot_G + omega e_z x R r0 + R vdot``
+    and ``sum_M r0 = 0`` (the centre of mass):
+
+        p = m xdot_G + R sum_M vdot,
+        L = m x_G x xdot_G + x_G x R sum_M vdot + J_G omega + sum_M r0 x vdot,
+
+    where ``sum_M vdot`` (``System.com_rows``) and ``sum_M r0 x vdot`` are rows
+    of the dynamics' mass on all DOFs applied to the free ones; both vanish for
+    a free body by the mean-axis conditions (to round-off).
+    """
+
+    def __init__(self, system):
+        self.system = system
+        self.rows, self.polar = [], []
+        for b, M in zip(system.bodies, system.body_M_full):
+            lever = np.zeros(b.basis.N)
+            lever[b.node_dofs] = [-b.r0[1], b.r0[0]]          # e_z x r0, every node
+            self.rows.append(np.asarray(M[:, b.free_dofs].T @ lever))
+            self.polar.append(float(lever @ (M @ lever)))
+
+    def __call__(self, state):
+        """``(p, L)``: (n_bodies, 2) N s and (n_bodies,) kg m^2/s about the origin."""
+        sysm = self.system
+        nb = len(sysm.bodies)
+        p, L = np.zeros((nb, 2)), np.zeros(nb)
+        u = sysm.rigid_parts(state.Udot)
+        for i, b in enumerate(sysm.bodies):
+            vd = state.Vdot[sysm.vslice(i)]
+            R = rotation_matrix(state.theta[i])
+            p[i] = b.mass_total * u[i, :2] + R @ (sysm.com_rows[i] @ vd)
+            if b.model == "axisymmetric":
+                p[i, 0] = 0.0
+                continue
+            X = state.X[i]
+            L[i] = (X[0] * p[i, 1] - X[1] * p[i, 0] + self.polar[i] * u[i, 2]
+                    + self.rows[i] @ vd)
+        return p, L
