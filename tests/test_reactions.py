@@ -148,3 +148,33 @@ def test_new_histories_survive_save_and_load(tmp_path):
     back = sc.load(res.save(tmp_path / "run")[0])
     for name in ("reactions", "momentum", "angular_momentum"):
         assert np.array_equal(getattr(back, name), getattr(res, name))
+
+
+def _clamped_bar(**kw):
+    mat = sc.Material(E=1e6, nu=0.0, rho=1000.0)
+    body = sc.ElasticBody(bar(1.0, 0.1, 20), mat, model="plane_stress", **kw)
+    dt = (1.0 / 20) / mat.wave_speed
+    return sc.simulate(sc.Scene([body]), dt=dt, t_end=100 * dt), dt
+
+
+def test_reactions_balance_a_load_in_time():
+    """Clamped bar under a body force ``1e3 sin(40 t)`` N/m^3 (it acts on the clamped nodes
+    too): the momentum change is the impulse of the reactions and of the load (the step's
+    W-mean: trapezoidal), exactly."""
+    res, dt = _clamped_bar(supports={"left": "xy"},
+                           body_force=lambda t: (1e3 * np.sin(40.0 * t), 0.0))
+    f = lambda t: 1e3 * np.sin(40.0 * t) * 0.1            # N: density times the volume
+    F = np.array([0.0] + [0.5 * (f(t - dt) + f(t)) for t in res.t[1:]])
+    R = res.reactions[:, 0, 0]
+    dp = res.momentum[-1, 0, 0] - res.momentum[0, 0, 0]
+    assert abs(dp - dt * (R + F).sum()) <= 1e-12 * dt * np.abs(R).sum()
+
+
+def test_reactions_of_a_moving_support():
+    """The support itself moves, ``u = 1e-3 sin(40 t)``: its reaction carries the body.
+    The prescribed velocity is the motion's own (the step quadratic's end slope), not the
+    time element's end velocity, so the balance holds to second order in dt (2.5e-6)."""
+    res, dt = _clamped_bar(supports={"left": ("xy", lambda t: (1e-3 * np.sin(40.0 * t), 0.0))})
+    R = res.reactions[:, 0, 0]
+    dp = res.momentum[-1, 0, 0] - res.momentum[0, 0, 0]
+    assert abs(dp - dt * R.sum()) <= 1e-5 * dt * np.abs(R).sum()

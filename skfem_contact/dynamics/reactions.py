@@ -3,7 +3,9 @@
 Reactions
     The force the supports exert on a body is what the equation of motion
     needs at its fixed DOFs ``c`` (the free ones ``f`` are solved for):
-    ``R = M_cf a + C_cf <vdot> + K_cf <v> - F_c``, summed per component. It is
+    ``R = M_cf a + C_cf <vdot> + K_cf <v> - F_c``, summed per component; loads
+    in time enter ``F_c`` as the step's W-mean, and a moving support's DOFs
+    ``p`` add ``M_cp <u_p''> + K_cp <u_p>``, the force that moves them. It is
     taken in the time element's own balance, the W-weighted one the step
     solves on the free DOFs, ``M a + C <vdot> + K <v> = F* - D^T P`` with the
     step's constant acceleration ``a`` and ``<v> = v1 + theta1 dt vdot1 +
@@ -52,6 +54,7 @@ class SupportForces:
     def __init__(self, system, te):
         self.system, self.te = system, te
         self.rows = {}          # body index -> (M rows, K rows, alpha, beta, load) summed per component
+        self.extra = {}         # body index -> (T, fixed DOFs, moving supports' (M, K) rows or None)
         for i, b in enumerate(system.bodies):
             if not b.supported:
                 continue
@@ -63,6 +66,10 @@ class SupportForces:
             self.rows[i] = (np.asarray(T @ system.body_M_full[i][c][:, f]),
                             np.asarray(T @ b.K_full[c][:, f]), b.damping[0], b.damping[1],
                             np.zeros(2) if F is None else T @ F[c])
+            # loads in time and moving supports: their W-means over each step (as the step's)
+            sm = system.supports_moving[i]
+            self.extra[i] = (T, c, None if sm is None else
+                             (np.asarray(T @ sm.M[c][:, sm.p]), np.asarray(T @ b.K_full[c][:, sm.p])))
         self.hazards = list(self._hazards())
 
     def _hazards(self):
@@ -111,6 +118,20 @@ class SupportForces:
                     out.add(i)
         return out
 
+    def _in_time(self, i, t):
+        """The part of body ``i``'s reaction from its loads in time and moving supports over
+        the step from ``t``: ``-<F_c>`` and ``M_cp <u_p''> + K_cp <u_p>``."""
+        sysm, te = self.system, self.te
+        b, (T, c, moving) = sysm.bodies[i], self.extra[i]
+        out = np.zeros(2)
+        if b.time_loads:
+            F = sum(w * (b.F_at(t + k * te.dt) - b.F_full) for w, k in te.load_weights)
+            out -= T @ F[c]
+        if moving is not None:
+            mean, acc = sysm.supports_moving[i].means(sysm.supports_moving[i].samples(t, te.dt), te)
+            out += moving[0] @ acc + moving[1] @ mean
+        return out
+
     def __call__(self, before, after, report=None):
         """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``
         (``report``: the step's, to see contact forces on supported nodes)."""
@@ -128,6 +149,7 @@ class SupportForces:
             v_mean = v1 + th1 * dt * vd1p + 0.5 * th2 * dt**2 * a
             vd_mean = vd1p + th1 * dt * a
             out[i] = Mr @ ((vd3 - vd1) / dt) + Kr @ v_mean - Fr
+            out[i] += self._in_time(i, before.t)
             if alpha or beta:
                 out[i] += alpha * (Mr @ vd_mean) + beta * (Kr @ vd_mean)
             if i in unknown:
