@@ -275,3 +275,18 @@ def test_a_name_that_is_not_a_string_is_refused_before_the_first_step():
     for bad in (3, ""):
         with pytest.raises(ValueError, match=r"contacts\[0\]\.name"):
             sc.Scene([body], [sc.Contact(body, plane, name=bad)])
+
+
+def test_a_body_in_use_by_a_run_cannot_change():
+    """Issue 16: a run caches a body's matrices and loads, so a change after it took the
+    body would be ignored (a traction changed mid-run was). Before a run it is free."""
+    body = sc.ElasticBody(bar(1.0, 0.1, 4), sc.Material(E=1e6, nu=0.0, rho=1000.0),
+                          model="plane_stress", tractions={"right": (1.0, 0.0)})
+    body.rotation = True                                   # configuring: fine
+    sc.simulate(sc.Scene([body]), dt=1e-3, t_end=2e-3)
+    with pytest.raises(AttributeError, match="in use by a run"):
+        body.tractions = {}
+    with pytest.raises(TypeError):
+        body.tractions["right"] = (5.0, 0.0)
+    with pytest.raises(ValueError, match="read-only"):
+        body.velocity[0] = 5.0

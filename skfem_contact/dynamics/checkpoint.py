@@ -109,7 +109,7 @@ class _Hasher:
             self._tag("sparse", A.shape)
             for a in (A.indptr, A.indices, A.data):
                 self._array(a)
-        elif isinstance(obj, dict):
+        elif isinstance(obj, (dict, types.MappingProxyType)):    # a frozen body's are proxies
             self._tag("dict", len(obj))
             for k in sorted(obj, key=repr):
                 self.feed(k)
@@ -174,6 +174,8 @@ class _Hasher:
         for name, value in sorted(vars(obj).items()):
             if isinstance(inspect.getattr_static(cls, name, None), functools.cached_property):
                 continue        # derived from the rest (matrices, bases): it follows
+            if name == "_frozen":
+                continue        # whether a run has taken it: not an input
             self.feed(name)
             self.feed(value)
 

@@ -63,6 +63,8 @@ class System:
 
     def __init__(self, scene, impact="jumps", dt=None):
         self.scene, self.impact = scene, impact
+        for b in scene.bodies:          # what the run assembles from them must not change under it
+            b.freeze()
         #: the step, s: the velocity of a moving support follows the time element's interpolant
         self.dt = dt
         self.bodies = scene.bodies

@@ -24,6 +24,8 @@ frame's DOFs) comes from its model, :attr:`ElasticBody.kinematics`
 import warnings
 from functools import cached_property
 
+from types import MappingProxyType
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -337,6 +339,31 @@ class ElasticBody:
                              f"{int(bad.sum())} fixed DOFs, e.g. at node {node}, "
                              f"x = {tuple(np.round(p[:, node], 12))}")
         return value if value.any() else None
+
+    #: set by :meth:`freeze` when a run takes the body (``System``); then it cannot change
+    _frozen = False
+
+    def __setattr__(self, name, value):
+        if self._frozen:
+            raise AttributeError(
+                f"{type(self).__name__} {self.name or ''} is in use by a run and cannot change: "
+                f"{name} (a run assembles and caches the body's matrices and loads, so a change "
+                f"would be ignored, or half applied). Build a new body, or give loads in time "
+                f"as functions f(t)")
+        object.__setattr__(self, name, value)
+
+    def freeze(self):
+        """Make the body immutable: a run has taken it (attributes, and its arrays in place).
+
+        Called by :class:`~skfem_contact.dynamics.system.System`; a body may be
+        configured freely until then.
+        """
+        for name, value in list(vars(self).items()):
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+            elif name in ("supports", "support_motions", "tractions"):
+                object.__setattr__(self, name, MappingProxyType(value))
+        object.__setattr__(self, "_frozen", True)
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "
