@@ -270,3 +270,47 @@ def test_two_balls_gain_no_energy_at_low_and_high_speed(v0, cfl):
     v = res.com_velocity[:, :, 1]
     assert np.abs(v[:, 0] + v[:, 1]).max() <= SYM * v0                     # mirror images
     assert v[-1, 0] > 0.0 > v[-1, 1]                                        # they rebounded
+
+
+# ------------------------------------------------------ two passes by default
+def _disk_on_ellipse(passes="auto", swap=False):
+    """A new user's scene: a 32-gon disk (R = 0.5) hits a larger, stiffer ellipse
+    off-centre (plane strain), with one Contact."""
+    from matplotlib.path import Path
+    m0 = MeshTri.init_circle(3)
+    disk = MeshTri(m0.p * 0.5 + np.array([[-1.9661543623663287], [0.3]]), m0.t)
+    ell = MeshTri(m0.p * np.array([[1.5], [1.0]]), m0.t)
+    A = sc.ElasticBody(disk, sc.Material(1000.0, 0.3, 0.01), model="plane_strain", velocity=(1.0, 0.0))
+    B = sc.ElasticBody(ell, sc.Material(4000.0, 0.3, 0.02), model="plane_strain")
+    c = sc.Contact(B, A, passes=passes) if swap else sc.Contact(A, B, passes=passes)
+    dt = 1.7e-4
+    res = sc.simulate(sc.Scene([A, B], [c]), dt=dt, t_end=176 * dt, fields_every=1)
+    deep = 0.0           # the deepest node of either body inside the other's deformed polygon
+    for f in res.fields:
+        for host, mh, other, mo in ((0, disk, 1, ell), (1, ell, 0, disk)):
+            ph = (mh.p + f["displacement"][host])[:, mh.boundary_nodes()]
+            ph = ph[:, np.argsort(np.arctan2(ph[1] - ph[1].mean(), ph[0] - ph[0].mean()))]
+            po = (mo.p + f["displacement"][other])[:, mo.boundary_nodes()]
+            inside = Path(ph.T).contains_points(po.T)
+            s0, s1 = ph.T, np.roll(ph.T, -1, 0)
+            d = s1 - s0
+            for q in po.T[inside]:
+                t = np.clip(((q - s0) * d).sum(1) / (d * d).sum(1), 0, 1)
+                deep = max(deep, np.linalg.norm(s0 + t[:, None] * d - q, axis=1).min())
+    return res, deep
+
+
+def test_one_contact_between_elastic_bodies_checks_both_ways():
+    """One pass let the ellipse's nodes sink 0.04 h into the disk, unreported, and spun
+    the disk at 1.34 rad/s; the default checks both ways, and the order does not matter."""
+    h = 0.0625
+    one, deep_one = _disk_on_ellipse(passes=1)
+    assert deep_one > 0.01 * h                     # the defect the second pass removes
+    res, deep = _disk_on_ellipse()
+    swapped, _ = _disk_on_ellipse(swap=True)
+    assert deep <= PEN * h and res.penetration.max() <= PEN * h
+    v0 = 1.0
+    assert np.abs(res.com_velocity[-1] - swapped.com_velocity[-1]).max() <= 1e-6 * v0
+    assert abs(res.angular_velocity[-1, 0] - one.angular_velocity[-1, 0]) > 0.5   # 0.45 vs 1.34
+    E = res.energy["total"]
+    assert E.max() - E[0] <= ENERGY_RISE * E[0]

@@ -345,7 +345,10 @@ def contact_pressure(result, k, i):
     snap = _snapshot(result, k, "contact_pressure")
     body = scene.bodies[i]
     pressure = np.zeros(body.mesh.p.shape[1])
-    for c, rows in zip(scene.contacts, snap["contact"]):
+    passes = [(c, rows) for c, rows in zip(scene.contacts, snap["contact"])]
+    # a second pass carries forces at b's nodes: b's own check points
+    passes += [(c.reverse, rows["reverse"]) for c, rows in passes if rows.get("reverse")]
+    for c, rows in passes:
         if c.a is not body or len(rows["vertices"]) == 0:
             continue
         force = np.zeros(body.mesh.p.shape[1])

@@ -73,22 +73,30 @@ class SupportForces:
         self.hazards = list(self._hazards())
 
     def _hazards(self):
-        """``(contact, body, check mask or None, (points, reach) or None)`` where a contact can
-        push on a supported node: its check points there, or its segments' vertices."""
+        """``(contact, body, (pass, offset), check mask or None, (points, reach) or None)``
+        where a contact can push on a supported node: its check points there, or its
+        segments' vertices; each pass of a two-pass contact on its own."""
         scene = self.system.scene
-        for k, c in enumerate(scene.contacts):
-            for side, body in (("a", c.a), ("b", c.b if c.elastic_target else None)):
-                if body is None or not body.supported:
-                    continue
-                i = scene.index(body)
-                held = np.isin(body.node_dofs, body.fixed_dofs).any(axis=0)   # per node
-                if side == "a" and held[c.check_vertices].any():
-                    yield k, i, held[c.check_vertices], None
-                if side == "b" and held[c.segment_vertices].any():
-                    seg = c.segments[:, held[c.segments].any(axis=0)]
-                    e = body.mesh.p[:, seg[1]] - body.mesh.p[:, seg[0]]
-                    pts = body.mesh.p[:, np.intersect1d(seg, np.flatnonzero(held))]
-                    yield k, i, None, (pts, float(np.hypot(*e).max()))
+        for k, (first, back) in enumerate(zip(scene.contacts, scene.second_passes)):
+            for c, offset in [(first, 0)] + ([(back, first.check_vertices.size)] if back else []):
+                yield from self._pass_hazards(scene, k, c, offset)
+
+    @staticmethod
+    def _pass_hazards(scene, k, c, offset):
+        """:meth:`_hazards` of one pass ``c`` of contact ``k``; its rows' check points are
+        numbered from ``offset`` (a second pass's after the first's)."""
+        for side, body in (("a", c.a), ("b", c.b if c.elastic_target else None)):
+            if body is None or not body.supported:
+                continue
+            i = scene.index(body)
+            held = np.isin(body.node_dofs, body.fixed_dofs).any(axis=0)   # per node
+            if side == "a" and held[c.check_vertices].any():
+                yield k, i, (c, offset), held[c.check_vertices], None
+            if side == "b" and held[c.segment_vertices].any():
+                seg = c.segments[:, held[c.segments].any(axis=0)]
+                e = body.mesh.p[:, seg[1]] - body.mesh.p[:, seg[0]]
+                pts = body.mesh.p[:, np.intersect1d(seg, np.flatnonzero(held))]
+                yield k, i, (c, offset), None, (pts, float(np.hypot(*e).max()))
 
     def _pushed_on_supports(self, before, report):
         """Bodies whose supported nodes a contact may have pushed in this step."""
@@ -97,15 +105,15 @@ class SupportForces:
             return out
         sysm = self.system
         loaded = (report.P > 0.0) | (report.S > 0.0)
-        for k, i, mask, near in self.hazards:
+        for k, i, (c, offset), mask, near in self.hazards:
             rows = loaded & (report.contact_of_row == k)
-            if not rows.any():
+            chk = report.check[rows] - offset       # this pass's own check points
+            chk = chk[(chk >= 0) & (chk < c.check_vertices.size)]
+            if not chk.size:
                 continue
-            chk = report.check[rows]
             if mask is not None and mask[chk].any():
                 out.add(i)
             elif near is not None:
-                c = sysm.scene.contacts[k]
                 ia = sysm.scene.index(c.a)
                 x = c.a.mesh.p[:, c.check_vertices[chk]] - c.a.com[:, None]
                 x = before.X[ia][:, None] + rotation_matrix(before.theta[ia]) @ x

@@ -44,8 +44,11 @@ class _Recorder:
             rows = np.nonzero(geom.contact_of_row == k)[0] if report is None else \
                 np.nonzero(report.contact_of_row == k)[0]
             P = report.P[rows] if report is not None and report.P.size else np.zeros(rows.size)
-            contact.append(dict(vertices=c.check_vertices[geom.check[rows]] if report is None
-                                else c.check_vertices[report.check[rows]], P=P))
+            chk = geom.check[rows] if report is None else report.check[rows]
+            first = chk < c.check_vertices.size      # a's check points; b's (second pass) after
+            back = dict(vertices=c.reverse.check_vertices[chk[~first] - c.check_vertices.size],
+                        P=P[~first]) if (~first).any() else None
+            contact.append(dict(vertices=c.check_vertices[chk[first]], P=P[first], reverse=back))
         self.fields.append(dict(t=state.t, step=state.step, displacement=list(disp),
                                 velocity=list(vel), contact=contact))
 

@@ -546,8 +546,8 @@ def describe_row(system, geom, row):
     k = int(geom.contact_of_row[row])
     c = system.scene.contacts[k]
     j = int(geom.check[row])
-    v = int(c.check_vertices[j])
-    x = c.a.mesh.p[:, v]
+    body, v = c.check_point(j)
+    x = body.mesh.p[:, v]
     parts = [f"G0 = {geom.G0[row]:.6g} m", f"rate = {geom.rate[row]:.6g} m/s"]
     if not np.all(np.isfinite(geom.DG[row])) or not np.all(np.isfinite(geom.D[row].data)):
         parts.append("non-finite normal (D, D_G)")
@@ -555,7 +555,7 @@ def describe_row(system, geom, row):
         "the rows come from both bodies' meshes and the state"
     name = repr(c.name) if c.name else repr(c)
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
-            f"{system.scene.index(c.a)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
+            f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
 
 

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..model.contact import _placed, elastic_rows, rotation_matrix
+from ..model.contact import _placed, elastic_rows, rotation_matrix, second_pass
 from .impact import body_mass_matrices
 
 
@@ -442,6 +442,20 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
+            back = scene.second_passes[k]
+            if back is not None:        # b's nodes on a's surface, less those pass one holds
+                vb2 = va2 = None
+                if V is not None and c.geometry == "deformed":
+                    vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+                    va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+                second = second_pass(rows, elastic_rows(back, (X[ib], theta[ib]), (X[ia], theta[ia]),
+                                                        vb2, va2, reach=rk))
+                D2, DG2 = system.gap_matrices(second, key=(k, "r"))
+                if V is not None and vb2 is not None:
+                    second.G0 = second.G0 - D2 @ V
+                G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
+                cid.append(np.full(second.size, k))
+                chk.append(second.check + c.check_vertices.size)
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
             v = None

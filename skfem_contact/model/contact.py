@@ -97,6 +97,15 @@ class Contact:
         by the compression and their normals tilt: the energy then rises during
         contact by about the compression over the radius (two balls, v0 = 0.3:
         +0.21 %), which the deformed rows remove (0.00 %).
+    passes : {"auto", 1, 2}
+        Between two elastic bodies, ``2`` checks both ways: ``a``'s nodes against
+        ``b``'s surface and ``b``'s against ``a``'s, so neither surface's nodes
+        sink into the other (one pass let a coarse ellipse's nodes sink 0.04 h
+        into a disk and spun the disk 3x too fast), and the contact treats both
+        bodies alike. A node meeting a node gives the same constraint in both
+        passes; the second pass drops it. ``"auto"`` (default): 2 between
+        elastic bodies unless the scene also holds the reverse contact
+        ``Contact(b, a)``, 1 against an obstacle. ``1`` is the paper's one pass.
 
     Examples
     --------
@@ -111,7 +120,10 @@ class Contact:
     2
     """
 
-    def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed"):
+    def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
+                 passes="auto"):
+        if passes not in ("auto", 1, 2) or isinstance(passes, bool):
+            raise ValueError(f"passes must be 'auto', 1 or 2, got {passes!r}")
         if not isinstance(a, ElasticBody):
             raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
         if a is b:
@@ -134,6 +146,20 @@ class Contact:
             raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")
         elif surface_b is not None:
             raise ValueError("surface_b is only meaningful when b is an elastic body")
+        if passes == 2 and not self.elastic_target:
+            raise ValueError("passes=2 needs an elastic body b (an obstacle has no check points)")
+        self.passes = passes if self.elastic_target else 1
+        #: the second pass, ``b``'s nodes against ``a``'s surface (built for passes "auto" and 2)
+        self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
+            if self.elastic_target and passes != 1 else None
+
+    def check_point(self, j):
+        """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
+        then (two passes) ``b``'s, numbered after ``a``'s."""
+        n = self.check_vertices.size
+        if j < n:
+            return self.a, int(self.check_vertices[j])
+        return self.b, int(self.reverse.check_vertices[j - n])
 
     def __repr__(self):
         return f"Contact({self.a!r} -> {self.b!r}, {self.check_vertices.size} check points)"
@@ -345,3 +371,37 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
     return Rows(G0=gap, normal=n, entries=entries, check=keep)
+
+
+def select_rows(rows, keep):
+    """The rows ``keep`` (a mask or indices) of ``rows``."""
+    entries = [(body, v[keep], np.broadcast_to(w, v.shape)[keep], nb[keep], lever[keep])
+               for body, v, w, nb, lever in rows.entries]
+    return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
+                rate=rows.rate[keep])
+
+
+def _foot_vertex(rows, tol):
+    """Per row of :func:`elastic_rows`: the target vertex its closest point sits on, or -1."""
+    (_, ends0, w0, _, _), (_, ends1, xi, _, _) = rows.entries[1], rows.entries[2]
+    out = np.full(rows.size, -1)
+    out[xi <= tol] = ends0[xi <= tol]
+    out[xi >= 1.0 - tol] = ends1[xi >= 1.0 - tol]
+    return out
+
+
+def second_pass(first, second, tol=1e-3):
+    """The rows of the second pass that the first does not already hold.
+
+    Where a node of ``a`` and a node of ``b`` meet (each's closest point on the
+    other surface within ``tol`` of a segment's length of the other node), the
+    two passes pose one constraint twice: the LCP's rows are then equal to
+    round-off (condition numbers of 1e16 were seen), and the split between them
+    is set by round-off. The second pass drops those rows.
+    """
+    if first.size == 0 or second.size == 0:
+        return second
+    pairs = set(zip(first.entries[0][1].tolist(), _foot_vertex(first, tol).tolist()))
+    own, foot = second.entries[0][1], _foot_vertex(second, tol)
+    keep = np.array([(int(f), int(v)) not in pairs for v, f in zip(own, foot)], dtype=bool)
+    return second if keep.all() else select_rows(second, keep)

@@ -96,6 +96,10 @@ class Scene:
         self.gravity = None if gravity is None else _vector2("gravity", gravity)
         for c in self.contacts:
             self._check_contact(c)
+        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None: two
+        #: passes unless one was asked for, or the scene holds the reverse contact too
+        self.second_passes = [None if c.reverse is None or (c.passes == "auto" and any(
+            d.a is c.b and d.b is c.a for d in self.contacts)) else c.reverse for c in self.contacts]
         if self.gravity is not None and any(b.model == "axisymmetric" for b in self.bodies) \
                 and abs(self.gravity[0]) > 1e-12 * np.linalg.norm(self.gravity):
             raise ValueError("gravity: with an axisymmetric body it must act along the axis, "
