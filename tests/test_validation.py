@@ -63,3 +63,17 @@ def test_round_off_touching_is_accepted():
                        model="plane_stress")
     scene = sc.Scene([a, b], contacts=[sc.Contact(a, b, "right", "left")])
     sc.simulate(scene, dt=2e-6, t_end=4e-6)
+
+
+def test_new_user_traps_get_a_hint():
+    """A misspelt solver is answered with the near one; a mesh from MeshTri2.from_mesh,
+    which drops the boundary names, is answered with the function that keeps them."""
+    from skfem import MeshTri, MeshTri2
+    from skfem_contact.lcp import check_solver
+    with pytest.raises(ValueError, match="Did you mean 'daqp'"):
+        check_solver("dqap")
+    mesh = MeshTri.init_tensor([0.0, 1.0], [0.0, 1.0]).with_boundaries(
+        {"bottom": lambda x: x[1] == 0.0})
+    body = sc.ElasticBody(MeshTri2.from_mesh(mesh), sc.Material(E=1.0, nu=0.3, rho=1.0))
+    with pytest.raises(ValueError, match="meshes.quadratic"):
+        sc.Contact(body, sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0)), surface_a="bottom")

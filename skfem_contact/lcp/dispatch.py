@@ -35,6 +35,11 @@ def available_solvers():
     return ["lemke"] + qp.qp_backends()
 
 
+#: qpsolvers' backends by name (for "did you mean" on a misspelt one)
+_QP_NAMES = ("clarabel", "cvxopt", "daqp", "ecos", "gurobi", "highs", "hpipm", "kvxopt", "mosek",
+             "osqp", "piqp", "proxqp", "qpalm", "qpoases", "qpswift", "quadprog", "scs", "sip")
+
+
 def check_solver(name, what="solver"):
     """Refuse an unknown or uninstalled solver ``name`` (``what`` names the argument).
 
@@ -46,10 +51,12 @@ def check_solver(name, what="solver"):
     """
     if name == "lemke" or name in available_solvers():
         return
-    raise SolverNotFound(
-        f"{what} {name!r} is not available; installed: {available_solvers()}. "
-        f"If it is a qpsolvers backend, install it with "
-        f"`pip install qpsolvers[{name}]`")
+    import difflib
+    close = difflib.get_close_matches(str(name), sorted(set(_QP_NAMES) | set(available_solvers())
+                                                        | {"lemke"}), n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else (
+        f" If it is a qpsolvers backend, install it with `pip install qpsolvers[{name}]`.")
+    raise SolverNotFound(f"{what} {name!r} is not available; installed: {available_solvers()}.{hint}")
 
 
 def check_options(solver, options):

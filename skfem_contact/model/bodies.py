@@ -62,8 +62,11 @@ def boundary_facets(mesh, surface, argname="surface"):
     if isinstance(surface, str):
         names = sorted((mesh.boundaries or {}).keys())
         if surface not in names:
+            hint = "" if names else (" (a mesh made by from_mesh, e.g. MeshTri2.from_mesh, has no "
+                                     "names: skfem_contact.model.meshes.quadratic(mesh) keeps them, "
+                                     "or name them with mesh.with_boundaries)")
             raise ValueError(f"{argname}: unknown boundary name {surface!r}; "
-                             f"the mesh has {names}")
+                             f"the mesh has {names}{hint}")
         return np.asarray(mesh.boundaries[surface])
     facets = np.asarray(surface, dtype=np.int64).reshape(-1)
     if facets.size == 0 or facets.min() < 0 or facets.max() >= mesh.facets.shape[1]:
@@ -149,7 +152,8 @@ class ElasticBody:
     mesh : skfem.Mesh
         A 2D Lagrange mesh, coordinates in m: ``MeshTri1``, ``MeshQuad1``, or
         the quadratic ``MeshTri2``, ``MeshQuad2`` (9-node, biquadratic; build
-        either with ``MeshTri2.from_mesh(mesh)``). The body's element is the
+        either with ``meshes.quadratic(mesh)``, which keeps the boundary names, or
+        ``MeshTri2.from_mesh(mesh)``, which drops them). The body's element is the
         mesh's own (P1, Q1, P2, Q2). Every surface node, vertex or mid-node,
         is a check point. For ``model="axisymmetric"`` the coordinates are
         (r, z) with r >= 0.

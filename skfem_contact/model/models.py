@@ -257,7 +257,8 @@ class Planar(KinematicModel):
             # e.g. MeshQuad2.init_tensor, which makes the vertices only
             raise ValueError(f"mesh: a {type(mesh).__name__} of {mesh.t.shape[1]} elements needs "
                              f"{need} nodes, it has {mesh.p.shape[1]}; build it from a linear mesh "
-                             f"with {type(mesh).__name__}.from_mesh(mesh)")
+                             f"with skfem_contact.model.meshes.quadratic(mesh), which keeps "
+                             f"the boundary names")
         if not np.all(np.isfinite(mesh.p)):
             raise ValueError("mesh: the node coordinates must be finite")
         return order
