@@ -487,8 +487,8 @@ def angular_momentum(r):
     for i, b in enumerate(scene.bodies):
         J = b.rigid_mass(("theta",))[0, 0]
         L = L + J * r.res.angular_velocity[:, i]
-        if b.free_dofs.size:
-            phi = b.M @ b.rigid_modes(("theta",))[:, 0]
+        if b.free_dofs.size:       # the dynamics' own mass (redistribution moves it off the contact)
+            phi = system.body_M[i] @ b.rigid_modes(("theta",))[:, 0]
             L = L + np.array([phi @ s.Vdot[system.vslice(i)] for s in r.states])
     return L
 
