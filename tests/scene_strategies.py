@@ -87,6 +87,8 @@ class SceneSpec:
     two_way: bool = True
     whole: bool = True          # contact surfaces: whole boundaries, or the facets facing the target
     impact: str = "jumps"       # the impact law asked for (Built.impact: the one that applies)
+    passes: object = "auto"     # Contact(passes=) of the elastic-elastic contacts (1: the raw
+                                # explicit pair when two_way, each node-on-node row twice)
 
 
 # ---------------------------------------------------------------- meshes
@@ -209,9 +211,9 @@ def build(spec, rotation=None):
     contacts = []
     for i in range(len(bodies)):
         for j in range(i + 1, len(bodies)):
-            contacts.append(_contact(bodies[i], bodies[j], spec.whole))
+            contacts.append(_contact(bodies[i], bodies[j], spec.whole, spec.passes))
             if spec.two_way:
-                contacts.append(_contact(bodies[j], bodies[i], spec.whole))
+                contacts.append(_contact(bodies[j], bodies[i], spec.whole, spec.passes))
     allp = np.hstack([m.p for m in placed])
     obstacles = []
     for o in spec.obstacles:
@@ -245,11 +247,11 @@ def _facing(body, direction):
     return f[direction @ outward_normals(body.mesh, f) > 1e-6 * np.linalg.norm(direction)]
 
 
-def _contact(a, b, whole):
+def _contact(a, b, whole, passes="auto"):
     if whole:
-        return sc.Contact(a, b)
+        return sc.Contact(a, b, passes=passes)
     d = b.com - a.com
-    return sc.Contact(a, b, surface_a=_facing(a, d), surface_b=_facing(b, -d))
+    return sc.Contact(a, b, surface_a=_facing(a, d), surface_b=_facing(b, -d), passes=passes)
 
 
 def desc_normal(desc, body):

@@ -575,7 +575,7 @@ def _three_disks(middle, cfl, mach):
     rest = BodySpec(shape="disk", nu=0.0)
     return SceneSpec(bodies=(rest, middle, rest), obstacles=(), model="plane_stress", direction=0.0,
                      length=0.05, mach=mach, cfl=cfl, steps=15, gravity=None, two_way=True,
-                     whole=False)
+                     whole=False, passes=1)
 
 
 def test_impulse_floor_follows_the_lcp_tolerance():
@@ -591,9 +591,10 @@ def test_impulse_floor_follows_the_lcp_tolerance():
 
 
 def test_a_roundoff_sensitive_scene_is_judged_by_its_twin():
-    """Node-on-node two-way contact: the skip-off reference and the 1-ulp twin move the
-    motion alike (2.1e-9 in the 10^4 profile), more than SAME; the skip, no more than
-    ``TWIN`` spreads."""
+    """Node-on-node two-way contact as the raw explicit pair (each row twice, as the 10^4
+    profile drew it before the default dropped the duplicates): the skip-off reference
+    and the 1-ulp twin move the motion alike (2.1e-9), more than SAME; the skip, no more
+    than ``TWIN`` spreads."""
     spec = _three_disks(BodySpec(shape="disk", nu=0.0, body_force=(0.5390625, 0.0625),
                                  traction=("half", (1.5329584461070972e-08, 0.0))),
                         cfl=0.25, mach=1e-2)

@@ -429,6 +429,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
+    first_rows = {}         # the elastic rows of each contact, for its explicit reverse
     for k, c in enumerate(scene.contacts):
         ia = scene.index(c.a)
         rk = None if reach is None else reach[k]
@@ -442,6 +443,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
+            first_rows[k] = rows
+            if k in scene.reverses and scene.reverses[k] in first_rows:
+                rows = second_pass(first_rows[scene.reverses[k]], rows)
             back = scene.second_passes[k]
             if back is not None:        # b's nodes on a's surface, less those pass one holds
                 vb2 = va2 = None

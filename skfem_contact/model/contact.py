@@ -390,7 +390,7 @@ def _foot_vertex(rows, tol):
     return out
 
 
-def second_pass(first, second, tol=1e-3):
+def second_pass(first, second, tol=1e-9):
     """The rows of the second pass that the first does not already hold.
 
     Where a node of ``a`` and a node of ``b`` meet (each's closest point on the

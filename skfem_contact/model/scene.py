@@ -100,6 +100,11 @@ class Scene:
         #: passes unless one was asked for, or the scene holds the reverse contact too
         self.second_passes = [None if c.reverse is None or (c.passes == "auto" and any(
             d.a is c.b and d.b is c.a for d in self.contacts)) else c.reverse for c in self.contacts]
+        #: contact index -> the earlier contact it reverses (an explicit pair ``Contact(a, b)``,
+        #: ``Contact(b, a)``): its node-on-node rows are the earlier one's and are dropped
+        self.reverses = {k: j for k, c in enumerate(self.contacts) for j, d in enumerate(self.contacts[:k])
+                         if c.elastic_target and d.a is c.b and d.b is c.a
+                         and c.passes == "auto" and d.passes == "auto"}
         if self.gravity is not None and any(b.model == "axisymmetric" for b in self.bodies) \
                 and abs(self.gravity[0]) > 1e-12 * np.linalg.norm(self.gravity):
             raise ValueError("gravity: with an axisymmetric body it must act along the axis, "
