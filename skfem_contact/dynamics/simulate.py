@@ -298,7 +298,8 @@ def _safe_step(stepper, before, geom, reach, search):
             return state, report, nxt, nxt_reach
         missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)
         if missed:
-            reach = [None if k in missed else r for k, r in enumerate(reach)]
+            reach = reach.copy()
+            reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V)
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != geom.size:
@@ -317,7 +318,7 @@ def _missed(nxt, gap, geom, reach, tol):
 
     A row of the end state ``nxt`` that penetrates (its gap beyond ``tol``)
     and whose check point had no row in the step's ``geom`` was skipped by the
-    broad phase (unless its contact was linearised in full: ``reach`` None).
+    broad phase (unless its contact was linearised in full: ``reach`` inf).
     """
     if reach is None or not nxt.size:
         return []
@@ -329,28 +330,29 @@ def _missed(nxt, gap, geom, reach, tol):
     k, chk = nxt.contact_of_row[bad], nxt.check[bad]
     span = max(int(chk.max(initial=0)), int(geom.check.max(initial=0))) + 1
     was = np.isin(k * span + chk, geom.contact_of_row * span + geom.check)
-    return sorted({int(kk) for kk in k[~was] if reach[kk] is not None})
+    return sorted({int(kk) for kk in k[~was] if np.isfinite(reach[kk])})
 
 
 def _reach(stepper, state):
-    """Per contact, how far a check point could travel relative to its target in a step."""
+    """Per contact, how far a check point could travel relative to its target in a step, m.
+
+    An (n_contacts,) array, computed body by body and gathered per contact:
+    a scene paired automatically has n (n - 1) contacts.
+    """
     sysm, dt = stepper.system, stepper.te.dt
+    broad = sysm.broad
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = [np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
-              for i in range(len(sysm.bodies))]
+    deform = np.array([np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
+                       for i in range(len(sysm.bodies))])
     g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
-    out = []
-    for c in sysm.scene.contacts:
-        ia = sysm.scene.index(c.a)
-        v, d = speed[ia], deform[ia]
-        if c.elastic_target:
-            ib = sysm.scene.index(c.b)
-            v, d = v + speed[ib], d + deform[ib]
-        else:
-            v += np.linalg.norm(c.b.velocity)
-        out.append(3.0 * (v * dt + g * dt**2) + d + 1e-9 * c.a.size)
-    return out
+    elastic = broad.b >= 0
+    other = np.where(elastic, broad.b, 0)
+    v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
+    d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
+    for obstacle, ks, _ in broad.obstacles:
+        v[ks] += np.linalg.norm(obstacle.velocity)
+    return 3.0 * (v * dt + g * dt**2) + d + 1e-9 * broad.size_a
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,

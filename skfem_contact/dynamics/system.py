@@ -16,8 +16,10 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
 
 from ..model.contact import _placed, elastic_rows, rotation_matrix
+from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
 
@@ -105,6 +107,12 @@ class System:
                                      for i, lab in enumerate(self.labels)], dtype=np.int64
                                     ).reshape(len(self.bodies), 3)
         self.radius = np.array([b.radius for b in self.bodies])
+        self._broad = BroadPhase(scene)
+
+    @property
+    def broad(self):
+        """The scene's :class:`BroadPhase` tables, built once."""
+        return self._broad
 
     def rigid_parts(self, U):
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
@@ -203,7 +211,7 @@ class System:
         for body, verts, w, nb, lever in rows.entries:
             if all(body is not b for b in self.bodies):
                 continue                      # a rigid obstacle has no DOFs
-            i = self.scene.index(body)
+            i = self.scene.index(body)       # a dict look-up
             fmap = self.free_maps[i]
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
@@ -305,17 +313,114 @@ def speed_bounds(system, state):
     return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * np.array(deform)
 
 
-def _far_apart(c, scene, X, theta, reach):
+#: Above this many body-body contacts the broad phase queries a KD-tree of the COMs
+#: instead of testing every pair's bounding circles (both give the same pairs).
+TREE_CONTACTS = 64
+
+
+class BroadPhase:
+    """Which contacts of a scene can close within a step: the tables, built once.
+
+    Per contact its bodies (``a``, and ``b`` or -1 for an obstacle) and the
+    size of ``a``; the body-body contacts by pair of bodies; the obstacle
+    contacts by obstacle. :meth:`candidates` then costs a KD-tree query plus
+    work in the number of close pairs, not in the number of contacts: a pile
+    of n bodies paired automatically has n (n - 1) of them.
+    """
+
+    def __init__(self, scene):
+        contacts = scene.contacts
+        self.a = np.array([scene.index(c.a) for c in contacts], dtype=np.int64)
+        self.b = np.array([scene.index(c.b) if c.elastic_target else -1 for c in contacts],
+                          dtype=np.int64)
+        self.size_a = np.array([c.a.size for c in contacts], dtype=float)
+        self.radius = np.array([b.radius for b in scene.bodies])
+        self.elastic = np.flatnonzero(self.b >= 0)
+        pairs = {}
+        for k in self.elastic:
+            pairs.setdefault((min(self.a[k], self.b[k]), max(self.a[k], self.b[k])), []).append(int(k))
+        self.pairs = {key: np.array(v, dtype=np.int64) for key, v in pairs.items()}
+        groups = {}
+        for k in np.flatnonzero(self.b < 0):
+            groups.setdefault(id(contacts[k].b), (contacts[k].b, []))[1].append(int(k))
+        #: (obstacle, its contacts, their bodies) per obstacle
+        self.obstacles = [(o, np.array(ks, dtype=np.int64), self.a[ks]) for o, ks in groups.values()]
+
+    def elastic_candidates(self, X, reach, tree=None):
+        """Body-body contacts whose bounding circles about the COMs come within ``reach``.
+
+        ``tree`` None chooses: a KD-tree of the COMs queried at the largest
+        reach that any pair needs (``query_pairs`` returns every pair within
+        it, so nothing is lost), then the exact test per contact; or that test
+        on every contact. Both give the same sorted indices.
+        """
+        k = self.elastic
+        if tree is None:
+            tree = k.size > TREE_CONTACTS
+        if tree and k.size:
+            finite = reach[k][np.isfinite(reach[k])]
+            cutoff = 2.0 * self.radius.max() + finite.max(initial=0.0)
+            close = cKDTree(X).query_pairs(cutoff, output_type="ndarray")
+            lists = [self.pairs[key] for key in map(tuple, close.tolist()) if key in self.pairs]
+            k = np.concatenate(lists + [k[~np.isfinite(reach[k])]]) if lists else k[~np.isfinite(reach[k])]
+            k = np.unique(k)
+        ia, ib = self.a[k], self.b[k]
+        d = X[ia] - X[ib]
+        # the test of _far_apart's first stage, element by element: the same contacts
+        far = np.hypot(d[:, 0], d[:, 1]) - self.radius[ia] - self.radius[ib] > reach[k]
+        return k[~far]
+
+    def obstacle_candidates(self, X, t, reach, deform):
+        """Obstacle contacts that can close: all, but those a plane or disk keeps far.
+
+        The gap of a plane or a disk is a signed distance, so it changes by at
+        most the distance moved: every point of body ``i`` lies within its
+        radius plus ``deform[i]`` of the COM, and a contact whose COM gap is
+        below ``-(radius + deform + reach)`` cannot have a row within reach.
+        Any other obstacle's gap (``g / |grad g|`` of a user's ``g``) bounds
+        nothing, and its contacts are all kept (their rows decide, in linearize).
+        """
+        out = []
+        for o, ks, ia in self.obstacles:
+            if type(o) not in (RigidPlane, RigidDisk):
+                out.append(ks)
+                continue
+            G, _ = o._at(X[ia].T, t)
+            out.append(ks[~(G + self.radius[ia] + deform[ia] < -reach[ks])])
+        return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+    def candidates(self, X, t, reach, deform, tree=None):
+        """Sorted indices of the contacts that the broad phase cannot leave out."""
+        return np.sort(np.concatenate([self.elastic_candidates(X, reach, tree),
+                                       self.obstacle_candidates(X, t, reach, deform)]))
+
+
+def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
-    grown by ``reach``, misses the target surface's."""
-    ia, ib = scene.index(c.a), scene.index(c.b)
-    # bounding circles about the COMs first: one distance, no placement
-    if np.hypot(*(X[ia] - X[ib])) - c.a.radius - c.b.radius > reach:
-        return True
+    grown by ``reach``, misses the target surface's (the bounding circles passed)."""
     P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
     Q, _ = _placed(c.b, (X[ib], theta[ib]), c.segment_vertices)
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
+
+
+def reach_array(reach, n):
+    """``reach`` (None, or per contact a float or None) as an (n,) array; inf: never left out."""
+    if reach is None:
+        return None
+    out = np.array([np.inf if r is None else r for r in reach], dtype=float) \
+        if not isinstance(reach, np.ndarray) else reach.astype(float)
+    if out.shape != (n,):
+        raise ValueError(f"reach: expected one value per contact ({n}), got shape {out.shape}")
+    return out
+
+
+def deformation_bounds(system, V):
+    """(n_bodies,) bound on how far any node of each body is moved by ``V``, m (0 without ``V``)."""
+    n = len(system.bodies)
+    if V is None:
+        return np.zeros(n)
+    return np.sqrt(2.0) * np.array([np.abs(V[system.vslice(i)]).max(initial=0.0) for i in range(n)])
 
 
 def vertex_deformation(system, V, i, vertices, out=None):
@@ -339,7 +444,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
 
     With ``reach`` (per contact, m) a broad phase leaves out the contacts
     whose check points are all farther than that from their target; a contact
-    whose ``reach`` is None is never left out.
+    whose ``reach`` is None (or inf) is never left out. The close pairs of
+    bodies come from a KD-tree of the COMs (:class:`BroadPhase`), so that the
+    cost follows the contacts that can close, not the n (n - 1) pairs.
 
     Between two elastic bodies the undeformed surfaces are placed rigidly, as
     in the paper, which keeps each force pair on one line (angular momentum);
@@ -354,14 +461,21 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
-    for k, c in enumerate(scene.contacts):
-        ia = scene.index(c.a)
-        rk = None if reach is None else reach[k]
+    reach = reach_array(reach, len(scene.contacts))
+    if reach is None:
+        candidates = range(len(scene.contacts))
+    else:
+        broad = system.broad
+        candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
+    for k in candidates:
+        c = scene.contacts[k]
+        ia = system.broad.a[k]
+        rk = None if reach is None or not np.isfinite(reach[k]) else float(reach[k])
         va = None
         if c.elastic_target:
-            if rk is not None and _far_apart(c, scene, X, theta, rk):
+            ib = system.broad.b[k]
+            if rk is not None and _far_apart(c, ia, ib, X, theta, rk):
                 continue
-            ib = scene.index(c.b)
             va = vb = None
             if V is not None and c.geometry == "deformed":   # G0 + D V: the gap at t_i
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)

@@ -345,3 +345,53 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
     return Rows(G0=gap, normal=n, entries=entries, check=keep)
+
+
+def auto_contacts(bodies, obstacles=()):
+    """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
+
+    In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
+    bodies[j])`` then ``Contact(bodies[j], bodies[i])``; then for each body,
+    ``Contact(body, obstacle)`` for each obstacle in turn. Both ways between
+    bodies because a contact checks the nodes of its ``a`` only: one way, a
+    vertex of ``b`` could enter a facet of ``a`` unseen (two polygons meeting
+    corner on face). The broad phase makes the pairs that stay apart cost
+    nothing but a KD-tree query.
+
+    Parameters
+    ----------
+    bodies : sequence of ElasticBody
+    obstacles : sequence of rigid obstacles (``RigidPlane``, ``RigidDisk``, ``ImplicitSurface``)
+
+    Returns
+    -------
+    list of Contact
+
+    Raises
+    ------
+    ValueError
+        ``obstacles`` holding something that is not a rigid obstacle (an
+        elastic body belongs in ``bodies``), or the same obstacle twice.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.model.meshes import bar
+    >>> mat = sc.Material(E=1e6, nu=0.3, rho=1e3)
+    >>> a, b = (sc.ElasticBody(bar(1.0, 1.0, 1, 1, origin=(x, 0.0)), mat) for x in (0.0, 1.5))
+    >>> [(c.a is a, c.b is a) for c in auto_contacts([a, b], [sc.RigidPlane()])]
+    [(True, False), (False, True), (True, False), (False, False)]
+    """
+    bodies, obstacles = list(bodies), list(obstacles)
+    for k, o in enumerate(obstacles):
+        if isinstance(o, ElasticBody) or not hasattr(o, "rows"):
+            raise ValueError(f"obstacles[{k}]: expected a rigid obstacle (RigidPlane, RigidDisk, "
+                             f"ImplicitSurface), got {type(o)}; elastic bodies go in bodies")
+    if len({id(o) for o in obstacles}) != len(obstacles):
+        raise ValueError("obstacles: the same obstacle is listed twice")
+    out = []
+    for i, a in enumerate(bodies):
+        for b in bodies[i + 1:]:
+            out += [Contact(a, b), Contact(b, a)]
+    out += [Contact(a, o) for a in bodies for o in obstacles]
+    return out

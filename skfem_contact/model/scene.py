@@ -1,10 +1,12 @@
 """Scene: bodies, contacts and loads; decides which effects exist, and why."""
+from functools import cached_property
+
 import numpy as np
 from scipy.spatial import cKDTree
 from skfem import FacetBasis, asm
 
 from .bodies import ElasticBody, _vector2, boundary_facets, check_on_boundary
-from .contact import Contact
+from .contact import Contact, auto_contacts
 from .naming import scene_names
 from .obstacles import RigidPlane
 
@@ -50,7 +52,19 @@ class Scene:
     Parameters
     ----------
     bodies : sequence of ElasticBody
-    contacts : sequence of Contact
+    contacts : sequence of Contact, or "auto"
+        The contacts, each one way (check points of ``a`` against ``b``); or
+        ``"auto"``: every pair of bodies both ways, ``Contact(A, B)`` and
+        ``Contact(B, A)`` (check points of each against the other's segments,
+        so that a vertex of either side is seen), and every body against
+        every obstacle, each on the whole boundary (see
+        :func:`skfem_contact.model.contact.auto_contacts` for the order).
+        Pairs that cannot touch within a step cost no rows: the broad phase
+        (:func:`skfem_contact.dynamics.system.linearize`) finds the close ones
+        through a KD-tree of the bodies' bounding circles.
+    obstacles : sequence of rigid obstacles, optional
+        With ``contacts="auto"`` only: the ``RigidPlane``, ``RigidDisk`` or
+        ``ImplicitSurface`` objects every body may touch.
     gravity : (2,) float, optional
         Gravitational acceleration, m/s^2, acting on every body.
 
@@ -59,6 +73,21 @@ class Scene:
     body_names, contact_names : list of str
         Each body's and contact's ``name=``, or an automatic one ("body 0",
         "bar 1-bar 2"; see :func:`skfem_contact.model.naming.scene_names`); unique.
+    obstacles : list
+        The obstacles given with ``contacts="auto"`` (empty otherwise).
+
+    Notes
+    -----
+    **Piles settle slowly.** A body landing on a pile meets it with velocity
+    jumps (the paper's impact law), and a pile of elastic disks keeps ringing:
+    each disk is a stiff spring between its neighbours, contact opens and
+    closes at the wave periods, and every closing is an impact. To let a pile
+    come to rest, damp the deformation (``ElasticBody(..., damping=(alpha,
+    beta))``, stiffness-proportional ``beta`` of about ``dt`` damps the
+    ringing within a few wave periods) and keep ``impact="jumps"`` (the jumps
+    dissipate; ``impact="redistribution"`` keeps the energy and rings longer).
+    Figures measured on a 10-disk pile are in the README (section "Scenes of
+    many bodies").
 
     Examples
     --------
@@ -72,9 +101,16 @@ class Scene:
     >>> scene = sc.Scene([b1, b2], contacts=[sc.Contact(b1, b2, "right", "left")])
     >>> scene.rigid_labels()
     [('x', 'y'), ('x', 'y')]
+
+    Every pair and the floor, paired automatically:
+
+    >>> floor = sc.RigidPlane(point=(0.0, -0.01), normal=(0.0, 1.0))
+    >>> auto = sc.Scene([b1, b2], contacts="auto", obstacles=[floor], gravity=(0.0, -9.81))
+    >>> auto.contact_names
+    ['body 0-body 1', 'body 1-body 0', 'body 0-plane', 'body 1-plane']
     """
 
-    def __init__(self, bodies, contacts=(), gravity=None):
+    def __init__(self, bodies, contacts=(), gravity=None, obstacles=None):
         self.bodies = list(bodies)
         if not self.bodies:
             raise ValueError("bodies must hold at least one body")
@@ -83,12 +119,23 @@ class Scene:
                 raise ValueError(f"bodies: expected ElasticBody, got {type(b)}")
         if len({id(b) for b in self.bodies}) != len(self.bodies):
             raise ValueError("bodies: the same body is listed twice")
+        if isinstance(contacts, str):
+            if contacts != "auto":
+                raise ValueError(f"contacts must be a sequence of Contact or 'auto', got {contacts!r}")
+            self.obstacles = list(obstacles or ())
+            contacts = auto_contacts(self.bodies, self.obstacles)
+        elif obstacles is not None:
+            raise ValueError("obstacles: only with contacts='auto' (explicit contacts name "
+                             "their obstacles themselves)")
+        else:
+            self.obstacles = []
         self.contacts = list(contacts)
+        members = {id(b) for b in self.bodies}
         for c in self.contacts:
             if not isinstance(c, Contact):
                 raise ValueError(f"contacts: expected Contact, got {type(c)}")
             for body in (c.a,) + ((c.b,) if c.elastic_target else ()):
-                if all(body is not b for b in self.bodies):
+                if id(body) not in members:
                     raise ValueError("contacts: a contact names a body that is not in bodies")
         # what the CSV columns and plots call each body and contact (unique; refused if given twice)
         self.body_names, self.contact_names = scene_names(self.bodies, self.contacts)
@@ -121,8 +168,27 @@ class Scene:
             raise ValueError(f"contacts: an obstacle of an axisymmetric body can only move along "
                              f"the axis, velocity=(0, v_z); got {tuple(v)}")
 
+    @cached_property
+    def _positions(self):
+        """id(body) -> its index; derived from ``bodies`` (left out of checkpoint fingerprints)."""
+        return {id(b): i for i, b in enumerate(self.bodies)}
+
     def index(self, body):
-        return next(i for i, b in enumerate(self.bodies) if b is body)
+        """Position of ``body`` in ``bodies`` (a dict look-up: the step asks for it per contact).
+
+        Raises
+        ------
+        ValueError
+            If ``body`` is not one of the scene's bodies.
+        """
+        i = self._positions.get(id(body))
+        if i is None or i >= len(self.bodies) or self.bodies[i] is not body:
+            # ids change when a scene is copied or unpickled: look again, then refuse
+            self.__dict__.pop("_positions", None)
+            i = self._positions.get(id(body))
+            if i is None:
+                raise ValueError(f"body: {body!r} is not in this scene's bodies")
+        return i
 
     def initial_poses(self):
         """List of ``(X_G, theta)`` at t = 0: the reference COM and zero rotation."""
@@ -160,18 +226,38 @@ class Scene:
             return None
         return loads[int(np.argmax(np.abs(moments)))][0]
 
-    def _component(self, body):
-        """The bodies linked to ``body`` through contacts (itself included), and those contacts."""
-        group, contacts, grew = [body], [], True
-        while grew:
-            grew = False
-            for c in self.contacts:
-                ends = (c.a, c.b) if c.elastic_target else (c.a,)
-                if any(e is g for e in ends for g in group) and all(c is not k for k in contacts):
-                    contacts.append(c)
-                    group += [e for e in ends if all(e is not g for g in group)]
-                    grew = True
+    def _components(self):
+        """``(group, contacts)``: per body the label of the bodies linked to it through
+        contacts (itself included), and per label those contacts.
+
+        One pass of union-find over the contacts: a pile of n bodies paired
+        automatically has n (n - 1) contacts, and a search per body over them
+        cost O(n^3).
+        """
+        parent = list(range(len(self.bodies)))
+
+        def root(i):
+            while parent[i] != i:
+                parent[i] = parent[parent[i]]
+                i = parent[i]
+            return i
+        ends = []
+        for c in self.contacts:
+            ia = self.index(c.a)
+            if c.elastic_target:
+                parent[root(ia)] = root(self.index(c.b))
+            ends.append(ia)
+        group = [root(i) for i in range(len(self.bodies))]
+        contacts = {}
+        for c, ia in zip(self.contacts, ends):
+            contacts.setdefault(group[ia], []).append(c)
         return group, contacts
+
+    def _component(self, body, components=None):
+        """The bodies linked to ``body`` through contacts (itself included), and those contacts."""
+        group, contacts = self._components() if components is None else components
+        g = group[self.index(body)]
+        return [b for b, k in zip(self.bodies, group) if k == g], contacts.get(g, [])
 
     def _collinear_line(self, bodies=None, contacts=None):
         """``(point, axis)`` of a line about which the scene (or the given bodies and
@@ -191,19 +277,22 @@ class Scene:
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
         vecs += [self.gravity] if self.gravity is not None else []
+        cols = [np.reshape(np.asarray(v, dtype=float), (2, 1)) for v in vecs]
         for c in contacts:
             if c.elastic_target:
-                vecs += list(c.segment_normals.T)
+                cols.append(c.segment_normals)
             elif isinstance(c.b, RigidPlane):
-                vecs.append(c.b.normal)
+                cols.append(c.b.normal[:, None])
             else:
                 return None
-        vecs = [v for v in vecs if np.linalg.norm(v) > 0.0]
-        if not vecs:
+        V = np.hstack(cols) if cols else np.zeros((2, 0))
+        norms = np.linalg.norm(V, axis=0)
+        V, norms = V[:, norms > 0.0], norms[norms > 0.0]
+        if not norms.size:
             return None
-        axis = vecs[0] / np.linalg.norm(vecs[0])
+        axis = V[:, 0] / norms[0]
         perp = np.array([-axis[1], axis[0]])
-        if any(abs(perp @ v) > 1e-12 * np.linalg.norm(v) for v in vecs):
+        if np.any(np.abs(perp @ V) > 1e-12 * norms):
             return None
         free = [b for b in bodies if not b.supported]
         point = (free or bodies)[0].com
@@ -234,7 +323,7 @@ class Scene:
                 return False
         return True
 
-    def rotation_reason(self, body):
+    def rotation_reason(self, body, _shared=None):
         """``(on, why)``: whether ``body`` carries a rotational rigid DOF.
 
         Rotation is left out only where it provably stays zero: no initial spin,
@@ -253,23 +342,32 @@ class Scene:
         load = self._load_with_moment(body)
         if load is not None:
             return True, f"the loads have a moment about the centre of mass ({load} the largest)"
-        group, contacts = self._component(body)
+        # _shared: the components and each one's line, computed once for all bodies
+        components, lines = _shared if _shared is not None else (self._components(), {})
+        group, contacts = self._component(body, components)
         if not contacts:
             return False, "no contact and no load with a moment about the centre of mass: no torque"
-        if self._collinear_line(group, contacts) is not None:
+        key = components[0][self.index(body)]
+        if key not in lines:
+            lines[key] = self._collinear_line(group, contacts)
+        if lines[key] is not None:
             return False, ("collinear scene: COMs, velocities, loads and contact normals share "
                            "one line and everything is mirror-symmetric about it: no torque")
         return True, "off-axis forces can act"
 
+    def _rotation_reasons(self):
+        """:meth:`rotation_reason` of every body, the contact graph walked once."""
+        shared = (self._components(), {})
+        return [self.rotation_reason(b, shared) for b in self.bodies]
+
     def rigid_labels(self):
         """Per body, the rigid DOFs of its floating frame."""
-        return [b.rigid_labels(self.rotation_reason(b)[0]) for b in self.bodies]
+        return [b.rigid_labels(on) for b, (on, _) in zip(self.bodies, self._rotation_reasons())]
 
     def effects(self):
         """Which effects the scene calls for, and why, per body and overall."""
         out = {"bodies": []}
-        for b in self.bodies:
-            on, why = self.rotation_reason(b)
+        for b, (on, why) in zip(self.bodies, self._rotation_reasons()):
             out["bodies"].append({
                 "name": b.name or repr(b), "deformation": b.deformable,
                 "rigid": list(b.rigid_labels(on)), "rotation": on, "rotation_why": why,
