@@ -21,6 +21,16 @@ sliding elastic disk on the plane with every boundary vertex a check point
 responses (no new solve unless a new DOF is touched), and its impulse steps
 each cost a second solve.
 
+``--many`` instead times scenes of many bodies: 10, 30 and 100 coarse elastic
+disks (16-sided, radius 5 cm, E = 1 MPa) on a square grid in a box open at
+the top (three planes), under gravity, with random velocities of 0.1 m/s,
+the bottom row resting on the floor; every pair of disks and every disk and
+wall paired by ``Scene(contacts="auto")`` (n (n - 1) + 3 n contacts). Few
+touch over the timed steps, so the cost is the broad phase's and the
+free flight's: it reports the median ms/step against the number of bodies,
+how many contacts were linearised per step, and the exponent ``p`` of
+``time ~ bodies^p``.
+
 ``--lcp`` adds the LCP table: the median full-call time of ``solve_lcp``
 (scaling, backend, exact active-set polish, residual check, any fallback)
 for Lemke and each installed qpsolvers backend, on the LCPs that an actual
@@ -103,7 +113,8 @@ class StepClock:
     ``median_step_s``, ``mean_step_s``, ``min_step_s``, ``step_s`` (list),
     ``median_step_cpu_s`` (less sensitive to other load on the machine),
     ``lcp_steps``, ``active_rows_min``, ``impulse_steps`` (steps with any
-    S > 0) and ``operator_builds``.
+    S > 0), ``operator_builds``, ``rows_mean`` and ``contacts_linearised_mean``
+    (the gap rows and the contacts the broad phase kept, at each step's end).
     """
 
     def __init__(self, scene, dt):
@@ -116,13 +127,16 @@ class StepClock:
         self.gen = sc.evolve(self.stepper, state, geom)
         self.times, self.cpu, self.untimed = [], [], []
         self.lcp, self.active, self.jumps = 0, [], 0
+        self.rows, self.linearised = [], []
 
     def run(self, n, timed=True):
         import time
+
+        import numpy as np
         _whole("n", n, minimum=0)
         for _ in range(n):
             t0, c0 = time.perf_counter(), time.process_time()
-            _, report, _ = next(self.gen)
+            _, report, geom = next(self.gen)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             if not timed:
                 self.untimed.append(wall)
@@ -132,6 +146,8 @@ class StepClock:
             self.lcp += bool(report.lcp_solved)
             self.active.append(int((report.P > 0).sum()) if report.P.size else 0)
             self.jumps += bool(report.S.size and (report.S > 0).any())
+            self.rows.append(int(geom.size))
+            self.linearised.append(int(np.unique(geom.contact_of_row).size))
 
     def summary(self):
         t = self.times
@@ -141,7 +157,9 @@ class StepClock:
                     step_s=t, median_step_cpu_s=_median(self.cpu), lcp_steps=self.lcp,
                     active_rows_min=min(self.active) if self.active else 0,
                     impulse_steps=self.jumps,
-                    operator_builds=getattr(self.stepper, "operator_builds", None))
+                    operator_builds=getattr(self.stepper, "operator_builds", None),
+                    rows_mean=sum(self.rows) / len(t),
+                    contacts_linearised_mean=sum(self.linearised) / len(t))
 
 
 def time_pair(scenes, dt, steps, warmup=3, block=BLOCK_STEPS):
@@ -268,6 +286,115 @@ def fit_exponent(x, y):
     if x.size < 2:
         return float("nan")
     return float(np.polyfit(np.log(x), np.log(y), 1)[0])
+
+
+# -------------------------------------------------------------- many bodies
+#: The disks of ``bench --many`` (SI): coarse (init_circle level 2: 16 sides), soft.
+DISKS = dict(E=1.0e6, nu=0.3, rho=1000.0, radius=0.05, refs=2, gap=0.2, speed=0.1, gravity=9.81)
+MANY_COUNTS = (10, 30, 100)
+
+
+def disk_box_scene(n, seed=0, refs=None, damping=(0.0, 0.0), contacts="auto", top=False):
+    """``n`` elastic disks on a square grid in a box, every pair paired automatically.
+
+    The grid has ``ceil(sqrt(n))`` columns at a pitch of ``2 R (1 + gap)``; the
+    bottom row rests on the floor (y = 0), the walls are ``gap R`` beside the
+    outer columns, and ``top=True`` closes the box one pitch above the top row.
+    Each disk gets a random velocity of ``speed`` m/s (per component, normal;
+    ``seed``); gravity acts downwards. ``contacts="hand"`` builds the same
+    contacts by hand, in the order :func:`skfem_contact.model.contact.auto_contacts`
+    uses (for comparison with ``"auto"``).
+    """
+    import numpy as np
+    import skfem
+    import skfem_contact as sc
+    _whole("n", n)
+    p = DISKS
+    refs = p["refs"] if refs is None else refs
+    _whole("refs", refs)
+    R = p["radius"]
+    rng = np.random.default_rng(seed)
+    cols = int(np.ceil(np.sqrt(n)))
+    pitch = 2.0 * R * (1.0 + p["gap"])
+    mesh = skfem.MeshTri.init_circle(refs).scaled(R)
+    mat = sc.Material(E=p["E"], nu=p["nu"], rho=p["rho"])
+    bodies = []
+    for i in range(n):
+        row, col = divmod(i, cols)
+        centre = (pitch * (col + 0.5), R + pitch * row)
+        bodies.append(sc.ElasticBody(mesh.translated(centre), mat, model="plane_strain",
+                                     velocity=tuple(p["speed"] * rng.standard_normal(2)),
+                                     damping=damping, name=f"disk {i}"))
+    width = cols * pitch
+    walls = [sc.RigidPlane((0.0, 0.0), (0.0, 1.0), name="floor"),
+             sc.RigidPlane((0.0, 0.0), (1.0, 0.0), name="left"),
+             sc.RigidPlane((width, 0.0), (-1.0, 0.0), name="right")]
+    if top:
+        rows = -(-n // cols)
+        walls.append(sc.RigidPlane((0.0, pitch * rows + R), (0.0, -1.0), name="top"))
+    gravity = (0.0, -p["gravity"])
+    if contacts == "auto":
+        return sc.Scene(bodies, contacts="auto", obstacles=walls, gravity=gravity)
+    if contacts != "hand":
+        raise ValueError(f"contacts must be 'auto' or 'hand', got {contacts!r}")
+    pairs = [c for i, a in enumerate(bodies) for b in bodies[i + 1:]
+             for c in (sc.Contact(a, b), sc.Contact(b, a))]
+    return sc.Scene(bodies, pairs + [sc.Contact(b, w) for b in bodies for w in walls], gravity=gravity)
+
+
+def disk_box_dt(refs=None):
+    """The step at CFL 1 of the bench disks: shortest facet over the dilatational wave speed, s."""
+    import numpy as np
+    import skfem_contact as sc
+    p = DISKS
+    refs = p["refs"] if refs is None else refs
+    h = 2.0 * p["radius"] * np.sin(np.pi / (4 * 2 ** refs))
+    lam, mu = sc.Material(E=p["E"], nu=p["nu"], rho=p["rho"]).lame("plane_strain")
+    return float(h / np.sqrt((lam + 2.0 * mu) / p["rho"]))
+
+
+def bench_many(counts=MANY_COUNTS, steps=20, warmup=3, profile=None):
+    """Median ms/step of :func:`disk_box_scene` against the number of disks, and the exponent.
+
+    With a ``cProfile.Profile`` as ``profile``, the timed steps of the largest
+    count run under it (the timings then include its overhead).
+    """
+    counts = list(counts)
+    if not counts:
+        raise ValueError("counts must list at least one number of bodies")
+    for n in counts:
+        _whole("counts", n)
+    _whole("steps", steps)
+    _whole("warmup", warmup)
+    dt = disk_box_dt()
+    out = []
+    for k, n in enumerate(counts):
+        scene = disk_box_scene(n)
+        clock = StepClock(scene, dt)
+        clock.run(warmup, timed=False)
+        if profile is not None and k == len(counts) - 1:
+            profile.enable()
+        clock.run(steps)
+        if profile is not None and k == len(counts) - 1:
+            profile.disable()
+        out.append(dict(bodies=n, contacts=len(scene.contacts), **clock.summary()))
+    return dict(dt=dt, steps=steps, warmup=warmup, counts=out,
+                exponent=fit_exponent(counts, [r["median_step_s"] for r in out]))
+
+
+def many_table(res):
+    heads = [("bodies", 6), ("contacts", 8), ("linearised/step", 15), ("rows/step", 9),
+             ("LCP steps", 9), ("setup s", 8), ("ms/step median (mean)", 21)]
+    lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
+    lines.append("-" * len(lines[0]))
+    for r in res["counts"]:
+        cells = [f"{r['bodies']}", f"{r['contacts']}", f"{r['contacts_linearised_mean']:.1f}",
+                 f"{r['rows_mean']:.1f}", f"{r['lcp_steps']}/{res['steps']}", f"{r['setup_s']:.2f}",
+                 f"{1e3 * r['median_step_s']:.3f} ({1e3 * r['mean_step_s']:.3f})"]
+        lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
+    lines.append(f"time per step ~ bodies^p: p = {res['exponent']:.2f} (fit of log ms/step on "
+                 f"log bodies, {res['steps']} steps of {1e3 * res['dt']:.3g} ms after {res['warmup']})")
+    return "\n".join(lines)
 
 
 # -------------------------------------------------------------------- LCPs
@@ -476,12 +603,39 @@ def _sizes(text):
     return out
 
 
+def _counts(text):
+    try:
+        out = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise SystemExit(f"bench: --bodies must be whole numbers separated by commas, got {text!r}") from None
+    if not out or min(out) < 1:
+        raise SystemExit(f"bench: --bodies must list body counts >= 1, got {text!r}")
+    return out
+
+
 def cmd_bench(args):
     import json
     if args.steps < 1 or args.warmup < 1:
         raise SystemExit("bench: --steps and --warmup must be >= 1 (the first step builds "
                          "the contact operators and is reported as setup)")
-    if args.effects:
+    if args.many:
+        prof = None
+        if args.profile:
+            import cProfile
+            prof = cProfile.Profile()
+        res = {"many": bench_many(counts=_counts(args.bodies), steps=args.steps, warmup=args.warmup,
+                                  profile=prof)}
+        print("Elastic disks in a box, paired with contacts='auto'; median of "
+              f"{args.steps} steps\n" + many_table(res["many"]))
+        if prof is not None:
+            import io
+            import pstats
+            buf = io.StringIO()
+            pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(args.profile)
+            res["profile"] = buf.getvalue()
+            print(f"\ncProfile of the timed steps at {res['many']['counts'][-1]['bodies']} bodies:\n"
+                  + buf.getvalue())
+    elif args.effects:
         from .effects_bench import paper_bar_step, print_effects, run_effects
         res = {"effects": run_effects(), "paper_bar": paper_bar_step()}
         print_effects(res["effects"])
@@ -515,6 +669,10 @@ def register(subparsers):
                    help="also time a spinning disk on the plane (rows that turn and close every step)")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile --steps more contact steps at the largest size; print the top N")
+    p.add_argument("--many", action="store_true",
+                   help="instead: disks in a box paired automatically, ms/step against the body count")
+    p.add_argument("--bodies", default=",".join(map(str, MANY_COUNTS)),
+                   help="with --many: numbers of disks (default 10,30,100)")
     p.add_argument("--effects", action="store_true",
                    help="instead: one line per effect, the time its switch saves")
     p.set_defaults(func=cmd_bench)

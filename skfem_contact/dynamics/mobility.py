@@ -75,7 +75,8 @@ class Response:
         """
         out = self.T.T @ self.mob.block(self.slots) @ self.T
         if self.c.shape[0]:
-            out -= (self.T.T @ self.Z[self.mob.dof_of(self.slots)]) @ self.c
+            Zs = self.Z[self.mob.dof_of(self.slots)]
+            out -= (self.T.T @ (Zs.toarray() if sp.issparse(Zs) else Zs)) @ self.c
         return out
 
     def toarray(self):
@@ -101,7 +102,9 @@ class Mobility:
         self._Rt = np.zeros((0, n))         # dense storage, one response per row, with room
         nc = 0 if solver.S is None else solver.M1T.shape[1]
         self._M1R = np.zeros((nc, 0))       # M1^T R of the stored responses
-        self.Z = np.zeros((n, 0)) if solver.S is None else np.asarray(solver.Z)
+        # sparse in a scene of many bodies (ConstrainedSolver), dense otherwise
+        self.Z = np.zeros((n, 0)) if solver.S is None else \
+            (solver.Z if sp.issparse(solver.Z) else np.asarray(solver.Z))
         self._G = np.zeros((0, 0))          # R at the touched DOFs' rows, (stored, stored), with room
         self._dofs = np.zeros(0, dtype=np.int64)    # the DOF of each stored response
         self.solves = 0

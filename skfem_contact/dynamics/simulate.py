@@ -121,7 +121,10 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     X = np.array([b.com for b in scene.bodies])
     state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
                   theta=np.zeros(len(scene.bodies)))
-    geom = linearize(system, state.X, state.theta, state.t, V=state.V)
+    # the broad phase of the first step between bodies (a pair whose bounding circles
+    # are apart cannot overlap); every obstacle contact in full, as the fingerprint's probe
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V,
+                     reach=np.where(system.broad.b >= 0, reach_of(system, te.dt, state), np.inf))
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
@@ -251,6 +254,8 @@ def evolve(stepper, state, geom, search="broad"):
         raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     # the rows given may come from a broad phase (a geom an earlier evolve yielded)
     reach = _reach(stepper, state) if search == "broad" else None
+    if search == "all":     # prepare's rows are the broad phase's: every contact, in full
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
     while True:
         before = state
         try:
@@ -334,12 +339,16 @@ def _missed(nxt, gap, geom, reach, tol):
 
 
 def _reach(stepper, state):
-    """Per contact, how far a check point could travel relative to its target in a step, m.
+    """Per contact, how far a check point could travel relative to its target in a step, m."""
+    return reach_of(stepper.system, stepper.te.dt, state)
 
-    An (n_contacts,) array, computed body by body and gathered per contact:
-    a scene paired automatically has n (n - 1) contacts.
+
+def reach_of(sysm, dt, state):
+    """:func:`_reach` for a system and step ``dt``: an (n_contacts,) array, m.
+
+    Computed body by body and gathered per contact: a scene paired
+    automatically has n (n - 1) contacts.
     """
-    sysm, dt = stepper.system, stepper.te.dt
     broad = sysm.broad
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too

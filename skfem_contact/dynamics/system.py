@@ -32,6 +32,16 @@ def _cho_solve(factor, b):
     return x
 
 
+#: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
+#: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
+#: disks: 2.2 of the 2.9 ms of a constrained solve went to the dense correction).
+SPARSE_FRAMES = 24
+
+
+def _dense(a):
+    return a.toarray() if sp.issparse(a) else a
+
+
 class ConstrainedSolver:
     """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``.
 
@@ -51,7 +61,10 @@ class ConstrainedSolver:
             self.raw_solve = lu.solve
         self.M1T = M1T
         self.Z = self.raw_solve(M1T) if M1T.shape[1] else M1T
-        self.S = sla.cho_factor(M1T.T @ self.Z) if M1T.shape[1] else None
+        if M1T.shape[1] > SPARSE_FRAMES:
+            # one block per body: sparse, the correction costs O(DOFs), not O(DOFs x bodies)
+            self.M1T, self.Z = sp.csr_matrix(M1T), sp.csr_matrix(self.Z)
+        self.S = sla.cho_factor(_dense(self.M1T.T @ self.Z)) if M1T.shape[1] else None
 
     def solve(self, b):
         y = self.raw_solve(b)
