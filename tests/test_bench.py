@@ -88,3 +88,29 @@ def test_turning_model_rebuilds_operators_without_new_solves():
 def test_bad_bench_arguments_are_named(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+def test_many_bodies_case_structure_and_pairing():
+    """``bench --many``: every pair and wall contact exists, few are linearised, times finite."""
+    r = bench.bench_many(counts=(2, 5), steps=2, warmup=1)
+    assert [c["bodies"] for c in r["counts"]] == [2, 5]
+    for c in r["counts"]:
+        n = c["bodies"]
+        assert c["contacts"] == n * (n - 1) + 3 * n
+        assert 0 < c["contacts_linearised_mean"] < c["contacts"]
+        assert math.isfinite(c["median_step_s"]) and c["median_step_s"] > 0
+    assert math.isfinite(r["exponent"]) and "bodies^p" in bench.many_table(r)
+    hand = bench.disk_box_scene(3, contacts="hand")
+    auto = bench.disk_box_scene(3)
+    assert hand.contact_names == auto.contact_names
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: bench.bench_many(counts=()), "counts"),
+    (lambda: bench.bench_many(counts=(0,)), "counts"),
+    (lambda: bench.disk_box_scene(2, contacts="some"), "contacts"),
+    (lambda: bench.disk_box_scene(0), "n"),
+])
+def test_bad_many_arguments_are_named(call, name):
+    with pytest.raises(ValueError, match=name):
+        call()
