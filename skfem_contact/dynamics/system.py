@@ -121,6 +121,7 @@ class System:
                                     ).reshape(len(self.bodies), 3)
         self.radius = np.array([b.radius for b in self.bodies])
         self._broad = BroadPhase(scene)
+        self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
 
     @property
     def broad(self):
@@ -222,20 +223,18 @@ class System:
         DG = np.zeros((m, self.n_rigid))
         r = np.arange(m)
         for body, verts, w, nb, lever in rows.entries:
-            if all(body is not b for b in self.bodies):
+            i = self._body_index.get(id(body))
+            if i is None:
                 continue                      # a rigid obstacle has no DOFs
-            i = self.scene.index(body)       # a dict look-up
             fmap = self.free_maps[i]
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
                 I.append(r[ok]); J.append(dof[ok] + self.voff[i]); X.append((w * nb[:, c])[ok])
             self._rigid_rows(DG, i, w, rows.normal, lever)
-        D = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
-                          shape=(m, self.n_dofs)) if I else sp.csr_matrix((m, self.n_dofs))
-        # a normal along an axis leaves exact zeros: each DOF D touches costs a solve
-        D.eliminate_zeros()
-        return D, DG
+        if not I:
+            return sp.csr_matrix((m, self.n_dofs)), DG
+        return _csr(np.concatenate(I), np.concatenate(J), np.concatenate(X), (m, self.n_dofs)), DG
 
     def deformation_at(self, key, i, V, vertices):
         """:func:`vertex_deformation` of body ``i`` at ``vertices``, in the buffer kept for ``key``.
@@ -301,6 +300,27 @@ class Geometry:
     @property
     def size(self):
         return self.G0.size
+
+
+def _csr(I, J, X, shape):
+    """The CSR matrix of the entries ``(I, J, X)`` without their zeros, in canonical form.
+
+    What ``csr_matrix((X, (I, J)))`` followed by ``eliminate_zeros`` gives, built
+    directly: through COO it cost 0.4 ms per contact, the largest part of a pile's
+    rows. A normal along an axis leaves exact zeros, and each DOF D touches costs a
+    solve, so they are dropped. Duplicates (none in gap rows) take the COO path.
+    """
+    keep = X != 0.0
+    I, J, X = I[keep], J[keep], X[keep]
+    order = np.lexsort((J, I))
+    I, J, X = I[order], J[order], X[order]
+    if np.any((I[1:] == I[:-1]) & (J[1:] == J[:-1])):
+        D = sp.csr_matrix((X, (I, J)), shape=shape)
+        D.eliminate_zeros()
+        return D
+    indptr = np.zeros(shape[0] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
+    return sp.csr_matrix((X, J.astype(np.int32), indptr), shape=shape)
 
 
 def _same_entries(a, b):
