@@ -3,12 +3,16 @@
 
 Thirty elastic disks (radius 5 cm, 8-sided: ``MeshTri.init_circle(1)``,
 E = 1 MPa, rho = 1000, plane strain) start on a 6 x 5 grid in a box open at
-the top, with random velocities of 0.1 m/s, and fall under gravity. No
+the top, 5 mm apart, with random velocities of 0.1 m/s, and fall under
+gravity: over 100 steps (0.1 s) the grid collapses onto its bottom row. No
 contact is written by hand: ``Scene(bodies, contacts="auto",
 obstacles=[floor, left, right])`` pairs every two disks both ways and every
 disk with every wall, 960 contacts. Only the pairs that can close within a
 step cost anything: the broad phase queries a KD-tree of the disks' bounding
-circles, so a step examines the few close pairs, not all 870.
+circles, so a step examines the few close pairs, not all 870. What a step
+costs then is those pairs' rows: about 1 ms per contact that can close,
+solved again when the end of the step shows the rows moved (the end-state
+re-solve), so that this run takes about 0.1 s per step.
 
 The disks are damped (Rayleigh, ``damping=(0, beta)`` with beta = 2 dt on the
 deformation): undamped, a pile keeps ringing, because each disk is a stiff
@@ -75,7 +79,7 @@ def _momentum_balance(res, s):
     return max(np.abs(p[:, 1] - p[0, 1] - py).max(), np.abs(p[:, 0] - p[0, 0] - px).max()) / scale
 
 
-def run(n=N, steps=300, fields_every=None, cfl=1.0, **kw):
+def run(n=N, steps=100, fields_every=None, cfl=1.0, **kw):
     """Simulate ``steps`` steps at Courant number ``cfl``; ``kw`` go to :func:`scene`.
 
     Returns
@@ -85,8 +89,8 @@ def run(n=N, steps=300, fields_every=None, cfl=1.0, **kw):
         ``pairs_touching`` (disk pairs with a force or impulse at the end),
         ``momentum_misfit`` (relative, see :func:`_momentum_balance`),
         ``energy_rise`` (largest rise of the total energy over the largest
-        kinetic energy), ``ms_per_step`` and ``impulse_steps`` (the fraction
-        of steps with a velocity jump).
+        kinetic energy), ``ms_per_step`` (process time) and ``impulse_steps``
+        (the fraction of steps with a velocity jump).
     """
     s = scene(n, **kw)
     dt = cfl * dt_cfl1()
@@ -109,7 +113,7 @@ if __name__ == "__main__":
     import matplotlib.pyplot as plt
     from skfem_contact.apps.plots import plot_snapshot
 
-    res, s = run(fields_every=300)
+    res, s = run(fields_every=100)
     print(f"{s['contacts']} contacts from contacts='auto'; {s['pairs_touching']} disk pairs "
           f"touching at the end; {s['ms_per_step']:.1f} ms per step")
     print(f"momentum balance misfit {s['momentum_misfit']:.1e} (relative); energy rise "

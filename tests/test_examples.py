@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user"}
+              "disks", "skfem_user", "pile"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -108,3 +108,12 @@ def test_skfem_user_static_and_impact_match_simple_theory():
     c = np.sqrt(Ep / ex.RHO)
     assert s["plateau_force"] == pytest.approx(ex.RHO * c * ex.HEIGHT * 1.0, rel=0.02)
     assert s["duration"] == pytest.approx(2 * ex.LENGTH / c, rel=0.03)
+
+
+def test_pile_keeps_newtons_law_for_the_whole_pile_and_gains_no_energy():
+    ex = _example("pile")
+    res, s = ex.run(steps=40)
+    assert s["contacts"] == 30 * 29 + 3 * 30
+    assert s["pairs_touching"] >= 3 and res.stats["lcp_solves"] == 40
+    assert s["momentum_misfit"] <= 1e-12              # exact: floor, walls and gravity only
+    assert s["energy_rise"] <= 1e-3
