@@ -78,16 +78,20 @@ class Scene:
 
     Notes
     -----
-    **Piles settle slowly.** A body landing on a pile meets it with velocity
-    jumps (the paper's impact law), and a pile of elastic disks keeps ringing:
-    each disk is a stiff spring between its neighbours, contact opens and
-    closes at the wave periods, and every closing is an impact. To let a pile
-    come to rest, damp the deformation (``ElasticBody(..., damping=(alpha,
-    beta))``, stiffness-proportional ``beta`` of about ``dt`` damps the
-    ringing within a few wave periods) and keep ``impact="jumps"`` (the jumps
-    dissipate; ``impact="redistribution"`` keeps the energy and rings longer).
-    Figures measured on a 10-disk pile are in the README (section "Scenes of
-    many bodies").
+    **Piles settle slowly.** Nothing in the model dissipates but the impact
+    law and the damping given: the contact is frictionless, so a disk rocking
+    or sliding on its neighbours loses nothing, and each disk rings as a stiff
+    spring between them. In persistent contact the rows re-pick their closest
+    vertex or segment as the disks rock, and every point that closes gets a
+    velocity jump: a damped pile jumps on nearly every step (each jump costs a
+    solve). Give the deformation Rayleigh damping, ``ElasticBody(...,
+    damping=(0, beta))`` with beta between ``dt`` and ``10 dt`` s: on a pile of
+    10 disks dropped into a box, after 1 s the kinetic energy was 15 % of its
+    peak undamped, 2.5 % with beta = dt and 1 % with beta = 10 dt (velocity
+    jumps on 83 %, 92 % and 93 % of the steps). Keep ``impact="jumps"``, whose
+    O(h) loss is the only dissipation of the rigid motion, and stop on a
+    condition of your own (``evolve``, ``callback``). The README's section
+    "Scenes of many bodies" has the table.
 
     Examples
     --------
