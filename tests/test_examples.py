@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user", "pile"}
+              "disks", "skfem_user", "anisotropic_block", "hammer", "pile"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -108,6 +108,28 @@ def test_skfem_user_static_and_impact_match_simple_theory():
     c = np.sqrt(Ep / ex.RHO)
     assert s["plateau_force"] == pytest.approx(ex.RHO * c * ex.HEIGHT * 1.0, rel=0.02)
     assert s["duration"] == pytest.approx(2 * ex.LENGTH / c, rel=0.03)
+
+
+def test_hammer_gets_the_pulse_impulse_and_never_gains_energy():
+    ex = _example("hammer")
+    res, s = ex.run()
+    # impulse-momentum over the pulse, to the trapezoidal rule's O(dt^2) (40 steps: 5e-4)
+    assert s["v_pulse"] == pytest.approx(s["v_exact"], rel=1e-3)
+    assert s["first_contact"] > ex.T_PULSE and s["peak_force"] > 0.0
+    assert s["momentum_error"] <= 1e-3
+    # the pulse's work is counted: the total never rises above round-off
+    assert s["work"] == pytest.approx(0.5 * ex.MASS * s["v_exact"] ** 2, rel=2e-3)
+    assert s["max_gain"] <= 1e-9
+
+
+def test_anisotropic_block_lands_with_rho_c_a_v0_whichever_way_it_is_given():
+    ex = _example("anisotropic_block")
+    runs = {how: ex.land(how) for how in ("form", "material", "matrices")}
+    _, s = runs["form"]
+    assert s["plateau_force"] == pytest.approx(s["exact_force"], rel=2e-3)     # 1D wave theory
+    F = runs["form"][0].contact_force
+    for how in ("material", "matrices"):
+        assert np.abs(runs[how][0].contact_force - F).max() <= 1e-12 * F.max()
 
 
 def test_pile_keeps_newtons_law_for_the_whole_pile_and_gains_no_energy():

@@ -108,7 +108,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     check_options(solver, solver_options)
     check_tol(tol)
     check_impact(impact, scene, te)
-    system = System(scene, impact)
+    system = System(scene, impact, dt=te.dt)
     info = dict(dt=te.dt, beta=te.beta, gamma=te.gamma, omega_dt_limit=te.omega_dt_limit,
                 labels=system.labels, impact=impact, mass_variants=system.mass_variants,
                 body_names=scene.body_names, contact_names=scene.contact_names)
@@ -123,7 +123,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
                   theta=np.zeros(len(scene.bodies)))
     # the broad phase of the first step between bodies (a pair whose bounding circles
     # are apart cannot overlap); every obstacle contact in full, as the fingerprint's probe
-    geom = linearize(system, state.X, state.theta, state.t, V=state.V,
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt,
                      reach=np.where(system.broad.b >= 0, reach_of(system, te.dt, state), np.inf))
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
@@ -144,14 +144,20 @@ def courant_number(scene, dt):
 
     ``cfl = max c_d dt / h_min`` with the dilatational wave speed
     ``c_d = sqrt((lambda + 2 mu) / rho)`` of each body's model (the fastest wave;
-    plane stress uses its reduced lambda) and ``h_min``, its shortest element edge.
+    plane stress uses its reduced lambda; an anisotropic ``C`` its fastest plane wave)
+    and ``h_min``, its shortest element edge. A body given by its own stiffness form
+    or matrices has no wave speed: it counts ``omega_max / 2`` for ``c_d / h_min``,
+    exact for a uniform bar with lumped mass; on Q1 and P1 blocks it came out 1.0-1.4
+    times the material's count with lumped mass and 2.0-2.5 times with consistent
+    mass, never below (it warns early, not late; ``tests/test_user_material.py``).
     ``(0, inf)`` without a deformable body.
     """
     speeds = []
     for b in scene.bodies:
         if b.deformable:
-            lam, mu = b.material.lame(b.model)
-            speeds.append(np.sqrt((lam + 2.0 * mu) / b.material.rho) / b.h_min)
+            c = b.dilatational_speed
+            speeds.append(c / b.h_min if c is not None
+                          else omega_max(b.K, b.M, cap=element_bound(b)) / 2.0)
     if not speeds:
         return 0.0, float("inf")
     return float(max(speeds) * dt), float(1.0 / max(speeds))
@@ -255,7 +261,7 @@ def evolve(stepper, state, geom, search="broad"):
     # the rows given may come from a broad phase (a geom an earlier evolve yielded)
     reach = _reach(stepper, state) if search == "broad" else None
     if search == "all":     # prepare's rows are the broad phase's: every contact, in full
-        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V, dt=stepper.te.dt)
     while True:
         before = state
         try:
@@ -294,7 +300,8 @@ def _safe_step(stepper, before, geom, reach, search):
         state, report = stepper.step(before, geom)
         nxt_reach = _reach(stepper, state) if search == "broad" else None
         # a user's g or grad that goes bad mid-run is a failed step too
-        nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V)
+        nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
+                        dt=stepper.te.dt)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
@@ -305,7 +312,8 @@ def _safe_step(stepper, before, geom, reach, search):
         if missed:
             reach = reach.copy()
             reach[missed] = np.inf          # never left out again in this step
-            redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V)
+            redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
+                             dt=stepper.te.dt)
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != geom.size:
                 geom = redo
@@ -360,7 +368,9 @@ def reach_of(sysm, dt, state):
     v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
     d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
     for obstacle, ks, _ in broad.obstacles:
-        v[ks] += np.linalg.norm(obstacle.velocity)
+        # a prescribed motion: its speed over the step
+        v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
+            else np.linalg.norm(obstacle.velocity)
     return 3.0 * (v * dt + g * dt**2) + d + 1e-9 * broad.size_a
 
 
@@ -479,7 +489,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         payload = store.read()
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
         guard = payload["guard"]
-        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V,
+                         dt=stepper.te.dt)
     else:
         rec.add(state, None, geom, len(scene.contacts))
         guard = _EnergyGuard(energy_guard, rec.rows[0], stepper)
@@ -518,11 +529,13 @@ def _info(stepper):
 class _EnergyGuard:
     """Stops a run whose energy grows beyond what its loads and obstacles supplied.
 
-    The energy balance ``E(t) = E(0) + W_obstacles(t)`` holds for a sound run
-    up to the scheme's error (``E`` already subtracts the loads' work); the
-    obstacles' work is bounded by ``StepReport.obstacle_work``. The gain is
-    measured against the run's energy scale: the initial kinetic plus strain
-    energy, or the largest work so far when the run starts from rest.
+    The energy balance ``E(t) = E(0)`` holds for a sound run up to the
+    scheme's error and the impacts' losses: ``E`` (the recorded total) already
+    subtracts the work of the loads, loads in time included, and of moving
+    obstacles (:attr:`State.work <skfem_contact.dynamics.step.State>`). The
+    gain is measured against the run's energy scale: the initial kinetic plus
+    strain energy, or the largest work so far, so that legitimate external
+    work (a force pulse, a plane that pushes) raises the scale with it.
     """
 
     def __init__(self, factor, first, stepper):
@@ -534,22 +547,21 @@ class _EnergyGuard:
         dt = stepper.te.dt
         still = sum(0.5 * b.mass_total * (1e-8 * b.size / dt) ** 2 for b in stepper.system.bodies)
         self.scale = max(first["kinetic"] + first["strain"], still)
-        self.obstacle_work = 0.0
 
     def check(self, row, report, state):
         if self.factor is None:
             return
-        self.obstacle_work += getattr(report, "obstacle_work", 0.0)
-        self.scale = max(self.scale, abs(row["potential"]), self.obstacle_work)
+        # the work so far, loads' and obstacles': the largest |potential| reached
+        self.scale = max(self.scale, abs(row["potential"]))
         E = row["kinetic"] + row["strain"] + row["potential"]
-        gain = E - self.E0 - self.obstacle_work
+        gain = E - self.E0
         if gain > self.factor * self.scale:
             raise SimulationError(
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
-                f"initial {self.E0:.6g} J plus the obstacles' work {self.obstacle_work:.6g} J by "
-                f"{gain:.6g} J, more than energy_guard = {self.factor:g} times the energy scale "
-                f"{self.scale:.6g} J: the run is blowing up (check the obstacles' g and grad, the "
-                f"loads, dt). simulate(..., energy_guard=None) switches this guard off")
+                f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
+                f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
+                f"energy scale {self.scale:.6g} J: the run is blowing up (check the obstacles' g "
+                f"and grad, the loads, dt). simulate(..., energy_guard=None) switches this guard off")
 
 
 def _check_count(name, value):

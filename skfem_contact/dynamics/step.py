@@ -36,7 +36,7 @@ class State:
     Udot: np.ndarray     # rigid velocities (m/s, rad/s)
     X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
     theta: np.ndarray    # (n_bodies,) frame rotations, rad
-    work: float = 0.0    # work of the external loads since t = 0, J
+    work: float = 0.0    # work of the loads, moving obstacles and supports since t = 0, J
     step: int = 0
 
 
@@ -60,7 +60,7 @@ class StepReport:
     jumps_dropped: int = 0
     late_rows: int = 0          # rows left out as far open that the answer made penetrate
     relaxed_lcps: int = 0       # LCPs met only to the accepted overlap (round-off jams)
-    obstacle_work: float = 0.0  # J, bound on the work moving obstacles did on the bodies
+    obstacle_work: float = 0.0  # J, the work moving obstacles did on the bodies this step
     U3: np.ndarray = None       # the step's rigid increments U_G (m, rad)
     speed_scale: float = 0.0    # m/s, the bodies' largest speed bound at t_i (round-off scale)
 
@@ -194,6 +194,11 @@ class Stepper:
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)
         self.redone_steps = 0         # steps done again with a contact the broad phase skipped
+        #: An approach speed, relative to the step's speed scale, below which no impulse
+        #: is solved: 1e-10, or 1e-2 of ``tol`` where that is smaller. The LCPs leave
+        #: approaches of O(tol) behind; a floor above ``tol`` would treat those
+        #: differently from a solver that resolves them, by more than ``tol``.
+        self.jump_floor = min(1e-10, 1e-2 * tol)
 
     # -- operators ---------------------------------------------------------
     def operators(self, D, DG):
@@ -206,7 +211,7 @@ class Stepper:
     def _lcp(self, M, q, report, solver=None, slack=0.0):
         """Solve one LCP; where no solver can, solve it again with every row relaxed by
         ``slack``, the round-off the row accepts (a gap of ``penetration_tol``, or a
-        speed of 1e-10 of the speed scale).
+        speed of ``jump_floor`` of the speed scale).
 
         A rigid body that fits its gap between two walls to 1e-17 m is jammed: the
         rows' round-off makes the LCP infeasible, or solvable only to a residual
@@ -355,9 +360,9 @@ class Stepper:
 
         In resting contact the approach speeds ``-r`` are round-off (1e-22 N s
         impulses were seen), yet each nonzero impulse costs a solve: an impulse
-        counts only if it changes an approach speed by more than 1e-10 of the
-        step's speed scale, the larger of the bodies' speed bound
-        (``report.speed_scale``) and ``dt C P``. The scale is the scene's, never the
+        counts only if it changes an approach speed by more than ``jump_floor``
+        (1e-10, or ``tol / 100`` where smaller) of the step's speed scale, the
+        larger of the bodies' speed bound (``report.speed_scale``) and ``dt C P``. The scale is the scene's, never the
         rows': taken as ``max |r|`` over the LCP's rows, it made a 1e-7 approach
         count or not depending on which far-open rows were in the LCP.
         """
@@ -366,14 +371,14 @@ class Stepper:
             return S
         idx = np.flatnonzero(closed)
         r_max = report.speed_scale
-        if -r[idx].min() <= 1e-10 * r_max:     # resting: no jump operators needed
+        if -r[idx].min() <= self.jump_floor * r_max:     # resting: no jump operators needed
             return S
         C = ops.jump_block(idx)
         scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
-        if -r[idx].min() <= 1e-10 * scale:      # nothing approaches: S = 0 solves the LCP
+        if -r[idx].min() <= self.jump_floor * scale:      # nothing approaches: S = 0 solves the LCP
             return S
-        S[closed] = self._lcp(C, r[idx], report, solver, slack=1e-10 * scale).z
-        if np.abs(C @ S[closed]).max() <= 1e-10 * scale:
+        S[closed] = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale).z
+        if np.abs(C @ S[closed]).max() <= self.jump_floor * scale:
             S[:] = 0.0
         return S
 
@@ -432,7 +437,12 @@ class Stepper:
         """Return ``(new_state, report)`` for the step from ``state`` with rows ``geom``."""
         te, sysm = self.te, self.system
         dt = te.dt
-        FV, FG = sysm.loads(state.theta)
+        FV, FG = self.step_loads(state)
+        moving = None
+        if any(sysm.supports_moving):        # prescribed support motion: a known load on V
+            moving = sysm.support_samples(state.t, dt)
+            FV_support = sysm.support_loads(moving, te)
+            FV = FV + FV_support
         V3, U3 = self.predictor(state, FV, FG)
         G0, D, DG = geom.G0, geom.D, geom.DG
         report = StepReport(P=np.zeros(G0.size), S=np.zeros(G0.size),
@@ -463,10 +473,11 @@ class Stepper:
                 if not np.isfinite(P.sum() + S.sum()):
                     raise NonFiniteStep(_non_finite(sysm, geom, report.P + report.S,
                                                     "the contact force or impulse"))
-                # a moving obstacle does work: at most (P dt + S) . rate on the body (the
-                # force's point moves with the obstacle; an impulse dissipates in its frame)
+                # a moving obstacle's work on the bodies: its force's, P dt . rate (exact where
+                # the gap stays closed: the point then moves with the obstacle), and an
+                # impulse's S . rate (the rest of its energy change is lost in the obstacle's frame)
                 if geom.rate.any():
-                    report.obstacle_work = float((dt * report.P + report.S) @ np.maximum(geom.rate, 0.0))
+                    report.obstacle_work = float((dt * report.P + report.S) @ geom.rate)
                 if S.any():
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.Y @ S
@@ -476,7 +487,26 @@ class Stepper:
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
                                 "motion; check the loads and the obstacles' g and grad")
         report.U3 = U3
-        return self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG), report
+        new = self._advance(state, V3, U3, Vdot_p, Udot_p, FV, FG)
+        if report.obstacle_work:
+            new = replace(new, work=new.work + report.obstacle_work)
+        if moving is not None:
+            new = replace(new, work=new.work + sysm.support_work(moving, te, state.V, Vdot_p, V3,
+                                                                 FV_support))
+        return new, report
+
+    def step_loads(self, state):
+        """``(F_V, F_G)``, the loads of the step from ``state``: the W-weighted mean over it.
+
+        Constant loads are themselves; loads in time enter through the time
+        element's quadrature (:attr:`TimeElement.load_weights`), whose work
+        ``F* . (V3 - V1)`` over the step is the trapezoidal rule's exact
+        energy balance for ``beta = gamma = 1/2``.
+        """
+        sysm, te = self.system, self.te
+        if not sysm.time_varying:
+            return sysm.loads(state.theta)
+        return sysm.loads(state.theta, [(w, state.t + c * te.dt) for w, c in te.load_weights])
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system

@@ -37,7 +37,8 @@ def _symmetric_body(body, center, axis, tol):
     mesh = body.mesh
     image = _mirror_map(mesh.p, center, axis, tol)
     return (image is not None and _same_cells(mesh.t, image)
-            and _mirror_map(body.basis.doflocs, center, axis, tol) is not None)
+            and _mirror_map(body.basis.doflocs, center, axis, tol) is not None
+            and body.mirror_invariant(image, axis))     # an anisotropic C may not be
 
 
 def _symmetric_facets(mesh, facets, center, axis, tol):
@@ -167,6 +168,10 @@ class Scene:
             raise ValueError(f"contacts: a plane against an axisymmetric body must be normal to "
                              f"the axis, normal=(0, +-1); got {tuple(c.b.normal)} (a tilted "
                              "plane is a cone in (r, z))")
+        if getattr(c.b, "position", None) is not None and not isinstance(c.b, RigidPlane):
+            raise ValueError("contacts: an obstacle of an axisymmetric body with a prescribed "
+                             "position must be a RigidPlane (normal to the axis: only its axial "
+                             "motion counts); a curved one could move off the axis")
         v = c.b.velocity
         if abs(v[0]) > 1e-12 * np.linalg.norm(v):
             raise ValueError(f"contacts: an obstacle of an axisymmetric body can only move along "
@@ -202,10 +207,12 @@ class Scene:
     def _loads(self, body):
         """``(name, F)`` for each constant load of ``body``: global frame, all DOFs, N."""
         out = []
-        if body.body_force is not None:
+        if body.body_force is not None and not callable(body.body_force):
             out.append(("body_force", asm(body.kinematics.load(body.body_force),
                                           body.basis)))
         for key, trac in body.tractions.items():
+            if callable(trac):
+                continue
             fb = FacetBasis(body.mesh, body.basis.elem,
                             facets=boundary_facets(body.mesh, key, "tractions"))
             out.append((f"tractions[{key!r}]", asm(body.kinematics.load(trac), fb)))
@@ -220,9 +227,14 @@ class Scene:
         The moment is the loads' work on the rotation mode, ``Phi_theta . F``, the
         very entry the rigid equations receive; zero to round-off (1e-12 of
         ``sum |F| x size``) counts as zero. Only the total matters to the rigid
-        motion (equal shears on opposite faces cancel).
+        motion (equal shears on opposite faces cancel). A load in time,
+        ``B f(t)``, cancels nothing at every t: it is torque-free only if each
+        unit load in ``B`` has no moment, whatever ``f`` does.
         """
         rot = body.rigid_modes(("theta",), free=False)[:, 0]
+        for name, _, B in body.time_loads:
+            if np.any(np.abs(rot @ B) > 1e-12 * np.abs(B).sum(axis=0) * body.size):
+                return name
         loads = self._loads(body)
         moments = [rot @ F for _, F in loads]
         scale = sum(np.abs(F).sum() for _, F in loads) * body.size
@@ -277,6 +289,8 @@ class Scene:
         """
         bodies = self.bodies if bodies is None else bodies
         contacts = self.contacts if contacts is None else contacts
+        if any(b.time_loads or b.support_motions for b in bodies):
+            return None          # a load or support motion in time may turn: no fixed mirror line
         vecs = [b.velocity for b in bodies]
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
