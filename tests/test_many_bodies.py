@@ -240,3 +240,13 @@ def test_auto_contacts_is_the_scene_pairing():
     made = auto_contacts(bodies, [plane])
     scene = sc.Scene(bodies, contacts="auto", obstacles=[plane])
     assert [(c.a, c.b) for c in made] == [(c.a, c.b) for c in scene.contacts]
+
+
+@pytest.mark.parametrize("depth", [1e-3, 0.04])
+def test_overlapping_disks_among_many_are_refused(monkeypatch, depth):
+    """The rows at t = 0 come from the broad phase: a pair whose circles meet is in full,
+    so an overlap is found however deep (the surfaces' box test alone missed a deep one)."""
+    monkeypatch.setattr(system_module, "TREE_CONTACTS", 0)
+    bodies = [_disk((0.3 * i, 0.5)) for i in range(6)] + [_disk((0.0, 0.0)), _disk((0.1 - depth, 0.0))]
+    with pytest.raises(ValueError, match="overlap"):
+        sc.prepare(sc.Scene(bodies, contacts="auto"), dt=1e-4)

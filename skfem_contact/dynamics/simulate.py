@@ -121,10 +121,8 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     X = np.array([b.com for b in scene.bodies])
     state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
                   theta=np.zeros(len(scene.bodies)))
-    # the broad phase of the first step between bodies (a pair whose bounding circles
-    # are apart cannot overlap); every obstacle contact in full, as the fingerprint's probe
     geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt,
-                     reach=np.where(system.broad.b >= 0, reach_of(system, te.dt, state), np.inf))
+                     reach=_first_reach(system, te.dt, state))
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
@@ -344,6 +342,18 @@ def _missed(nxt, gap, geom, reach, tol):
     span = max(int(chk.max(initial=0)), int(geom.check.max(initial=0))) + 1
     was = np.isin(k * span + chk, geom.contact_of_row * span + geom.check)
     return sorted({int(kk) for kk in k[~was] if np.isfinite(reach[kk])})
+
+
+def _first_reach(system, dt, state):
+    """The reach of the rows at t = 0, which the overlap check reads: a pair of bodies
+    whose bounding circles come within its reach gets its rows in full (the test of the
+    surfaces' boxes in linearize assumes they do not overlap, which is what the check is
+    for), a pair whose circles are apart cannot overlap and is left out, and every
+    obstacle contact is in full (the checkpoint fingerprint's probe)."""
+    reach = reach_of(system, dt, state)
+    reach[system.broad.elastic_candidates(state.X, reach)] = np.inf
+    reach[system.broad.b < 0] = np.inf
+    return reach
 
 
 def _reach(stepper, state):
