@@ -243,10 +243,18 @@ def test_auto_contacts_is_the_scene_pairing():
 
 
 @pytest.mark.parametrize("depth", [1e-3, 0.04])
-def test_overlapping_disks_among_many_are_refused(monkeypatch, depth):
-    """The rows at t = 0 come from the broad phase: a pair whose circles meet is in full,
-    so an overlap is found however deep (the surfaces' box test alone missed a deep one)."""
+def test_overlapping_bodies_among_many_are_refused(monkeypatch, depth):
+    """The rows at t = 0 come from the broad phase: a pair whose circles meet is in full, so
+    an overlap is found however deep, also between faces (whose box test alone said "far":
+    the face of one bar lies beyond the face of the other)."""
+    from skfem_contact.model.meshes import bar
     monkeypatch.setattr(system_module, "TREE_CONTACTS", 0)
-    bodies = [_disk((0.3 * i, 0.5)) for i in range(6)] + [_disk((0.0, 0.0)), _disk((0.1 - depth, 0.0))]
+    others = [_disk((0.3 * i, 0.5)) for i in range(6)]
+    disks = [_disk((0.0, 0.0)), _disk((0.1 - depth, 0.0))]
     with pytest.raises(ValueError, match="overlap"):
-        sc.prepare(sc.Scene(bodies, contacts="auto"), dt=1e-4)
+        sc.prepare(sc.Scene(others + disks, contacts="auto"), dt=1e-4)
+    a = sc.ElasticBody(bar(0.1, 0.02, 4, 1), MAT, model="plane_strain")
+    b = sc.ElasticBody(bar(0.1, 0.02, 4, 1, origin=(0.1 - depth, 0.0)), MAT, model="plane_strain")
+    pairs = [sc.Contact(a, b, "right", "left"), sc.Contact(b, a, "left", "right")]
+    with pytest.raises(ValueError, match="overlap"):
+        sc.prepare(sc.Scene(others + [a, b], pairs), dt=1e-4)
