@@ -6,10 +6,11 @@ E = 1 MPa, rho = 1000, plane strain) start on a 6 x 5 grid in a box open at
 the top, 5 mm apart, with random velocities of 0.1 m/s, and fall under
 gravity: over 100 steps (0.1 s) the grid collapses onto its bottom row. No
 contact is written by hand: ``Scene(bodies, contacts="auto",
-obstacles=[floor, left, right])`` pairs every two disks both ways and every
-disk with every wall, 960 contacts. Only the pairs that can close within a
-step cost anything: the broad phase queries a KD-tree of the disks' bounding
-circles, so a step examines the few close pairs, not all 870. What a step
+obstacles=[floor, left, right])`` makes one contact per two disks (each
+checks both ways, the library's default) and one per disk and wall, 525
+contacts. Only the pairs that can close within a step cost anything: the
+broad phase queries a KD-tree of the disks' bounding circles, so a step
+examines the few close pairs, not all 435. What a step
 costs then is those pairs' rows: about 1 ms per contact that can close,
 solved again when the end of the step shows the rows moved (the end-state
 re-solve), so that this run takes about 0.1 s per step.

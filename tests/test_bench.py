@@ -96,7 +96,7 @@ def test_many_bodies_case_structure_and_pairing():
     assert [c["bodies"] for c in r["counts"]] == [2, 5]
     for c in r["counts"]:
         n = c["bodies"]
-        assert c["contacts"] == n * (n - 1) + 3 * n
+        assert c["contacts"] == n * (n - 1) // 2 + 3 * n
         assert 0 < c["contacts_linearised_mean"] < c["contacts"]
         assert math.isfinite(c["median_step_s"]) and c["median_step_s"] > 0
     assert math.isfinite(r["exponent"]) and "bodies^p" in bench.many_table(r)

@@ -135,7 +135,7 @@ def test_anisotropic_block_lands_with_rho_c_a_v0_whichever_way_it_is_given():
 def test_pile_keeps_newtons_law_for_the_whole_pile_and_gains_no_energy():
     ex = _example("pile")
     res, s = ex.run(steps=40)
-    assert s["contacts"] == 30 * 29 + 3 * 30
+    assert s["contacts"] == 30 * 29 // 2 + 3 * 30
     assert s["pairs_touching"] >= 3 and res.stats["lcp_solves"] == 40
     assert s["momentum_misfit"] <= 1e-12              # exact: floor, walls and gravity only
     assert s["energy_rise"] <= 1e-3

@@ -44,12 +44,14 @@ def test_auto_pairs_every_pair_both_ways_and_every_body_with_every_obstacle():
     scene = sc.Scene(bodies, contacts="auto", obstacles=walls)
     ends = [(scene.index(c.a), scene.index(c.b) if c.elastic_target else
              f"w{[id(w) for w in walls].index(id(c.b))}") for c in scene.contacts]
-    assert ends == [(0, 1), (1, 0), (0, 2), (2, 0), (1, 2), (2, 1),
+    assert ends == [(0, 1), (0, 2), (1, 2),
                     (0, "w0"), (0, "w1"), (1, "w0"), (1, "w1"), (2, "w0"), (2, "w1")]
+    # one contact per pair, checking both ways (the library's default between elastic bodies)
+    assert all(p is not None for p in scene.second_passes[:3])
     whole = bodies[0].mesh.boundary_facets()
     assert all(np.array_equal(c.facets_a, c.a.mesh.boundary_facets()) for c in scene.contacts)
     assert np.array_equal(scene.contacts[1].facets_b, whole)
-    assert scene.obstacles == walls and len(set(scene.contact_names)) == 12
+    assert scene.obstacles == walls and len(set(scene.contact_names)) == 9
 
 
 @pytest.mark.parametrize("kwargs, name", [
@@ -84,7 +86,7 @@ def test_auto_pairing_gives_the_answer_of_the_contacts_written_by_hand():
     ra = sc.simulate(auto, dt=dt, t_end=80 * dt)
     rh = sc.simulate(hand, dt=dt, t_end=80 * dt)
     assert ra.stats["lcp_solves"] > 20
-    assert (ra.contact_force[:, :12].max(axis=0) > 0).any()          # disks met disks
+    assert (ra.contact_force[:, :6].max(axis=0) > 0).any()           # disks met disks
     scale = np.abs(ra.com_position).max()
     assert np.abs(ra.com_position - rh.com_position).max() <= 1e-12 * scale
     F = ra.contact_force
@@ -138,7 +140,8 @@ def test_the_broad_phase_keeps_every_contact_the_all_pairs_search_finds(seed):
 
 
 def test_a_far_pile_examines_contacts_in_proportion_to_the_bodies(monkeypatch):
-    """30 disks far apart: the broad phase places no pair's surfaces (main placed all 870)."""
+    """30 disks far apart: the broad phase places no pair's surfaces (main placed all 870
+    of the contacts written both ways)."""
     bodies = [_disk((0.5 * (i % 6), 0.5 * (i // 6)), velocity=(0.1, 0.0)) for i in range(30)]
     scene = sc.Scene(bodies, contacts="auto", obstacles=[sc.RigidPlane((0.0, -1.0), (0.0, 1.0))])
     system = System(scene)
@@ -153,7 +156,7 @@ def test_a_far_pile_examines_contacts_in_proportion_to_the_bodies(monkeypatch):
     X = state.X.copy()
     X[1] = X[0] + [0.1005, 0.0]
     geom = linearize(system, X, state.theta, reach=reach, V=state.V)
-    assert len(calls) == 2 and set(np.unique(geom.contact_of_row)) <= {0, 1}
+    assert len(calls) == 1 and set(np.unique(geom.contact_of_row)) <= {0}
 
 
 def _knock_pile():
@@ -173,8 +176,8 @@ def test_a_many_body_contact_an_impact_makes_possible_joins_the_step(monkeypatch
             for s in ("broad", "all")}
     broad, full = runs["broad"], runs["all"]
     assert broad.info["redone_steps"] >= 1 and full.info["redone_steps"] == 0
-    assert broad.contact_names[20:22] == ["body 1-body 2", "body 2-body 1"]
-    assert broad.contact_force[:, 20:22].max() > 0.0
+    assert broad.contact_names[10] == "body 1-body 2"
+    assert broad.contact_force[:, 10].max() > 0.0
     for name in ("com_position", "com_velocity", "contact_force", "impulse"):
         a, b = getattr(broad, name), getattr(full, name)
         assert np.abs(a - b).max() <= 1e-9 * np.abs(b).max(), name

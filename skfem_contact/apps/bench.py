@@ -25,7 +25,8 @@ each cost a second solve.
 disks (16-sided, radius 5 cm, E = 1 MPa) on a square grid in a box open at
 the top (three planes), under gravity, with random velocities of 0.1 m/s,
 the bottom row resting on the floor; every pair of disks and every disk and
-wall paired by ``Scene(contacts="auto")`` (n (n - 1) + 3 n contacts). Few
+wall paired by ``Scene(contacts="auto")`` (n (n - 1) / 2 + 3 n contacts, each
+pair's checking both ways). Few
 touch over the timed steps, so the cost is the broad phase's and the
 free flight's: it reports the median ms/step against the number of bodies,
 how many contacts were linearised per step, and the exponent ``p`` of
@@ -337,8 +338,7 @@ def disk_box_scene(n, seed=0, refs=None, damping=(0.0, 0.0), contacts="auto", to
         return sc.Scene(bodies, contacts="auto", obstacles=walls, gravity=gravity)
     if contacts != "hand":
         raise ValueError(f"contacts must be 'auto' or 'hand', got {contacts!r}")
-    pairs = [c for i, a in enumerate(bodies) for b in bodies[i + 1:]
-             for c in (sc.Contact(a, b), sc.Contact(b, a))]
+    pairs = [sc.Contact(a, b) for i, a in enumerate(bodies) for b in bodies[i + 1:]]
     return sc.Scene(bodies, pairs + [sc.Contact(b, w) for b in bodies for w in walls], gravity=gravity)
 
 

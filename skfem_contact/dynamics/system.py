@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from ..model.contact import _placed, elastic_rows, rotation_matrix
+from ..model.contact import _placed, elastic_rows, rotation_matrix, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
@@ -78,6 +78,8 @@ class System:
 
     def __init__(self, scene, impact="jumps", dt=None):
         self.scene, self.impact = scene, impact
+        for b in scene.bodies:          # what the run assembles from them must not change under it
+            b.freeze()
         #: the step, s: the velocity of a moving support follows the time element's interpolant
         self.dt = dt
         self.bodies = scene.bodies
@@ -90,6 +92,10 @@ class System:
         # the impact law decides the mass: the body's own, or none at the contact nodes
         masses = body_mass_matrices(scene, impact, self.labels)
         self.body_M = [m[1] for m in masses]
+        self.body_M_full = [m[0] for m in masses]     # all DOFs: the supports' rows (reactions)
+        # sum over all rows of M v per component: a support's rows carry mass too
+        self.com_rows = [np.asarray(b._translations.T @ m[0][:, b.free_dofs]) for b, m in
+                         zip(self.bodies, masses)]
         self.mass_variants = [m[2] for m in masses]
         self.M = _block_diag(self.body_M)
         # Rayleigh damping of the deformation, only where a body asks for it
@@ -161,7 +167,10 @@ class System:
 
     # -- initial state ------------------------------------------------------
     def initial_velocities(self):
-        """``(Vdot, Udot)`` at t = 0 from each body's velocity and spin."""
+        """``(Vdot, Udot)`` at t = 0 from each body's uniform velocity and spin.
+
+        The initial fields add to these (:func:`skfem_contact.dynamics.initial.initial_state`).
+        """
         Vdot, Udot = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             rigid = {"x": b.velocity[0], "y": b.velocity[1], "theta": b.angular_velocity}
@@ -421,7 +430,7 @@ class BroadPhase:
     size of ``a``; the body-body contacts by pair of bodies; the obstacle
     contacts by obstacle. :meth:`candidates` then costs a KD-tree query plus
     work in the number of close pairs, not in the number of contacts: a pile
-    of n bodies paired automatically has n (n - 1) of them.
+    of n bodies paired automatically has n (n - 1) / 2 of them.
     """
 
     def __init__(self, scene):
@@ -545,7 +554,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     whose check points are all farther than that from their target; a contact
     whose ``reach`` is None (or inf) is never left out. The close pairs of
     bodies come from a KD-tree of the COMs (:class:`BroadPhase`), so that the
-    cost follows the contacts that can close, not the n (n - 1) pairs.
+    cost follows the contacts that can close, not the n (n - 1) / 2 pairs.
 
     Between two elastic bodies the undeformed surfaces are placed rigidly, as
     in the paper, which keeps each force pair on one line (angular momentum);
@@ -580,6 +589,20 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
+            back = scene.second_passes[k]
+            if back is not None:        # b's nodes on a's surface, less those pass one holds
+                vb2 = va2 = None
+                if V is not None and c.geometry == "deformed":
+                    vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+                    va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+                second = second_pass(rows, elastic_rows(back, (X[ib], theta[ib]), (X[ia], theta[ia]),
+                                                        vb2, va2, reach=rk))
+                D2, DG2 = system.gap_matrices(second, key=(k, "r"))
+                if V is not None and vb2 is not None:
+                    second.G0 = second.G0 - D2 @ V
+                G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
+                cid.append(np.full(second.size, k))
+                chk.append(second.check + c.check_vertices.size)
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
             v = None
@@ -669,10 +692,11 @@ def body_diagnostics(system, i, state):
     v, vd = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
     ud = dict(zip(lab, state.Udot[system.uslice(i)]))
     M, K = system.body_M[i], b.K       # the mass the dynamics uses (see impact.py)
-    T = b._translations[b.free_dofs]
+    # the field's own centre of mass, sum_ab M_ab x_b / m: all rows, a support's included
+    TM = system.com_rows[i]
     R = rotation_matrix(state.theta[i])
-    com = state.X[i] + R @ (T.T @ (M @ v)) / b.mass_total
-    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (T.T @ (M @ vd)) / b.mass_total
+    com = state.X[i] + R @ (TM @ v) / b.mass_total
+    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (TM @ vd) / b.mass_total
     if b.model == "axisymmetric":
         # the r "translation" is a uniform radial expansion, not a motion of the COM:
         # a body of revolution keeps its centre of mass on the axis

@@ -54,11 +54,10 @@ class Scene:
     ----------
     bodies : sequence of ElasticBody
     contacts : sequence of Contact, or "auto"
-        The contacts, each one way (check points of ``a`` against ``b``); or
-        ``"auto"``: every pair of bodies both ways, ``Contact(A, B)`` and
-        ``Contact(B, A)`` (check points of each against the other's segments,
-        so that a vertex of either side is seen), and every body against
-        every obstacle, each on the whole boundary (see
+        The contacts; or ``"auto"``: one ``Contact(A, B)`` for every pair of
+        bodies (two passes by default: the nodes of each against the other's
+        surface) and one for every body and obstacle, each on the whole
+        boundary (see
         :func:`skfem_contact.model.contact.auto_contacts` for the order).
         Pairs that cannot touch within a step cost no rows: the broad phase
         (:func:`skfem_contact.dynamics.system.linearize`) finds the close ones
@@ -112,7 +111,7 @@ class Scene:
     >>> floor = sc.RigidPlane(point=(0.0, -0.01), normal=(0.0, 1.0))
     >>> auto = sc.Scene([b1, b2], contacts="auto", obstacles=[floor], gravity=(0.0, -9.81))
     >>> auto.contact_names
-    ['body 0-body 1', 'body 1-body 0', 'body 0-plane', 'body 1-plane']
+    ['body 0-body 1', 'body 0-plane', 'body 1-plane']
     """
 
     def __init__(self, bodies, contacts=(), gravity=None, obstacles=None):
@@ -147,6 +146,12 @@ class Scene:
         self.gravity = None if gravity is None else _vector2("gravity", gravity)
         for c in self.contacts:
             self._check_contact(c)
+        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None: two
+        #: passes unless one was asked for, or the scene holds the reverse contact too
+        # (a set of the pairs: a search per contact cost O(contacts^2) in a pile)
+        pairs = {(id(d.a), id(d.b)) for d in self.contacts}
+        self.second_passes = [None if c.reverse is None or (c.passes == "auto" and (
+            id(c.b), id(c.a)) in pairs) else c.reverse for c in self.contacts]
         if self.gravity is not None and any(b.model == "axisymmetric" for b in self.bodies) \
                 and abs(self.gravity[0]) > 1e-12 * np.linalg.norm(self.gravity):
             raise ValueError("gravity: with an axisymmetric body it must act along the axis, "
@@ -247,7 +252,7 @@ class Scene:
         contacts (itself included), and per label those contacts.
 
         One pass of union-find over the contacts: a pile of n bodies paired
-        automatically has n (n - 1) contacts, and a search per body over them
+        automatically has n (n - 1) / 2 contacts, and a search per body over them
         cost O(n^3).
         """
         parent = list(range(len(self.bodies)))
@@ -291,6 +296,8 @@ class Scene:
         contacts = self.contacts if contacts is None else contacts
         if any(b.time_loads or b.support_motions for b in bodies):
             return None          # a load or support motion in time may turn: no fixed mirror line
+        if any(b.initial_displacement is not None or b.initial_velocity is not None for b in bodies):
+            return None         # an initial field is a motion off any line, unless proven otherwise
         vecs = [b.velocity for b in bodies]
         vecs += [b.body_force for b in bodies if b.body_force is not None]
         vecs += [t for b in bodies for t in b.tractions.values()]
@@ -357,6 +364,8 @@ class Scene:
             return bool(body.rotation), f"rotation={body.rotation} set by the user"
         if body.angular_velocity != 0.0:
             return True, "initial spin"
+        if body.initial_displacement is not None or body.initial_velocity is not None:
+            return True, "an initial field (initial_displacement, initial_velocity) can turn it"
         load = self._load_with_moment(body)
         if load is not None:
             return True, f"the loads have a moment about the centre of mass ({load} the largest)"
