@@ -101,7 +101,7 @@ def run(n=N, steps=100, fields_every=None, cfl=1.0, **kw):
     E, K = res.energy["total"], res.energy["kinetic"]
     between = [k for k, c in enumerate(s.contacts) if c.elastic_target]
     last = (res.contact_force[-1] > 0) | (res.impulse[-1] > 0)
-    return res, dict(contacts=len(s.contacts), pairs_touching=int(last[between].sum()) // 2,
+    return res, dict(contacts=len(s.contacts), pairs_touching=int(last[between].sum()),
                      momentum_misfit=float(_momentum_balance(res, s)),
                      energy_rise=float((E - E[0]).max() / K.max()),
                      ms_per_step=1e3 * wall / steps,
