@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user", "anisotropic_block", "hammer"}
+              "disks", "skfem_user", "anisotropic_block", "hammer", "pile"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -130,3 +130,12 @@ def test_anisotropic_block_lands_with_rho_c_a_v0_whichever_way_it_is_given():
     F = runs["form"][0].contact_force
     for how in ("material", "matrices"):
         assert np.abs(runs[how][0].contact_force - F).max() <= 1e-12 * F.max()
+
+
+def test_pile_keeps_newtons_law_for_the_whole_pile_and_gains_no_energy():
+    ex = _example("pile")
+    res, s = ex.run(steps=40)
+    assert s["contacts"] == 30 * 29 // 2 + 3 * 30
+    assert s["pairs_touching"] >= 3 and res.stats["lcp_solves"] == 40
+    assert s["momentum_misfit"] <= 1e-12              # exact: floor, walls and gravity only
+    assert s["energy_rise"] <= 1e-3

@@ -138,7 +138,8 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
         info["omega_max_dt"] = te.check_stable(wmax)
     _check_grads(scene)
     state = _initial_state(system)      # the initial fields split by the mean-axis conditions
-    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt)
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt,
+                     reach=_first_reach(system, te.dt, state))
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
@@ -274,6 +275,8 @@ def evolve(stepper, state, geom, search="broad"):
         raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     # the rows given may come from a broad phase (a geom an earlier evolve yielded)
     reach = _reach(stepper, state) if search == "broad" else None
+    if search == "all":     # prepare's rows are the broad phase's: every contact, in full
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V, dt=stepper.te.dt)
     while True:
         before = state
         try:
@@ -322,7 +325,8 @@ def _safe_step(stepper, before, geom, reach, search):
             return state, report, nxt, nxt_reach
         missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)
         if missed:
-            reach = [None if k in missed else r for k, r in enumerate(reach)]
+            reach = reach.copy()
+            reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
                              dt=stepper.te.dt)
             # unskipped, the missed points may still have no row at the start pose
@@ -342,7 +346,7 @@ def _missed(nxt, gap, geom, reach, tol):
 
     A row of the end state ``nxt`` that penetrates (its gap beyond ``tol``)
     and whose check point had no row in the step's ``geom`` was skipped by the
-    broad phase (unless its contact was linearised in full: ``reach`` None).
+    broad phase (unless its contact was linearised in full: ``reach`` inf).
     """
     if reach is None or not nxt.size:
         return []
@@ -354,30 +358,47 @@ def _missed(nxt, gap, geom, reach, tol):
     k, chk = nxt.contact_of_row[bad], nxt.check[bad]
     span = max(int(chk.max(initial=0)), int(geom.check.max(initial=0))) + 1
     was = np.isin(k * span + chk, geom.contact_of_row * span + geom.check)
-    return sorted({int(kk) for kk in k[~was] if reach[kk] is not None})
+    return sorted({int(kk) for kk in k[~was] if np.isfinite(reach[kk])})
+
+
+def _first_reach(system, dt, state):
+    """The reach of the rows at t = 0, which the overlap check reads: a pair of bodies
+    whose bounding circles come within its reach gets its rows in full (the test of the
+    surfaces' boxes in linearize assumes they do not overlap, which is what the check is
+    for), a pair whose circles are apart cannot overlap and is left out, and every
+    obstacle contact is in full (the checkpoint fingerprint's probe)."""
+    reach = reach_of(system, dt, state)
+    reach[system.broad.elastic_candidates(state.X, reach)] = np.inf
+    reach[system.broad.b < 0] = np.inf
+    return reach
 
 
 def _reach(stepper, state):
-    """Per contact, how far a check point could travel relative to its target in a step."""
-    sysm, dt = stepper.system, stepper.te.dt
+    """Per contact, how far a check point could travel relative to its target in a step, m."""
+    return reach_of(stepper.system, stepper.te.dt, state)
+
+
+def reach_of(sysm, dt, state):
+    """:func:`_reach` for a system and step ``dt``: an (n_contacts,) array, m.
+
+    Computed body by body and gathered per contact: a scene paired
+    automatically has n (n - 1) / 2 contacts between bodies.
+    """
+    broad = sysm.broad
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = [np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
-              for i in range(len(sysm.bodies))]
+    deform = np.array([np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
+                       for i in range(len(sysm.bodies))])
     g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
-    out = []
-    for c in sysm.scene.contacts:
-        ia = sysm.scene.index(c.a)
-        v, d = speed[ia], deform[ia]
-        if c.elastic_target:
-            ib = sysm.scene.index(c.b)
-            v, d = v + speed[ib], d + deform[ib]
-        elif hasattr(c.b, "speed_bound"):      # a prescribed motion: its speed over the step
-            v += c.b.speed_bound(state.t, dt)
-        else:
-            v += np.linalg.norm(c.b.velocity)
-        out.append(3.0 * (v * dt + g * dt**2) + d + 1e-9 * c.a.size)
-    return out
+    elastic = broad.b >= 0
+    other = np.where(elastic, broad.b, 0)
+    v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
+    d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
+    for obstacle, ks, _ in broad.obstacles:
+        # a prescribed motion: its speed over the step
+        v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
+            else np.linalg.norm(obstacle.velocity)
+    return 3.0 * (v * dt + g * dt**2) + d + 1e-9 * broad.size_a
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,
@@ -510,7 +531,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     if initial_state is not None:
         check_initial_state(initial_state, stepper.system)
         state = initial_state
-        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V)
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V, dt=dt)
         try:
             check_rows_finite(stepper.system, geom, "the contact rows of initial_state")
         except NonFiniteStep as err:

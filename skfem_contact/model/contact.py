@@ -405,3 +405,52 @@ def second_pass(first, second, tol=1e-9):
     own, foot = second.entries[0][1], _foot_vertex(second, tol)
     keep = np.array([(int(f), int(v)) not in pairs for v, f in zip(own, foot)], dtype=bool)
     return second if keep.all() else select_rows(second, keep)
+
+
+def auto_contacts(bodies, obstacles=()):
+    """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
+
+    In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
+    bodies[j])``, which checks both ways (``passes="auto"``: the nodes of each
+    against the other's surface, so that a vertex of neither side enters a
+    facet of the other unseen); then for each body, ``Contact(body,
+    obstacle)`` for each obstacle in turn. The broad phase makes the pairs
+    that stay apart cost nothing but a KD-tree query.
+
+    Parameters
+    ----------
+    bodies : sequence of ElasticBody
+    obstacles : sequence of rigid obstacles (``RigidPlane``, ``RigidDisk``, ``ImplicitSurface``)
+
+    Returns
+    -------
+    list of Contact
+
+    Raises
+    ------
+    ValueError
+        ``obstacles`` holding something that is not a rigid obstacle (an
+        elastic body belongs in ``bodies``), or the same obstacle twice.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.model.meshes import bar
+    >>> mat = sc.Material(E=1e6, nu=0.3, rho=1e3)
+    >>> a, b = (sc.ElasticBody(bar(1.0, 1.0, 1, 1, origin=(x, 0.0)), mat) for x in (0.0, 1.5))
+    >>> [(c.a is a, c.b is a) for c in auto_contacts([a, b], [sc.RigidPlane()])]
+    [(True, False), (True, False), (False, False)]
+    """
+    bodies, obstacles = list(bodies), list(obstacles)
+    for k, o in enumerate(obstacles):
+        if isinstance(o, ElasticBody) or not hasattr(o, "rows"):
+            raise ValueError(f"obstacles[{k}]: expected a rigid obstacle (RigidPlane, RigidDisk, "
+                             f"ImplicitSurface), got {type(o)}; elastic bodies go in bodies")
+    if len({id(o) for o in obstacles}) != len(obstacles):
+        raise ValueError("obstacles: the same obstacle is listed twice")
+    out = []
+    for i, a in enumerate(bodies):
+        for b in bodies[i + 1:]:
+            out.append(Contact(a, b))
+    out += [Contact(a, o) for a in bodies for o in obstacles]
+    return out
