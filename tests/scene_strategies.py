@@ -87,8 +87,8 @@ class SceneSpec:
     two_way: bool = True
     whole: bool = True          # contact surfaces: whole boundaries, or the facets facing the target
     impact: str = "jumps"       # the impact law asked for (Built.impact: the one that applies)
-    passes: object = "auto"     # Contact(passes=) of the elastic-elastic contacts (1: the raw
-                                # explicit pair when two_way, each node-on-node row twice)
+    passes: int = 1             # Contact(passes=) of the elastic-elastic contacts (with two_way,
+                                # 1 is the explicit pair: each node-on-node row twice)
 
 
 # ---------------------------------------------------------------- meshes
@@ -247,7 +247,7 @@ def _facing(body, direction):
     return f[direction @ outward_normals(body.mesh, f) > 1e-6 * np.linalg.norm(direction)]
 
 
-def _contact(a, b, whole, passes="auto"):
+def _contact(a, b, whole, passes=1):
     if whole:
         return sc.Contact(a, b, passes=passes)
     d = b.com - a.com

@@ -272,8 +272,8 @@ def test_two_balls_gain_no_energy_at_low_and_high_speed(v0, cfl):
     assert v[-1, 0] > 0.0 > v[-1, 1]                                        # they rebounded
 
 
-# ------------------------------------------------------ two passes by default
-def _disk_on_ellipse(passes="auto", swap=False):
+# ------------------------------------------------------ two passes
+def _disk_on_ellipse(passes=2, swap=False):
     """A new user's scene: a 32-gon disk (R = 0.5) hits a larger, stiffer ellipse
     off-centre (plane strain), with one Contact."""
     from matplotlib.path import Path
@@ -302,7 +302,7 @@ def _disk_on_ellipse(passes="auto", swap=False):
 
 def test_one_contact_between_elastic_bodies_checks_both_ways():
     """One pass let the ellipse's nodes sink 0.04 h into the disk, unreported, and spun
-    the disk at 1.34 rad/s; the default checks both ways, and the order does not matter."""
+    the disk at 1.34 rad/s; two passes check both ways, and the order does not matter."""
     h = 0.0625
     one, deep_one = _disk_on_ellipse(passes=1)
     assert deep_one > 0.01 * h                     # the defect the second pass removes

@@ -46,7 +46,7 @@ def test_auto_pairs_every_pair_both_ways_and_every_body_with_every_obstacle():
              f"w{[id(w) for w in walls].index(id(c.b))}") for c in scene.contacts]
     assert ends == [(0, 1), (0, 2), (1, 2),
                     (0, "w0"), (0, "w1"), (1, "w0"), (1, "w1"), (2, "w0"), (2, "w1")]
-    # one contact per pair, checking both ways (the library's default between elastic bodies)
+    # one contact per pair, checking both ways (passes=2)
     assert all(p is not None for p in scene.second_passes[:3])
     whole = bodies[0].mesh.boundary_facets()
     assert all(np.array_equal(c.facets_a, c.a.mesh.boundary_facets()) for c in scene.contacts)

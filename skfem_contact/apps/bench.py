@@ -338,7 +338,7 @@ def disk_box_scene(n, seed=0, refs=None, damping=(0.0, 0.0), contacts="auto", to
         return sc.Scene(bodies, contacts="auto", obstacles=walls, gravity=gravity)
     if contacts != "hand":
         raise ValueError(f"contacts must be 'auto' or 'hand', got {contacts!r}")
-    pairs = [sc.Contact(a, b) for i, a in enumerate(bodies) for b in bodies[i + 1:]]
+    pairs = [sc.Contact(a, b, passes=2) for i, a in enumerate(bodies) for b in bodies[i + 1:]]
     return sc.Scene(bodies, pairs + [sc.Contact(b, w) for b in bodies for w in walls], gravity=gravity)
 
 

@@ -569,7 +569,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
-    first_rows = {}         # the elastic rows of each contact, for its explicit reverse
     reach = reach_array(reach, len(scene.contacts))
     if reach is None:
         candidates = range(len(scene.contacts))
@@ -590,9 +589,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
-            first_rows[k] = rows
-            if k in scene.reverses and scene.reverses[k] in first_rows:
-                rows = second_pass(first_rows[scene.reverses[k]], rows)
             back = scene.second_passes[k]
             if back is not None:        # b's nodes on a's surface, less those pass one holds
                 vb2 = va2 = None

@@ -97,15 +97,17 @@ class Contact:
         by the compression and their normals tilt: the energy then rises during
         contact by about the compression over the radius (two balls, v0 = 0.3:
         +0.21 %), which the deformed rows remove (0.00 %).
-    passes : {"auto", 1, 2}
+    passes : {1, 2}
         Between two elastic bodies, ``2`` checks both ways: ``a``'s nodes against
         ``b``'s surface and ``b``'s against ``a``'s, so neither surface's nodes
         sink into the other (one pass let a coarse ellipse's nodes sink 0.04 h
-        into a disk and spun the disk 3x too fast), and the contact treats both
-        bodies alike. A node meeting a node gives the same constraint in both
-        passes; the second pass drops it. ``"auto"`` (default): 2 between
-        elastic bodies unless the scene also holds the reverse contact
-        ``Contact(b, a)``, 1 against an obstacle. ``1`` is the paper's one pass.
+        into a disk, unreported, and left the disk spinning 3x faster); a node
+        meeting a node exactly gives the same constraint in both passes, and the
+        second drops it. ``1`` (default) is the paper's one pass: on flat faces
+        pressed together the second pass adds nearly parallel rows at nodes
+        that slide apart (Poisson), which the LCP solvers answer less exactly
+        (QP and Lemke 1.07e-6 apart on a 1e6 contrast, and +0.2 % energy), so
+        two passes are for curved or coarse surfaces.
 
     Examples
     --------
@@ -121,9 +123,9 @@ class Contact:
     """
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
-                 passes="auto"):
-        if passes not in ("auto", 1, 2) or isinstance(passes, bool):
-            raise ValueError(f"passes must be 'auto', 1 or 2, got {passes!r}")
+                 passes=1):
+        if passes not in (1, 2) or isinstance(passes, bool):
+            raise ValueError(f"passes must be 1 or 2, got {passes!r}")
         if not isinstance(a, ElasticBody):
             raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
         if a is b:
@@ -149,9 +151,9 @@ class Contact:
         if passes == 2 and not self.elastic_target:
             raise ValueError("passes=2 needs an elastic body b (an obstacle has no check points)")
         self.passes = passes if self.elastic_target else 1
-        #: the second pass, ``b``'s nodes against ``a``'s surface (built for passes "auto" and 2)
+        #: the second pass, ``b``'s nodes against ``a``'s surface (``passes=2``), or None
         self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
-            if self.elastic_target and passes != 1 else None
+            if self.elastic_target and passes == 2 else None
 
     def check_point(self, j):
         """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
@@ -411,7 +413,7 @@ def auto_contacts(bodies, obstacles=()):
     """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
 
     In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
-    bodies[j])``, which checks both ways (``passes="auto"``: the nodes of each
+    bodies[j], passes=2)``, which checks both ways (the nodes of each
     against the other's surface, so that a vertex of neither side enters a
     facet of the other unseen); then for each body, ``Contact(body,
     obstacle)`` for each obstacle in turn. The broad phase makes the pairs
@@ -451,6 +453,6 @@ def auto_contacts(bodies, obstacles=()):
     out = []
     for i, a in enumerate(bodies):
         for b in bodies[i + 1:]:
-            out.append(Contact(a, b))
+            out.append(Contact(a, b, passes=2))
     out += [Contact(a, o) for a in bodies for o in obstacles]
     return out

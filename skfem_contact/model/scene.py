@@ -55,7 +55,7 @@ class Scene:
     bodies : sequence of ElasticBody
     contacts : sequence of Contact, or "auto"
         The contacts; or ``"auto"``: one ``Contact(A, B)`` for every pair of
-        bodies (two passes by default: the nodes of each against the other's
+        bodies (two passes: the nodes of each against the other's
         surface) and one for every body and obstacle, each on the whole
         boundary (see
         :func:`skfem_contact.model.contact.auto_contacts` for the order).
@@ -146,21 +146,9 @@ class Scene:
         self.gravity = None if gravity is None else _vector2("gravity", gravity)
         for c in self.contacts:
             self._check_contact(c)
-        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None: two
-        #: passes unless one was asked for, or the scene holds the reverse contact too
-        # (a set of the pairs: a search per contact cost O(contacts^2) in a pile)
-        pairs = {(id(d.a), id(d.b)) for d in self.contacts}
-        self.second_passes = [None if c.reverse is None or (c.passes == "auto" and (
-            id(c.b), id(c.a)) in pairs) else c.reverse for c in self.contacts]
-        #: contact index -> the earlier contact it reverses (an explicit pair ``Contact(a, b)``,
-        #: ``Contact(b, a)``): its node-on-node rows are the earlier one's and are dropped
-        first = {}
-        for j, d in enumerate(self.contacts):
-            if d.elastic_target and d.passes == "auto":
-                first.setdefault((id(d.a), id(d.b)), j)
-        self.reverses = {k: first[(id(c.b), id(c.a))] for k, c in enumerate(self.contacts)
-                         if c.elastic_target and c.passes == "auto"
-                         and first.get((id(c.b), id(c.a)), k) < k}
+        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None
+        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None
+        self.second_passes = [c.reverse for c in self.contacts]
         if self.gravity is not None and any(b.model == "axisymmetric" for b in self.bodies) \
                 and abs(self.gravity[0]) > 1e-12 * np.linalg.norm(self.gravity):
             raise ValueError("gravity: with an axisymmetric body it must act along the axis, "
