@@ -101,7 +101,10 @@ def _bodies():
     out = []
     for mass in ("consistent", "lumped"):
         s = paper.bar_scene(8, mass)
-        out += [(s, s.bodies[0], "patch mean"), (s, s.bodies[1], "patch mean")]
+        # the 8-element bar, one element thick, keeps its polar moment only by the affine
+        # extension with consistent mass (the diagonal correction would be negative)
+        out += [(s, s.bodies[0], "affine" if mass == "consistent" else "patch mean"),
+                (s, s.bodies[1], "patch mean")]
     tri = sc.ElasticBody(meshes.half_disk(5.0, h_contact=0.5).with_boundaries(
         {"low": lambda x: x[1] < -4.0}), sc.Material(1.0, 0.3, 1.0))
     out.append((sc.Scene([tri], [sc.Contact(tri, sc.RigidPlane((0, -5), (0, 1)), "low")]), tri, None))
@@ -114,6 +117,29 @@ def _bodies():
     # every boundary node can touch: half the mass on contact nodes, the affine extension
     out.append((sc.Scene([spin], [sc.Contact(spin, sc.RigidPlane((0.6, 0), (-1, 0)))]), spin, "affine"))
     return out
+
+
+def test_the_redistributed_mass_does_not_depend_on_the_rotation_switch():
+    """A disk pushed by a moving plane along the line through its centre: the switch
+    leaves its rotation out, and forcing it on must give the same run. The redistributed
+    mass kept the polar moment only for a body that turns, and the two runs moved 14 %
+    apart (10^4 profile)."""
+    from skfem import MeshTri
+    m = MeshTri.init_circle(2)
+    runs = []
+    for rotation in ("auto", True):
+        disk = sc.ElasticBody(MeshTri(m.p * 0.05, m.t), sc.Material(E=1e7, nu=0.0, rho=1000.0),
+                              model="plane_stress", rotation=rotation)
+        plane = sc.RigidPlane(point=(-0.05, 0.0), normal=(1.0, 0.0), velocity=(1.0, 0.0))
+        bf = disk.mesh.boundary_facets()
+        front = bf[disk.mesh.p[0, disk.mesh.facets[:, bf]].mean(axis=0) < -0.03]
+        scene = sc.Scene([disk], [sc.Contact(disk, plane, surface_a=front)])
+        runs.append(sc.simulate(scene, dt=2e-5, t_end=30 * 2e-5, impact="redistribution"))
+    assert runs[0].info["labels"] != runs[1].info["labels"]
+    v = np.abs(runs[1].com_velocity).max()
+    assert np.abs(runs[0].com_velocity - runs[1].com_velocity).max() <= 1e-9 * v
+    assert np.abs(runs[0].contact_force - runs[1].contact_force).max() <= 1e-9 * np.abs(
+        runs[1].contact_force).max()
 
 
 @pytest.mark.parametrize("k", range(8))
@@ -132,9 +158,10 @@ def test_redistributed_mass_keeps_mass_centre_and_inertia(k):
     err = np.abs(M0 - M0_body) / np.abs(M0_body).max()
     if body.model == "axisymmetric":                      # it moves along z: mass, axial moment
         assert err[1, 1] <= 1e-12 and err[0, 2] <= 1e-12
-    else:                                                 # mass, centre; inertia if it turns
-        turns = "theta" in labels[scene.index(body)]
-        assert err[:2].max() <= 1e-12 and (not turns or err[2, 2] <= 1e-12)
+    elif body.supported:                                  # the mass alone
+        assert err[0, 0] <= 1e-12
+    else:               # mass, centre and inertia, whether the rotation switch turns it or not
+        assert err.max() <= 1e-12
     # PSD, positive definite on the DOFs that keep mass
     keep = np.setdiff1d(body.free_dofs, gone)
     lam = np.linalg.eigvalsh(dense[np.ix_(keep, keep)])
@@ -222,8 +249,9 @@ def test_steel_bar_jumps_lose_energy_in_proportion_to_h():
 def test_redistribution_is_scale_free():
     """Lengths and times x 1e6: the same mass pattern, rebound and energy."""
     v, e, _ = sdnv_bar(20, impact="redistribution")
+    _, _, res1 = sdnv_bar(20, impact="redistribution")
     v6, e6, res = sdnv_bar(20, impact="redistribution", scale=1e6)
-    assert res.info["mass_variants"] == ["patch mean"]
+    assert res.info["mass_variants"] == res1.info["mass_variants"]
     assert v6 == pytest.approx(v, rel=1e-9) and e6 == pytest.approx(e, rel=1e-9)
 
 

@@ -226,19 +226,21 @@ def _symmetric(M):
 def _kept_moments(body, labels):
     """Which of (mass, S_y, S_x, J) the equations of motion of ``body`` see.
 
-    Its rigid modes do: ``M0 = Phi^T M Phi`` and the mean-axis rows. A body
-    that turns (a rotating frame, or a spin without one) needs its centre and
-    polar moment, one that only translates its centre (the frame's origin),
-    an axisymmetric body its axial moment; a supported body none but its
-    mass, which ``E`` keeps. (On a coarse slender body the polar moment's
+    Its rigid modes do: ``M0 = Phi^T M Phi`` and the mean-axis rows. A free
+    plane body needs its centre and polar moment (also where the rotation
+    switch leaves the rotation out: the same mass either way), an
+    axisymmetric body its axial moment; a supported body none but its mass,
+    which ``E`` keeps. (On a coarse slender body the polar moment's
     correction is the large one: tens of percent of the nodal masses.)
     """
     if not labels and body.angular_velocity == 0.0:
         return [0]
     if body.model == "axisymmetric":
         return [0, 1]
-    turns = "theta" in labels or body.angular_velocity != 0.0
-    return [0, 1, 2, 3] if turns else [0, 1, 2]
+    # a plane body that could turn keeps its polar moment whether or not the rotation
+    # switch gave it a rotation: the mass must not depend on a switch (issue 17), and
+    # with it, a disk pushed by a plane moved 14 % apart with rotation forced on
+    return [0, 1, 2, 3]
 
 
 def _moments(body, M):
@@ -265,11 +267,14 @@ def moment_correction(body, massless, M, labels=("x", "y", "theta")):
     s = np.abs(x).max()
     w = M.diagonal()[body.node_dofs[0, keep]]
     P = np.column_stack([np.ones(keep.size), x[1] / s, x[0] / s, (x[0]**2 + x[1]**2) / s**2])[:, use]
-    # what D adds to (m, S_y = sum D y, S_x = sum D x, J = sum D r^2), per unit of each coefficient
-    A = (P * np.array([1.0, s, s, s**2])[use]).T @ (w[:, None] * P)
+    # what D adds to (m, S_y = sum D y, S_x = sum D x, J = sum D r^2), per unit of each
+    # coefficient, in lengths of s: the moments' own units made the condition number grow
+    # as s^4 (a scene scaled by 1e6 fell back to the affine extension)
+    units = np.array([1.0, s, s, s**2])[use]
+    A = P.T @ (w[:, None] * P)
     if np.linalg.cond(A) > 1e10:
         return None
-    d = w * (P @ np.linalg.solve(A, target))
+    d = w * (P @ np.linalg.solve(A, target / units))
     idx = body.node_dofs[:, keep].ravel()
     N = body.basis.N
     return sp.csr_matrix((np.tile(d, 2), (idx, idx)), shape=(N, N))
@@ -284,7 +289,10 @@ def _definite(body, massless, M):
                        options=dict(SymmetricMode=True))
     except RuntimeError:
         return False
-    return bool(np.all(lu.U.diagonal() > 0.0))
+    # positive by a margin: a pivot at round-off (a nodal mass the correction brought to
+    # ~0) decided the variant by the scene's scale (patch mean at 1, affine at 1e6)
+    piv = lu.U.diagonal()
+    return bool(np.all(piv > 1e-10 * np.abs(piv).max(initial=0.0)))
 
 
 def body_mass_matrices(scene, impact, labels):
