@@ -10,9 +10,12 @@ The measured figures (``python tests/test_impact_option.py`` prints them):
 
 | steel bar at a wall, CFL 1 | jumps: rebound, energy | redistribution: rebound, energy |
 |---|---|---|
-| 20 elements, consistent | 96.10 m/s, 0.9856 | 98.02 m/s, 1.0000 |
+| 20 elements, consistent | 96.10 m/s, 0.9856 | 98.00 m/s, 1.0000 |
 | 80 elements, consistent | 98.49 m/s, 0.9964 | 98.87 m/s, 1.0000 |
-| 20 elements, lumped | 94.27 m/s, 0.9750 | 95.97 m/s, 1.0000 |
+| 20 elements, lumped | 94.27 m/s, 0.9750 | 95.92 m/s, 1.0000 |
+
+(Since the redistributed mass keeps every free body's polar moment, the 20-element
+bar takes the affine extension: 98.00 m/s, was 98.02.)
 
 The issue asked for a rebound of at least 99 m/s at 80 elements; 98.87 m/s is
 what redistribution gives at CFL 1 (the issue's own 1D reconstruction gave 98.9 %).
