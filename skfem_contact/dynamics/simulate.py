@@ -12,6 +12,8 @@ from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, T
 from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
+from .initial import check_initial_state, initial_state as _initial_state
+from .reactions import Momenta, SupportForces
 from .result import Result
 from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
@@ -25,11 +27,14 @@ ENERGY_GUARD = 0.5
 class _Recorder:
     """Collects one row of histories per step."""
 
-    def __init__(self, system, fields_every=None):
+    def __init__(self, system, te, fields_every=None):
         self.system = system
         self.rows = []
         self.fields_every = fields_every
         self.fields = []
+        self.reactions = SupportForces(system, te)
+        self.momenta = Momenta(system)
+        self.last = None            # the state of the last row: a step's start for its reactions
 
     def snapshot(self, state, report, geom):
         sysm = self.system
@@ -39,8 +44,11 @@ class _Recorder:
             rows = np.nonzero(geom.contact_of_row == k)[0] if report is None else \
                 np.nonzero(report.contact_of_row == k)[0]
             P = report.P[rows] if report is not None and report.P.size else np.zeros(rows.size)
-            contact.append(dict(vertices=c.check_vertices[geom.check[rows]] if report is None
-                                else c.check_vertices[report.check[rows]], P=P))
+            chk = geom.check[rows] if report is None else report.check[rows]
+            first = chk < c.check_vertices.size      # a's check points; b's (second pass) after
+            back = dict(vertices=c.reverse.check_vertices[chk[~first] - c.check_vertices.size],
+                        P=P[~first]) if (~first).any() else None
+            contact.append(dict(vertices=c.check_vertices[chk[first]], P=P[first], reverse=back))
         self.fields.append(dict(t=state.t, step=state.step, displacement=list(disp),
                                 velocity=list(vel), contact=contact))
 
@@ -49,6 +57,10 @@ class _Recorder:
         if self.fields_every and state.step % self.fields_every == 0:
             self.snapshot(state, report, geom)
         diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
+        reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
+            else self.reactions(self.last, state, report)
+        momentum, angular = self.momenta(state)
+        self.last = state
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
         force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
         if report is not None and report.P.size:
@@ -69,7 +81,8 @@ class _Recorder:
             late=report.late_rows if report else 0,
             relaxed=report.relaxed_lcps if report else 0,
             tangential=tangential, friction_work=report.friction_work if report else 0.0,
-            stick=report.stick if report else 0, slip=report.slip if report else 0))
+            stick=report.stick if report else 0, slip=report.slip if report else 0,
+            reaction=reaction, momentum=momentum, angular=angular))
 
     def result(self, info, wall, te):
         r = self.rows
@@ -85,21 +98,28 @@ class _Recorder:
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
-            energy["friction"] = np.cumsum([x["friction_work"] for x in r])
-            stats.update(stick=sum(x["stick"] for x in r), slip=sum(x["slip"] for x in r))
-        return Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
-                      impulse=np.array([x["impulse"] for x in r]), energy=energy,
-                      com_position=np.array([x["com"] for x in r]),
-                      com_velocity=np.array([x["vcom"] for x in r]),
-                      rotation=np.array([x["theta"] for x in r]),
-                      angular_velocity=np.array([x["omega"] for x in r]),
-                      penetration=np.array([x["pen"] for x in r]),
-                      residual=np.array([x["residual"] for x in r]),
-                      crosscheck=np.array([x["crosscheck"] for x in r]),
-                      crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
-                      solver=[x["solver"] for x in r], stats=stats, info=info,
-                      friction_force=np.array([x["tangential"] for x in r]) if friction else None,
-                      fields=self.fields, scene=self.system.scene)
+            energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
+            stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
+        nan2 = np.full((len(self.system.bodies), 2), np.nan)
+        result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
+                        impulse=np.array([x["impulse"] for x in r]), energy=energy,
+                        com_position=np.array([x["com"] for x in r]),
+                        com_velocity=np.array([x["vcom"] for x in r]),
+                        rotation=np.array([x["theta"] for x in r]),
+                        angular_velocity=np.array([x["omega"] for x in r]),
+                        penetration=np.array([x["pen"] for x in r]),
+                        residual=np.array([x["residual"] for x in r]),
+                        crosscheck=np.array([x["crosscheck"] for x in r]),
+                        crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
+                        solver=[x["solver"] for x in r], stats=stats, info=info,
+                        fields=self.fields, scene=self.system.scene,
+                        friction_force=np.array([x["tangential"] for x in r]) if friction else None,
+                        # rows of a checkpoint written before these histories lack them: NaN
+                        reactions=np.array([x.get("reaction", nan2) for x in r]),
+                        momentum=np.array([x.get("momentum", nan2) for x in r]),
+                        angular_momentum=np.array([x.get("angular", nan2[:, 0]) for x in r]))
+        result.final_state = self.last
+        return result
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
@@ -126,11 +146,9 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
         wmax = max(omega_max(b.K, b.M, cap=element_bound(b)) for b in scene.bodies)
         info["omega_max_dt"] = te.check_stable(wmax)
     _check_grads(scene)
-    Vdot, Udot = system.initial_velocities()
-    X = np.array([b.com for b in scene.bodies])
-    state = State(t=0.0, V=np.zeros(system.n_dofs), Vdot=Vdot, Udot=Udot, X=X,
-                  theta=np.zeros(len(scene.bodies)))
-    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt)
+    state = _initial_state(system)      # the initial fields split by the mean-axis conditions
+    geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt,
+                     reach=_first_reach(system, te.dt, state))
     _check_overlap(system, geom)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
@@ -266,6 +284,8 @@ def evolve(stepper, state, geom, search="broad"):
         raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     # the rows given may come from a broad phase (a geom an earlier evolve yielded)
     reach = _reach(stepper, state) if search == "broad" else None
+    if search == "all":     # prepare's rows are the broad phase's: every contact, in full
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V, dt=stepper.te.dt)
     while True:
         before = state
         try:
@@ -314,7 +334,8 @@ def _safe_step(stepper, before, geom, reach, search):
             return state, report, nxt, nxt_reach
         missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)
         if missed:
-            reach = [None if k in missed else r for k, r in enumerate(reach)]
+            reach = reach.copy()
+            reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
                              dt=stepper.te.dt)
             # unskipped, the missed points may still have no row at the start pose
@@ -334,7 +355,7 @@ def _missed(nxt, gap, geom, reach, tol):
 
     A row of the end state ``nxt`` that penetrates (its gap beyond ``tol``)
     and whose check point had no row in the step's ``geom`` was skipped by the
-    broad phase (unless its contact was linearised in full: ``reach`` None).
+    broad phase (unless its contact was linearised in full: ``reach`` inf).
     """
     if reach is None or not nxt.size:
         return []
@@ -346,37 +367,54 @@ def _missed(nxt, gap, geom, reach, tol):
     k, chk = nxt.contact_of_row[bad], nxt.check[bad]
     span = max(int(chk.max(initial=0)), int(geom.check.max(initial=0))) + 1
     was = np.isin(k * span + chk, geom.contact_of_row * span + geom.check)
-    return sorted({int(kk) for kk in k[~was] if reach[kk] is not None})
+    return sorted({int(kk) for kk in k[~was] if np.isfinite(reach[kk])})
+
+
+def _first_reach(system, dt, state):
+    """The reach of the rows at t = 0, which the overlap check reads: a pair of bodies
+    whose bounding circles come within its reach gets its rows in full (the test of the
+    surfaces' boxes in linearize assumes they do not overlap, which is what the check is
+    for), a pair whose circles are apart cannot overlap and is left out, and every
+    obstacle contact is in full (the checkpoint fingerprint's probe)."""
+    reach = reach_of(system, dt, state)
+    reach[system.broad.elastic_candidates(state.X, reach)] = np.inf
+    reach[system.broad.b < 0] = np.inf
+    return reach
 
 
 def _reach(stepper, state):
-    """Per contact, how far a check point could travel relative to its target in a step."""
-    sysm, dt = stepper.system, stepper.te.dt
+    """Per contact, how far a check point could travel relative to its target in a step, m."""
+    return reach_of(stepper.system, stepper.te.dt, state)
+
+
+def reach_of(sysm, dt, state):
+    """:func:`_reach` for a system and step ``dt``: an (n_contacts,) array, m.
+
+    Computed body by body and gathered per contact: a scene paired
+    automatically has n (n - 1) / 2 contacts between bodies.
+    """
+    broad = sysm.broad
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = [np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
-              for i in range(len(sysm.bodies))]
+    deform = np.array([np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
+                       for i in range(len(sysm.bodies))])
     g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
-    out = []
-    for c in sysm.scene.contacts:
-        ia = sysm.scene.index(c.a)
-        v, d = speed[ia], deform[ia]
-        if c.elastic_target:
-            ib = sysm.scene.index(c.b)
-            v, d = v + speed[ib], d + deform[ib]
-        elif hasattr(c.b, "speed_bound"):      # a prescribed motion: its speed over the step
-            v += c.b.speed_bound(state.t, dt)
-        else:
-            v += np.linalg.norm(c.b.velocity)
-        out.append(3.0 * (v * dt + g * dt**2) + d + 1e-9 * c.a.size)
-    return out
+    elastic = broad.b >= 0
+    other = np.where(elastic, broad.b, 0)
+    v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
+    d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
+    for obstacle, ks, _ in broad.obstacles:
+        # a prescribed motion: its speed over the step
+        v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
+            else np.linalg.norm(obstacle.velocity)
+    return 3.0 * (v * dt + g * dt**2) + d + 1e-9 * broad.size_a
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,
              tol=1e-8, crosscheck=False, jumps=True, callback=None, fields_every=None,
              solver_options=None, checkpoint=None, every=100, resume=False, progress=None,
-             search="broad", energy_guard=ENERGY_GUARD, impact="jumps"):
-    """Simulate ``scene`` from t = 0 to ``t_end`` with steps ``dt``.
+             search="broad", energy_guard=ENERGY_GUARD, impact="jumps", initial_state=None):
+    """Simulate ``scene`` from t = 0 (or ``initial_state.t``) to ``t_end`` with steps ``dt``.
 
     Parameters
     ----------
@@ -444,6 +482,16 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         (so that a drop from rest is guarded too). The default 0.5 (a 50 %
         gain) is far above any gain of a sound run and catches a run that
         blows up while every value stays finite. None switches it off.
+    initial_state : State, optional
+        Continue from this state instead of the scene's initial one: a run's
+        ``res.final_state``, or the state :func:`prepare` returns (possibly
+        changed with ``dataclasses.replace``). The time goes on from its ``t``
+        (and the step count from its ``step``) to ``t_end``, which must then be
+        a whole number of steps later; its ``work`` carries the loads' work so
+        far. It must be a state of this very scene: one of another (other
+        shapes, or a scene whose bodies, contacts or obstacles differ) is a
+        ``ValueError``. The initial fields of the bodies are not applied again,
+        and a state is not checked for overlap (it is the run's own).
 
     Returns
     -------
@@ -462,8 +510,21 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
     >>> res = sc.simulate(scene, dt=2e-6, t_end=1e-4)
     >>> bool(38.0 < res.contact_force[5:12, 0].mean() < 42.0)
     True
+
+    The same run in two halves, the second continuing from the first's end:
+
+    >>> first = sc.simulate(scene, dt=2e-6, t_end=5e-5)
+    >>> second = sc.simulate(scene, dt=2e-6, t_end=1e-4, initial_state=first.final_state)
+    >>> round(second.t[0] * 1e6), bool(abs(second.com_velocity[-1] - res.com_velocity[-1]).max() < 1e-9)
+    (50, True)
     """
-    n = _check_time_grid(dt, t_end)
+    t0 = 0.0
+    if initial_state is not None:
+        if not isinstance(initial_state, State):
+            raise ValueError(f"initial_state must be a State (res.final_state, or prepare()'s), "
+                             f"got {type(initial_state)}")
+        t0 = float(initial_state.t)
+    n = _check_time_grid(dt, t_end - t0)
     if search not in ("broad", "all"):
         raise ValueError(f"search must be 'broad' or 'all', got {search!r}")
     _check_count("fields_every", fields_every)
@@ -473,19 +534,31 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         raise ValueError(f"energy_guard must be a finite number > 0 or None, got {energy_guard!r}")
     stepper, state, geom = prepare(scene, dt, beta, gamma, solver, tol, crosscheck, jumps,
                                    solver_options, impact)
+    settings = dict(solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps,
+                    solver_options=solver_options, fields_every=fields_every, search=search,
+                    energy_guard=energy_guard, impact=impact)
+    if initial_state is not None:
+        check_initial_state(initial_state, stepper.system)
+        state = initial_state
+        geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V, dt=dt)
+        try:
+            check_rows_finite(stepper.system, geom, "the contact rows of initial_state")
+        except NonFiniteStep as err:
+            raise ValueError(f"initial_state: {err}") from None
+        settings["initial_state"] = initial_state       # a resumed run must start from it too
+    n += state.step                                      # the step the run ends on
     stepper.info["t_end_requested"] = float(t_end)
     stepper.info["crosscheck_reference"] = stepper.crosscheck_reference if crosscheck else None
-    rec = _Recorder(stepper.system, fields_every)
+    rec = _Recorder(stepper.system, stepper.te, fields_every)
     store = None
     if checkpoint is not None:
-        fp = ckpt.fingerprint(scene, stepper.info, dict(
-            solver=solver, tol=tol, crosscheck=crosscheck, jumps=jumps, solver_options=solver_options,
-            fields_every=fields_every, search=search, energy_guard=energy_guard, impact=impact), geom)
+        fp = ckpt.fingerprint(scene, stepper.info, settings, geom)
         store = ckpt.Checkpoint(checkpoint, fp)
     guard = None
     if resume and checkpoint is not None and os.path.exists(checkpoint):
         payload = store.read()
         state, rec.rows, rec.fields = payload["state"], payload["rows"], payload["fields"]
+        rec.last = state
         guard = payload["guard"]
         geom = linearize(stepper.system, state.X, state.theta, state.t, V=state.V,
                          dt=stepper.te.dt)

@@ -16,8 +16,10 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
 
-from ..model.contact import _placed, elastic_rows, rotation_matrix
+from ..model.contact import _placed, elastic_rows, rotation_matrix, second_pass
+from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
 
@@ -28,6 +30,16 @@ def _cho_solve(factor, b):
     if info != 0:
         raise ValueError(f"dpotrs failed with info = {info}")
     return x
+
+
+#: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
+#: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
+#: disks: 2.2 of the 2.9 ms of a constrained solve went to the dense correction).
+SPARSE_FRAMES = 24
+
+
+def _dense(a):
+    return a.toarray() if sp.issparse(a) else a
 
 
 class ConstrainedSolver:
@@ -49,7 +61,10 @@ class ConstrainedSolver:
             self.raw_solve = lu.solve
         self.M1T = M1T
         self.Z = self.raw_solve(M1T) if M1T.shape[1] else M1T
-        self.S = sla.cho_factor(M1T.T @ self.Z) if M1T.shape[1] else None
+        if M1T.shape[1] > SPARSE_FRAMES:
+            # one block per body: sparse, the correction costs O(DOFs), not O(DOFs x bodies)
+            self.M1T, self.Z = sp.csr_matrix(M1T), sp.csr_matrix(self.Z)
+        self.S = sla.cho_factor(_dense(self.M1T.T @ self.Z)) if M1T.shape[1] else None
 
     def solve(self, b):
         y = self.raw_solve(b)
@@ -63,6 +78,8 @@ class System:
 
     def __init__(self, scene, impact="jumps", dt=None):
         self.scene, self.impact = scene, impact
+        for b in scene.bodies:          # what the run assembles from them must not change under it
+            b.freeze()
         #: the step, s: the velocity of a moving support follows the time element's interpolant
         self.dt = dt
         self.bodies = scene.bodies
@@ -75,6 +92,10 @@ class System:
         # the impact law decides the mass: the body's own, or none at the contact nodes
         masses = body_mass_matrices(scene, impact, self.labels)
         self.body_M = [m[1] for m in masses]
+        self.body_M_full = [m[0] for m in masses]     # all DOFs: the supports' rows (reactions)
+        # sum over all rows of M v per component: a support's rows carry mass too
+        self.com_rows = [np.asarray(b._translations.T @ m[0][:, b.free_dofs]) for b, m in
+                         zip(self.bodies, masses)]
         self.mass_variants = [m[2] for m in masses]
         self.M = _block_diag(self.body_M)
         # Rayleigh damping of the deformation, only where a body asks for it
@@ -111,6 +132,13 @@ class System:
                                      for i, lab in enumerate(self.labels)], dtype=np.int64
                                     ).reshape(len(self.bodies), 3)
         self.radius = np.array([b.radius for b in self.bodies])
+        self._broad = BroadPhase(scene)
+        self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
+
+    @property
+    def broad(self):
+        """The scene's :class:`BroadPhase` tables, built once."""
+        return self._broad
 
     def rigid_parts(self, U):
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
@@ -139,7 +167,10 @@ class System:
 
     # -- initial state ------------------------------------------------------
     def initial_velocities(self):
-        """``(Vdot, Udot)`` at t = 0 from each body's velocity and spin."""
+        """``(Vdot, Udot)`` at t = 0 from each body's uniform velocity and spin.
+
+        The initial fields add to these (:func:`skfem_contact.dynamics.initial.initial_state`).
+        """
         Vdot, Udot = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             rigid = {"x": b.velocity[0], "y": b.velocity[1], "theta": b.angular_velocity}
@@ -264,20 +295,18 @@ class System:
         DG = np.zeros((m, self.n_rigid))
         r = np.arange(m)
         for body, verts, w, nb, lever in rows.entries:
-            if all(body is not b for b in self.bodies):
+            i = self._body_index.get(id(body))
+            if i is None:
                 continue                      # a rigid obstacle has no DOFs
-            i = self.scene.index(body)
             fmap = self.free_maps[i]
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
                 I.append(r[ok]); J.append(dof[ok] + self.voff[i]); X.append((w * nb[:, c])[ok])
             self._rigid_rows(DG, i, w, rows.normal, lever)
-        D = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
-                          shape=(m, self.n_dofs)) if I else sp.csr_matrix((m, self.n_dofs))
-        # a normal along an axis leaves exact zeros: each DOF D touches costs a solve
-        D.eliminate_zeros()
-        return D, DG
+        if not I:
+            return sp.csr_matrix((m, self.n_dofs)), DG
+        return _csr(np.concatenate(I), np.concatenate(J), np.concatenate(X), (m, self.n_dofs)), DG
 
     def deformation_at(self, key, i, V, vertices):
         """:func:`vertex_deformation` of body ``i`` at ``vertices``, in the buffer kept for ``key``.
@@ -358,6 +387,27 @@ class Tangent:
     mu: np.ndarray
 
 
+def _csr(I, J, X, shape):
+    """The CSR matrix of the entries ``(I, J, X)`` without their zeros, in canonical form.
+
+    What ``csr_matrix((X, (I, J)))`` followed by ``eliminate_zeros`` gives, built
+    directly: through COO it cost 0.4 ms per contact, the largest part of a pile's
+    rows. A normal along an axis leaves exact zeros, and each DOF D touches costs a
+    solve, so they are dropped. Duplicates (none in gap rows) take the COO path.
+    """
+    keep = X != 0.0
+    I, J, X = I[keep], J[keep], X[keep]
+    order = np.lexsort((J, I))
+    I, J, X = I[order], J[order], X[order]
+    if np.any((I[1:] == I[:-1]) & (J[1:] == J[:-1])):
+        D = sp.csr_matrix((X, (I, J)), shape=shape)
+        D.eliminate_zeros()
+        return D
+    indptr = np.zeros(shape[0] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
+    return sp.csr_matrix((X, J.astype(np.int32), indptr), shape=shape)
+
+
 def _same_entries(a, b):
     if len(a) != len(b):
         return False
@@ -381,17 +431,114 @@ def speed_bounds(system, state):
     return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * np.array(deform)
 
 
-def _far_apart(c, scene, X, theta, reach):
+#: Above this many body-body contacts the broad phase queries a KD-tree of the COMs
+#: instead of testing every pair's bounding circles (both give the same pairs).
+TREE_CONTACTS = 64
+
+
+class BroadPhase:
+    """Which contacts of a scene can close within a step: the tables, built once.
+
+    Per contact its bodies (``a``, and ``b`` or -1 for an obstacle) and the
+    size of ``a``; the body-body contacts by pair of bodies; the obstacle
+    contacts by obstacle. :meth:`candidates` then costs a KD-tree query plus
+    work in the number of close pairs, not in the number of contacts: a pile
+    of n bodies paired automatically has n (n - 1) / 2 of them.
+    """
+
+    def __init__(self, scene):
+        contacts = scene.contacts
+        self.a = np.array([scene.index(c.a) for c in contacts], dtype=np.int64)
+        self.b = np.array([scene.index(c.b) if c.elastic_target else -1 for c in contacts],
+                          dtype=np.int64)
+        self.size_a = np.array([c.a.size for c in contacts], dtype=float)
+        self.radius = np.array([b.radius for b in scene.bodies])
+        self.elastic = np.flatnonzero(self.b >= 0)
+        pairs = {}
+        for k in self.elastic:
+            pairs.setdefault((min(self.a[k], self.b[k]), max(self.a[k], self.b[k])), []).append(int(k))
+        self.pairs = {key: np.array(v, dtype=np.int64) for key, v in pairs.items()}
+        groups = {}
+        for k in np.flatnonzero(self.b < 0):
+            groups.setdefault(id(contacts[k].b), (contacts[k].b, []))[1].append(int(k))
+        #: (obstacle, its contacts, their bodies) per obstacle
+        self.obstacles = [(o, np.array(ks, dtype=np.int64), self.a[ks]) for o, ks in groups.values()]
+
+    def elastic_candidates(self, X, reach, tree=None):
+        """Body-body contacts whose bounding circles about the COMs come within ``reach``.
+
+        ``tree`` None chooses: a KD-tree of the COMs queried at the largest
+        reach that any pair needs (``query_pairs`` returns every pair within
+        it, so nothing is lost), then the exact test per contact; or that test
+        on every contact. Both give the same sorted indices.
+        """
+        k = self.elastic
+        if tree is None:
+            tree = k.size > TREE_CONTACTS
+        if tree and k.size:
+            finite = reach[k][np.isfinite(reach[k])]
+            cutoff = 2.0 * self.radius.max() + finite.max(initial=0.0)
+            close = cKDTree(X).query_pairs(cutoff, output_type="ndarray")
+            lists = [self.pairs[key] for key in map(tuple, close.tolist()) if key in self.pairs]
+            k = np.concatenate(lists + [k[~np.isfinite(reach[k])]]) if lists else k[~np.isfinite(reach[k])]
+            k = np.unique(k)
+        ia, ib = self.a[k], self.b[k]
+        d = X[ia] - X[ib]
+        # the test of _far_apart's first stage, element by element: the same contacts
+        far = np.hypot(d[:, 0], d[:, 1]) - self.radius[ia] - self.radius[ib] > reach[k]
+        return k[~far]
+
+    def obstacle_candidates(self, X, t, reach, deform):
+        """Obstacle contacts that can close: all, but those a plane or disk keeps far.
+
+        The gap of a plane or a disk is a signed distance, so it changes by at
+        most the distance moved: every point of body ``i`` lies within its
+        radius plus ``deform[i]`` of the COM, and a contact whose COM gap is
+        below ``-(radius + deform + reach)`` cannot have a row within reach.
+        Any other obstacle's gap (``g / |grad g|`` of a user's ``g``) bounds
+        nothing, and its contacts are all kept (their rows decide, in linearize).
+        """
+        out = []
+        for o, ks, ia in self.obstacles:
+            if type(o) not in (RigidPlane, RigidDisk):
+                out.append(ks)
+                continue
+            G, _ = o._at(X[ia].T, t)
+            out.append(ks[~(G + self.radius[ia] + deform[ia] < -reach[ks])])
+        return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
+
+    def candidates(self, X, t, reach, deform, tree=None):
+        """Sorted indices of the contacts that the broad phase cannot leave out."""
+        return np.sort(np.concatenate([self.elastic_candidates(X, reach, tree),
+                                       self.obstacle_candidates(X, t, reach, deform)]))
+
+
+def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
-    grown by ``reach``, misses the target surface's."""
-    ia, ib = scene.index(c.a), scene.index(c.b)
-    # bounding circles about the COMs first: one distance, no placement
-    if np.hypot(*(X[ia] - X[ib])) - c.a.radius - c.b.radius > reach:
-        return True
+    grown by ``reach``, misses the target surface's (the bounding circles passed)."""
     P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
     Q, _ = _placed(c.b, (X[ib], theta[ib]), c.segment_vertices)
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
+
+
+def reach_array(reach, n):
+    """``reach`` (None, or per contact a float or None) as an (n,) array; inf: never left out."""
+    if reach is None:
+        return None
+    out = np.array([np.inf if r is None else r for r in reach], dtype=float) \
+        if not isinstance(reach, np.ndarray) else reach.astype(float)
+    if out.shape != (n,):
+        raise ValueError(f"reach: expected one value per contact ({n}), got shape {out.shape}")
+    return out
+
+
+def deformation_bounds(system, V):
+    """(n_bodies,) bound on how far any node of each body is moved by ``V``, m (0 without ``V``)."""
+    n = len(system.bodies)
+    if V is None:
+        return np.zeros(n)
+    return np.sqrt(2.0) * np.array([np.abs(V[system.vslice(i)]).max(initial=0.0) for i in range(n)])
 
 
 def vertex_deformation(system, V, i, vertices, out=None):
@@ -418,7 +565,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
 
     With ``reach`` (per contact, m) a broad phase leaves out the contacts
     whose check points are all farther than that from their target; a contact
-    whose ``reach`` is None is never left out.
+    whose ``reach`` is None (or inf) is never left out. The close pairs of
+    bodies come from a KD-tree of the COMs (:class:`BroadPhase`), so that the
+    cost follows the contacts that can close, not the n (n - 1) / 2 pairs.
 
     Between two elastic bodies the undeformed surfaces are placed rigidly, as
     in the paper, which keeps each force pair on one line (angular momentum);
@@ -435,19 +584,44 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
     friction = any(c.friction > 0.0 for c in scene.contacts)
     Ts, TGs, trate, mus = [], [], [], []
-    for k, c in enumerate(scene.contacts):
-        ia = scene.index(c.a)
-        rk = None if reach is None else reach[k]
+    reach = reach_array(reach, len(scene.contacts))
+    if reach is None:
+        candidates = range(len(scene.contacts))
+    else:
+        broad = system.broad
+        candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
+    for k in candidates:
+        c = scene.contacts[k]
+        ia = system.broad.a[k]
+        rk = None if reach is None or not np.isfinite(reach[k]) else float(reach[k])
         va = None
         if c.elastic_target:
-            if rk is not None and _far_apart(c, scene, X, theta, rk):
+            ib = system.broad.b[k]
+            if rk is not None and _far_apart(c, ia, ib, X, theta, rk):
                 continue
-            ib = scene.index(c.b)
             va = vb = None
             if V is not None and c.geometry == "deformed":   # G0 + D V: the gap at t_i
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
+            back = scene.second_passes[k]
+            if back is not None:        # b's nodes on a's surface, less those pass one holds
+                vb2 = va2 = None
+                if V is not None and c.geometry == "deformed":
+                    vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+                    va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+                second = second_pass(rows, elastic_rows(back, (X[ib], theta[ib]), (X[ia], theta[ia]),
+                                                        vb2, va2, reach=rk))
+                D2, DG2 = system.gap_matrices(second, key=(k, "r"))
+                if V is not None and vb2 is not None:
+                    second.G0 = second.G0 - D2 @ V
+                G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
+                cid.append(np.full(second.size, k))
+                chk.append(second.check + c.check_vertices.size)
+                if friction:
+                    Dt2, DGt2 = system.gap_matrices(second.tangent(), key=(k, "rt"))
+                    Ts.append(Dt2); TGs.append(DGt2); trate.append(second.tangent_rate)
+                    mus.append(np.full(second.size, c.friction))
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
             v = None
@@ -545,10 +719,11 @@ def body_diagnostics(system, i, state):
     v, vd = state.V[system.vslice(i)], state.Vdot[system.vslice(i)]
     ud = dict(zip(lab, state.Udot[system.uslice(i)]))
     M, K = system.body_M[i], b.K       # the mass the dynamics uses (see impact.py)
-    T = b._translations[b.free_dofs]
+    # the field's own centre of mass, sum_ab M_ab x_b / m: all rows, a support's included
+    TM = system.com_rows[i]
     R = rotation_matrix(state.theta[i])
-    com = state.X[i] + R @ (T.T @ (M @ v)) / b.mass_total
-    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (T.T @ (M @ vd)) / b.mass_total
+    com = state.X[i] + R @ (TM @ v) / b.mass_total
+    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (TM @ vd) / b.mass_total
     if b.model == "axisymmetric":
         # the r "translation" is a uniform radial expansion, not a motion of the COM:
         # a body of revolution keeps its centre of mass on the axis

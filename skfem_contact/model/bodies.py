@@ -24,6 +24,8 @@ frame's DOFs) comes from its model, :attr:`ElasticBody.kinematics`
 import warnings
 from functools import cached_property
 
+from types import MappingProxyType
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -60,8 +62,11 @@ def boundary_facets(mesh, surface, argname="surface"):
     if isinstance(surface, str):
         names = sorted((mesh.boundaries or {}).keys())
         if surface not in names:
+            hint = "" if names else (" (a mesh made by from_mesh, e.g. MeshTri2.from_mesh, has no "
+                                     "names: skfem_contact.model.meshes.quadratic(mesh) keeps them, "
+                                     "or name them with mesh.with_boundaries)")
             raise ValueError(f"{argname}: unknown boundary name {surface!r}; "
-                             f"the mesh has {names}")
+                             f"the mesh has {names}{hint}")
         return np.asarray(mesh.boundaries[surface])
     facets = np.asarray(surface, dtype=np.int64).reshape(-1)
     if facets.size == 0 or facets.min() < 0 or facets.max() >= mesh.facets.shape[1]:
@@ -147,7 +152,8 @@ class ElasticBody:
     mesh : skfem.Mesh
         A 2D Lagrange mesh, coordinates in m: ``MeshTri1``, ``MeshQuad1``, or
         the quadratic ``MeshTri2``, ``MeshQuad2`` (9-node, biquadratic; build
-        either with ``MeshTri2.from_mesh(mesh)``). The body's element is the
+        either with ``meshes.quadratic(mesh)``, which keeps the boundary names, or
+        ``MeshTri2.from_mesh(mesh)``, which drops them). The body's element is the
         mesh's own (P1, Q1, P2, Q2). Every surface node, vertex or mid-node,
         is a check point. For ``model="axisymmetric"`` the coordinates are
         (r, z) with r >= 0.
@@ -212,6 +218,19 @@ class ElasticBody:
     name : str, optional
     density : float, optional
         kg/m^3, with a stiffness form as ``material`` only (a material carries its own ``rho``).
+    initial_displacement, initial_velocity : callable or (2, n_nodes) array, optional
+        Initial fields in the global frame, m and m/s: nodal values at the
+        columns of ``mesh.p``, or a function ``f(x)`` of such coordinates
+        ((2, n) in, (2, n) out), sampled at the nodes here (``body.initial_displacement``
+        and ``body.initial_velocity`` hold the samples; None for none). A run
+        splits them by the mean-axis conditions into the floating frame's
+        rigid motion and a deformation (:mod:`skfem_contact.dynamics.initial`).
+        ``velocity`` and ``angular_velocity`` add to the rigid part of the
+        field's split: the node velocities are ``velocity + angular_velocity
+        e_z x (x - x_G) + initial_velocity``, ``x`` the initially displaced
+        nodes and ``x_G`` their centre of mass. On a supported body both must
+        vanish on the supports (and the axis of an axisymmetric body): refused
+        otherwise.
 
     Examples
     --------
@@ -222,6 +241,13 @@ class ElasticBody:
     ...                      model="plane_stress", thickness=0.02, velocity=(0.01, 0.0))
     >>> round(bar.mass_total, 6)
     0.1256
+
+    A bar stretched by 1 % and at rest (a callable of the coordinates):
+
+    >>> pulled = sc.ElasticBody(mesh, sc.Material(E=0.206e12, nu=0.0, rho=0.785e4),
+    ...                         initial_displacement=lambda x: [0.01 * x[0], 0.0 * x[1]])
+    >>> pulled.initial_displacement.shape, pulled.initial_velocity is None
+    ((2, 6), True)
 
     The same bar from the user's own scikit-fem form (Lame parameters of nu = 0,
     thickness 0.02 m in the form) and a density:
@@ -259,7 +285,8 @@ class ElasticBody:
     def __init__(self, mesh, material, model="plane_strain", thickness=None,
                  velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
                  supports=None, body_force=None, tractions=None, rotation="auto",
-                 damping=(0.0, 0.0), name=None, density=None):
+                 damping=(0.0, 0.0), name=None, density=None, initial_displacement=None,
+                 initial_velocity=None):
         self.kinematics = kinematic_model(model, thickness)
         self.order = self.kinematics.check_mesh(mesh)
         self.mesh, self.model = mesh, self.kinematics.name
@@ -285,6 +312,62 @@ class ElasticBody:
         self._check_user_matrices()
         if self.support_motions:
             self.moving_supports    # and supports that move, against the others
+        self.initial_displacement = self._initial_field("initial_displacement", initial_displacement)
+        self.initial_velocity = self._initial_field("initial_velocity", initial_velocity)
+
+    def _initial_field(self, name, given):
+        """``given`` sampled at the nodes, (2, n_nodes), or None if absent or zero.
+
+        Only the samples are kept: they are all a run uses, and they enter a
+        checkpoint's fingerprint as arrays (a callable's closure need not be
+        reachable). A field that does not vanish on a fixed DOF is refused: the
+        supports hold those DOFs at zero for the whole run.
+        """
+        if given is None:
+            return None
+        p = self.mesh.p
+        try:
+            value = np.array(given(p.copy()) if callable(given) else given, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{name}: not a (2, n_nodes) array of numbers ({err})") from None
+        if value.shape != p.shape or not np.all(np.isfinite(value)):
+            raise ValueError(f"{name}: expected {p.shape} finite nodal values (the columns of "
+                             f"mesh.p), got shape {value.shape}"
+                             + ("" if value.shape != p.shape else " with NaN or inf"))
+        full = np.zeros(self.basis.N)
+        full[self.node_dofs] = value
+        bad = np.abs(full[self.fixed_dofs]) > 1e-12 * np.abs(value).max(initial=0.0)
+        if bad.any():
+            node = int(np.nonzero(np.isin(self.node_dofs, self.fixed_dofs[bad]))[1][0])
+            raise ValueError(f"{name}: the field does not vanish on the supports (or the axis): "
+                             f"{int(bad.sum())} fixed DOFs, e.g. at node {node}, "
+                             f"x = {tuple(np.round(p[:, node], 12))}")
+        return value if value.any() else None
+
+    #: set by :meth:`freeze` when a run takes the body (``System``); then it cannot change
+    _frozen = False
+
+    def __setattr__(self, name, value):
+        if self._frozen:
+            raise AttributeError(
+                f"{type(self).__name__} {self.name or ''} is in use by a run and cannot change: "
+                f"{name} (a run assembles and caches the body's matrices and loads, so a change "
+                f"would be ignored, or half applied). Build a new body, or give loads in time "
+                f"as functions f(t)")
+        object.__setattr__(self, name, value)
+
+    def freeze(self):
+        """Make the body immutable: a run has taken it (attributes, and its arrays in place).
+
+        Called by :class:`~skfem_contact.dynamics.system.System`; a body may be
+        configured freely until then.
+        """
+        for name, value in list(vars(self).items()):
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+            elif name in ("supports", "support_motions", "tractions"):
+                object.__setattr__(self, name, MappingProxyType(value))
+        object.__setattr__(self, "_frozen", True)
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "

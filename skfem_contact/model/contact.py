@@ -99,6 +99,17 @@ class Contact:
         by the compression and their normals tilt: the energy then rises during
         contact by about the compression over the radius (two balls, v0 = 0.3:
         +0.21 %), which the deformed rows remove (0.00 %).
+    passes : {1, 2}
+        Between two elastic bodies, ``2`` checks both ways: ``a``'s nodes against
+        ``b``'s surface and ``b``'s against ``a``'s, so neither surface's nodes
+        sink into the other (one pass let a coarse ellipse's nodes sink 0.04 h
+        into a disk, unreported, and left the disk spinning 3x faster); a node
+        meeting a node exactly gives the same constraint in both passes, and the
+        second drops it. ``1`` (default) is the paper's one pass: on flat faces
+        pressed together the second pass adds nearly parallel rows at nodes
+        that slide apart (Poisson), which the LCP solvers answer less exactly
+        (QP and Lemke 1.07e-6 apart on a 1e6 contrast, and +0.2 % energy), so
+        two passes are for curved or coarse surfaces.
 
     Examples
     --------
@@ -114,7 +125,9 @@ class Contact:
     """
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
-                 friction=0.0):
+                 passes=1, friction=0.0):
+        if passes not in (1, 2) or isinstance(passes, bool):
+            raise ValueError(f"passes must be 1 or 2, got {passes!r}")
         if isinstance(friction, bool) or not isinstance(friction, numbers.Real) \
                 or not np.isfinite(friction) or friction < 0:
             raise ValueError(f"friction must be a finite number >= 0 (Coulomb's mu), got {friction!r}")
@@ -142,6 +155,20 @@ class Contact:
             raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")
         elif surface_b is not None:
             raise ValueError("surface_b is only meaningful when b is an elastic body")
+        if passes == 2 and not self.elastic_target:
+            raise ValueError("passes=2 needs an elastic body b (an obstacle has no check points)")
+        self.passes = passes if self.elastic_target else 1
+        #: the second pass, ``b``'s nodes against ``a``'s surface (``passes=2``), or None
+        self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
+            if self.elastic_target and passes == 2 else None
+
+    def check_point(self, j):
+        """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
+        then (two passes) ``b``'s, numbered after ``a``'s."""
+        n = self.check_vertices.size
+        if j < n:
+            return self.a, int(self.check_vertices[j])
+        return self.b, int(self.reverse.check_vertices[j - n])
 
     def __repr__(self):
         return f"Contact({self.a!r} -> {self.b!r}, {self.check_vertices.size} check points)"
@@ -374,3 +401,86 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
     return Rows(G0=gap, normal=n, entries=entries, check=keep)
+
+
+def select_rows(rows, keep):
+    """The rows ``keep`` (a mask or indices) of ``rows``."""
+    entries = [(body, v[keep], np.broadcast_to(w, v.shape)[keep], nb[keep], lever[keep])
+               for body, v, w, nb, lever in rows.entries]
+    return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
+                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep])
+
+
+def _foot_vertex(rows, tol):
+    """Per row of :func:`elastic_rows`: the target vertex its closest point sits on, or -1."""
+    (_, ends0, w0, _, _), (_, ends1, xi, _, _) = rows.entries[1], rows.entries[2]
+    out = np.full(rows.size, -1)
+    out[xi <= tol] = ends0[xi <= tol]
+    out[xi >= 1.0 - tol] = ends1[xi >= 1.0 - tol]
+    return out
+
+
+def second_pass(first, second, tol=1e-9):
+    """The rows of the second pass that the first does not already hold.
+
+    Where a node of ``a`` and a node of ``b`` meet (each's closest point on the
+    other surface within ``tol`` of a segment's length of the other node), the
+    two passes pose one constraint twice: the LCP's rows are then equal to
+    round-off (condition numbers of 1e16 were seen), and the split between them
+    is set by round-off. The second pass drops those rows.
+    """
+    if first.size == 0 or second.size == 0:
+        return second
+    pairs = set(zip(first.entries[0][1].tolist(), _foot_vertex(first, tol).tolist()))
+    own, foot = second.entries[0][1], _foot_vertex(second, tol)
+    keep = np.array([(int(f), int(v)) not in pairs for v, f in zip(own, foot)], dtype=bool)
+    return second if keep.all() else select_rows(second, keep)
+
+
+def auto_contacts(bodies, obstacles=()):
+    """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
+
+    In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
+    bodies[j], passes=2)``, which checks both ways (the nodes of each
+    against the other's surface, so that a vertex of neither side enters a
+    facet of the other unseen); then for each body, ``Contact(body,
+    obstacle)`` for each obstacle in turn. The broad phase makes the pairs
+    that stay apart cost nothing but a KD-tree query.
+
+    Parameters
+    ----------
+    bodies : sequence of ElasticBody
+    obstacles : sequence of rigid obstacles (``RigidPlane``, ``RigidDisk``, ``ImplicitSurface``)
+
+    Returns
+    -------
+    list of Contact
+
+    Raises
+    ------
+    ValueError
+        ``obstacles`` holding something that is not a rigid obstacle (an
+        elastic body belongs in ``bodies``), or the same obstacle twice.
+
+    Examples
+    --------
+    >>> import skfem_contact as sc
+    >>> from skfem_contact.model.meshes import bar
+    >>> mat = sc.Material(E=1e6, nu=0.3, rho=1e3)
+    >>> a, b = (sc.ElasticBody(bar(1.0, 1.0, 1, 1, origin=(x, 0.0)), mat) for x in (0.0, 1.5))
+    >>> [(c.a is a, c.b is a) for c in auto_contacts([a, b], [sc.RigidPlane()])]
+    [(True, False), (True, False), (False, False)]
+    """
+    bodies, obstacles = list(bodies), list(obstacles)
+    for k, o in enumerate(obstacles):
+        if isinstance(o, ElasticBody) or not hasattr(o, "rows"):
+            raise ValueError(f"obstacles[{k}]: expected a rigid obstacle (RigidPlane, RigidDisk, "
+                             f"ImplicitSurface), got {type(o)}; elastic bodies go in bodies")
+    if len({id(o) for o in obstacles}) != len(obstacles):
+        raise ValueError("obstacles: the same obstacle is listed twice")
+    out = []
+    for i, a in enumerate(bodies):
+        for b in bodies[i + 1:]:
+            out.append(Contact(a, b, passes=2))
+    out += [Contact(a, o) for a in bodies for o in obstacles]
+    return out
