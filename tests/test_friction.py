@@ -74,3 +74,27 @@ def test_frictionless_rows_on_the_frictional_path_give_the_frictionless_answer()
     assert np.abs(frictional.contact_force - plain.contact_force).max() <= 1e-7 * scale
     v = np.abs(plain.com_velocity).max()
     assert np.abs(frictional.com_velocity - plain.com_velocity).max() <= 1e-9 * v
+
+
+@pytest.mark.parametrize("vt", [0.3, 0.6, 1.2])
+def test_oblique_impact_of_a_rigid_disk_follows_rigid_body_theory(vt):
+    """A rigid disk (J = m R^2 / 2) hits a floor at (vt, -vn); the rigid body's impact
+    is plastic. Coulomb's law on the impulse: the contact point stops sliding if that
+    needs a tangential impulse m u_t / 3 <= mu m vn (vt <= 3 mu vn), and then v_t =
+    2 vt / 3; otherwise it slides throughout, v_t = vt - mu vn, omega = -2 mu vn / R.
+    (The 64-gon's inertia is the polygon's: 1e-3 bounds.)"""
+    from skfem import MeshTri
+    R, mu, vn = 0.05, 0.2, 1.0
+    m0 = MeshTri.init_circle(4)
+    disk = sc.RigidBody(MeshTri(m0.p * R + np.array([[0.0], [R + 1e-4]]), m0.t), density=1000.0,
+                        model="plane_strain", velocity=(vt, -vn))
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    res = sc.simulate(sc.Scene([disk], [sc.Contact(disk, floor, friction=mu)]), dt=1e-5, t_end=4e-4)
+    v, w = res.com_velocity[-1, 0], res.angular_velocity[-1, 0]
+    assert abs(v[1]) <= 1e-9 * vn                                   # plastic: no rebound
+    if vt <= 3 * mu * vn:
+        assert abs(v[0] + w * R) <= 1e-9 * vt                        # the contact point sticks
+        assert v[0] == pytest.approx(2 * vt / 3, rel=1e-3)
+    else:
+        assert v[0] == pytest.approx(vt - mu * vn, rel=1e-9)         # slides: mu times Pn
+        assert w == pytest.approx(-2 * mu * vn / R, rel=2e-3)
