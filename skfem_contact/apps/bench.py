@@ -593,24 +593,24 @@ def run_bench(sizes=(1e3, 1e4, 1e5), steps=20, warmup=3, lcp=False, lcp_only=Fal
     return res
 
 
-def _sizes(text):
+def _numbers(text, kind, flag, least, what):
+    """``text``, numbers separated by commas, as a list of ``kind`` >= ``least``, or exit
+    naming ``flag``."""
     try:
-        out = [float(s) for s in text.split(",") if s.strip()]
+        out = [kind(s) for s in text.split(",") if s.strip()]
     except ValueError:
-        raise SystemExit(f"bench: --sizes must be numbers separated by commas, got {text!r}") from None
-    if not out or min(out) < 8:
-        raise SystemExit(f"bench: --sizes must list DOF counts >= 8, got {text!r}")
+        raise SystemExit(f"bench: {flag} must be {what} separated by commas, got {text!r}") from None
+    if not out or min(out) < least:
+        raise SystemExit(f"bench: {flag} must list {what} >= {least}, got {text!r}")
     return out
+
+
+def _sizes(text):
+    return _numbers(text, float, "--sizes", 8, "DOF counts")
 
 
 def _counts(text):
-    try:
-        out = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise SystemExit(f"bench: --bodies must be whole numbers separated by commas, got {text!r}") from None
-    if not out or min(out) < 1:
-        raise SystemExit(f"bench: --bodies must list body counts >= 1, got {text!r}")
-    return out
+    return _numbers(text, int, "--bodies", 1, "body counts")
 
 
 def cmd_bench(args):

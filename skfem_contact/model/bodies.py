@@ -32,6 +32,7 @@ import scipy.sparse.linalg as spla
 from skfem import BilinearForm, FacetBasis, asm
 
 from ..errors import LockingWarning
+from .frozen import Frozen
 from .materials import AnisotropicMaterial, Material, _check_positive
 from .models import finite_vector, kinematic_model
 
@@ -144,7 +145,7 @@ def hrz_lumped(M, node_dofs):
     return sp.diags(d).tocsr()
 
 
-class ElasticBody:
+class ElasticBody(Frozen):
     """A linear elastic body on a scikit-fem mesh, under a kinematic model.
 
     Parameters
@@ -344,17 +345,11 @@ class ElasticBody:
                              f"x = {tuple(np.round(p[:, node], 12))}")
         return value if value.any() else None
 
-    #: set by :meth:`freeze` when a run takes the body (``System``); then it cannot change
-    _frozen = False
-
-    def __setattr__(self, name, value):
-        if self._frozen:
-            raise AttributeError(
-                f"{type(self).__name__} {self.name or ''} is in use by a run and cannot change: "
+    def _frozen_message(self, name):
+        return (f"{type(self).__name__} {self.name or ''} is in use by a run and cannot change: "
                 f"{name} (a run assembles and caches the body's matrices and loads, so a change "
                 f"would be ignored, or half applied). Build a new body, or give loads in time "
                 f"as functions f(t)")
-        object.__setattr__(self, name, value)
 
     def freeze(self):
         """Make the body immutable: a run has taken it (attributes, and its arrays in place).
@@ -367,7 +362,7 @@ class ElasticBody:
                 value.flags.writeable = False
             elif name in ("supports", "support_motions", "tractions"):
                 object.__setattr__(self, name, MappingProxyType(value))
-        object.__setattr__(self, "_frozen", True)
+        self._freeze()
 
     def __repr__(self):
         return (f"ElasticBody({self.name or type(self.mesh).__name__}, model={self.model!r}, "

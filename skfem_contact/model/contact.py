@@ -403,9 +403,11 @@ def second_pass(first, second, tol=1e-9):
     """
     if first.size == 0 or second.size == 0:
         return second
-    pairs = set(zip(first.entries[0][1].tolist(), _foot_vertex(first, tol).tolist()))
-    own, foot = second.entries[0][1], _foot_vertex(second, tol)
-    keep = np.array([(int(f), int(v)) not in pairs for v, f in zip(own, foot)], dtype=bool)
+    # (a's vertex, b's vertex) of each row as one integer: the passes' pairs compared at once
+    span = int(max(first.entries[1][1].max(initial=0), second.entries[0][1].max(initial=0),
+                   first.entries[2][1].max(initial=0))) + 2
+    held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
+    keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
     return second if keep.all() else select_rows(second, keep)
 
 

@@ -15,14 +15,15 @@ import numpy as np
 
 from .bodies import _vector2
 from .contact import Rows, _placed
+from .frozen import Frozen
 
 
-class _Frozen(type):
+class _FrozenAfterInit(type):
     """Freezes an obstacle once its (outermost) ``__init__`` has returned."""
 
     def __call__(cls, *args, **kwargs):
         obj = super().__call__(*args, **kwargs)
-        object.__setattr__(obj, "_frozen", True)
+        obj._freeze()
         return obj
 
 
@@ -44,7 +45,7 @@ def _motion(velocity, position):
     return np.zeros(2), position
 
 
-class ImplicitSurface(metaclass=_Frozen):
+class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
     """A rigid obstacle ``{x : g(x) > 0}`` given by ``g`` and ``grad g``.
 
     Parameters
@@ -95,17 +96,11 @@ class ImplicitSurface(metaclass=_Frozen):
         self.g, self.grad, self.name = g, grad, name
         self.velocity, self.position = _motion(velocity, position)
 
-    #: set on the instance by the metaclass once construction is over
-    _frozen = False
-
-    def __setattr__(self, name, value):
-        if self._frozen:
-            raise AttributeError(
-                f"{type(self).__name__} is immutable: {name} cannot change after construction "
+    def _frozen_message(self, name):
+        return (f"{type(self).__name__} is immutable: {name} cannot change after construction "
                 f"(a run reads the obstacle at every step, and a plane whose velocity changed "
                 f"mid-run jumped to point + v t). Build a new obstacle, or prescribe its motion "
                 f"with position=callable(t)")
-        object.__setattr__(self, name, value)
 
     def offset(self, t):
         """The obstacle's translation at time ``t`` (s), (2,) m."""
