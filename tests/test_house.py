@@ -24,6 +24,9 @@ PACKAGE = pathlib.Path(sc.__file__).parent
 #: dynamics/result.py).
 KNOWN_CIRCLES = set()
 
+#: Top-level modules that only run or name what the rooms define.
+FRONT_DOOR = {"__main__", "meshes"}
+
 #: The rooms of the package, bottom first: each imports only from the rooms before it.
 ROOMS = ["errors", "lcp", "model", "dynamics", "apps"]
 
@@ -158,7 +161,7 @@ def _room(name):
 def test_the_rooms_are_the_package_layout():
     assert APPLICATIONS >= {"skfem_contact.apps.paper", "skfem_contact.apps.cli",
                             "skfem_contact.apps.io"}
-    assert {_room(m) for m in _modules()} - {None, "__main__"} == set(ROOMS)
+    assert {_room(m) for m in _modules()} - {None} - FRONT_DOOR == set(ROOMS)
 
 
 def test_each_room_imports_only_the_rooms_below_it():
@@ -424,3 +427,14 @@ def test_a_tol_inside_0_1_is_accepted_everywhere(tol):
         assert sol.residual <= tol
     stepper, _, _ = sc.prepare(paper.bar_scene(4), dt=2e-6, tol=tol)
     assert stepper.tol == tol
+
+
+def test_the_front_door_meshes_names_the_model_meshes():
+    """``skfem_contact.meshes`` (the first layout's path, which the peer comparison
+    script imports) is the model's mesh module under another name, not a copy."""
+    from skfem_contact import meshes
+    from skfem_contact.model import meshes as model_meshes
+    assert set(meshes.__all__) == set(model_meshes.__all__)
+    assert all(getattr(meshes, n) is getattr(model_meshes, n) for n in model_meshes.__all__)
+    graph = import_graph()
+    assert graph["skfem_contact.meshes"] <= {"skfem_contact.model.meshes", "skfem_contact.model"}
