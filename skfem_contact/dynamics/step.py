@@ -459,11 +459,17 @@ class Stepper:
     def _closed_set_friction(self, ops, G3p, s3p, r, rt, mu, report, solver=None):
         """:meth:`_closed_set` with Coulomb friction: ``(P, S)`` stacked ``[normal; slip]``.
 
-        The force problem is Coulomb's on the end gaps and slips over the step
-        (``u = -(G3, s3)``: the step's force ``P`` sticks or slips the point over
-        the whole step); the impulses ``S`` on the closed rows obey Coulomb's law
-        on the velocities after the jump. The closed set is iterated as without
-        friction, and impulses that make it cycle are dropped the same way.
+        The force problem is Signorini's on the end gaps ``G3`` and Coulomb's on the
+        slip velocities at the step's end, ``ds3 = (2/dt) s3 - ds(0+)`` (the
+        quadratic's end slope, as for every velocity; ``u = -(G3, dt/2 ds3)``), as
+        Moreau-Jean time stepping puts friction on the end velocity. Coulomb on the
+        slip ``s3`` over the step instead sticks it with ``s3 = 0``, which leaves
+        the end slip velocity at ``-ds(0+)``: a block that stopped within a step
+        then slid back and forth at that speed for ever, and a disk hitting a
+        floor between two steps left with its contact point sliding backwards.
+        The impulses ``S`` on the closed rows obey Coulomb's law on the velocities
+        after the jump. The closed set is iterated as without friction, and
+        impulses that make it cycle are dropped the same way.
         """
         m = G3p.size
         closed, seen = np.zeros(m, dtype=bool), set()
@@ -472,7 +478,9 @@ class Stepper:
         g3p = np.concatenate([G3p, s3p])
         for it in range(4 * m + 4):
             q = -(g3p + ops.q12(S)) if S.any() else -g3p
-            P, sol = self._friction(ops.force_matrix, q, mu, report, solver)
+            # the slip speeds at tau = 0+, after the jump (rt = -ds(0-))
+            speed = -rt - (ops.C @ S)[m:] if S.any() else -rt
+            P, sol = self._force_friction(ops.force_matrix, q, speed, mu, report, solver)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
             if not self.jumps or np.array_equal(now & keep, closed):
                 break
@@ -494,6 +502,33 @@ class Stepper:
             report.stick += int(np.count_nonzero(sol.status == "stick"))
             report.slip += int(np.count_nonzero(sol.status == "slip"))
         return P, S
+
+    def _force_friction(self, W, q, speed, mu, report, solver):
+        """The force problem; rows that stick stick at the step's end velocity.
+
+        A row's slip over the step is ``s3``; its slip velocity at the end, the
+        quadratic's slope, ``(2/dt) s3 - ds(0+)``. Coulomb's law is put on ``s3``
+        (``u_t = -s3``), except on rows that stick: there ``s3 = 0`` would leave
+        the end slip velocity at ``-ds(0+)``, and a block that stopped within a
+        step slid back and forth at that speed for ever, a disk that hit a floor
+        between two steps left with its contact point sliding backwards. Those
+        rows stick at the end velocity instead, ``u_t = -(s3 - dt/2 ds(0+))``
+        (Moreau-Jean's law, on the end velocity). Only on them: the end velocity
+        of an elastic node carries the trapezoidal rule's undamped vibrations,
+        which the slip over the step averages out (an elastic block sliding to
+        rest then stopped 2 % late with the end velocity on every row). The set
+        only grows, so this ends within ``m`` solves.
+        """
+        m = mu.size
+        at_end = np.zeros(m, dtype=bool)
+        while True:
+            qk = q.copy()
+            qk[m:][at_end] += 0.5 * self.te.dt * speed[at_end]
+            P, sol = self._friction(W, qk, mu, report, solver)
+            grow = (sol.status == "stick") & ~at_end & (speed != 0.0)
+            if not grow.any():
+                return P, sol
+            at_end |= grow
 
     def _solve_S_friction(self, ops, r, rt, closed, P, mu, report, solver):
         """Impulses on the closed rows, with Coulomb's law on the jump (no impulse where
@@ -604,6 +639,9 @@ class Stepper:
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.Y @ Sall
                     Udot_p = state.Udot - ops.M0iDGt @ Sall
+                    if T is not None:
+                        report.friction_work += _impulse_friction_work(
+                            T, rows, report.St[rows], state, Vdot_p, Udot_p)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
         if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
@@ -638,6 +676,21 @@ class Stepper:
         return replace(state, t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                        Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
                        step=state.step + 1)
+
+
+def _impulse_friction_work(T, rows, St, state, Vdot_p, Udot_p):
+    """J, what the tangential impulses ``St`` (N s) dissipate in the velocity jump.
+
+    The jump changes the kinetic energy by exactly ``-S . (v- + v+) / 2`` over the
+    stacked rows (``v`` the rows' velocities before and after it: ``Mc dv = -D^T S``),
+    so the slip rows' share, ``St . (s- + s+) / 2`` with ``s`` the slip velocities
+    relative to the obstacle, is friction's (a moving obstacle's ``St . rate`` is
+    already its work). The force ``Pt`` alone missed it: a disk hitting a floor
+    obliquely lost its tangential energy with no friction recorded.
+    """
+    def slip(Vdot, Udot):
+        return T.DG[rows] @ Udot + T.D[rows] @ Vdot + T.rate[rows]
+    return float(St @ (slip(state.Vdot, state.Udot) + slip(Vdot_p, Udot_p))) / 2.0
 
 
 def _answered(report, solver):
