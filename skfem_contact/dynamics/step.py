@@ -520,13 +520,20 @@ class Stepper:
         only grows, so this ends within ``m`` solves.
         """
         m = mu.size
-        at_end = np.zeros(m, dtype=bool)
+        at_end, banned = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
         while True:
             qk = q.copy()
             qk[m:][at_end] += 0.5 * self.te.dt * speed[at_end]
             P, sol = self._friction(W, qk, mu, report, solver)
-            grow = (sol.status == "stick") & ~at_end & (speed != 0.0)
-            if not grow.any():
+            # such a row slips by s3 = dt/2 ds(0+) while it sticks, and dissipates
+            # Pt s3 (Pt in the problem's sign, that of s3 where it slips), which other
+            # rows' forces (an elastic body's coupling) can make negative. A row that
+            # would gain energy sticks over the step instead.
+            gains = at_end & (P[m:] * speed < 0.0)
+            banned |= gains
+            at_end &= ~gains
+            grow = (sol.status == "stick") & ~at_end & ~banned & (speed != 0.0)
+            if not (grow.any() or gains.any()):
                 return P, sol
             at_end |= grow
 
