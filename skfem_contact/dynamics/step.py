@@ -504,20 +504,20 @@ class Stepper:
         return P, S
 
     def _force_friction(self, W, q, speed, mu, report, solver):
-        """The force problem; rows that stick stick at the step's end velocity.
+        """The force problem; rows whose slip it would reverse take the end velocity.
 
         A row's slip over the step is ``s3``; its slip velocity at the end, the
         quadratic's slope, ``(2/dt) s3 - ds(0+)``. Coulomb's law is put on ``s3``
-        (``u_t = -s3``), except on rows that stick: there ``s3 = 0`` would leave
-        the end slip velocity at ``-ds(0+)``, and a block that stopped within a
-        step slid back and forth at that speed for ever, a disk that hit a floor
-        between two steps left with its contact point sliding backwards. Those
-        rows stick at the end velocity instead, ``u_t = -(s3 - dt/2 ds(0+))``
-        (Moreau-Jean's law, on the end velocity). Only on them: the end velocity
-        of an elastic node carries the trapezoidal rule's undamped vibrations,
-        which the slip over the step averages out (an elastic block sliding to
-        rest then stopped 2 % late with the end velocity on every row). The set
-        only grows, so this ends within ``m`` solves.
+        (``u_t = -s3``), except on rows where that reverses the slip within the
+        step: a row that sticks, ``s3 = 0``, ends at ``-ds(0+)``, and a block that
+        stopped within a step slid back and forth at that speed for ever; a disk
+        that hit a floor between two steps left with its contact point sliding
+        backwards. Those rows obey Coulomb at the end velocity instead,
+        ``u_t = -(s3 - dt/2 ds(0+))`` (Moreau-Jean's law). Only those: the end
+        velocity of an elastic node carries the trapezoidal rule's undamped
+        vibrations, which the slip over the step averages out (an elastic block
+        sliding to rest stopped 2 % late with the end velocity on every row).
+        The rows only change one way, so this ends within ``2 m`` solves.
         """
         m = mu.size
         at_end, banned = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
@@ -532,7 +532,10 @@ class Stepper:
             gains = at_end & (P[m:] * speed < 0.0)
             banned |= gains
             at_end &= ~gains
-            grow = (sol.status == "stick") & ~at_end & ~banned & (speed != 0.0)
+            # rows whose slip the force reverses within the step (a stuck s3 = 0 among
+            # them, ending at -ds(0+)): Coulomb friction stops a slip, it never reverses it
+            end = -(2.0 / self.te.dt) * sol.u[:, 1] - speed
+            grow = (sol.status != "open") & (end * speed < 0.0) & ~at_end & ~banned
             if not (grow.any() or gains.any()):
                 return P, sol
             at_end |= grow
