@@ -268,3 +268,30 @@ def test_oblique_impact_of_an_elastic_disk(angle):
     assert np.diff(E["total"]).max() <= 2e-8 * E["total"][0]
     assert E["total"][0] - E["total"][-1] >= E["friction"][-1] > 0.0
     assert np.nanmax(res.crosscheck) <= 1e-6
+
+
+def test_a_rigid_block_that_stops_within_a_step_stays_at_rest():
+    """A rigid block sliding at v0 on a floor stops after T = v0 / (mu g), here within a
+    step (dt = T / 200.5): then it stays at rest, and it has slid v0^2 / (2 mu g) to
+    ``mu g dt^2`` (the last step decelerates linearly to rest at its end).
+
+    On main the stopping step stuck the slip over the step, s3 = 0, which left the
+    block at minus its speed at the step's start: it slid back and forth at
+    +-0.0025 v0 for ever, with no energy lost."""
+    from skfem import MeshQuad
+    mu, v0 = 0.3, 1.0
+    m = MeshQuad.init_tensor(np.linspace(0, 0.1, 11), np.linspace(0, 0.05, 6)).with_boundaries(
+        {"bottom": lambda x: np.isclose(x[1], 0.0)})
+    blk = sc.RigidBody(m, density=7850.0, model="plane_strain", velocity=(v0, 0.0))
+    scene = sc.Scene([blk], [sc.Contact(blk, sc.RigidPlane(**FLOOR), surface_a="bottom",
+                                        friction=mu)], gravity=(0.0, -G))
+    T = v0 / (mu * G)
+    dt = T / 200.5
+    res = sc.simulate(scene, dt=dt, t_end=1.1 * T, crosscheck=True)
+    vx, x = res.com_velocity[:, 0, 0], res.com_position[:, 0, 0]
+    after = res.t > T + dt
+    assert after.sum() >= 10 and np.abs(vx[after]).max() <= 1e-9 * v0
+    assert x[-1] - x[0] == pytest.approx(v0**2 / (2 * mu * G), abs=mu * G * dt**2)
+    E = res.energy
+    assert E["total"][0] - E["total"][-1] == pytest.approx(E["friction"][-1], rel=1e-9)
+    assert np.nanmax(res.crosscheck) <= 1e-6

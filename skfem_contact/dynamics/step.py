@@ -460,27 +460,25 @@ class Stepper:
         """:meth:`_closed_set` with Coulomb friction: ``(P, S)`` stacked ``[normal; slip]``.
 
         The force problem is Signorini's on the end gaps ``G3`` and Coulomb's on the
-        slip velocities at the step's end, ``ds3 = (2/dt) s3 - ds(0+)`` (the
-        quadratic's end slope, as for every velocity; ``u = -(G3, dt/2 ds3)``), as
-        Moreau-Jean time stepping puts friction on the end velocity. Coulomb on the
-        slip ``s3`` over the step instead sticks it with ``s3 = 0``, which leaves
-        the end slip velocity at ``-ds(0+)``: a block that stopped within a step
-        then slid back and forth at that speed for ever, and a disk hitting a
-        floor between two steps left with its contact point sliding backwards.
-        The impulses ``S`` on the closed rows obey Coulomb's law on the velocities
-        after the jump. The closed set is iterated as without friction, and
-        impulses that make it cycle are dropped the same way.
+        slips over the step ``s3``, or on the end slip velocity where that would
+        reverse a slip (:meth:`_force_friction`); the impulses ``S`` on the closed
+        rows obey Coulomb's law on the velocities after the jump. The closed set is
+        iterated as without friction, and impulses that make it cycle are dropped
+        the same way.
         """
         m = G3p.size
         closed, seen = np.zeros(m, dtype=bool), set()
         keep = np.ones(m, dtype=bool)
         S = np.zeros(2 * m)
         g3p = np.concatenate([G3p, s3p])
+        rigid = np.diff(ops.D.indptr)[:m] == 0          # rows that move no deformation DOF
         for it in range(4 * m + 4):
             q = -(g3p + ops.q12(S)) if S.any() else -g3p
             # the slip speeds at tau = 0+, after the jump (rt = -ds(0-))
             speed = -rt - (ops.C @ S)[m:] if S.any() else -rt
-            P, sol = self._force_friction(ops.force_matrix, q, speed, mu, report, solver)
+            # a round-off speed (resting contact) is no slip to reverse: no second solve
+            speed[np.abs(speed) <= self.jump_floor * report.speed_scale] = 0.0
+            P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
             if not self.jumps or np.array_equal(now & keep, closed):
                 break
@@ -503,42 +501,51 @@ class Stepper:
             report.slip += int(np.count_nonzero(sol.status == "slip"))
         return P, S
 
-    def _force_friction(self, W, q, speed, mu, report, solver):
-        """The force problem; rows whose slip it would reverse take the end velocity.
+    def _force_friction(self, W, q, speed, rigid, mu, report, solver):
+        """The force problem, on the slips over the step or, on rows where that reverses
+        the slip, on the slip velocities at the step's end.
 
-        A row's slip over the step is ``s3``; its slip velocity at the end, the
-        quadratic's slope, ``(2/dt) s3 - ds(0+)``. Coulomb's law is put on ``s3``
-        (``u_t = -s3``), except on rows where that reverses the slip within the
-        step: a row that sticks, ``s3 = 0``, ends at ``-ds(0+)``, and a block that
-        stopped within a step slid back and forth at that speed for ever; a disk
-        that hit a floor between two steps left with its contact point sliding
-        backwards. Those rows obey Coulomb at the end velocity instead,
-        ``u_t = -(s3 - dt/2 ds(0+))`` (Moreau-Jean's law). Only those: the end
-        velocity of an elastic node carries the trapezoidal rule's undamped
-        vibrations, which the slip over the step averages out (an elastic block
-        sliding to rest stopped 2 % late with the end velocity on every row).
-        The rows only change one way, so this ends within ``2 m`` solves.
+        A row's slip over the step is ``s3``, its slip velocity at the end the
+        quadratic's slope ``(2/dt) s3 - ds(0+)``. Coulomb's law on ``s3``
+        (``u_t = -s3``) reverses a slip that stops within the step: ``s3 = 0``
+        ends at ``-ds(0+)``, and a block that stopped within a step slid back and
+        forth at that speed for ever; a disk that hit a floor between two steps
+        left with its contact point sliding backwards. Closed rows whose slip it
+        reverses take Coulomb's law at the end velocity instead, ``u_t = -(s3 -
+        dt/2 ds(0+))`` (Moreau-Jean's law). Only those: the end velocity of an
+        elastic node carries the trapezoidal rule's undamped vibrations, which
+        ``s3`` averages out (an elastic block sliding to rest stopped 2 % late
+        with the end velocity on every row). They are chosen on the motion
+        (closed, reversed), which is unique, not on the forces, which are not on
+        redundant rows (Lemke and NSGS split a rigid face's load differently).
+        A row sticking at the end still slips ``dt/2 ds(0+)``: where its force
+        would then gain energy (an elastic body's coupling), it goes back to
+        ``s3`` for the step; ``rigid`` rows (no deformation DOF) are judged
+        together, as the split of a rigid body's load over its points is not
+        unique (and Lemke and NSGS split it differently). Rows only change one
+        way: at most ``2 m`` solves.
         """
         m = mu.size
+        half_dt = 0.5 * self.te.dt
+        P, sol = self._friction(W, q, mu, report, solver)
         at_end, banned = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
         while True:
-            qk = q.copy()
-            qk[m:][at_end] += 0.5 * self.te.dt * speed[at_end]
-            P, sol = self._friction(W, qk, mu, report, solver)
-            # such a row slips by s3 = dt/2 ds(0+) while it sticks, and dissipates
-            # Pt s3 (Pt in the problem's sign, that of s3 where it slips), which other
-            # rows' forces (an elastic body's coupling) can make negative. A row that
-            # would gain energy sticks over the step instead.
-            gains = at_end & (P[m:] * speed < 0.0)
-            banned |= gains
-            at_end &= ~gains
-            # rows whose slip the force reverses within the step (a stuck s3 = 0 among
-            # them, ending at -ds(0+)): Coulomb friction stops a slip, it never reverses it
-            end = -(2.0 / self.te.dt) * sol.u[:, 1] - speed
-            grow = (sol.status != "open") & (end * speed < 0.0) & ~at_end & ~banned
+            s3 = -sol.u[:, 1] + np.where(at_end, half_dt * speed, 0.0)
+            # friction dissipates Pt . s3 (Pt has the sign of s3 where it slips): judged
+            # per row on elastic rows, on the rigid rows together (their split is not unique)
+            work = P[m:] * s3
+            gains = at_end & ~rigid & (work < 0.0)
+            if work[at_end & rigid].sum() < 0.0:
+                gains |= at_end & rigid
+            end = s3 / half_dt - speed
+            grow = (sol.u[:, 0] <= self.penetration_tol) & (end * speed < 0.0) & ~at_end & ~banned
             if not (grow.any() or gains.any()):
                 return P, sol
-            at_end |= grow
+            banned |= gains
+            at_end = (at_end | grow) & ~banned
+            qk = q.copy()
+            qk[m:][at_end] += half_dt * speed[at_end]
+            P, sol = self._friction(W, qk, mu, report, solver)
 
     def _solve_S_friction(self, ops, r, rt, closed, P, mu, report, solver):
         """Impulses on the closed rows, with Coulomb's law on the jump (no impulse where
