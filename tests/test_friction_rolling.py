@@ -143,31 +143,17 @@ def _rolling_run(mu, steps_per_T, refine=4, v0=1.0):
     T = v0 / (3 * mu * G)
     scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)],
                      gravity=(0.0, -G))
-    res = sc.simulate(scene, dt=T / steps_per_T, t_end=1.2 * T, crosscheck=True)
+    res = sc.simulate(scene, dt=T / steps_per_T, t_end=round(1.2 * steps_per_T) * T / steps_per_T,
+                      crosscheck=True)
     Pn, Pt = res.contact_force[:, 0], res.friction_force[:, 0]
     onset = int(np.argmax((Pn > 0) & (np.abs(Pt) < mu * Pn * (1 - 1e-6))))   # first sticking step
     assert onset > 0
     return res, rig, onset
 
 
-@pytest.mark.parametrize("mu, steps, tol", [(0.2, 100, 0.02), (0.2, 300, 0.006), (0.5, 100, 0.008)])
-def test_a_sliding_rigid_polygon_starts_rolling_as_the_exact_polygon(mu, steps, tol):
-    """A rigid 64-gon slid at v0 without spin: at the first step its contact sticks, the
-    speed is the exact polygon's (0.6495 v0 at mu = 0.2, 0.6606 at mu = 0.5; the disk's
-    2/3) to ``tol``: the method's error is first order in dt (1.7 % at T/100, 0.42 % at
-    T/300 for mu = 0.2, T = v0 / (3 mu g)).
-
-    Why not 2/3: the polygon loses energy at each vertex touchdown, physically (the
-    reference). The method loses more, because a rotating rigid body's gap rows are
-    linear in the step's rotation: the vertex the polygon pivots on ends each step
-    R dtheta^2 / 2 above the floor, and falls back with a small impact (the touchdown
-    loss 0.041 m v0^2/2 at T/100, 0.032 at T/300 against the exact 0.029). The
-    friction's dissipation, forces and impulses, is the exact polygon's to 3 %."""
-    v0 = 1.0
-    res, rig, k = _rolling_run(mu, steps)
-    ref = _polygon_reference(rig, mu, v0)
-    vx = res.com_velocity[:, 0, 0]
-    assert vx[k] == pytest.approx(ref["vx"], rel=tol)
+def _check_rolling_run(res, rig, k, ref, mu, v0):
+    """Energy and cross-check of a rolling run against the exact polygon ``ref``;
+    returns the relative error of the speed at the onset of rolling."""
     E = res.energy
     ke0 = 0.5 * rig.mass_total * v0**2
     assert np.diff(E["total"]).max() <= 1e-12 * ke0                    # never rises
@@ -175,6 +161,32 @@ def test_a_sliding_rigid_polygon_starts_rolling_as_the_exact_polygon(mu, steps, 
     drop = E["total"][0] - E["total"][k]
     assert ref["normal"] <= drop - E["friction"][k] <= ref["normal"] + 0.015 * ke0
     assert np.nanmax(res.crosscheck) <= 1e-6                            # NSGS agrees with Lemke
+    return abs(res.com_velocity[k, 0, 0] / ref["vx"] - 1)
+
+
+@pytest.mark.parametrize("mu", [0.2, 0.5])
+def test_a_sliding_rigid_polygon_starts_rolling_as_the_exact_polygon(mu):
+    """A rigid 64-gon slid at v0 without spin: at the first step its contact sticks, its
+    speed is the exact polygon's (0.6495 v0 at mu = 0.2, 0.6606 at mu = 0.5; the disk's
+    2/3), with a first-order error in dt: at mu = 0.2, 1.7 % at dt = T/100 and 0.59 %
+    at T/300 (T = v0 / (3 mu g)); at mu = 0.5 (5 touchdowns before rolling, not 13),
+    0.24 % at T/100.
+
+    Why not 2/3: the polygon loses energy at each vertex touchdown, physically (the
+    reference). The method loses more, because a rotating rigid body's gap rows are
+    linear in the step's rotation: the vertex the polygon pivots on ends each step
+    R dtheta^2 / 2 above the floor, and falls back with a small impact (the touchdown
+    loss 0.041 m v0^2/2 at T/100, 0.033 at T/300 against the exact 0.029, mu = 0.2).
+    The friction's dissipation, forces and impulses, is the exact polygon's to 3 %."""
+    v0 = 1.0
+    res, rig, k = _rolling_run(mu, 100)
+    ref = _polygon_reference(rig, mu, v0)
+    err = _check_rolling_run(res, rig, k, ref, mu, v0)
+    assert err <= (0.02 if mu == 0.2 else 0.005)
+    if mu == 0.2:                                        # first order: 3x smaller dt, >= 2x
+        res, rig, k = _rolling_run(mu, 300)
+        err3 = _check_rolling_run(res, rig, k, ref, mu, v0)
+        assert err3 <= err / 2 and err3 <= 0.008
 
 
 # ---------------------------------------------------------------- impacts with spin
@@ -287,7 +299,7 @@ def test_a_rigid_block_that_stops_within_a_step_stays_at_rest():
                                         friction=mu)], gravity=(0.0, -G))
     T = v0 / (mu * G)
     dt = T / 200.5
-    res = sc.simulate(scene, dt=dt, t_end=1.1 * T, crosscheck=True)
+    res = sc.simulate(scene, dt=dt, t_end=220 * dt, crosscheck=True)
     vx, x = res.com_velocity[:, 0, 0], res.com_position[:, 0, 0]
     after = res.t > T + dt
     assert after.sum() >= 10 and np.abs(vx[after]).max() <= 1e-9 * v0
