@@ -28,16 +28,12 @@ G, R = 9.81, 0.05
 FLOOR = dict(point=(0.0, 0.0), normal=(0.0, 1.0))
 
 
-def _disk(refine, velocity, lift=0.0, rigid=True, E=1e8):
-    """A disk of radius R (a 2^(refine+2)-gon, a vertex at the bottom) resting ``lift``
-    above the floor, and the rigid body of the same mesh (its exact mass and inertia)."""
+def _disk(refine, velocity):
+    """A rigid disk of radius R, a 2^(refine+2)-gon with a vertex at the bottom, resting
+    on the floor y = 0 (its mass and inertia are the polygon's, exactly)."""
     m0 = MeshTri.init_circle(refine)
-    mesh = MeshTri(m0.p * R + np.array([[0.0], [R + lift]]), m0.t)
-    rig = sc.RigidBody(mesh, density=1000.0, model="plane_strain", velocity=velocity)
-    if rigid:
-        return rig, rig
-    return sc.ElasticBody(mesh, sc.Material(E=E, nu=0.3, rho=1000.0), model="plane_strain",
-                          velocity=velocity), rig
+    mesh = MeshTri(m0.p * R + np.array([[0.0], [R]]), m0.t)
+    return sc.RigidBody(mesh, density=1000.0, model="plane_strain", velocity=velocity)
 
 
 # ---------------------------------------------------------------- the rigid polygon, exactly
@@ -124,7 +120,7 @@ def test_the_rigid_polygon_tends_to_the_rolling_disk_at_first_order():
     mu, v0 = 0.2, 1.0
     errors, fric, normal = [], [], []
     for refine in (3, 4, 5):                             # 32-, 64-, 128-gons
-        _, rig = _disk(refine, (v0, 0.0))
+        rig = _disk(refine, (v0, 0.0))
         ref = _polygon_reference(rig, mu, v0)
         ke0 = 0.5 * rig.mass_total * v0**2
         errors.append(2 * v0 / 3 - ref["vx"])
@@ -139,7 +135,7 @@ def test_the_rigid_polygon_tends_to_the_rolling_disk_at_first_order():
 
 # ---------------------------------------------------------------- the method against it
 def _rolling_run(mu, steps_per_T, refine=4, v0=1.0):
-    disk, rig = _disk(refine, (v0, 0.0))
+    disk = rig = _disk(refine, (v0, 0.0))
     T = v0 / (3 * mu * G)
     scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)],
                      gravity=(0.0, -G))
