@@ -81,6 +81,8 @@ class _Recorder:
             late=report.late_rows if report else 0,
             relaxed=report.relaxed_lcps if report else 0,
             tangential=tangential, friction_work=report.friction_work if report else 0.0,
+            impact_work=report.impact_work if report else 0.0,
+            closing_work=report.closing_work if report else 0.0,
             stick=report.stick if report else 0, slip=report.slip if report else 0,
             reaction=reaction, momentum=momentum, angular=angular))
 
@@ -96,6 +98,8 @@ class _Recorder:
                      late_rows=sum(x.get("late", 0) for x in r),
                      relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
+        energy["impact"] = np.cumsum([x.get("impact_work", 0.0) for x in r])
+        energy["closing"] = np.cumsum([x.get("closing_work", 0.0) for x in r])
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
             energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
