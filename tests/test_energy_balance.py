@@ -38,12 +38,18 @@ def _defect(res):
 
 
 def _check_losses(res):
-    """The jumps and friction only remove energy (per step, to round-off)."""
+    """The jumps and friction only remove energy (per step, to round-off).
+
+    The normal jumps' share alone is >= 0, and with friction's; friction's own share
+    is not always: a rigid polygon's vertex touching down off the centre line couples
+    the normal impulse to the slip (``C``'s off-diagonal block), which drives the slip
+    to the stick, so the tangential impulse's ``St . (s- + s+)/2`` is negative
+    (-4.3e-7 of the energy in the rolling run), while the jump's whole loss is not."""
     E = res.energy
     scale = (E["kinetic"] + E["strain"]).max()
     assert np.diff(E["impact"]).min() >= -1e-13 * scale
     if "friction" in E:
-        assert np.diff(E["friction"]).min() >= -1e-13 * scale
+        assert np.diff(E["impact"] + E["friction"]).min() >= -1e-13 * scale
 
 
 def _block(rigid, v0=1.0):
@@ -92,3 +98,97 @@ def test_an_elastic_block_slides_by_coulombs_momentum_law_at_any_dt():
     slipping = res.t < 0.99 * T
     assert np.abs(vx + mu * vy - (v0 - mu * G * res.t))[slipping].max() <= 1e-9 * v0
     assert np.abs(vy).max() > 1e-3          # the vibration is there (not a trivial check)
+
+
+def _drop(velocity, omega, mu, rigid=True, dt=1e-5, t_end=4e-4):
+    """A 64-gon disk (R = 0.05 m) 0.37 dt vn above the floor: it touches down within a step."""
+    lift = 0.37 * dt * -velocity[1]
+    m0 = MeshTri.init_circle(4)
+    mesh = MeshTri(m0.p * R + np.array([[0.0], [R + lift]]), m0.t)
+    kw = dict(model="plane_strain", velocity=velocity, angular_velocity=omega)
+    disk = sc.RigidBody(mesh, density=1000.0, **kw) if rigid else \
+        sc.ElasticBody(mesh, sc.Material(E=1e8, nu=0.3, rho=1000.0), **kw)
+    scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)])
+    return sc.simulate(scene, dt=dt, t_end=t_end), disk
+
+
+@pytest.fixture(scope="module")
+def oblique_elastic():
+    """The elastic disk at 5 deg from the normal, mu = 0.2 (E = 1e8 Pa: ~120 steps of impact)."""
+    return _drop((np.tan(np.radians(5)), -1.0), 0.0, 0.2, rigid=False, t_end=2e-3)
+
+
+@pytest.mark.parametrize("vt, spin", [(0.0, 0.8), (np.tan(np.radians(15)), 0.0), (0.5, -0.2)],
+                         ids=["spin", "15deg", "spin-back"])
+def test_a_rigid_touchdown_loses_the_plastic_normal_energy(vt, spin):
+    """Rigid impact theory: a plastic impact through the centre removes m vn^2 / 2 from
+    the normal motion whatever friction does. Touching down 0.37 of a step in, the jump
+    takes 0.45 of it and the force phase (``closing``) 0.55: their sum is m vn^2 / 2."""
+    vn = 1.0
+    res, disk = _drop((vt, -vn), spin / R, 0.2)
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    E = res.energy
+    assert E["impact"][-1] + E["closing"][-1] == pytest.approx(0.5 * disk.mass_total * vn**2,
+                                                               rel=1e-9)
+    assert 0.0 < E["impact"][-1] < 0.5 * disk.mass_total * vn**2      # both parts act
+
+
+@pytest.mark.parametrize("spin", [0.0, 0.8], ids=["oblique", "spinning"])
+def test_an_elastic_touchdown_balances(spin, oblique_elastic):
+    """The elastic disk, oblique (5 deg) and spinning (omega R = 0.8 m/s, dropped straight):
+    friction, jumps and force phase account for the drop of the total energy."""
+    res = oblique_elastic[0] if spin == 0.0 else _drop((0.0, -1.0), spin / R, 0.2,
+                                                       rigid=False, t_end=2e-3)[0]
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    E = res.energy
+    assert E["friction"][-1] > 0.0 and E["impact"][-1] > 0.0 and E["closing"][-1] > 0.0
+
+
+def test_the_energy_a_step_gains_is_the_accepted_overlaps(oblique_elastic):
+    """The only energy a step gains: a row that starts it inside the accepted overlap
+    (``G(0) <= penetration_tol = 1e-9 h_min``; more and the step is solved again on the
+    end-state rows) is pushed out by its force, which does ``-P G(0)`` of work
+    (``closing`` then falls). The overlap is the linear gap's second-order remainder
+    in the rotating frame (the spinning disk's, 2 rad/s here; none without spin).
+    So a step's rise is at most ``P penetration_tol``: 1.1e-8 of the energy at 5 deg
+    (the 'not understood' rise of test_friction_rolling.py), 0.72 of that bound."""
+    res, disk = oblique_elastic
+    E = res.energy
+    rise = np.diff(E["total"])
+    bound = res.contact_force[1:].sum(axis=1) * 1e-9 * disk.h_min
+    scale = E["kinetic"].max()
+    assert np.all(rise <= bound + 1e-13 * scale)
+    assert np.all(rise <= -np.diff(E["closing"]) + 1e-13 * scale)   # the gain is closing's
+    assert rise.max() > 1e-9 * scale            # and it is there
+
+
+def test_a_sliding_rigid_polygon_that_starts_rolling_balances():
+    """A rigid 64-gon slid at v0 without spin, mu = 0.3: it slides, then rolls, each
+    vertex touching down plastically; friction, jumps and force phase add up to the drop."""
+    mu, v0 = 0.3, 1.0
+    m0 = MeshTri.init_circle(4)
+    disk = sc.RigidBody(MeshTri(m0.p * R + np.array([[0.0], [R]]), m0.t), density=1000.0,
+                        model="plane_strain", velocity=(v0, 0.0))
+    scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)],
+                     gravity=(0.0, -G))
+    T = v0 / (3 * mu * G)
+    res = sc.simulate(scene, dt=T / 100, t_end=150 * T / 100)
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    assert res.energy["impact"][-1] > 0.0          # the vertices' touchdowns
+    assert res.com_velocity[-1, 0, 0] == pytest.approx(2 * v0 / 3, rel=0.05)   # it rolls
+
+
+def test_frictionless_impacts_balance():
+    """The paper's two bars (jumps at impact, the trapezoidal rule) and an elastic disk
+    dropped on a plane: jumps and force phase are the whole drop."""
+    res, _ = paper.run_bars(4, dt=2e-6, crosscheck=False)
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    assert res.energy["impact"][-1] > 0.0 and "friction" not in res.energy
+    res, _ = _drop((0.0, -1.0), 0.0, 0.0, rigid=False, t_end=1.5e-3)
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    assert res.energy["impact"][-1] > 0.0 and res.energy["closing"][-1] > 0.0
