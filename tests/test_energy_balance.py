@@ -182,12 +182,18 @@ def test_a_sliding_rigid_polygon_that_starts_rolling_balances():
 
 
 def test_frictionless_impacts_balance():
-    """The paper's two bars (jumps at impact, the trapezoidal rule) and an elastic disk
-    dropped on a plane: jumps and force phase are the whole drop."""
+    """The paper's two bars (the trapezoidal rule; jumps at impact, and the
+    redistribution law) and an elastic disk dropped on a plane: jumps and force phase
+    are the whole drop. (With the paper's beta = 1/4 the scheme itself does not
+    conserve the energy: 5e-3 of the peak is left, which is not contact's.)"""
     res, _ = paper.run_bars(4, dt=2e-6, crosscheck=False)
     assert np.abs(_defect(res)).max() <= BALANCE
     _check_losses(res)
     assert res.energy["impact"][-1] > 0.0 and "friction" not in res.energy
+    # the redistribution law has no jumps: the force phase is all (2.5e-11 of the peak)
+    res, _ = paper.run_bars(4, dt=2e-6, crosscheck=False, impact="redistribution")
+    assert np.abs(_defect(res)).max() <= BALANCE
+    assert res.energy["impact"][-1] == 0.0 and res.energy["closing"][-1] != 0.0
     res, _ = _drop((0.0, -1.0), 0.0, 0.0, rigid=False, t_end=1.5e-3)
     assert np.abs(_defect(res)).max() <= BALANCE
     _check_losses(res)

@@ -37,7 +37,15 @@ class Result:
     energy : dict of (n+1,) J: ``kinetic``, ``strain``, ``potential`` (minus the work
         done on the bodies by the external loads, loads in time included, by moving
         obstacles and by moving supports) and ``total`` (their sum, conserved but for
-        the losses of impacts and damping)
+        the losses of impacts and damping); the cumulative losses, J, with which
+        ``total + impact + closing (+ friction) = total[0]`` to round-off (for the
+        default beta = gamma = 1/2, without damping):
+        ``impact``, what the normal impulses removed, ``S . (g- + g+)/2`` with ``g``
+        the gap rates before and after each jump (>= 0); ``closing``, the normal
+        force's ``P . (G3 - G(0))``, a loss on rows that close within a step (and a
+        gain, at most ``P`` times the accepted overlap, on rows that start one
+        inside it); ``friction`` (frictional scenes), the tangential forces'
+        ``Pt . slip`` and impulses' ``St . (s- + s+)/2``
     energy_drift : (n+1,) the change of ``energy["total"]`` relative to the run's
         energy scale (see :attr:`energy_drift`)
     com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
