@@ -17,6 +17,8 @@ Reference: the conservation law ``E(0) = E(t) + friction + impact + closing``
 and frictionless impacts, rigid and elastic. The only energy a step gains is the
 overlap's, bounded by ``P . penetration_tol``.
 """
+from functools import lru_cache
+
 import numpy as np
 import pytest
 from skfem import MeshQuad, MeshTri
@@ -61,6 +63,7 @@ def _block(rigid, v0=1.0):
                           velocity=(v0, 0.0))
 
 
+@lru_cache(maxsize=None)      # one run per setting: two tests read the T/400 one
 def _slide(rigid, steps_per_T, mu=0.3, v0=1.0):
     blk = _block(rigid, v0)
     scene = sc.Scene([blk], [sc.Contact(blk, sc.RigidPlane(**FLOOR), surface_a="bottom",
@@ -198,3 +201,32 @@ def test_frictionless_impacts_balance():
     assert np.abs(_defect(res)).max() <= BALANCE
     _check_losses(res)
     assert res.energy["impact"][-1] > 0.0 and res.energy["closing"][-1] > 0.0
+
+
+def test_an_elastic_disk_starts_rolling_as_the_rigid_polygon():
+    """An elastic 64-gon (E = 1e8 Pa) slid at v0 without spin on a floor, mu = 0.3,
+    dt = T / 100 with T = v0 / (3 mu g): its contact point stops slipping (to 1e-2 v0)
+    at the speed of the exact rigid 64-gon's onset of rolling (the event-driven
+    reference of test_friction_rolling.py), 0.6568 v0, to 1e-2 (6e-4 measured; 1.6e-3
+    at T / 200), and within 3e-2 T of its time (7.5e-3 T measured). Both are 1.5 %
+    below the disk's 2/3 v0: the polygon's touchdowns. The balance holds throughout,
+    the force phase of the touchdowns removing 2.6 % of the energy."""
+    from test_friction_rolling import _polygon_reference
+    mu, v0 = 0.3, 1.0
+    m0 = MeshTri.init_circle(4)
+    mesh = MeshTri(m0.p * R + np.array([[0.0], [R]]), m0.t)
+    rig = sc.RigidBody(mesh, density=1000.0, model="plane_strain", velocity=(v0, 0.0))
+    disk = sc.ElasticBody(mesh, sc.Material(E=1e8, nu=0.3, rho=1000.0), model="plane_strain",
+                          velocity=(v0, 0.0))
+    scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)],
+                     gravity=(0.0, -G))
+    T = v0 / (3 * mu * G)
+    res = sc.simulate(scene, dt=T / 100, t_end=130 * T / 100)
+    ref = _polygon_reference(rig, mu, v0)
+    vx, w = res.com_velocity[:, 0, 0], res.angular_velocity[:, 0]
+    k = int(np.argmax(np.abs(vx + w * R) <= 1e-2 * v0))
+    assert k > 0
+    assert vx[k] == pytest.approx(ref["vx"], rel=1e-2)
+    assert res.t[k] == pytest.approx(ref["t"], abs=3e-2 * T)
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)

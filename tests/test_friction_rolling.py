@@ -257,7 +257,8 @@ def test_oblique_impact_of_an_elastic_disk(angle):
     contact point leaves with its slip reversed (Maw, Barber & Fawcett 1976), -0.26 vt
     at 15 deg and -0.50 vt at 25 deg here instead of 0; the impulse ratio stays
     below mu. Energy never rises by more than 2e-8 of itself in a step (1.1e-8 seen
-    at 5 deg, the same on main: not understood)."""
+    at 5 deg, the same on main: the force pushing out
+    an accepted overlap, see tests/test_energy_balance.py)."""
     mu, vn = 0.2, 1.0
     vt = vn * np.tan(np.radians(angle))
     res, rig = _drop((vt, -vn), 0.0, mu, rigid=False, t_end=2e-3)
