@@ -103,14 +103,14 @@ def test_an_elastic_block_slides_by_coulombs_momentum_law_at_any_dt():
     assert np.abs(vy).max() > 1e-3          # the vibration is there (not a trivial check)
 
 
-def _drop(velocity, omega, mu, rigid=True, dt=1e-5, t_end=4e-4):
+def _drop(velocity, omega, mu, rigid=True, dt=1e-5, t_end=4e-4, **elastic):
     """A 64-gon disk (R = 0.05 m) 0.37 dt vn above the floor: it touches down within a step."""
     lift = 0.37 * dt * -velocity[1]
     m0 = MeshTri.init_circle(4)
     mesh = MeshTri(m0.p * R + np.array([[0.0], [R + lift]]), m0.t)
     kw = dict(model="plane_strain", velocity=velocity, angular_velocity=omega)
     disk = sc.RigidBody(mesh, density=1000.0, **kw) if rigid else \
-        sc.ElasticBody(mesh, sc.Material(E=1e8, nu=0.3, rho=1000.0), **kw)
+        sc.ElasticBody(mesh, sc.Material(E=1e8, nu=0.3, rho=1000.0), **kw, **elastic)
     scene = sc.Scene([disk], [sc.Contact(disk, sc.RigidPlane(**FLOOR), friction=mu)])
     return sc.simulate(scene, dt=dt, t_end=t_end), disk
 
@@ -154,7 +154,8 @@ def test_the_energy_a_step_gains_is_the_accepted_overlaps(oblique_elastic):
     (``G(0) <= penetration_tol = 1e-9 h_min``; more and the step is solved again on the
     end-state rows) is pushed out by its force, which does ``-P G(0)`` of work
     (``closing`` then falls). The overlap is the linear gap's second-order remainder
-    in the rotating frame (the spinning disk's, 2 rad/s here; none without spin).
+    in the rotating frame (the spinning disk's, 2 rad/s here; none without spin, nor
+    with ``rotation=False``).
     So a step's rise is at most ``P penetration_tol``: 1.1e-8 of the energy at 5 deg
     (the 'not understood' rise of test_friction_rolling.py), 0.72 of that bound."""
     res, disk = oblique_elastic
@@ -165,6 +166,12 @@ def test_the_energy_a_step_gains_is_the_accepted_overlaps(oblique_elastic):
     assert np.all(rise <= bound + 1e-13 * scale)
     assert np.all(rise <= -np.diff(E["closing"]) + 1e-13 * scale)   # the gain is closing's
     assert rise.max() > 1e-9 * scale            # and it is there
+    # the frame's rotation makes it: the same disk with a frame that does not rotate gains
+    # 3.7e-14 at most
+    res, _ = _drop((np.tan(np.radians(5)), -1.0), 0.0, 0.2, rigid=False, t_end=2e-3,
+                   rotation=False)
+    assert np.diff(res.energy["total"]).max() <= 1e-12 * res.energy["kinetic"].max()
+    assert np.abs(_defect(res)).max() <= BALANCE
 
 
 def test_a_sliding_rigid_polygon_that_starts_rolling_balances():
