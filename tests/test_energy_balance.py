@@ -237,3 +237,25 @@ def test_an_elastic_disk_starts_rolling_as_the_rigid_polygon():
     assert res.t[k] == pytest.approx(ref["t"], abs=3e-2 * T)
     assert np.abs(_defect(res)).max() <= BALANCE
     _check_losses(res)
+
+
+@pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "elastic"])
+def test_a_moving_plane_hitting_a_disk_balances(rigid):
+    """A floor moving at (0.3, 1) m/s, mu = 0.2, hits a disk at rest 0.37 of a step in:
+    the obstacle's work (in ``potential``) and the losses balance. For the rigid disk
+    the normal loss is the plastic one in the floor's frame, m (1 m/s)^2 / 2."""
+    dt = 1e-5
+    m0 = MeshTri.init_circle(4)
+    mesh = MeshTri(m0.p * R + np.array([[0.0], [R + 0.37 * dt]]), m0.t)
+    disk = sc.RigidBody(mesh, density=1000.0, model="plane_strain") if rigid else \
+        sc.ElasticBody(mesh, sc.Material(E=1e8, nu=0.3, rho=1000.0), model="plane_strain")
+    floor = sc.RigidPlane(**FLOOR, velocity=(0.3, 1.0))
+    res = sc.simulate(sc.Scene([disk], [sc.Contact(disk, floor, friction=0.2)]), dt=dt,
+                      t_end=(3e-4 if rigid else 1e-3))
+    assert np.abs(_defect(res)).max() <= BALANCE
+    _check_losses(res)
+    E = res.energy
+    assert E["friction"][-1] > 0.0
+    if rigid:
+        assert E["impact"][-1] + E["closing"][-1] == pytest.approx(0.5 * disk.mass_total,
+                                                                   rel=1e-9)

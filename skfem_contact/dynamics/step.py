@@ -70,7 +70,8 @@ class StepReport:
     St: np.ndarray = field(default_factory=lambda: np.zeros(0))   # tangential impulses, N s
     friction_work: float = 0.0  # J, what friction dissipated this step, Pt . slip (>= 0)
     impact_work: float = 0.0    # J, what the normal impulses S removed in the jump (>= 0)
-    closing_work: float = 0.0   # J, what the normal force P removed, P . (G3 - G(0)) (see step)
+    closing_work: float = 0.0   # J, what the normal force P removed, P . (G3 - G(0)) (< 0 only
+                                # where a row starts inside the accepted overlap)
     stick: int = 0              # rows that stuck / slipped this step (frictional rows only)
     slip: int = 0
 
@@ -661,8 +662,10 @@ class Stepper:
                     if T is not None:
                         report.friction_work += _impulse_friction_work(
                             T, rows, report.St[rows], state, Vdot_p, Udot_p)
-                    report.impact_work = _jump_work(geom, rows, S, Gdot_minus[rows], Vdot_p, Udot_p)
-                report.closing_work = _closing_work(geom, rows, P, G_start[rows], V3, U3, dt)
+                normal = _normal_rows(ops, geom, rows)
+                if S.any():
+                    report.impact_work = _jump_work(normal, S, Gdot_minus[rows], Vdot_p, Udot_p)
+                report.closing_work = _closing_work(normal, P, state, V3, U3, dt)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
         if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
@@ -714,30 +717,41 @@ def _impulse_friction_work(T, rows, St, state, Vdot_p, Udot_p):
     return float(St @ (slip(state.Vdot, state.Udot) + slip(Vdot_p, Udot_p))) / 2.0
 
 
-def _jump_work(geom, rows, S, rate_minus, Vdot_p, Udot_p):
+def _normal_rows(ops, geom, rows):
+    """``(D, D_G, rate)`` of the step's normal rows ``rows`` (the first of ``ops``'s)."""
+    k = rows.size
+    D, DG = (ops.D, ops.DG) if ops.D.shape[0] == k else (ops.D[:k], ops.DG[:k])
+    return D, DG, geom.rate[rows]
+
+
+def _jump_work(normal, S, rate_minus, Vdot_p, Udot_p):
     """J, what the normal impulses ``S`` (N s) remove in the velocity jump.
 
     ``Mc dv = -D^T S`` changes the kinetic energy by exactly ``-S . (v- + v+)/2``
     over the rows (``D v`` their velocities, before and after the jump); with the
     gap rates ``g = D v + rate`` this is ``-S . (g- + g+)/2`` plus a moving
-    obstacle's ``S . rate``, which is already its work. The jump LCP makes
-    ``S . g+ = S . (2/dt) G(0) <= 0`` and ``S . g- >= 0``: the loss is >= 0.
+    obstacle's ``S . rate``, which is already its work. ``normal`` is ``(D, D_G,
+    rate)`` of the rows; ``rate_minus`` their gap rates before the jump, m/s.
     """
-    rate_plus = geom.DG[rows] @ Udot_p + geom.D[rows] @ Vdot_p + geom.rate[rows]
+    D, DG, rate = normal
+    rate_plus = DG @ Udot_p + D @ Vdot_p + rate
     return float(S @ (rate_minus + rate_plus)) / 2.0
 
 
-def _closing_work(geom, rows, P, G_start, V3, U3, dt):
+def _closing_work(normal, P, state, V3, U3, dt):
     """J, what the normal force ``P`` (N) removes over the step: ``P . (G3 - G(0))``.
 
-    The time element's energy changes by the work of its load, here ``-D^T P``
-    on the deformation and ``-D_G^T P`` on the rigid motion, ``-P . (G3 - G(0) -
-    rate dt)``; the obstacle's share ``P . rate dt`` is its work. With ``P . G3 =
-    0`` this is ``-P . G(0)``: a loss on rows that close within the step (``G(0) <
-    0``), a gain where a row starts penetrating (``G(0) > 0``).
+    The time element's energy changes by the work of its load (exactly, for
+    ``beta = gamma = 1/2``), here ``-D^T P`` on the deformation and ``-D_G^T P``
+    on the rigid motion: ``-P . (G3 - G(0) - rate dt)``, and the total energy,
+    which subtracts a moving obstacle's work ``P . rate dt``, by ``-P . (G3 -
+    G(0))``. With ``P . G3 = 0`` that is ``P . G(0)``: a loss on a row that closes
+    within the step (``G(0) < 0``; the jumps record only what happens at its
+    start), a gain on a row that starts it inside the accepted overlap (``0 <
+    G(0) <= penetration_tol``), which ``P`` pushes out.
     """
-    G3 = geom.DG[rows] @ U3 + geom.D[rows] @ V3 + geom.G0[rows] + geom.rate[rows] * dt
-    return float(P @ (G3 - G_start))
+    D, DG, rate = normal
+    return float(P @ (DG @ U3 + D @ (V3 - state.V) + rate * dt))
 
 
 def _answered(report, solver):
