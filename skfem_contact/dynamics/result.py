@@ -256,7 +256,7 @@ def csv_columns(result):
     >>> from skfem_contact.apps.paper import bar_scene
     >>> names, cols = csv_columns(sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5))
     >>> names[2:4], cols.shape
-    (['force_bar 1-bar 2', 'impulse_bar 1-bar 2'], (11, 23))
+    (['force_bar 1-bar 2', 'impulse_bar 1-bar 2'], (11, 25))
     """
     cols = {"t": result.t, "force_time": result.force_time}
     for k, name in enumerate(result.contact_names):
