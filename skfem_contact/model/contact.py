@@ -17,6 +17,7 @@ other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
     G_j = n . (x_target - x_check)  +  n . (u_target - u_check).
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numbers
 
@@ -162,6 +163,23 @@ class Contact:
         self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
             if self.elastic_target and passes == 2 else None
 
+    # What the rows of every step read of the reference surfaces, kept (the bodies are
+    # frozen once a run takes them; a cached property is left out of the scene's hash).
+    @cached_property
+    def _check_r0(self):
+        """(2, m) reference positions of the check points, m."""
+        return self.a.r0[:, self.check_vertices]
+
+    @cached_property
+    def _segment_r0(self):
+        """(2, 2 s) reference positions of the segments' start nodes, then of their end nodes, m."""
+        return self.b.r0[:, self.segments.ravel()]
+
+    @cached_property
+    def _topology(self):
+        """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
+        return _end_topology(self.segments)
+
     def check_point(self, j):
         """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
         then (two passes) ``b``'s, numbered after ``a``'s."""
@@ -264,8 +282,18 @@ def _vertex_normals_of(ends, seg_normals, n_points):
     return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
 
 
+def _end_topology(ends, s=None):
+    """``(ends, n, shared)``: segment ends numbered ``0..n-1`` (2, s), and per end whether
+    two segments share it; ``ends`` None gives each end its own number."""
+    ends = np.arange(2 * s).reshape(2, s) if ends is None else ends
+    _, inv = np.unique(ends, return_inverse=True)
+    inv = inv.reshape(ends.shape)
+    n = int(inv.max()) + 1
+    return inv, n, np.bincount(inv.ravel(), minlength=n) >= 2
+
+
 def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=None,
-                   reference=None):
+                   reference=None, topology=None):
     """The closest point of each check point on the target polyline, with ties kept.
 
     Returns ``(j, k, xi, gap, normal)``, one entry per row: check point ``j``,
@@ -289,12 +317,11 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     undeformed ``(P, A, B)`` placed rigidly, decides what an open end covers: a
     point that the undeformed surface covers keeps its row along the end
     segment when the deformation carries it past the end (a Poisson expansion
-    of the check body's face, say).
+    of the check body's face, say). ``topology``, :func:`_end_topology` of
+    ``ends`` computed once (a contact keeps it), saves that work per call.
     """
     s = A.shape[1]
-    ends = np.arange(2 * s).reshape(2, s) if ends is None else ends
-    _, ends = np.unique(ends, return_inverse=True)
-    ends = ends.reshape(2, s)
+    ends, n_vert, shared = _end_topology(ends, s) if topology is None else topology
     j, k = _candidate_pairs(P, A, B, radius)
     t = B - A
     L2 = (t**2).sum(axis=0)
@@ -309,7 +336,7 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     beyond = (xi_raw < -tol) | (xi_raw > 1.0 + tol)
     vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
     if beyond.any():
-        vn = _vertex_normals_of(ends, seg_normals, int(ends.max()) + 1)[:, vert[beyond]]
+        vn = _vertex_normals_of(ends, seg_normals, n_vert)[:, vert[beyond]]
         d = np.linalg.norm(diff[:, beyond], axis=0)
         sign = np.where(np.einsum("kp,kp->p", -diff[:, beyond], vn) < 0.0, -1.0, 1.0)
         on_vertex = d <= tol * np.sqrt(L2[k[beyond]])
@@ -331,7 +358,9 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
     key = np.where(at_vertex, vert, -1 - k)
     idx = np.flatnonzero(keep)
-    _, first, group = np.unique(np.stack([j[idx], key[idx]]), axis=1, return_index=True,
+    # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
+    # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
+    _, first, group = np.unique(j[idx] * (s + n_vert) + (key[idx] + s), return_index=True,
                                 return_inverse=True)
     group = group.reshape(-1)
     mean = np.zeros((2, first.size))
@@ -342,7 +371,6 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     n[:, sel] = mean[:, order]
     gap[sel] = np.einsum("kp,kp->p", diff[:, sel], n[:, sel])
     # a point whose closest point is an open end lies beyond the surface: no row
-    shared = np.bincount(ends.ravel(), minlength=int(ends.max()) + 1) >= 2
     covered = np.zeros(sel.size, dtype=bool)
     if reference is not None:
         P0, A0, B0 = reference
@@ -376,22 +404,26 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
     """
     a, b = contact.a, contact.b
-    P, lever_a = _placed(a, pose_a, contact.check_vertices, v_a)
-    Xb, theta_b = pose_b
-    Rb = rotation_matrix(theta_b)
-    A, _ = _placed(b, pose_b, contact.segments[0], v_b)
-    B, _ = _placed(b, pose_b, contact.segments[1], v_b)
+    (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
+    Ra, Rb = rotation_matrix(theta_a), rotation_matrix(theta_b)
+    # as _placed, with the reference positions kept and both segment ends in one product
+    r_a, r_b = contact._check_r0, contact._segment_r0
+    lever_a = Ra @ (r_a if v_a is None else r_a + v_a[:, contact.check_vertices])
+    P = Xa[:, None] + lever_a
+    AB = Xb[:, None] + Rb @ (r_b if v_b is None else r_b + v_b[:, contact.segments.ravel()])
+    s = contact.segments.shape[1]
+    A, B = AB[:, :s], AB[:, s:]
     seg_n = _segment_normals(A, B, Rb @ contact.segment_normals)
-    chk_n = rotation_matrix(pose_a[1]) @ contact.check_normals
+    chk_n = Ra @ contact.check_normals
     radius = None if reach is None else reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
     reference = None
     if v_a is not None or v_b is not None:
-        reference = (_placed(a, pose_a, contact.check_vertices)[0],
-                     _placed(b, pose_b, contact.segments[0])[0], _placed(b, pose_b, contact.segments[1])[0])
+        AB0 = Xb[:, None] + Rb @ r_b
+        reference = (Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:])
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
-                                           reference)
+                                           reference, contact._topology)
     n = n.T
-    n_a = n @ rotation_matrix(pose_a[1])             # rows: R_a^T n
+    n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
     ends = contact.segments[:, seg]
     foot = A[:, seg] + xi * (B[:, seg] - A[:, seg])
