@@ -44,8 +44,10 @@ Momentum
     two colliding blocks, which the floating frame leaves out.
 """
 import numpy as np
+import scipy.sparse as sp
 
 from ..model.contact import rotation_matrix
+from .system import body_diagnostics
 
 
 class SupportForces:
@@ -187,21 +189,60 @@ class Momenta:
             lever[b.node_dofs] = [-b.r0[1], b.r0[0]]          # e_z x r0, every node
             self.rows.append(np.asarray(M[:, b.free_dofs].T @ lever))
             self.polar.append(float(lever @ (M @ lever)))
+        nb = len(system.bodies)
+        # the three rows of every body (sum_M x, sum_M y, sum_M r0 x) over the stacked
+        # DOFs: a state's sums for all bodies are two sparse products, not 3 per body
+        I, J, X = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)], [np.zeros(0)]
+        for i, (com, lev) in enumerate(zip(system.com_rows, self.rows)):
+            blk = np.vstack([com, lev[None, :]])
+            r, c = np.nonzero(blk)
+            I.append(3 * i + r); J.append(system.voff[i] + c); X.append(blk[r, c])
+        self.stacked = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
+                                     shape=(3 * nb, system.n_dofs))
+        self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
+        self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
+        self.polar_array = np.array(self.polar, dtype=float)
 
     def __call__(self, state):
         """``(p, L)``: (n_bodies, 2) N s and (n_bodies,) kg m^2/s about the origin."""
-        sysm = self.system
-        nb = len(sysm.bodies)
-        p, L = np.zeros((nb, 2)), np.zeros(nb)
-        u = sysm.rigid_parts(state.Udot)
-        for i, b in enumerate(sysm.bodies):
-            vd = state.Vdot[sysm.vslice(i)]
-            R = rotation_matrix(state.theta[i])
-            p[i] = b.mass_total * u[i, :2] + R @ (sysm.com_rows[i] @ vd)
-            if b.model == "axisymmetric":
-                p[i, 0] = 0.0
-                continue
-            X = state.X[i]
-            L[i] = (X[0] * p[i, 1] - X[1] * p[i, 0] + self.polar[i] * u[i, 2]
-                    + self.rows[i] @ vd)
+        _, _, p, L = self.bodies(state)
         return p, L
+
+    def bodies(self, state):
+        """``(com, vcom, p, L)`` of every body at ``state``, in one pass: (n_bodies, 2) m,
+        m/s, N s and (n_bodies,) kg m^2/s. ``com`` and ``vcom`` are those of
+        :func:`~skfem_contact.dynamics.system.body_diagnostics` (the field's own centre
+        of mass; a body with moving supports is left to it, see :meth:`diagnostics`)."""
+        sysm = self.system
+        u = sysm.rigid_parts(state.Udot)
+        c, s = np.cos(state.theta), np.sin(state.theta)
+        w = (self.stacked @ state.V).reshape(-1, 3)       # sum_M v, per body
+        wd = (self.stacked @ state.Vdot).reshape(-1, 3)   # sum_M vdot and sum_M r0 x vdot
+        Rw = np.column_stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]])
+        Rwd = np.column_stack([c * wd[:, 0] - s * wd[:, 1], s * wd[:, 0] + c * wd[:, 1]])
+        com = state.X + Rw / self.mass[:, None]
+        vcom = u[:, :2] + Rwd / self.mass[:, None]
+        p = self.mass[:, None] * u[:, :2] + Rwd
+        X = state.X
+        L = X[:, 0] * p[:, 1] - X[:, 1] * p[:, 0] + self.polar_array * u[:, 2] + wd[:, 2]
+        # the r "translation" of a body of revolution is a uniform radial expansion
+        axi = self.axisymmetric
+        if axi.any():
+            com[axi, 0] = vcom[axi, 0] = p[axi, 0] = 0.0
+            L[axi] = 0.0
+        return com, vcom, p, L
+
+    def diagnostics(self, state):
+        """``(com, vcom, kinetic, strain, p, L)``: :meth:`bodies` and the total kinetic and
+        strain energies (J) of all bodies, each a single product over the stacked system."""
+        sysm = self.system
+        com, vcom, p, L = self.bodies(state)
+        moving = [i for i, sm in enumerate(sysm.supports_moving) if sm is not None]
+        if moving:          # energies on all DOFs, the prescribed ones included: body by body
+            diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
+            for i in moving:
+                com[i], vcom[i] = diag[i][0], diag[i][1]
+            return com, vcom, sum(d[2] for d in diag), sum(d[3] for d in diag), p, L
+        Ud, Vd, V = state.Udot, state.Vdot, state.V
+        kinetic = 0.5 * (Vd @ (sysm.M @ Vd)) + 0.5 * (Ud @ (sysm.M0 @ Ud))
+        return com, vcom, float(kinetic), float(0.5 * (V @ (sysm.K @ V))), p, L

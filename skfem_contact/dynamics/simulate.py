@@ -17,7 +17,7 @@ from .reactions import Momenta, SupportForces
 from .result import Result
 from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
-from .system import System, body_diagnostics, body_fields, linearize, speed_bounds
+from .system import System, body_fields, deformation_bounds, linearize, speed_bounds
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, omega_max
 
 #: The default of ``simulate(energy_guard=...)``: a gain of half the energy scale stops a run.
@@ -56,10 +56,10 @@ class _Recorder:
         sysm = self.system
         if self.fields_every and state.step % self.fields_every == 0:
             self.snapshot(state, report, geom)
-        diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
+        # every body's COM, energies and momenta in one pass over the stacked system
+        com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
         reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
-        momentum, angular = self.momenta(state)
         self.last = state
         pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
         force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
@@ -69,8 +69,8 @@ class _Recorder:
             if report.Pt.size:
                 np.add.at(tangential, report.contact_of_row, report.Pt)
         self.rows.append(dict(
-            t=state.t, force=force, impulse=imp, com=[d[0] for d in diag], vcom=[d[1] for d in diag],
-            kinetic=sum(d[2] for d in diag), strain=sum(d[3] for d in diag), potential=-state.work,
+            t=state.t, force=force, impulse=imp, com=com, vcom=vcom,
+            kinetic=kinetic, strain=strain, potential=-state.work,
             theta=state.theta.copy(), omega=sysm.spins(state.Udot), pen=pen,
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
@@ -396,8 +396,7 @@ def reach_of(sysm, dt, state):
     broad = sysm.broad
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = np.array([np.sqrt(2.0) * np.abs(state.V[sysm.vslice(i)]).max(initial=0.0)
-                       for i in range(len(sysm.bodies))])
+    deform = deformation_bounds(sysm, state.V)
     g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
     elastic = broad.b >= 0
     other = np.where(elastic, broad.b, 0)

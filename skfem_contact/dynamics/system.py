@@ -134,6 +134,9 @@ class System:
         self.radius = np.array([b.radius for b in self.bodies])
         self._broad = BroadPhase(scene)
         self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
+        self._spinning = {id(b) for b, lab in zip(self.bodies, self.labels) if "theta" in lab}
+        #: the bodies with deformation DOFs, and where each one's start in the stacked V
+        self._deformable = np.flatnonzero(np.diff(self.voff) > 0)
 
     @property
     def broad(self):
@@ -184,8 +187,7 @@ class System:
 
     def spins(self, Udot):
         """(n_bodies,) frame angular velocities, rad/s (0 without a rotational DOF)."""
-        return np.array([dict(zip(lab, Udot[self.uslice(i)])).get("theta", 0.0)
-                         for i, lab in enumerate(self.labels)])
+        return self.rigid_parts(Udot)[:, 2]
 
     # -- loads ---------------------------------------------------------------
     def _global_load(self, body):
@@ -344,7 +346,7 @@ class System:
         return self._empty
 
     def _spins(self, body):
-        return any(body is b and "theta" in lab for b, lab in zip(self.bodies, self.labels))
+        return id(body) in self._spinning
 
     def _rigid_rows(self, DG, i, w, normal, lever):
         """Add ``w n . alpha(lever)`` to the rigid columns of body ``i``."""
@@ -424,11 +426,23 @@ def _block_diag(mats):
     return sp.block_diag(mats).tocsr() if mats else sp.csr_matrix((0, 0))
 
 
+def body_max_abs(system, x):
+    """(n_bodies,) ``max |x|`` over each body's part of the stacked ``x`` (0 for a body
+    without deformation DOFs): one pass over all bodies, NaN kept."""
+    out = np.zeros(len(system.bodies))
+    ne = system._deformable
+    if ne.size:
+        # a body without DOFs between two others starts where the next one does: the
+        # segments of reduceat are exactly the bodies' own
+        out[ne] = np.maximum.reduceat(np.abs(x), system.voff[ne])
+    return out
+
+
 def speed_bounds(system, state):
     """(n_bodies,) bound on the speed of any point of each body, m/s."""
     u = system.rigid_parts(state.Udot)
-    deform = [np.abs(state.Vdot[system.vslice(i)]).max(initial=0.0) for i in range(len(system.bodies))]
-    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * np.array(deform)
+    deform = body_max_abs(system, state.Vdot)
+    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
 
 
 #: Above this many body-body contacts the broad phase queries a KD-tree of the COMs
@@ -535,10 +549,9 @@ def reach_array(reach, n):
 
 def deformation_bounds(system, V):
     """(n_bodies,) bound on how far any node of each body is moved by ``V``, m (0 without ``V``)."""
-    n = len(system.bodies)
     if V is None:
-        return np.zeros(n)
-    return np.sqrt(2.0) * np.array([np.abs(V[system.vslice(i)]).max(initial=0.0) for i in range(n)])
+        return np.zeros(len(system.bodies))
+    return np.sqrt(2.0) * body_max_abs(system, V)
 
 
 def vertex_deformation(system, V, i, vertices, out=None):
