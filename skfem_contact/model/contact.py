@@ -358,18 +358,25 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
     key = np.where(at_vertex, vert, -1 - k)
     idx = np.flatnonzero(keep)
-    # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
-    # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
-    _, first, group = np.unique(j[idx] * (s + n_vert) + (key[idx] + s), return_index=True,
-                                return_inverse=True)
-    group = group.reshape(-1)
-    mean = np.zeros((2, first.size))
-    np.add.at(mean, (slice(None), group), n[:, idx])
-    mean /= np.maximum(np.linalg.norm(mean, axis=0), 1e-300)
-    order = np.argsort(first)
-    sel = idx[first[order]]
-    n[:, sel] = mean[:, order]
+    if np.all(j[idx[1:]] > j[idx[:-1]]):
+        # one kept candidate per point, in order (the common case): each its own group
+        sel = idx
+        n[:, sel] /= np.maximum(np.linalg.norm(n[:, sel], axis=0), 1e-300)
+    else:
+        # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
+        # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
+        _, first, group = np.unique(j[idx] * (s + n_vert) + (key[idx] + s), return_index=True,
+                                    return_inverse=True)
+        group = group.reshape(-1)
+        mean = np.zeros((2, first.size))
+        np.add.at(mean, (slice(None), group), n[:, idx])
+        mean /= np.maximum(np.linalg.norm(mean, axis=0), 1e-300)
+        order = np.argsort(first)
+        sel = idx[first[order]]
+        n[:, sel] = mean[:, order]
     gap[sel] = np.einsum("kp,kp->p", diff[:, sel], n[:, sel])
+    if not beyond[sel].any():       # every foot on its segment: no open end to decide
+        return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
     # a point whose closest point is an open end lies beyond the surface: no row
     covered = np.zeros(sel.size, dtype=bool)
     if reference is not None:
