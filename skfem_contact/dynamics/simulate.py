@@ -61,7 +61,7 @@ class _Recorder:
         reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
         self.last = state
-        pen = max(0.0, float((geom.D @ state.V + geom.G0).max(initial=0.0)))
+        pen = max(0.0, float(geom.gap(state.V).max(initial=0.0)))
         force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
         if report is not None and report.P.size:
             np.add.at(force, report.contact_of_row, report.P)
@@ -329,7 +329,7 @@ def _safe_step(stepper, before, geom, reach, search):
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
-        gap = nxt.D @ state.V + nxt.G0
+        gap = nxt.gap(state.V)
         if gap.max(initial=0.0) <= stepper.penetration_tol:
             return state, report, nxt, nxt_reach
         missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)

@@ -564,7 +564,7 @@ class Stepper:
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
                 Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
-                G_start = D @ state.V + G0
+                G_start = geom.gap(state.V)
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
                 # LCP was infeasible. Rows that can move have it removed by P.

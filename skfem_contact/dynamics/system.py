@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from ..model.contact import _placed, elastic_rows, rotation_matrix, second_pass
+from ..model.contact import elastic_rows, rotation_matrix, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
@@ -378,6 +378,20 @@ class Geometry:
     def size(self):
         return self.G0.size
 
+    def gap(self, V):
+        """``D V + G0``, m: the rows' gap at the deformation ``V`` (without the rigid part).
+
+        Kept for the last ``V`` (the same array object): the step's end check, the
+        recorder's penetration and the next step's start gap all ask for it at one state.
+        The array returned is shared: read it, do not write it.
+        """
+        last = self.__dict__.get("_gap_at")
+        if last is not None and last[0] is V:
+            return last[1]
+        g = self.D @ V + self.G0
+        self.__dict__["_gap_at"] = (V, g)
+        return g
+
 
 @dataclass
 class Tangent:
@@ -530,8 +544,9 @@ class BroadPhase:
 def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's (the bounding circles passed)."""
-    P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
-    Q, _ = _placed(c.b, (X[ib], theta[ib]), c.segment_vertices)
+    # _placed, from the positions the contact keeps
+    P = X[ia][:, None] + rotation_matrix(theta[ia]) @ c._check_r0
+    Q = X[ib][:, None] + rotation_matrix(theta[ib]) @ c._target_r0
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
 

@@ -176,6 +176,11 @@ class Contact:
         return self.b.r0[:, self.segments.ravel()]
 
     @cached_property
+    def _target_r0(self):
+        """(2, n) reference positions of the target surface's nodes (the broad phase's box), m."""
+        return self.b.r0[:, self.segment_vertices]
+
+    @cached_property
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
