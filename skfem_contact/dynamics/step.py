@@ -635,9 +635,10 @@ class Stepper:
         u = sysm.rigid_parts(U3)
         X, theta = state.X + u[:, :2], state.theta + u[:, 2]
         work = state.work + FG @ U3 + FV @ (V3 - state.V)
-        return replace(state, t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
-                       Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
-                       step=state.step + 1)
+        # State(...) rather than replace(): the same fields, without replace's introspection
+        return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
+                     Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
+                     step=state.step + 1, scene_key=state.scene_key)
 
 
 def _answered(report, solver):

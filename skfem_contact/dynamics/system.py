@@ -317,8 +317,18 @@ class System:
         is written at the same ``vertices`` every call and stays zero elsewhere,
         so only the check points cost anything.
         """
-        out = vertex_deformation(self, V, i, vertices, self._vertex_buffers.get(key))
-        self._vertex_buffers[key] = out
+        kept = self._vertex_buffers.get(key)
+        if kept is None:
+            b = self.bodies[i]
+            dof = self.free_maps[i][b.node_dofs[:, vertices]]
+            # the buffer, and where its entries are read from V (fixed DOFs read 0)
+            kept = (vertex_deformation(self, V, i, vertices), self.voff[i] + np.maximum(dof, 0),
+                    dof >= 0)
+            self._vertex_buffers[key] = kept
+            return kept[0]
+        out, where, free = kept
+        if self.voff[i + 1] > self.voff[i]:     # a body without DOFs stays zero
+            out[:, vertices] = np.where(free, V[where], 0.0)
         return out
 
     def stacked(self, Ds, DGs):
