@@ -486,6 +486,106 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None):
     return rows
 
 
+# ------------------------------------------------------------ contact shapes
+#: The shapes of ``bench --shapes`` and the DOF counts they run at by default (``--shape-sizes``).
+SHAPES = ("flat", "patches", "rolling", "cfl7")
+SHAPE_SIZES = (1e3, 1e4)
+#: Rigid rollers under the ``patches`` block: one separate contact patch each.
+ROLLERS = 8
+
+
+def flat_scene(dofs, contact=True):
+    """A 1.2 x 0.4 block (3:1 Q1 elements, about ``dofs`` DOFs) resting along its long
+    face on the plane y = 0 under gravity: every bottom node in contact."""
+    ny = max(2, int(round((dofs / 6.0) ** 0.5)) - 1)
+    return block_scene(3 * ny, ny, contact=contact, width=1.2)
+
+
+def patches_scene(dofs, contact=True):
+    """The square block on :data:`ROLLERS` rigid disks (radius 1/8 of the side), each under
+    a bottom node that it touches at t = 0: as many separate patches, each its own contact,
+    that grow as the block settles under gravity."""
+    import skfem_contact as sc
+    nx = block_nx(dofs)
+    scene = block_scene(nx, contact=False)
+    body, side = scene.bodies[0], BLOCK["side"]
+    r = side / 8.0
+    xs = [round((0.5 + k) * nx / ROLLERS) * side / nx for k in range(ROLLERS)]
+    contacts = [sc.Contact(body, sc.RigidDisk(center=(x, -r), radius=r), surface_a="bottom")
+                for x in xs] if contact else []
+    return sc.Scene([body], contacts=contacts, gravity=scene.gravity)
+
+
+def _disk_refs(dofs):
+    """The ``init_circle`` refinement whose disk comes closest to ``dofs`` DOFs (x4 a level)."""
+    import numpy as np
+    # 4226 DOFs at 5 refinements (see bench_turning)
+    return int(max(2, round(5 + np.log(dofs / 4226.0) / np.log(4.0))))
+
+
+def cfl_dt(scene, cfl):
+    """The step of Courant number ``cfl`` (dilatational wave, shortest edge) on ``scene``."""
+    from ..dynamics.simulate import courant_number
+    return cfl * courant_number(scene, 1.0)[1]
+
+
+def shape_scenes(shape, dofs):
+    """``(contact scene, plain scene, dt)`` of one ``shape`` of :data:`SHAPES` at about ``dofs``."""
+    if shape == "flat":
+        return flat_scene(dofs), flat_scene(dofs, contact=False), block_dt()
+    if shape == "patches":
+        return patches_scene(dofs), patches_scene(dofs, contact=False), block_dt()
+    if shape == "rolling":
+        n = _disk_refs(dofs)
+        return disk_scene(n), disk_scene(n, contact=False), 2e-3
+    if shape == "cfl7":
+        nx = block_nx(dofs)
+        scene = block_scene(nx)
+        return scene, block_scene(nx, contact=False), cfl_dt(scene, 7.0)
+    raise ValueError(f"shape must be one of {SHAPES}, got {shape!r}")
+
+
+def bench_shape(shape, dofs, steps=20, warmup=3):
+    """Contact and plain step timings of one shape at about ``dofs`` DOFs, with the bare
+    back-substitution of the same factorised ``K*`` (the plain step's floor)."""
+    contact, plain, dt = shape_scenes(shape, dofs)
+    cc, pc = time_pair([contact, plain], dt, steps, warmup)
+    rows = cc.summary()["rows_mean"]
+    return dict(shape=shape, target_dofs=int(float(dofs)), dofs=int(cc.stepper.system.n_dofs),
+                dt=dt, steps=steps, warmup=warmup, rows_mean=rows, **_pair_result(cc, pc),
+                **time_solves(cc.stepper))
+
+
+def bench_shapes(shapes=SHAPES, sizes=SHAPE_SIZES, steps=20, warmup=3, stream=None):
+    """:func:`bench_shape` for every shape and size; one line per run as it ends."""
+    out = []
+    for shape in shapes:
+        for dofs in sizes:
+            r = bench_shape(shape, dofs, steps=steps, warmup=warmup)
+            out.append(r)
+            if stream is not None:
+                print(f"bench: {shape} at {r['dofs']} DOFs: ratio {r['ratio']:.2f}", file=stream,
+                      flush=True)
+    return out
+
+
+def shapes_table(rows):
+    """The shapes' table: contact and plain ms/step, their ratio, the bare K* solve."""
+    heads = [("shape", 8), ("DOFs", 7), ("rows", 6), ("contact ms/step", 15), ("plain ms/step", 13),
+             ("ratio (CPU)", 12), ("K* solve ms", 11), ("LCP steps", 9), ("S>0 steps", 9),
+             ("op. builds", 10)]
+    lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
+    lines.append("-" * len(lines[0]))
+    for r in rows:
+        c, p, n = r["contact"], r["plain"], r["steps"]
+        cells = [r["shape"], f"{r['dofs']}", f"{r['rows_mean']:.0f}", _ms(c["median_step_s"]).strip(),
+                 _ms(p["median_step_s"]).strip(), f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})",
+                 _ms(r["kstar_solve_s"]).strip(), f"{c['lcp_steps']}/{n}", f"{c['impulse_steps']}/{n}",
+                 f"{c['operator_builds']}"]
+        lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------- report
 def _ms(x):
     return f"{1e3 * x:9.3f}"
@@ -635,6 +735,13 @@ def cmd_bench(args):
             res["profile"] = buf.getvalue()
             print(f"\ncProfile of the timed steps at {res['many']['counts'][-1]['bodies']} bodies:\n"
                   + buf.getvalue())
+    elif args.shapes:
+        res = {"shapes": bench_shapes(sizes=_sizes(args.shape_sizes), steps=args.steps,
+                                      warmup=args.warmup, stream=sys.stdout)}
+        print("\nContact shapes (flat: 1.2 x 0.4 block on its long face; patches: a block on "
+              f"{ROLLERS} rigid rollers; rolling: a spinning, sliding disk; cfl7: the block at "
+              f"Courant number 7); median of {args.steps} steps, the contact and plain models "
+              f"alternating in blocks of {BLOCK_STEPS}\n" + shapes_table(res["shapes"]))
     elif args.effects:
         from .effects_bench import paper_bar_step, print_effects, run_effects
         res = {"effects": run_effects(), "paper_bar": paper_bar_step()}
@@ -673,6 +780,11 @@ def register(subparsers):
                    help="instead: disks in a box paired automatically, ms/step against the body count")
     p.add_argument("--bodies", default=",".join(map(str, MANY_COUNTS)),
                    help="with --many: numbers of disks (default 10,30,100)")
+    p.add_argument("--shapes", action="store_true",
+                   help="instead: contact against plain step for each contact shape (flat face, "
+                        "separate patches, rolling disk, CFL 7), with the bare K* solve")
+    p.add_argument("--shape-sizes", default=",".join(f"{x:g}" for x in SHAPE_SIZES),
+                   help="with --shapes: approximate DOF counts (default 1e3,1e4; add 1e5 for the big runs)")
     p.add_argument("--effects", action="store_true",
                    help="instead: one line per effect, the time its switch saves")
     p.set_defaults(func=cmd_bench)
