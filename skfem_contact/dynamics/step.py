@@ -18,14 +18,13 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
 from ..lcp.friction import solve_friction
 from .mobility import Mobility
-from .system import ConstrainedSolver, _cho_solve, speed_bounds
+from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
 
 
 @dataclass(frozen=True)
@@ -415,7 +414,7 @@ class Stepper:
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
                 Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
-                ops = self.operators(sp.vstack([D, Dt]).tocsr(), np.vstack([DG, DGt]))
+                ops = self.operators(vstack_csr([D, Dt]), np.vstack([DG, DGt]))
                 P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
                                                  slip[1][sub], T.mu[sub], report)
             V3c = V3 - ops.W @ P

@@ -342,7 +342,7 @@ class System:
         parts = Ds + DGs
         if last is not None and len(last[0]) == len(parts) and all(a is b for a, b in zip(last[0], parts)):
             return last[1]
-        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (sp.vstack(Ds).tocsr(), np.vstack(DGs))
+        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (vstack_csr(Ds), np.vstack(DGs))
         self._stack = (parts, out)
         return out
 
@@ -432,6 +432,26 @@ def _csr(I, J, X, shape):
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
     return sp.csr_matrix((X, J.astype(np.int32), indptr), shape=shape)
+
+
+def vstack_csr(mats):
+    """The CSR matrices ``mats`` (one column count) stacked: what ``sp.vstack(mats).tocsr()``
+    gives, by concatenating their arrays (scipy's checks cost 0.1 ms a block)."""
+    if len(mats) == 1:
+        return mats[0].tocsr()
+    mats = [m.tocsr() for m in mats]
+    n = mats[0].shape[1]
+    if any(m.shape[1] != n for m in mats):
+        raise ValueError(f"vstack_csr: column counts differ: {[m.shape[1] for m in mats]}")
+    # each block's own pointers, shifted by the entries before it
+    starts = np.cumsum([0] + [m.indptr[-1] for m in mats[:-1]])
+    indptr = np.concatenate([mats[0].indptr[:1]] + [m.indptr[1:] + s for m, s in zip(mats, starts)])
+    data = np.concatenate([m.data[:m.indptr[-1]] for m in mats])
+    indices = np.concatenate([m.indices[:m.indptr[-1]] for m in mats])
+    big = indptr[-1] > np.iinfo(np.int32).max
+    itype = np.int64 if big else np.int32
+    return sp.csr_matrix((data, indices.astype(itype, copy=False), indptr.astype(itype, copy=False)),
+                         shape=(sum(m.shape[0] for m in mats), n))
 
 
 def _same_entries(a, b):
@@ -685,7 +705,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     D, DG = system.stacked(Ds, DGs)
     tangent = None
     if friction:
-        tangent = Tangent(sp.vstack(Ts).tocsr(), np.vstack(TGs), np.concatenate(trate),
+        tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
     return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
                     np.concatenate(chk), tangent)
