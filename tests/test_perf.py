@@ -1,0 +1,183 @@
+"""The fused and kept computations of the step (issue 11) against the plain ones.
+
+Each shortcut is compared with an independent way to the same number: the
+body-by-body diagnostics and momenta, a per-body loop, scipy's own vstack, a
+brute-force distance to a polyline, a fresh product. ``tests/test_reference_answers.py``
+pins the runs' answers themselves.
+"""
+import warnings
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import skfem_contact as sc
+from skfem_contact.apps import bench
+from skfem_contact.dynamics.reactions import Momenta
+from skfem_contact.dynamics.simulate import courant_number
+from skfem_contact.dynamics.step import State
+from skfem_contact.dynamics.system import (System, body_diagnostics, body_max_abs, linearize,
+                                           vstack_csr)
+from skfem_contact.errors import CourantWarning
+from skfem_contact.model import contact as C
+from skfem_contact.model.contact import rotation_matrix
+from skfem_contact.model.meshes import bar
+
+MAT = sc.Material(E=1e7, nu=0.3, rho=1000.0)
+
+
+def _mixed_scene():
+    """A spinning free block, a rigid body (no deformation DOFs) between it and a supported
+    bar whose support moves: every path of the diagnostics."""
+    a = sc.ElasticBody(bar(0.1, 0.05, 4, 2), MAT, velocity=(1.0, 0.5), angular_velocity=3.0)
+    r = sc.RigidBody(bar(0.1, 0.1, 1, 1, origin=(0.3, 0.0)), density=500.0, velocity=(0.0, -1.0))
+    b = sc.ElasticBody(bar(0.2, 0.02, 6, 1, origin=(0.0, 0.3)), MAT,
+                       supports={"left": ("x", lambda t: (1e-4 * np.sin(t), 0.0))})
+    c = sc.ElasticBody(bar(0.1, 0.05, 3, 2, origin=(0.6, 0.0)), MAT, velocity=(-0.2, 0.0))
+    return sc.Scene([a, r, b, c])
+
+
+def _random_state(system, seed=0):
+    rng = np.random.default_rng(seed)
+    n, nr, nb = system.n_dofs, system.n_rigid, len(system.bodies)
+    return State(t=0.3, V=1e-3 * rng.standard_normal(n), Vdot=rng.standard_normal(n),
+                    Udot=rng.standard_normal(nr), X=rng.standard_normal((nb, 2)),
+                    theta=rng.standard_normal(nb))
+
+
+def _momenta_body_by_body(system, mom, state):
+    """The momenta as each body's own products (the loop the fused pass replaced)."""
+    nb = len(system.bodies)
+    p, L = np.zeros((nb, 2)), np.zeros(nb)
+    u = system.rigid_parts(state.Udot)
+    for i, b in enumerate(system.bodies):
+        vd = state.Vdot[system.vslice(i)]
+        p[i] = b.mass_total * u[i, :2] + rotation_matrix(state.theta[i]) @ (system.com_rows[i] @ vd)
+        X = state.X[i]
+        L[i] = X[0] * p[i, 1] - X[1] * p[i, 0] + mom.polar[i] * u[i, 2] + mom.rows[i] @ vd
+    return p, L
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fused_diagnostics_are_the_body_by_body_ones(seed):
+    """COM, its velocity, the energies and the momenta of all bodies in one pass equal each
+    body's own products (rigid body without DOFs and a moving support included)."""
+    system = System(_mixed_scene(), dt=1e-3)
+    state = _random_state(system, seed)
+    mom = Momenta(system)
+    com, vcom, kinetic, strain, p, L = mom.diagnostics(state)
+    ref = [body_diagnostics(system, i, state) for i in range(len(system.bodies))]
+    scale = max(abs(x) for d in ref for x in np.ravel(d[:2]))
+    assert np.abs(com - [d[0] for d in ref]).max() <= 1e-13 * scale
+    assert np.abs(vcom - [d[1] for d in ref]).max() <= 1e-13 * scale
+    assert kinetic == pytest.approx(sum(d[2] for d in ref), rel=1e-13)
+    assert strain == pytest.approx(sum(d[3] for d in ref), rel=1e-13)
+    p_ref, L_ref = _momenta_body_by_body(system, mom, state)
+    assert np.abs(p - p_ref).max() <= 1e-13 * np.abs(p_ref).max()
+    assert np.abs(L - L_ref).max() <= 1e-13 * np.abs(L_ref).max()
+
+
+def test_fused_energies_without_moving_supports():
+    """The stacked ``M`` and ``K`` give the sum of the bodies' energies (no moving support:
+    the single-product path)."""
+    a = sc.ElasticBody(bar(0.1, 0.05, 4, 2), MAT, velocity=(1.0, 0.5), angular_velocity=3.0)
+    r = sc.RigidBody(bar(0.1, 0.1, 1, 1, origin=(0.3, 0.0)), density=500.0)
+    c = sc.ElasticBody(bar(0.1, 0.05, 3, 2, origin=(0.6, 0.0)), MAT, supports={"left": "xy"})
+    system = System(sc.Scene([a, r, c]), dt=1e-3)
+    state = _random_state(system, 3)
+    _, _, kinetic, strain, _, _ = Momenta(system).diagnostics(state)
+    ref = [body_diagnostics(system, i, state) for i in range(3)]
+    assert kinetic == pytest.approx(sum(d[2] for d in ref), rel=1e-13)
+    assert strain == pytest.approx(sum(d[3] for d in ref), rel=1e-13) and strain > 0.0
+
+
+def test_body_max_abs_matches_a_loop_with_bodies_without_dofs():
+    system = System(_mixed_scene(), dt=1e-3)
+    x = np.random.default_rng(2).standard_normal(system.n_dofs)
+    x[system.vslice(3)] *= 100.0
+    ref = [np.abs(x[system.vslice(i)]).max(initial=0.0) for i in range(len(system.bodies))]
+    assert np.array_equal(body_max_abs(system, x), ref)
+    assert body_max_abs(system, x)[1] == 0.0             # the rigid body has no deformation
+    x[system.voff[2]] = np.nan                           # NaN is kept, not hidden
+    assert np.isnan(body_max_abs(system, x)[2])
+
+
+def test_vstack_csr_is_scipys():
+    rng = np.random.default_rng(0)
+    for t in range(50):
+        mats = [sp.random(int(rng.integers(0, 6)), 7, density=rng.random(), format="csr",
+                          random_state=10 * t + k) for k in range(int(rng.integers(1, 5)))]
+        a, b = vstack_csr(mats), sp.vstack(mats).tocsr()
+        assert a.shape == b.shape and (a != b).nnz == 0
+        assert np.array_equal(a.indptr, b.indptr) and np.array_equal(a.indices, b.indices)
+    with pytest.raises(ValueError, match="column counts"):
+        vstack_csr([sp.csr_matrix((1, 2)), sp.csr_matrix((1, 3))])
+
+
+def _point_polyline_distance(P, A, B):
+    """Brute force: the distance of each point to the closest point on any segment."""
+    d = np.full(P.shape[1], np.inf)
+    for a, b in zip(A.T, B.T):
+        t = b - a
+        xi = np.clip(((P.T - a) @ t) / (t @ t), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(P.T - (a + xi[:, None] * t), axis=1))
+    return d
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_closest_pairs_gap_is_the_distance_to_a_closed_polygon(seed):
+    """Around a closed polygon every point gets a row, and each row's |gap| is the point's
+    distance to the polygon (brute force); outside points are open (gap < 0). Points on a
+    vertex's bisector tie and take the shared-foot path, the others the single-foot one."""
+    rng = np.random.default_rng(seed)
+    s = 7
+    ang = np.sort(rng.uniform(0, 2 * np.pi, s))
+    V = np.array([np.cos(ang), np.sin(ang)])        # convex: inside is every half-plane's
+    ends = np.array([np.arange(s), (np.arange(s) + 1) % s])
+    A, B = V[:, ends[0]], V[:, ends[1]]
+    t = B - A
+    normals = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)     # outward (counter-clockwise)
+    free = rng.uniform(-2, 2, (2, 40))
+    cases = [(free, None), (np.hstack([free, 1.5 * V]), C._end_topology(ends))]   # + ties
+    for P, topology in cases:
+        chk = -P / np.linalg.norm(P, axis=0)                           # facing the polygon
+        j, k, xi, gap, n = C._closest_pairs(P, A, B, normals, chk, 1e-9, ends=ends,
+                                            topology=topology)
+        d = _point_polyline_distance(P, A, B)
+        assert set(j) == set(range(P.shape[1]))
+        assert np.abs(np.abs(gap) - d[j]).max() <= 1e-12
+        inside = np.array([np.all(normals.T @ p - np.sum(normals * A, axis=0) < 0) for p in P.T])
+        assert np.all((gap[~inside[j]] < 0)) and np.all(gap[inside[j]] > 0)
+        assert np.allclose(np.linalg.norm(n, axis=0), 1.0, rtol=0, atol=1e-14)
+
+
+def test_kept_gap_follows_the_deformation_it_is_asked_for():
+    """``Geometry.gap(V)`` is ``D V + G0`` for each ``V`` asked, a new array object a new product."""
+    body = sc.ElasticBody(bar(1.0, 0.2, 8, 2), MAT)
+    scene = sc.Scene([body], [sc.Contact(body, sc.RigidPlane(), surface_a="bottom")])
+    system = System(scene, dt=1e-3)
+    V = np.random.default_rng(0).standard_normal(system.n_dofs) * 1e-3
+    geom = linearize(system, np.array([[0.5, 0.1]]), np.zeros(1), V=V)
+    g1 = geom.gap(V)
+    assert np.array_equal(g1, geom.D @ V + geom.G0) and geom.gap(V) is g1
+    V2 = 2.0 * V
+    assert np.array_equal(geom.gap(V2), geom.D @ V2 + geom.G0)
+
+
+@pytest.mark.parametrize("shape", bench.SHAPES)
+def test_bench_shapes_are_in_contact_and_timed(shape):
+    """Each shape of ``bench --shapes`` has contact rows and solves an LCP every step; the
+    CFL 7 shape runs at Courant number 7."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CourantWarning)
+        r = bench.bench_shape(shape, 300, steps=2, warmup=1)
+    c, p = r["contact"], r["plain"]
+    assert r["rows_mean"] > 0 and c["lcp_steps"] == 2 and p["lcp_steps"] == 0
+    assert r["ratio"] == pytest.approx(c["median_step_s"] / p["median_step_s"])
+    assert r["kstar_solve_s"] > 0 and np.isfinite(r["ratio"])
+    if shape == "cfl7":
+        scene, _, dt = bench.shape_scenes(shape, 300)
+        assert courant_number(scene, dt)[0] == pytest.approx(7.0, rel=1e-12)
+    if shape == "patches":
+        assert len(bench.shape_scenes(shape, 300)[0].contacts) == bench.ROLLERS
+    assert "ratio" in bench.shapes_table([r])
