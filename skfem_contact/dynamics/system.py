@@ -123,6 +123,7 @@ class System:
             _check_moving_supports(scene)
         # the caches of linearize, this System's alone (see the methods that use them)
         self._gap_cache = {}          # contact index -> (row signature, D, D_G)
+        self._layouts = {}            # contact index -> where its rows' values go (_layout)
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
         self._stack = None            # (the parts, their stacked D and D_G)
         self._empty = None            # the Geometry without rows
@@ -289,26 +290,50 @@ class System:
             last = self._gap_cache.get(key)
             if last is not None and _same_entries(last[0], sig):
                 return last[1], last[2]
-            D, DG = self.gap_matrices(rows)
+            D, DG = self._gap_matrices(rows, key)
             self._gap_cache[key] = (sig, D, DG)
             return D, DG
+        return self._gap_matrices(rows)
+
+    def _gap_matrices(self, rows, key=None):
+        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
+
+        Which DOFs the rows touch follows from their bodies and vertices alone:
+        while those repeat (a body pressed on a curved obstacle, whose normals
+        turn every step) only the values are computed again (:func:`_csr`).
+        """
         m = rows.size
-        I, J, X = [], [], []
         DG = np.zeros((m, self.n_rigid))
+        parts = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
+        parts = [(i, e) for i, e in parts if i is not None]     # a rigid obstacle has no DOFs
+        layout = self._layouts.get(key) if key is not None else None
+        if layout is None or not _same_layout(layout, m, parts):
+            layout = self._layout(m, parts)
+            if key is not None:
+                self._layouts[key] = layout
+        X = []
+        for (i, (body, verts, w, nb, lever)), ok in zip(parts, layout["ok"]):
+            X.append((w * nb[:, 0])[ok[0]]); X.append((w * nb[:, 1])[ok[1]])
+            self._rigid_rows(DG, i, w, rows.normal, lever)
+        if not X:
+            return sp.csr_matrix((m, self.n_dofs)), DG
+        return _csr(layout["I"], layout["J"], np.concatenate(X), (m, self.n_dofs), layout), DG
+
+    def _layout(self, m, parts):
+        """Where the entries of ``parts`` (``(body index, entry)``) go: per entry the rows'
+        free DOFs per component (``ok``), and the row and column of each value (``I``, ``J``)."""
+        I, J, oks = [], [], []
         r = np.arange(m)
-        for body, verts, w, nb, lever in rows.entries:
-            i = self._body_index.get(id(body))
-            if i is None:
-                continue                      # a rigid obstacle has no DOFs
-            fmap = self.free_maps[i]
+        for i, (body, verts, *_) in parts:
+            fmap, ok2 = self.free_maps[i], []
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
-                I.append(r[ok]); J.append(dof[ok] + self.voff[i]); X.append((w * nb[:, c])[ok])
-            self._rigid_rows(DG, i, w, rows.normal, lever)
-        if not I:
-            return sp.csr_matrix((m, self.n_dofs)), DG
-        return _csr(np.concatenate(I), np.concatenate(J), np.concatenate(X), (m, self.n_dofs)), DG
+                I.append(r[ok]); J.append(dof[ok] + self.voff[i]); ok2.append(ok)
+            oks.append(ok2)
+        cat = (lambda a: np.concatenate(a)) if I else (lambda a: np.zeros(0, dtype=np.int64))
+        return dict(m=m, bodies=[i for i, _ in parts], verts=[e[1] for _, e in parts], ok=oks,
+                    I=cat(I), J=cat(J))
 
     def deformation_at(self, key, i, V, vertices):
         """:func:`vertex_deformation` of body ``i`` at ``vertices``, in the buffer kept for ``key``.
@@ -413,15 +438,20 @@ class Tangent:
     mu: np.ndarray
 
 
-def _csr(I, J, X, shape):
+def _csr(I, J, X, shape, kept=None):
     """The CSR matrix of the entries ``(I, J, X)`` without their zeros, in canonical form.
 
     What ``csr_matrix((X, (I, J)))`` followed by ``eliminate_zeros`` gives, built
     directly: through COO it cost 0.4 ms per contact, the largest part of a pile's
     rows. A normal along an axis leaves exact zeros, and each DOF D touches costs a
     solve, so they are dropped. Duplicates (none in gap rows) take the COO path.
+    ``kept``, a dict (a layout of :meth:`System._layout`), keeps the order and the
+    pointers for the next call with the same ``I``, ``J`` and zeros.
     """
     keep = X != 0.0
+    if kept is not None and "keep" in kept and np.array_equal(kept["keep"], keep):
+        # the same entries as last time, the same zeros: the same order and pointers
+        return sp.csr_matrix((X[keep][kept["order"]], kept["indices"], kept["indptr"]), shape=shape)
     I, J, X = I[keep], J[keep], X[keep]
     order = np.lexsort((J, I))
     I, J, X = I[order], J[order], X[order]
@@ -431,7 +461,19 @@ def _csr(I, J, X, shape):
         return D
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
-    return sp.csr_matrix((X, J.astype(np.int32), indptr), shape=shape)
+    indices = J.astype(np.int32)
+    if kept is not None:
+        # shared by the matrices built on this layout: nothing writes a D's index arrays
+        kept.update(keep=keep, order=order, indices=indices, indptr=indptr)
+    return sp.csr_matrix((X, indices, indptr), shape=shape)
+
+
+def _same_layout(layout, m, parts):
+    """True if ``parts`` put their values where ``layout`` (:meth:`System._layout`) says."""
+    if layout["m"] != m or len(layout["bodies"]) != len(parts):
+        return False
+    return all(i == j and v.shape == e[1].shape and np.array_equal(v, e[1])
+               for j, v, (i, e) in zip(layout["bodies"], layout["verts"], parts))
 
 
 def vstack_csr(mats):
