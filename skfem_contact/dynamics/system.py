@@ -32,6 +32,8 @@ def _cho_solve(factor, b):
     return x
 
 
+_ZERO = np.zeros(1)
+
 #: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
 #: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
 #: disks: 2.2 of the 2.9 ms of a constrained solve went to the dense correction).
@@ -146,7 +148,7 @@ class System:
 
     def rigid_parts(self, U):
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
-        return np.append(U, 0.0)[self.rigid_index]      # index -1 reads the appended 0
+        return np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
 
     @property
     def n_dofs(self):
