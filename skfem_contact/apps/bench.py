@@ -530,14 +530,18 @@ def cfl_dt(scene, cfl):
 
 
 def shape_scenes(shape, dofs):
-    """``(contact scene, plain scene, dt)`` of one ``shape`` of :data:`SHAPES` at about ``dofs``."""
+    """``(contact scene, plain scene, dt)`` of one ``shape`` of :data:`SHAPES` at about ``dofs``.
+
+    The rolling disk steps at Courant number 1 (its rows turn with it every step
+    whatever the step; ``bench --turning`` is the same disk at a large fixed step)."""
     if shape == "flat":
         return flat_scene(dofs), flat_scene(dofs, contact=False), block_dt()
     if shape == "patches":
         return patches_scene(dofs), patches_scene(dofs, contact=False), block_dt()
     if shape == "rolling":
         n = _disk_refs(dofs)
-        return disk_scene(n), disk_scene(n, contact=False), 2e-3
+        scene = disk_scene(n)
+        return scene, disk_scene(n, contact=False), cfl_dt(scene, 1.0)
     if shape == "cfl7":
         nx = block_nx(dofs)
         scene = block_scene(nx)
