@@ -502,9 +502,12 @@ def _same_entries(a, b):
     if len(a) != len(b):
         return False
     for ea, eb in zip(a, b):
-        if ea[0] is not eb[0] or any(x.shape != y.shape or not np.array_equal(x, y)
-                                 for x, y in zip(ea[1:], eb[1:])):
+        if ea[0] is not eb[0]:
             return False
+        for x, y in zip(ea[1:], eb[1:]):
+            # np.array_equal's test without its wrapping (NaN is unequal in both)
+            if x.shape != y.shape or not (x == y).all():
+                return False
     return True
 
 
