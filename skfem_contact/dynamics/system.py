@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from ..model.contact import _placed, elastic_rows, rotation_matrix, second_pass
+from ..model.contact import elastic_rows, rotation_matrix, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
@@ -31,6 +31,8 @@ def _cho_solve(factor, b):
         raise ValueError(f"dpotrs failed with info = {info}")
     return x
 
+
+_ZERO = np.zeros(1)
 
 #: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
 #: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
@@ -123,6 +125,7 @@ class System:
             _check_moving_supports(scene)
         # the caches of linearize, this System's alone (see the methods that use them)
         self._gap_cache = {}          # contact index -> (row signature, D, D_G)
+        self._layouts = {}            # contact index -> where its rows' values go (_layout)
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
         self._stack = None            # (the parts, their stacked D and D_G)
         self._empty = None            # the Geometry without rows
@@ -134,6 +137,9 @@ class System:
         self.radius = np.array([b.radius for b in self.bodies])
         self._broad = BroadPhase(scene)
         self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
+        self._spinning = {id(b) for b, lab in zip(self.bodies, self.labels) if "theta" in lab}
+        #: the bodies with deformation DOFs, and where each one's start in the stacked V
+        self._deformable = np.flatnonzero(np.diff(self.voff) > 0)
 
     @property
     def broad(self):
@@ -142,7 +148,7 @@ class System:
 
     def rigid_parts(self, U):
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
-        return np.append(U, 0.0)[self.rigid_index]      # index -1 reads the appended 0
+        return np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
 
     @property
     def n_dofs(self):
@@ -184,8 +190,7 @@ class System:
 
     def spins(self, Udot):
         """(n_bodies,) frame angular velocities, rad/s (0 without a rotational DOF)."""
-        return np.array([dict(zip(lab, Udot[self.uslice(i)])).get("theta", 0.0)
-                         for i, lab in enumerate(self.labels)])
+        return self.rigid_parts(Udot)[:, 2]
 
     # -- loads ---------------------------------------------------------------
     def _global_load(self, body):
@@ -287,26 +292,50 @@ class System:
             last = self._gap_cache.get(key)
             if last is not None and _same_entries(last[0], sig):
                 return last[1], last[2]
-            D, DG = self.gap_matrices(rows)
+            D, DG = self._gap_matrices(rows, key)
             self._gap_cache[key] = (sig, D, DG)
             return D, DG
+        return self._gap_matrices(rows)
+
+    def _gap_matrices(self, rows, key=None):
+        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
+
+        Which DOFs the rows touch follows from their bodies and vertices alone:
+        while those repeat (a body pressed on a curved obstacle, whose normals
+        turn every step) only the values are computed again (:func:`_csr`).
+        """
         m = rows.size
-        I, J, X = [], [], []
         DG = np.zeros((m, self.n_rigid))
+        parts = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
+        parts = [(i, e) for i, e in parts if i is not None]     # a rigid obstacle has no DOFs
+        layout = self._layouts.get(key) if key is not None else None
+        if layout is None or not _same_layout(layout, m, parts):
+            layout = self._layout(m, parts)
+            if key is not None:
+                self._layouts[key] = layout
+        X = []
+        for (i, (body, verts, w, nb, lever)), ok in zip(parts, layout["ok"]):
+            X.append((w * nb[:, 0])[ok[0]]); X.append((w * nb[:, 1])[ok[1]])
+            self._rigid_rows(DG, i, w, rows.normal, lever)
+        if not X:
+            return sp.csr_matrix((m, self.n_dofs)), DG
+        return _csr(layout["I"], layout["J"], np.concatenate(X), (m, self.n_dofs), layout), DG
+
+    def _layout(self, m, parts):
+        """Where the entries of ``parts`` (``(body index, entry)``) go: per entry the rows'
+        free DOFs per component (``ok``), and the row and column of each value (``I``, ``J``)."""
+        I, J, oks = [], [], []
         r = np.arange(m)
-        for body, verts, w, nb, lever in rows.entries:
-            i = self._body_index.get(id(body))
-            if i is None:
-                continue                      # a rigid obstacle has no DOFs
-            fmap = self.free_maps[i]
+        for i, (body, verts, *_) in parts:
+            fmap, ok2 = self.free_maps[i], []
             for c in range(2):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
-                I.append(r[ok]); J.append(dof[ok] + self.voff[i]); X.append((w * nb[:, c])[ok])
-            self._rigid_rows(DG, i, w, rows.normal, lever)
-        if not I:
-            return sp.csr_matrix((m, self.n_dofs)), DG
-        return _csr(np.concatenate(I), np.concatenate(J), np.concatenate(X), (m, self.n_dofs)), DG
+                I.append(r[ok]); J.append(dof[ok] + self.voff[i]); ok2.append(ok)
+            oks.append(ok2)
+        cat = (lambda a: np.concatenate(a)) if I else (lambda a: np.zeros(0, dtype=np.int64))
+        return dict(m=m, bodies=[i for i, _ in parts], verts=[e[1] for _, e in parts], ok=oks,
+                    I=cat(I), J=cat(J))
 
     def deformation_at(self, key, i, V, vertices):
         """:func:`vertex_deformation` of body ``i`` at ``vertices``, in the buffer kept for ``key``.
@@ -315,8 +344,18 @@ class System:
         is written at the same ``vertices`` every call and stays zero elsewhere,
         so only the check points cost anything.
         """
-        out = vertex_deformation(self, V, i, vertices, self._vertex_buffers.get(key))
-        self._vertex_buffers[key] = out
+        kept = self._vertex_buffers.get(key)
+        if kept is None:
+            b = self.bodies[i]
+            dof = self.free_maps[i][b.node_dofs[:, vertices]]
+            # the buffer, and where its entries are read from V (fixed DOFs read 0)
+            kept = (vertex_deformation(self, V, i, vertices), self.voff[i] + np.maximum(dof, 0),
+                    dof >= 0)
+            self._vertex_buffers[key] = kept
+            return kept[0]
+        out, where, free = kept
+        if self.voff[i + 1] > self.voff[i]:     # a body without DOFs stays zero
+            out[:, vertices] = np.where(free, V[where], 0.0)
         return out
 
     def stacked(self, Ds, DGs):
@@ -330,7 +369,7 @@ class System:
         parts = Ds + DGs
         if last is not None and len(last[0]) == len(parts) and all(a is b for a, b in zip(last[0], parts)):
             return last[1]
-        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (sp.vstack(Ds).tocsr(), np.vstack(DGs))
+        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (vstack_csr(Ds), np.vstack(DGs))
         self._stack = (parts, out)
         return out
 
@@ -344,7 +383,7 @@ class System:
         return self._empty
 
     def _spins(self, body):
-        return any(body is b and "theta" in lab for b, lab in zip(self.bodies, self.labels))
+        return id(body) in self._spinning
 
     def _rigid_rows(self, DG, i, w, normal, lever):
         """Add ``w n . alpha(lever)`` to the rigid columns of body ``i``."""
@@ -376,6 +415,20 @@ class Geometry:
     def size(self):
         return self.G0.size
 
+    def gap(self, V):
+        """``D V + G0``, m: the rows' gap at the deformation ``V`` (without the rigid part).
+
+        Kept for the last ``V`` (the same array object): the step's end check, the
+        recorder's penetration and the next step's start gap all ask for it at one state.
+        The array returned is shared: read it, do not write it.
+        """
+        last = self.__dict__.get("_gap_at")
+        if last is not None and last[0] is V:
+            return last[1]
+        g = self.D @ V + self.G0
+        self.__dict__["_gap_at"] = (V, g)
+        return g
+
 
 @dataclass
 class Tangent:
@@ -387,15 +440,20 @@ class Tangent:
     mu: np.ndarray
 
 
-def _csr(I, J, X, shape):
+def _csr(I, J, X, shape, kept=None):
     """The CSR matrix of the entries ``(I, J, X)`` without their zeros, in canonical form.
 
     What ``csr_matrix((X, (I, J)))`` followed by ``eliminate_zeros`` gives, built
     directly: through COO it cost 0.4 ms per contact, the largest part of a pile's
     rows. A normal along an axis leaves exact zeros, and each DOF D touches costs a
     solve, so they are dropped. Duplicates (none in gap rows) take the COO path.
+    ``kept``, a dict (a layout of :meth:`System._layout`), keeps the order and the
+    pointers for the next call with the same ``I``, ``J`` and zeros.
     """
     keep = X != 0.0
+    if kept is not None and "keep" in kept and np.array_equal(kept["keep"], keep):
+        # the same entries as last time, the same zeros: the same order and pointers
+        return sp.csr_matrix((X[keep][kept["order"]], kept["indices"], kept["indptr"]), shape=shape)
     I, J, X = I[keep], J[keep], X[keep]
     order = np.lexsort((J, I))
     I, J, X = I[order], J[order], X[order]
@@ -405,16 +463,51 @@ def _csr(I, J, X, shape):
         return D
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
-    return sp.csr_matrix((X, J.astype(np.int32), indptr), shape=shape)
+    indices = J.astype(np.int32)
+    if kept is not None:
+        # shared by the matrices built on this layout: nothing writes a D's index arrays
+        kept.update(keep=keep, order=order, indices=indices, indptr=indptr)
+    return sp.csr_matrix((X, indices, indptr), shape=shape)
+
+
+def _same_layout(layout, m, parts):
+    """True if ``parts`` put their values where ``layout`` (:meth:`System._layout`) says."""
+    if layout["m"] != m or len(layout["bodies"]) != len(parts):
+        return False
+    return all(i == j and v.shape == e[1].shape and np.array_equal(v, e[1])
+               for j, v, (i, e) in zip(layout["bodies"], layout["verts"], parts))
+
+
+def vstack_csr(mats):
+    """The CSR matrices ``mats`` (one column count) stacked: what ``sp.vstack(mats).tocsr()``
+    gives, by concatenating their arrays (scipy's checks cost 0.1 ms a block)."""
+    if len(mats) == 1:
+        return mats[0].tocsr()
+    mats = [m.tocsr() for m in mats]
+    n = mats[0].shape[1]
+    if any(m.shape[1] != n for m in mats):
+        raise ValueError(f"vstack_csr: column counts differ: {[m.shape[1] for m in mats]}")
+    # each block's own pointers, shifted by the entries before it
+    starts = np.cumsum([0] + [m.indptr[-1] for m in mats[:-1]])
+    indptr = np.concatenate([mats[0].indptr[:1]] + [m.indptr[1:] + s for m, s in zip(mats, starts)])
+    data = np.concatenate([m.data[:m.indptr[-1]] for m in mats])
+    indices = np.concatenate([m.indices[:m.indptr[-1]] for m in mats])
+    big = indptr[-1] > np.iinfo(np.int32).max
+    itype = np.int64 if big else np.int32
+    return sp.csr_matrix((data, indices.astype(itype, copy=False), indptr.astype(itype, copy=False)),
+                         shape=(sum(m.shape[0] for m in mats), n))
 
 
 def _same_entries(a, b):
     if len(a) != len(b):
         return False
     for ea, eb in zip(a, b):
-        if ea[0] is not eb[0] or any(x.shape != y.shape or not np.array_equal(x, y)
-                                 for x, y in zip(ea[1:], eb[1:])):
+        if ea[0] is not eb[0]:
             return False
+        for x, y in zip(ea[1:], eb[1:]):
+            # np.array_equal's test without its wrapping (NaN is unequal in both)
+            if x.shape != y.shape or not (x == y).all():
+                return False
     return True
 
 
@@ -424,11 +517,23 @@ def _block_diag(mats):
     return sp.block_diag(mats).tocsr() if mats else sp.csr_matrix((0, 0))
 
 
+def body_max_abs(system, x):
+    """(n_bodies,) ``max |x|`` over each body's part of the stacked ``x`` (0 for a body
+    without deformation DOFs): one pass over all bodies, NaN kept."""
+    out = np.zeros(len(system.bodies))
+    ne = system._deformable
+    if ne.size:
+        # a body without DOFs between two others starts where the next one does: the
+        # segments of reduceat are exactly the bodies' own
+        out[ne] = np.maximum.reduceat(np.abs(x), system.voff[ne])
+    return out
+
+
 def speed_bounds(system, state):
     """(n_bodies,) bound on the speed of any point of each body, m/s."""
     u = system.rigid_parts(state.Udot)
-    deform = [np.abs(state.Vdot[system.vslice(i)]).max(initial=0.0) for i in range(len(system.bodies))]
-    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * np.array(deform)
+    deform = body_max_abs(system, state.Vdot)
+    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
 
 
 #: Above this many body-body contacts the broad phase queries a KD-tree of the COMs
@@ -516,8 +621,9 @@ class BroadPhase:
 def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's (the bounding circles passed)."""
-    P, _ = _placed(c.a, (X[ia], theta[ia]), c.check_vertices)
-    Q, _ = _placed(c.b, (X[ib], theta[ib]), c.segment_vertices)
+    # _placed, from the positions the contact keeps
+    P = X[ia][:, None] + rotation_matrix(theta[ia]) @ c._check_r0
+    Q = X[ib][:, None] + rotation_matrix(theta[ib]) @ c._target_r0
     return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
                 np.any(Q.min(axis=1) - reach > P.max(axis=1)))
 
@@ -535,10 +641,9 @@ def reach_array(reach, n):
 
 def deformation_bounds(system, V):
     """(n_bodies,) bound on how far any node of each body is moved by ``V``, m (0 without ``V``)."""
-    n = len(system.bodies)
     if V is None:
-        return np.zeros(n)
-    return np.sqrt(2.0) * np.array([np.abs(V[system.vslice(i)]).max(initial=0.0) for i in range(n)])
+        return np.zeros(len(system.bodies))
+    return np.sqrt(2.0) * body_max_abs(system, V)
 
 
 def vertex_deformation(system, V, i, vertices, out=None):
@@ -647,7 +752,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     D, DG = system.stacked(Ds, DGs)
     tangent = None
     if friction:
-        tangent = Tangent(sp.vstack(Ts).tocsr(), np.vstack(TGs), np.concatenate(trate),
+        tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
     return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
                     np.concatenate(chk), tangent)
