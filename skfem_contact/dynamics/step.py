@@ -18,14 +18,13 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
 from ..lcp.friction import solve_friction
 from .mobility import Mobility
-from .system import ConstrainedSolver, _cho_solve, speed_bounds
+from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
 
 
 @dataclass(frozen=True)
@@ -418,7 +417,7 @@ class Stepper:
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
                 Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
-                ops = self.operators(sp.vstack([D, Dt]).tocsr(), np.vstack([DG, DGt]))
+                ops = self.operators(vstack_csr([D, Dt]), np.vstack([DG, DGt]))
                 P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
                                                  slip[1][sub], T.mu[sub], report)
             V3c = V3 - ops.W @ P
@@ -619,7 +618,7 @@ class Stepper:
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
                 Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
-                G_start = D @ state.V + G0
+                G_start = geom.gap(state.V)
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
                 # LCP was infeasible. Rows that can move have it removed by P.
@@ -697,9 +696,10 @@ class Stepper:
         u = sysm.rigid_parts(U3)
         X, theta = state.X + u[:, :2], state.theta + u[:, 2]
         work = state.work + FG @ U3 + FV @ (V3 - state.V)
-        return replace(state, t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
-                       Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
-                       step=state.step + 1)
+        # State(...) rather than replace(): the same fields, without replace's introspection
+        return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
+                     Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
+                     step=state.step + 1, scene_key=state.scene_key)
 
 
 def _impulse_friction_work(T, rows, St, state, Vdot_p, Udot_p):
