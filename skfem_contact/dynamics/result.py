@@ -55,7 +55,13 @@ class Result:
         "+" (e.g. "warm+daqp"; "" without LCP)
     stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ``jumps_dropped``,
         ``late_rows`` (rows that joined the LCP after its first answer), ``relaxed_lcps``
-        (LCPs met only to the accepted round-off overlap, a jam), ...
+        (LCPs met only to the accepted round-off overlap, a jam), and where a contact has
+        friction ``stick`` and ``slip`` (check points that stuck or slipped, summed over
+        the steps' force problems), ...
+    friction_force : (n+1, n_contacts) N or None, the tangential force ``sum P_t`` of each
+        contact over the step, along ``t = (-n_y, n_x)`` of body ``a``'s check points
+        (None where no contact has friction); with friction ``energy["friction"]`` is the
+        work friction has dissipated since t = 0 (J, >= 0; ``total`` drops by it)
     fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
         ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
@@ -169,7 +175,7 @@ class Result:
 FORMAT = 1
 _ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
            "rotation", "angular_velocity", "penetration", "residual", "crosscheck",
-           "crosscheck_backend", "reactions", "momentum", "angular_momentum")
+           "crosscheck_backend", "reactions", "momentum", "angular_momentum", "friction_force")
 
 
 def _npz_path(path, must_exist=False):
@@ -236,7 +242,8 @@ def csv_columns(result):
     """``(names, columns)`` of the scalar series that :func:`save` writes to CSV.
 
     Per contact named ``C`` (``result.contact_names``): ``force_C`` (N),
-    ``impulse_C`` (N s); per body named ``B`` (``result.body_names``):
+    ``impulse_C`` (N s), with friction ``friction_C`` (N, :attr:`Result.friction_force`);
+    per body named ``B`` (``result.body_names``):
     ``com_x_B``, ``com_y_B`` (m), ``vcom_x_B``, ``vcom_y_B`` (m/s),
     ``rotation_B`` (rad), ``angular_velocity_B`` (rad/s); and ``t``,
     ``force_time`` (s), ``energy_*`` (J), ``energy_drift`` (-),
@@ -254,6 +261,8 @@ def csv_columns(result):
     for k, name in enumerate(result.contact_names):
         cols[f"force_{name}"] = result.contact_force[:, k]
         cols[f"impulse_{name}"] = result.impulse[:, k]
+        if result.friction_force is not None:
+            cols[f"friction_{name}"] = result.friction_force[:, k]
     for key, val in result.energy.items():
         cols[f"energy_{key}"] = val
     cols["energy_drift"] = result.energy_drift

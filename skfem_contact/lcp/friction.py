@@ -138,9 +138,9 @@ def coulomb_residual(W, q, mu, r, dim=2):
       it sticks or it slips with the force at the cone, against the slip,
 
     with the force scale ``zs``, the larger of the largest force and the force
-    the deepest penetration calls for (``max(-q_n) rho``), and ``ws = zs / rho``
-    the gap or speed that force makes (``rho`` one over the mean diagonal of
-    ``W``), as :func:`~.core.lcp_residual` is for the frictionless LCP. It does
+    the deepest penetration calls for (``max(-q_n) rho``), and ``ws``, the larger
+    of ``zs / rho``, the gap or speed that force makes (``rho`` one over the mean
+    diagonal of ``W``), and the largest entry of ``q``, as :func:`~.core.lcp_residual` is for the frictionless LCP. It does
     not change when ``W`` and ``q`` are rescaled. The De Saxce natural map
     ``r - P_K(r - rho (u + mu |u_t| e_n))`` vanishes on the same set, but it
     subtracts ``rho |u_t|`` from itself, and a point sliding fast under a small
@@ -159,7 +159,10 @@ def coulomb_residual(W, q, mu, r, dim=2):
     rho = 1.0 / _mean_diagonal(W)
     zs = max(float(np.linalg.norm(r, axis=1).max(initial=0.0)),
              rho * float(np.max(-q.reshape(n, dim)[:, 0], initial=0.0)), _TINY)
-    ws = zs / rho
+    # gaps and slips are judged against the data's own, the largest of q too: an impulse
+    # on a block sliding at 1 m/s that only stops a 1e-6 m/s approach is solved to
+    # round-off of the 1 m/s, not of the 1e-6 (the pivots see both)
+    ws = max(zs / rho, float(np.abs(q).max(initial=0.0)))
     rn, rt, un, ut = r[:, 0], r[:, 1:], u[:, 0], u[:, 1:]
     nut = np.linalg.norm(ut, axis=1)
     signorini = np.abs(np.minimum(rn / zs, un / ws))

@@ -401,4 +401,9 @@ class Scene:
                 "damping": b.deformable and any(b.damping),
             })
         out["contact"] = bool(self.contacts)
+        # friction is an effect only where a contact has mu > 0: with mu = 0 everywhere the
+        # step has no tangential unknowns at all (the frictionless path, unchanged)
+        out["friction"] = any(c.friction > 0.0 for c in self.contacts)
+        out["friction_contacts"] = [name for name, c in zip(self.contact_names, self.contacts)
+                                    if c.friction > 0.0]
         return out

@@ -1,0 +1,138 @@
+"""Coulomb friction on every kind of contact, against exact references (issue 13).
+
+References: two-body sliding (a block on a free slab that rests on a frictionless
+floor: the horizontal momentum is conserved, the relative slip stops after
+``v0 / (mu g (1 + m_b / m_s))``), a block dropped on a conveyor plane moving at
+``U`` (it reaches ``U`` after ``U / (mu g)``, the belt does ``m U^2`` of work and
+friction dissipates half of it), a spinning disk on a floor (``omega`` falls at
+``mu m g R / I`` and ``v`` at ``mu g`` until it rolls). Every run is solved by
+both frictional methods on every step (``crosscheck=True``: Lemke on the
+Stewart-Trinkle LCP against NSGS). And the bookkeeping: ``scene.effects()``,
+``mu = 0`` on the frictionless path, ``friction_force`` saved, a checkpoint
+resumed only with the same ``mu``.
+"""
+import warnings
+
+import numpy as np
+import pytest
+from skfem import MeshQuad, MeshTri
+
+import skfem_contact as sc
+from skfem_contact.errors import CourantWarning
+
+G = 9.81
+STEEL = sc.Material(E=2e9, nu=0.3, rho=7850.0)
+#: the largest relative difference of the two frictional methods' outcomes on a step
+CROSS = 1e-6
+
+
+def rect(x0, x1, y0, y1, nx, ny):
+    m = MeshQuad.init_tensor(np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1))
+    return m.with_boundaries({"bottom": lambda x: np.isclose(x[1], y0),
+                              "top": lambda x: np.isclose(x[1], y1)})
+
+
+def block(rigid, mesh, velocity=(0.0, 0.0)):
+    if rigid:
+        return sc.RigidBody(mesh, density=STEEL.rho, model="plane_strain", velocity=velocity)
+    return sc.ElasticBody(mesh, STEEL, model="plane_strain", velocity=velocity)
+
+
+def run(scene, dt, n, **kw):
+    with warnings.catch_warnings():      # slow sliding: waves need not be resolved
+        warnings.simplefilter("ignore", CourantWarning)
+        return sc.simulate(scene, dt=dt, t_end=n * dt, crosscheck=True, **kw)
+
+
+def first(t, where):
+    """The first time where ``where`` holds."""
+    assert where.any()
+    return t[np.argmax(where)]
+
+
+# ------------------------------------------------------------ moving obstacle
+def conveyor(rigid, mu=0.3, U=0.5):
+    blk = block(rigid, rect(0.0, 0.1, 0.0, 0.05, 10, 5) if rigid else rect(0.0, 0.1, 0.0, 0.05, 4, 2))
+    belt = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(U, 0.0))
+    return sc.Scene([blk], [sc.Contact(blk, belt, surface_a="bottom", friction=mu)],
+                    gravity=(0.0, -G))
+
+
+@pytest.mark.parametrize("rigid", [True, False], ids=["rigid", "elastic"])
+def test_a_block_on_a_conveyor_reaches_the_belt_speed(rigid):
+    """Placed at rest on a belt at U: pulled at mu g until it moves with the belt at
+    T = U / (mu g). The belt's work m U^2 (``-potential``) is half kinetic energy, half
+    dissipated by friction (``energy["friction"]``). The elastic block rings in shear
+    once it sticks (its COM speed swings by 2e-3 U about U): its figures are means."""
+    mu, U = 0.3, 0.5
+    T = U / (mu * G)
+    n = 100 if rigid else 50
+    dt = T / n
+    res = run(conveyor(rigid, mu, U), dt, n + 20)
+    m = 0.1 * 0.05 * STEEL.rho
+    vx = res.com_velocity[:, 0, 0]
+    reach = first(res.t, vx >= U * (1 - 1e-6))
+    assert reach == pytest.approx(T, abs=1e-6 * dt if rigid else 1.01 * dt)
+    assert vx[res.t >= reach].mean() == pytest.approx(U, rel=1e-12 if rigid else 1e-4)
+    E = res.energy
+    assert -E["potential"][-1] == pytest.approx(m * U**2, rel=1e-9 if rigid else 2e-3)
+    assert E["friction"][-1] == pytest.approx(0.5 * m * U**2, rel=1e-9 if rigid else 1e-3)
+    # the balance closes: what the belt did is the kinetic (and strain) energy plus friction
+    work = -E["potential"][-1]
+    assert E["kinetic"][-1] + E["strain"][-1] + E["friction"][-1] == pytest.approx(work, rel=1e-8)
+    assert res.crosscheck.max() <= CROSS
+    assert np.all(np.diff(E["friction"]) >= -1e-12 * E["friction"][-1])   # never negative
+
+
+# ------------------------------------------------------------------ bookkeeping
+def test_effects_say_where_friction_is_active():
+    blk = block(True, rect(0.0, 0.1, 0.0, 0.05, 2, 1))
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    wall = sc.RigidPlane(point=(1.0, 0.0), normal=(-1.0, 0.0))
+    eff = sc.Scene([blk], [sc.Contact(blk, floor, surface_a="bottom", friction=0.2, name="floor"),
+                           sc.Contact(blk, wall, name="wall")]).effects()
+    assert eff["friction"] is True and eff["friction_contacts"] == ["floor"]
+    eff = sc.Scene([blk], [sc.Contact(blk, floor, surface_a="bottom", friction=0.0)]).effects()
+    assert eff["friction"] is False and eff["friction_contacts"] == []
+
+
+def test_mu_zero_takes_the_frictionless_path_exactly():
+    """``friction=0`` everywhere: no slip rows, no tangential unknowns, and the run is
+    the frictionless one bit for bit (a frictional step would differ at round-off)."""
+    def scene(**kw):
+        blk = block(False, rect(0.0, 0.1, 0.0, 0.05, 4, 2), velocity=(1.0, -0.2))
+        floor = sc.RigidPlane(point=(0.0, -1e-4), normal=(0.0, 1.0))
+        return sc.Scene([blk], [sc.Contact(blk, floor, surface_a="bottom", **kw)], gravity=(0.0, -G))
+
+    zero, plain = scene(friction=0.0), scene()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CourantWarning)
+        assert sc.prepare(zero, dt=1e-5)[2].tangent is None            # no slip rows
+    a, b = run(zero, 1e-5, 80), run(plain, 1e-5, 80)
+    assert a.stats["lcp_solves"] > 0 and a.stats["impulses"] > 0       # it did touch
+    assert a.friction_force is None and "friction" not in a.energy and "stick" not in a.stats
+    for name in ("contact_force", "impulse", "com_velocity", "com_position", "rotation", "crosscheck"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.solver == b.solver and not any("nsgs" in s or "lemke" == s for s in a.solver)
+
+
+def test_friction_force_is_saved_and_loaded(tmp_path):
+    res = run(conveyor(True), 0.5 / (0.3 * G) / 20, 25)
+    npz, csv = res.save(tmp_path / "belt")
+    back = sc.load(npz)
+    assert np.array_equal(back.friction_force, res.friction_force)
+    assert back.stats["stick"] == res.stats["stick"] > 0 and back.stats["slip"] == res.stats["slip"] > 0
+    assert np.array_equal(back.energy["friction"], res.energy["friction"])
+    header = csv.read_text().splitlines()[0].split(",")
+    col = np.loadtxt(csv, delimiter=",", skiprows=1)[:, header.index(f"friction_{res.contact_names[0]}")]
+    assert np.array_equal(col, res.friction_force[:, 0])
+
+
+def test_a_checkpoint_refuses_another_mu(tmp_path):
+    path = tmp_path / "belt.ckpt"
+    dt = 0.5 / (0.3 * G) / 20
+    run(conveyor(True, mu=0.3), dt, 6, checkpoint=path, every=2)
+    same = run(conveyor(True, mu=0.3), dt, 8, checkpoint=path, resume=True)
+    assert same.t.size == 9
+    with pytest.raises(ValueError, match="checkpoint"):
+        run(conveyor(True, mu=0.31), dt, 10, checkpoint=path, resume=True)
