@@ -32,6 +32,9 @@ free flight's: it reports the median ms/step against the number of bodies,
 how many contacts were linearised per step, and the exponent ``p`` of
 ``time ~ bodies^p``.
 
+``--friction`` instead times a frictional step against a frictionless one on
+the same block sliding at 2 m/s with mu = 0.3 (every bottom node slips).
+
 ``--lcp`` adds the LCP table: the median full-call time of ``solve_lcp``
 (scaling, backend, exact active-set polish, residual check, any fallback)
 for Lemke and each installed qpsolvers backend, on the LCPs that an actual
@@ -635,6 +638,8 @@ def cmd_bench(args):
             res["profile"] = buf.getvalue()
             print(f"\ncProfile of the timed steps at {res['many']['counts'][-1]['bodies']} bodies:\n"
                   + buf.getvalue())
+    elif getattr(args, "friction", False):
+        res = cmd_friction(args)
     elif args.effects:
         from .effects_bench import paper_bar_step, print_effects, run_effects
         res = {"effects": run_effects(), "paper_bar": paper_bar_step()}
@@ -675,4 +680,63 @@ def register(subparsers):
                    help="with --many: numbers of disks (default 10,30,100)")
     p.add_argument("--effects", action="store_true",
                    help="instead: one line per effect, the time its switch saves")
+    add_friction_option(p)
     p.set_defaults(func=cmd_bench)
+
+
+# ------------------------------------------------------------------ friction
+#: The sliding block of ``--friction``: Coulomb's mu and the initial sliding speed (m/s).
+FRICTION = dict(mu=0.3, v0=2.0)
+
+
+def friction_scene(nx, mu):
+    """The bench block (``nx`` x ``nx`` quads) sliding at ``FRICTION["v0"]`` on the plane
+    y = 0 under gravity, its bottom face's contact with Coulomb's ``mu`` (0: frictionless)."""
+    import skfem_contact as sc
+    from ..model.meshes import bar
+    side = BLOCK["side"]
+    body = sc.ElasticBody(bar(side, side, nx, nx),
+                          sc.Material(E=BLOCK["E"], nu=BLOCK["nu"], rho=BLOCK["rho"]),
+                          model="plane_strain", velocity=(FRICTION["v0"], 0.0), name="block")
+    plane = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    return sc.Scene([body], contacts=[sc.Contact(body, plane, surface_a="bottom", friction=mu)],
+                    gravity=(0.0, -BLOCK["gravity"]))
+
+
+def bench_friction(nx=16, steps=20, warmup=3):
+    """A frictional step against a frictionless one on the same sliding block.
+
+    The block slides throughout the timed steps (``v0 = 2`` m/s, it would stop
+    after ``v0 / (mu g)`` = 0.68 s, 600 steps), so every bottom node slips: the
+    frictional step solves the Coulomb problem on ``2 (nx + 1)`` stacked normal
+    and slip rows (Lemke on the Stewart-Trinkle LCP, ``4 (nx + 1)`` unknowns)
+    where the frictionless one solves the symmetric LCP of ``nx + 1`` rows by a
+    QP, warm-started. Returns the two clocks' summaries and ``ratio``, the
+    frictional median step over the frictionless one (the aim is <= 2).
+    """
+    _whole("nx", nx, minimum=2)
+    dt = block_dt()
+    fc, pc = time_pair([friction_scene(nx, FRICTION["mu"]), friction_scene(nx, 0.0)], dt, steps, warmup)
+    out = dict(nx=nx, dofs=int(fc.stepper.Kstar.shape[0]), contact_rows=nx + 1, dt=dt, steps=steps,
+               warmup=warmup, mu=FRICTION["mu"], v0=FRICTION["v0"], **_pair_result(fc, pc))
+    out["friction"], out["frictionless"] = out.pop("contact"), out.pop("plain")
+    return out
+
+
+def friction_line(r):
+    f, p = r["friction"], r["frictionless"]
+    return (f"sliding block, {r['dofs']} DOFs, {r['contact_rows']} contact rows, mu = {r['mu']}: "
+            f"frictional {_ms(f['median_step_s'])} ms/step, frictionless {_ms(p['median_step_s'])} "
+            f"ms/step, ratio {r['ratio']:.2f} (CPU {r['cpu_ratio']:.2f}; aim <= 2)")
+
+
+def add_friction_option(p):
+    """``--friction`` on the bench parser (see :func:`cmd_bench`)."""
+    p.add_argument("--friction", action="store_true",
+                   help="instead: a frictional step against a frictionless one on a sliding block")
+
+
+def cmd_friction(args):
+    res = {"friction": bench_friction(steps=args.steps, warmup=args.warmup)}
+    print(friction_line(res["friction"]))
+    return res
