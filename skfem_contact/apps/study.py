@@ -16,6 +16,12 @@ a user can choose:
 ``wall``
     A bar on a rigid wall, L = E = rho = A = 1, v0 = 1: exact force 1 on
     t in [0, 2], then the bar leaves at -1 with all its energy.
+``friction``
+    A block sliding to rest on a plane under gravity, Coulomb's mu = 0.3 and
+    v0 = 1 m/s: it stops after ``v0^2 / (2 mu g)`` in time ``v0 / (mu g)``, and the
+    friction work computed from the forces is the energy drop (elastic and
+    ``RigidBody`` blocks, dt and mesh sweeps; dt is not a whole fraction of the
+    stop time, so the stop falls inside a step).
 
 Sweeps: mesh refinement at CFL 1, the CFL number at a fixed mesh, mesh
 refinement at a fixed dt, the paper's time parameters (beta = 0.25,
@@ -37,12 +43,13 @@ import numpy (spawned processes); start the parent, and any Dask worker, with
 ``OMP_NUM_THREADS=1`` as well.
 
 Outputs in DIR (default ``study_out``): ``study.csv``, ``study.md`` and the
-work-precision figures ``wp_bars.png``, ``wp_sphere.png``, ``wp_wall.png``.
+work-precision figures ``wp_bars.png``, ``wp_sphere.png``, ``wp_wall.png``,
+``wp_friction.png``.
 """
 import functools
 import os
 
-CASES = ("bars", "sphere", "wall")
+CASES = ("bars", "sphere", "wall", "friction")
 OSQP_EPS = (1e-4, 1e-6, 1e-10)
 QP_BACKENDS = ("daqp", "quadprog", "piqp", "clarabel")
 
@@ -50,7 +57,8 @@ QP_BACKENDS = ("daqp", "quadprog", "piqp", "clarabel")
 COLUMNS = ["id", "case", "family", "point", "n", "h", "elements", "dofs", "dt", "cfl", "steps",
            "beta", "gamma", "mass", "jumps", "impact", "solver", "eps", "status",
            "force_rms", "plateau_rms", "peak_error", "duration_error", "energy_drift",
-           "max_penetration", "lcp_solves", "impulses", "fallbacks", "max_residual",
+           "max_penetration", "stop_distance_error", "stop_time_error", "dissipation_error",
+           "lcp_solves", "impulses", "fallbacks", "max_residual",
            "wall_time", "cpu_time", "repeats", "worker"]
 
 #: What each error column means (for the table legend and the plots).
@@ -65,11 +73,16 @@ METRICS = {
                       "crossing; sphere: force above 1e-3 of its peak)",
     "energy_drift": "total energy final / initial - 1",
     "max_penetration": "largest gap G > 0 over all steps and check points, m",
+    "stop_distance_error": "friction: sliding distance / (v0^2 / (2 mu g)) - 1",
+    "stop_time_error": "friction: first step end at rest (|v| <= 1e-6 v0) / (v0 / (mu g)) - 1",
+    "dissipation_error": "friction: friction work from the forces / energy drop - 1",
 }
 
 WALL = dict(L=1.0, height=0.05, v0=1.0, t_end=3.0, force=1.0, duration=2.0)
 SPHERE_V0 = 0.1
 SPHERE_DT = 0.5e-3
+#: The sliding block: 0.1 m x 0.05 m steel-like (plane strain), mu, v0 (m/s), g (m/s^2).
+FRICTION = dict(mu=0.3, v0=1.0, g=9.81, width=0.1, height=0.05, E=2e9, nu=0.3, rho=7850.0)
 
 
 # ------------------------------------------------------------------ workers
@@ -181,6 +194,15 @@ def build_specs(quick=False, cases=CASES):
             specs += [_spec(S, "jumps off, dt=0.5ms", f"h={h:g}", h=h, dt=dt, jumps=False)
                       for h in (0.12, 0.06, 0.03)]
             specs += _solver_specs(S, "LCP solver, h=0.06 dt=0.5ms", h=0.06, dt=dt)
+    if "friction" in cases:
+        F = "friction"
+        # steps per stop time (the spec's dt): not whole numbers, the stop falls inside a step
+        per = (12.5, 25.5, 50.5) if quick else (12.5, 25.5, 50.5, 100.5, 200.5)
+        specs += [_spec(F, "elastic 4x2, dt sweep", f"T/{k:g}", n=4, dt=k, body="elastic") for k in per]
+        specs += [_spec(F, "rigid block, dt sweep", f"T/{k:g}", n=4, dt=k, body="rigid") for k in per]
+        meshes_ = (2, 4) if quick else (2, 4, 8)
+        specs += [_spec(F, "T/50.5, mesh refine", f"{n}x{n // 2}", n=n, dt=50.5, body="elastic")
+                  for n in meshes_]
     specs += [dict(s, impact="redistribution") for s in specs if _both_laws(s)]
     for k, s in enumerate(specs):
         s["id"] = k
@@ -192,6 +214,7 @@ def _both_laws(spec):
     unconditionally stable pair, has no jumps to switch off, and the solver sweeps
     compare solvers, not laws."""
     return (spec["beta"] == 0.5 and spec["jumps"] and spec["solver"] == "daqp"
+            and spec["case"] != "friction"          # the block never loses contact
             and not spec["family"].startswith(("LCP solver", "paper")))
 
 
@@ -200,6 +223,8 @@ def _cost(spec):
     if spec["case"] == "sphere":
         h = 0.4 if spec["h"] == "paper" else spec["h"]
         return 200.0 * (0.06 / h) ** 1.2 * SPHERE_DT / spec["dt"]
+    if spec["case"] == "friction":
+        return 0.02 * spec["dt"] * spec["n"] ** 2
     steps = 1.0 / (spec["cfl"] or 1.0) if spec["dt"] is None else 1.0 / (spec["n"] * spec["dt"])
     return spec["n"] ** 2 * steps * 1e-3
 
@@ -237,7 +262,47 @@ def _setup(spec):
         T = paper.hertz(SPHERE_V0)[1]
         return (lambda: paper.sphere_scene(mesh, SPHERE_V0, mass=spec["mass"])), spec["dt"], \
             1.3 * T, float("nan")
+    if case == "friction":
+        f = FRICTION
+        T = f["v0"] / (f["mu"] * f["g"])
+        dt = T / spec["dt"]              # the spec's dt is the steps per stop time
+        return (lambda: _friction_scene(n, spec.get("body", "elastic"))), dt, 1.25 * T, float("nan")
     raise ValueError(f"unknown case {case!r}")
+
+
+def _friction_scene(n, body="elastic"):
+    """The block of ``FRICTION`` (``n`` x ``n/2`` quads) sliding at v0 on the plane y = 0."""
+    import numpy as np
+    from skfem import MeshQuad
+
+    import skfem_contact as sc
+    f = FRICTION
+    mesh = MeshQuad.init_tensor(np.linspace(0.0, f["width"], n + 1),
+                                np.linspace(0.0, f["height"], max(n // 2, 1) + 1)).with_boundaries(
+        {"bottom": lambda x: np.isclose(x[1], 0.0)})
+    if body == "rigid":
+        blk = sc.RigidBody(mesh, density=f["rho"], model="plane_strain", velocity=(f["v0"], 0.0))
+    else:
+        blk = sc.ElasticBody(mesh, sc.Material(E=f["E"], nu=f["nu"], rho=f["rho"]),
+                             model="plane_strain", velocity=(f["v0"], 0.0), name="block")
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    return sc.Scene([blk], [sc.Contact(blk, floor, surface_a="bottom", friction=f["mu"])],
+                    gravity=(0.0, -f["g"]))
+
+
+def friction_metrics(res):
+    """Stop distance, stop time and friction-dissipation errors of a sliding-to-rest run."""
+    import numpy as np
+    f = FRICTION
+    vx, x = res.com_velocity[:, 0, 0], res.com_position[:, 0, 0]
+    rest = vx <= 1e-6 * f["v0"]
+    stop = float(res.t[np.argmax(rest)]) if rest.any() else float("nan")
+    E = res.energy
+    drop = E["total"][0] - E["total"][-1]
+    dist = f["v0"] ** 2 / (2 * f["mu"] * f["g"])
+    return dict(stop_distance_error=float((x[-1] - x[0]) / dist - 1.0),
+                stop_time_error=stop / (f["v0"] / (f["mu"] * f["g"])) - 1.0,
+                dissipation_error=float(E["friction"][-1] / drop - 1.0))
 
 
 def _wall_scene(n, mass="consistent"):
@@ -280,6 +345,10 @@ def _metrics(spec, res):
     from . import paper
     E = res.energy["total"]
     out = dict(energy_drift=float(E[-1] / E[0] - 1.0), max_penetration=float(res.penetration.max()))
+    if spec["case"] == "friction":
+        out.update(friction_metrics(res), force_rms=float("nan"), plateau_rms=float("nan"),
+                   peak_error=float("nan"), duration_error=float("nan"))
+        return out
     if spec["case"] == "sphere":
         F_h, T_h, _ = paper.hertz(SPHERE_V0)
         m = paper.sphere_metrics(res, SPHERE_V0)
@@ -320,7 +389,8 @@ def run_spec(spec, min_time=0.3, max_repeats=3):
     row = {c: spec.get(c) for c in COLUMNS}
     row.update(worker=_worker_name(), status="ok", repeats=0)
     for c in ("force_rms", "plateau_rms", "peak_error", "duration_error", "energy_drift",
-              "max_penetration", "max_residual", "wall_time", "cpu_time"):
+              "max_penetration", "max_residual", "wall_time", "cpu_time", "stop_distance_error",
+              "stop_time_error", "dissipation_error"):
         row[c] = float("nan")
     kwargs = dict(beta=spec["beta"], gamma=spec["gamma"], solver=spec["solver"],
                   jumps=spec["jumps"], impact=spec.get("impact", "jumps"))
@@ -448,12 +518,22 @@ _TABLE = [("family", "family", str), ("impact", "impact", str), ("point", "point
           ("cpu_time", "CPU s", lambda x: _fmt(x, ".3f"))]
 
 
+_FORCE_ERRORS = ("force_rms", "plateau_rms", "peak_error", "duration_error", "energy_drift")
+_FRICTION_TABLE = [("stop_distance_error", "stop distance err", lambda x: _fmt(x, "+.3g")),
+                   ("stop_time_error", "stop time err", lambda x: _fmt(x, "+.3g")),
+                   ("dissipation_error", "dissipation err", lambda x: _fmt(x, "+.2e"))]
+
+
 def markdown_table(rows, case=None):
     """The rows (of one case) as a markdown table."""
     sel = [r for r in rows if case is None or r["case"] == case]
     cols = _TABLE if case is not None else [("case", "case", str)] + _TABLE
     if case == "sphere":
         cols = [c for c in cols if c[0] not in ("cfl", "plateau_rms")]
+    if case == "friction":      # no force history to judge: the stop and the dissipation
+        at = [c[0] for c in cols].index("force_rms")
+        cols = [c for c in cols[:at] if c[0] != "cfl"] + _FRICTION_TABLE + \
+            [c for c in cols[at:] if c[0] not in _FORCE_ERRORS]
     head = "| " + " | ".join(c[1] for c in cols) + " |"
     rule = "|" + "|".join("---" for _ in cols) + "|"
     body = ["| " + " | ".join(fmt(r[key]) if r[key] is not None else "" for key, _, fmt in cols) + " |"
@@ -463,7 +543,8 @@ def markdown_table(rows, case=None):
 
 _TITLES = {"bars": "Two bars in longitudinal impact (exact: 40.2 N for 31.2 us)",
            "sphere": "Sphere on a rigid plane, v0 = 0.1, against Hertz",
-           "wall": "Bar on a rigid wall (exact: force 1 on [0, 2], energy kept)"}
+           "wall": "Bar on a rigid wall (exact: force 1 on [0, 2], energy kept)",
+           "friction": "A block sliding to rest, mu = 0.3, v0 = 1 m/s (exact: v0^2/(2 mu g), v0/(mu g))"}
 
 
 def write_outputs(rows, out, meta, clock="wall"):
@@ -513,6 +594,9 @@ _PANELS = {
     "wall": [("plateau_rms", "force RMS error on the plateau (relative)"),
              ("force_rms", "force RMS error, whole contact window (relative)"),
              ("energy_drift", "|energy drift| = |E_end/E_0 - 1|")],
+    "friction": [("stop_distance_error", "|stop distance error| (relative)"),
+                 ("stop_time_error", "|stop time error| (relative)"),
+                 ("dissipation_error", "|friction work / energy drop - 1|")],
     "sphere": [("peak_error", "|peak force error| vs Hertz (relative)"),
                ("duration_error", "|contact duration error| vs Hertz (relative)"),
                ("force_rms", "force RMS vs Hertz history (rel. to Hertz peak)")],
