@@ -19,7 +19,7 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user", "anisotropic_block", "hammer", "pile"}
+              "disks", "skfem_user", "anisotropic_block", "hammer", "pile", "friction_spinning_bar"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -139,3 +139,13 @@ def test_pile_keeps_newtons_law_for_the_whole_pile_and_gains_no_energy():
     assert s["pairs_touching"] >= 3 and res.stats["lcp_solves"] == 40
     assert s["momentum_misfit"] <= 1e-12              # exact: floor, walls and gravity only
     assert s["energy_rise"] <= 1e-3
+
+
+def test_friction_spinning_bar_follows_rigid_impact_theory_with_coulomb():
+    """A rigid bar's plastic corner impact on a frictional wall: the velocities after it are
+    the theory's (the corner slides: the tangential impulse is mu times the normal one)."""
+    res, s = _example("friction_spinning_bar").run()
+    assert s["state"] == "slip"
+    assert np.abs(s["velocity"] - s["theory_velocity"]).max() <= 1e-9
+    assert s["spin"] == pytest.approx(s["theory_spin"], rel=1e-9)
+    assert s["crosscheck"] <= 1e-9 and s["energy_rises"] <= 1e-12 * res.energy["total"][0]
