@@ -50,6 +50,36 @@ def first(t, where):
     return t[np.argmax(where)]
 
 
+# ------------------------------------------------------------ two elastic bodies
+def test_a_block_slides_on_a_free_slab_until_they_move_together():
+    """An elastic block at v0 on an elastic slab free to slide (its bottom held in y
+    only, so no force acts along x). Friction pulls them together: the relative speed
+    falls at mu g (1 + m_b / m_s) and the slip stops at T = v0 / (mu g (1 + m_b / m_s)),
+    both then moving at m_b v0 / (m_b + m_s); the x momentum is conserved throughout and
+    friction dissipates the relative kinetic energy m_b m_s v0^2 / (2 (m_b + m_s))."""
+    mu, v0 = 0.3, 1.0
+    blk = block(False, rect(0.1, 0.2, 0.0, 0.05, 4, 2), velocity=(v0, 0.0))
+    slab = sc.ElasticBody(rect(0.0, 0.5, -0.05, 0.0, 10, 1), STEEL, model="plane_strain",
+                          supports={"bottom": "y"})
+    scene = sc.Scene([blk, slab], [sc.Contact(blk, slab, surface_a="bottom", surface_b="top",
+                                              friction=mu)], gravity=(0.0, -G))
+    mb, ms = 0.1 * 0.05 * STEEL.rho, 0.5 * 0.05 * STEEL.rho
+    T = v0 / (mu * G * (1 + mb / ms))
+    dt = T / 20
+    res = run(scene, dt, 26)
+    vb, vs = res.com_velocity[:, 0, 0], res.com_velocity[:, 1, 0]
+    assert first(res.t, vb - vs <= 1e-6 * v0) == pytest.approx(T, abs=1e-6 * dt)
+    common = mb * v0 / (mb + ms)
+    # both ring elastically once stuck: their COM speeds swing about the common one
+    assert vb[-1] == pytest.approx(common, rel=1e-3) and vs[-1] == pytest.approx(common, rel=1e-3)
+    p = res.momentum[:, :, 0].sum(axis=1)
+    assert np.abs(p - p[0]).max() <= 1e-9 * mb * v0            # measured 1.9e-10
+    E = res.energy
+    assert E["friction"][-1] == pytest.approx(0.5 * mb * ms / (mb + ms) * v0**2, rel=1e-4)
+    assert E["friction"][-1] == pytest.approx(E["total"][0] - E["total"][-1], rel=1e-4)
+    assert res.crosscheck.max() <= CROSS
+
+
 # ------------------------------------------------------------ moving obstacle
 def conveyor(rigid, mu=0.3, U=0.5):
     blk = block(rigid, rect(0.0, 0.1, 0.0, 0.05, 10, 5) if rigid else rect(0.0, 0.1, 0.0, 0.05, 4, 2))
@@ -136,3 +166,58 @@ def test_a_checkpoint_refuses_another_mu(tmp_path):
     assert same.t.size == 9
     with pytest.raises(ValueError, match="checkpoint"):
         run(conveyor(True, mu=0.31), dt, 10, checkpoint=path, resume=True)
+
+
+# ------------------------------------------------------ floating frame with rotation
+def test_a_spinning_disk_is_braked_then_rolls():
+    """A rigid disk set down spinning (omega0, no speed) on a floor: the contact point
+    slides, friction mu m g decelerates the spin at mu m g R / I and pushes the centre
+    at mu g, until the point stops sliding, v = -omega R, at t = omega0 R / (mu g (1 + m R^2 / I)).
+    The spin is slow (0.1 rad/s): the polygon turns by theta = 3e-5 rad before it rolls,
+    a point contact on one vertex (with the polygon's own inertia), whose normal force
+    gains the lever R theta: a torque m g R theta against mu m g R, 1e-4 of it (at
+    0.5 rad/s it is 2e-3)."""
+    R, mu, w0 = 0.05, 0.3, 0.1
+    m0 = MeshTri.init_circle(3)
+    disk = sc.RigidBody(MeshTri(m0.p * R + np.array([[0.0], [R]]), m0.t), density=1000.0,
+                        model="plane_strain", angular_velocity=w0)
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    scene = sc.Scene([disk], [sc.Contact(disk, floor, friction=mu)], gravity=(0.0, -G))
+    assert scene.effects()["bodies"][0]["rotation"] is True
+    k = float(np.ravel(disk.inertia)[0]) / disk.mass_total / R**2   # I / (m R^2): 0.497, the 32-gon
+    T = w0 * R / (mu * G * (1 + 1 / k))
+    dt = T / 50
+    res = run(scene, dt, 70)
+    w, v, t = res.angular_velocity[:, 0], res.com_velocity[:, 0, 0], res.t
+    sliding = t <= T * (1 - 1e-9)
+    alpha = np.polyfit(t[sliding], w[sliding], 1)[0]
+    assert alpha == pytest.approx(-mu * G / (k * R), rel=3e-4)
+    assert np.polyfit(t[sliding], v[sliding], 1)[0] == pytest.approx(-mu * G, rel=3e-4)
+    # stuck, the contact point's slip over each step is zero; its speed at the step ends
+    # alternates +-6e-5 w0 R (the trapezoidal velocity update after a mid-step stop)
+    c = (v + w * R) / (w0 * R)
+    roll = first(t, np.abs(c) <= 1e-3)
+    assert roll == pytest.approx(T, abs=0.51 * dt)
+    assert np.abs(c[t > roll]).max() <= 1e-4 and np.abs(c[t > roll][1:] + c[t > roll][:-1]).max() <= 1e-8
+    assert v[-2:].mean() == pytest.approx(-w0 * R / (1 + 1 / k), rel=1e-4)   # rolls on at that speed
+    assert res.crosscheck.max() <= CROSS
+    # the rest of the drop (3e-6 of it) is the plastic jumps that keep the turning vertex down
+    E = res.energy
+    assert E["friction"][-1] == pytest.approx(E["total"][0] - E["total"][-1], rel=1e-5)
+    assert np.diff(E["total"]).max() <= 1e-12 * E["total"][0]
+
+
+# ---------------------------------------------------------------- the study's case
+def test_the_studys_friction_case_converges():
+    """The study's sliding-to-rest rows: the stop distance error falls as dt^2, the stop
+    time is read at most a step late, the friction work is the energy drop."""
+    from skfem_contact.apps import study
+    rows = [study.run_spec(s) for s in study.build_specs(quick=True, cases=("friction",))
+            if s["family"].startswith("rigid") and s["point"] in ("T/12.5", "T/50.5")]
+    coarse, fine = rows
+    assert coarse["status"] == fine["status"] == "ok"
+    order = np.log(coarse["stop_distance_error"] / fine["stop_distance_error"]) / np.log(50.5 / 12.5)
+    assert order == pytest.approx(2.0, abs=0.05)
+    for r, k in ((coarse, 12.5), (fine, 50.5)):
+        assert 0.0 < r["stop_time_error"] <= 1.0 / k
+        assert abs(r["dissipation_error"]) <= 1e-12

@@ -263,10 +263,12 @@ def _setup(spec):
         return (lambda: paper.sphere_scene(mesh, SPHERE_V0, mass=spec["mass"])), spec["dt"], \
             1.3 * T, float("nan")
     if case == "friction":
+        import numpy as np
         f = FRICTION
         T = f["v0"] / (f["mu"] * f["g"])
         dt = T / spec["dt"]              # the spec's dt is the steps per stop time
-        return (lambda: _friction_scene(n, spec.get("body", "elastic"))), dt, 1.25 * T, float("nan")
+        steps = int(np.ceil(1.25 * spec["dt"]))      # a whole number of steps past the stop
+        return (lambda: _friction_scene(n, spec.get("body", "elastic"))), dt, steps * dt, float("nan")
     raise ValueError(f"unknown case {case!r}")
 
 
