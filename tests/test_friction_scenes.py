@@ -221,3 +221,59 @@ def test_the_studys_friction_case_converges():
     for r, k in ((coarse, 12.5), (fine, 50.5)):
         assert 0.0 < r["stop_time_error"] <= 1.0 / k
         assert abs(r["dissipation_error"]) <= 1e-12
+
+
+# ------------------------------------------------------------ degenerate problems
+def test_an_impulse_on_a_fast_sliding_block_is_solved():
+    """The impulse problem of a real step (a rigid block sliding at 1 m/s lands on an
+    elastic slab that rests on a floor, tests/data/friction_sliding_impulse.npz): the
+    block's rows approach at 3e-6 m/s and slide at 0.98 m/s, the slab's floor rows
+    (mu = 0) approach at +-1e-12 m/s, and W is rank deficient (a rigid face). The
+    residual used to judge the gaps against the 3e-6 alone, which no method's round-off
+    on the 0.98 could meet (main: "no method solved", 1.4e-6). Checked here by
+    Coulomb's law itself, against the problem's speed scale max |q| and the step's
+    tol = 1e-8 (NSGS leaves 1e-9 m/s of approach on a pressed row, 3e-4 of the block's
+    own 3e-6: what this scale admits; Lemke 4e-21)."""
+    from pathlib import Path
+    from skfem_contact.lcp.friction import METHODS, solve_friction
+    data = np.load(Path(__file__).parent / "data" / "friction_sliding_impulse.npz")
+    W, q, mu = data["W"], data["q"], data["mu"]
+    for method in METHODS[2][:2]:                      # Lemke and NSGS
+        sol = solve_friction(W, q, mu, solver=method, fallback=False)
+        r, u, scale = sol.r, sol.u, np.abs(q).max()
+        zs = np.abs(r).max()
+        assert np.all(r[:, 0] >= -1e-12 * zs) and np.all(u[:, 0] >= -1e-8 * scale), method
+        assert np.all(np.abs(r[:, 1]) <= mu * r[:, 0] + 1e-10 * zs), method
+        pressed = r[:, 0] > 1e-8 * zs
+        assert np.abs(u[pressed, 0]).max() <= 1e-8 * scale, method
+        slips = pressed & (np.abs(u[:, 1]) > 1e-6 * scale)
+        assert slips.sum() >= 4                         # the block's rows slide on
+        assert np.allclose(r[slips, 1], -mu[slips] * r[slips, 0] * np.sign(u[slips, 1]),
+                           rtol=1e-8, atol=1e-10 * zs), method
+        assert np.abs(r[mu == 0, 1]).max(initial=0.0) <= 1e-12 * zs
+
+
+@pytest.mark.parametrize("method", ["lemke", "nsgs", "tresca"])
+def test_degenerate_problems_mixed_mu_grazing_and_open(method):
+    """Rows with mu = 0 among frictional ones, a grazing contact (q_n = 0: zero normal
+    force and zero gap) and a problem with every contact open, each against its exact
+    answer (the planted one, or zero)."""
+    from skfem_contact.lcp.friction import solve_friction
+    rng = np.random.default_rng(5)
+    Q, _ = np.linalg.qr(rng.standard_normal((8, 8)))
+    W = (Q * np.geomspace(1.0, 0.1, 8)) @ Q.T
+    mu = np.array([0.3, 0.0, 0.5, 0.0])
+    # planted: 0 sticks, 1 (mu = 0) pressed and sliding freely, 2 slips, 3 open
+    r = np.array([[1.0, 0.1], [0.8, 0.0], [1.2, -0.6], [0.0, 0.0]])
+    u = np.array([[0.0, 0.0], [0.0, 0.7], [0.0, 0.4], [0.5, -0.3]])
+    q = u.ravel() - W @ r.ravel()
+    sol = solve_friction(W, q, mu, solver=method, tol=1e-10, fallback=False)
+    assert np.abs(sol.r - r).max() <= 1e-7 and list(sol.status) == ["stick", "slip", "slip", "open"]
+    # grazing: a contact that just touches with nothing pressing it carries nothing
+    g = np.array([0.0, 0.4, -1.0, 0.2])
+    sol = solve_friction(np.eye(4), g, 0.3, solver=method, tol=1e-10, fallback=False)
+    assert np.abs(sol.r[0]).max() <= 1e-12 and sol.r[1, 0] == pytest.approx(1.0, rel=1e-9)
+    assert sol.r[1, 1] == pytest.approx(-0.2, rel=1e-9)              # sticks: -q_t inside the cone
+    # every contact open: no force at all, whatever mu and the slips
+    sol = solve_friction(W, np.abs(q) + 0.1, mu, solver=method, fallback=False)
+    assert not sol.r.any() and set(sol.status) == {"open"}
