@@ -277,3 +277,16 @@ def test_degenerate_problems_mixed_mu_grazing_and_open(method):
     # every contact open: no force at all, whatever mu and the slips
     sol = solve_friction(W, np.abs(q) + 0.1, mu, solver=method, fallback=False)
     assert not sol.r.any() and set(sol.status) == {"open"}
+
+
+# ----------------------------------------------------------------------- bench
+def test_bench_times_a_frictional_step_against_a_frictionless_one(capsys):
+    from skfem_contact.__main__ import main
+    from skfem_contact.apps.bench import bench_friction, friction_line
+    r = bench_friction(nx=4, steps=2, warmup=1)
+    assert r["friction"]["lcp_steps"] == r["frictionless"]["lcp_steps"] == 2   # both in contact
+    assert r["ratio"] > 0 and r["dofs"] == 2 * 5 * 5 and r["contact_rows"] == 5
+    assert "ratio" in friction_line(r)
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    assert "--friction" in capsys.readouterr().out
