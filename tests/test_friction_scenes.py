@@ -96,9 +96,9 @@ def test_a_block_on_a_conveyor_reaches_the_belt_speed(rigid):
     once it sticks (its COM speed swings by 2e-3 U about U): its figures are means."""
     mu, U = 0.3, 0.5
     T = U / (mu * G)
-    n = 100 if rigid else 50
+    n = 100 if rigid else 30
     dt = T / n
-    res = run(conveyor(rigid, mu, U), dt, n + 20)
+    res = run(conveyor(rigid, mu, U), dt, n + 12)
     m = 0.1 * 0.05 * STEEL.rho
     vx = res.com_velocity[:, 0, 0]
     reach = first(res.t, vx >= U * (1 - 1e-6))

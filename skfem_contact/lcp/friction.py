@@ -127,7 +127,7 @@ def project_cone(y, mu):
     return out
 
 
-def coulomb_residual(W, q, mu, r, dim=2):
+def coulomb_residual(W, q, mu, r, dim=2, data_scale=True):
     """Relative residual of Coulomb's law at ``r``: zero iff ``r`` solves the problem.
 
     Per contact, the largest of
@@ -140,7 +140,9 @@ def coulomb_residual(W, q, mu, r, dim=2):
     with the force scale ``zs``, the larger of the largest force and the force
     the deepest penetration calls for (``max(-q_n) rho``), and ``ws``, the larger
     of ``zs / rho``, the gap or speed that force makes (``rho`` one over the mean
-    diagonal of ``W``), and the largest entry of ``q``, as :func:`~.core.lcp_residual` is for the frictionless LCP. It does
+    diagonal of ``W``), and the largest entry of ``q`` (``data_scale=False``: ``zs /
+    rho`` alone, the iterative methods' stopping test, which keeps them as close to
+    the exact answer as before where the data's scale is far above the forces'), as :func:`~.core.lcp_residual` is for the frictionless LCP. It does
     not change when ``W`` and ``q`` are rescaled. The De Saxce natural map
     ``r - P_K(r - rho (u + mu |u_t| e_n))`` vanishes on the same set, but it
     subtracts ``rho |u_t|`` from itself, and a point sliding fast under a small
@@ -162,7 +164,7 @@ def coulomb_residual(W, q, mu, r, dim=2):
     # gaps and slips are judged against the data's own, the largest of q too: an impulse
     # on a block sliding at 1 m/s that only stops a 1e-6 m/s approach is solved to
     # round-off of the 1 m/s, not of the 1e-6 (the pivots see both)
-    ws = max(zs / rho, float(np.abs(q).max(initial=0.0)))
+    ws = max(zs / rho, float(np.abs(q).max(initial=0.0))) if data_scale else zs / rho
     rn, rt, un, ut = r[:, 0], r[:, 1:], u[:, 0], u[:, 1:]
     nut = np.linalg.norm(ut, axis=1)
     signorini = np.abs(np.minimum(rn / zs, un / ws))
@@ -277,7 +279,7 @@ def _nsgs(W, q, mu, dim, tol, options):
             Wii = W[b, b]
             qi = q[b] + W[b] @ r.ravel() - Wii @ r[i]
             r[i] = _local_2d(Wii, qi, mu[i]) if dim == 2 else _local_3d(Wii, qi, mu[i], r[i])
-        if coulomb_residual(W, q, mu, r, dim) <= tol:
+        if coulomb_residual(W, q, mu, r, dim, data_scale=False) <= tol:
             return r, sweep
     return r, max_sweeps
 
@@ -302,7 +304,7 @@ def _tresca(W, q, mu, tol, options):
         r = x.reshape(n, 2)
         # the QP's own answer is exact only to the backend's tolerance: polish the normal
         # forces on the threshold the pass used before judging Coulomb
-        if coulomb_residual(W, q, mu, r, 2) <= tol:
+        if coulomb_residual(W, q, mu, r, 2, data_scale=False) <= tol:
             return r, k
         s = np.maximum(r[:, 0], 0.0)
     return r, max_qps
