@@ -196,12 +196,12 @@ def build_specs(quick=False, cases=CASES):
             specs += _solver_specs(S, "LCP solver, h=0.06 dt=0.5ms", h=0.06, dt=dt)
     if "friction" in cases:
         F = "friction"
-        # steps per stop time (the spec's dt): not whole numbers, the stop falls inside a step
+        # steps per stop time: not whole numbers, the stop falls inside a step
         per = (12.5, 25.5, 50.5) if quick else (12.5, 25.5, 50.5, 100.5, 200.5)
-        specs += [_spec(F, "elastic 4x2, dt sweep", f"T/{k:g}", n=4, dt=k, body="elastic") for k in per]
-        specs += [_spec(F, "rigid block, dt sweep", f"T/{k:g}", n=4, dt=k, body="rigid") for k in per]
+        specs += [_spec(F, "elastic 4x2, dt sweep", f"T/{k:g}", n=4, per=k, body="elastic") for k in per]
+        specs += [_spec(F, "rigid block, dt sweep", f"T/{k:g}", n=4, per=k, body="rigid") for k in per]
         meshes_ = (2, 4) if quick else (2, 4, 8)
-        specs += [_spec(F, "T/50.5, mesh refine", f"{n}x{n // 2}", n=n, dt=50.5, body="elastic")
+        specs += [_spec(F, "T/50.5, mesh refine", f"{n}x{n // 2}", n=n, per=50.5, body="elastic")
                   for n in meshes_]
     specs += [dict(s, impact="redistribution") for s in specs if _both_laws(s)]
     for k, s in enumerate(specs):
@@ -224,7 +224,7 @@ def _cost(spec):
         h = 0.4 if spec["h"] == "paper" else spec["h"]
         return 200.0 * (0.06 / h) ** 1.2 * SPHERE_DT / spec["dt"]
     if spec["case"] == "friction":
-        return 0.02 * spec["dt"] * spec["n"] ** 2
+        return 0.02 * spec["per"] * spec["n"] ** 2
     steps = 1.0 / (spec["cfl"] or 1.0) if spec["dt"] is None else 1.0 / (spec["n"] * spec["dt"])
     return spec["n"] ** 2 * steps * 1e-3
 
@@ -266,8 +266,8 @@ def _setup(spec):
         import numpy as np
         f = FRICTION
         T = f["v0"] / (f["mu"] * f["g"])
-        dt = T / spec["dt"]              # the spec's dt is the steps per stop time
-        steps = int(np.ceil(1.25 * spec["dt"]))      # a whole number of steps past the stop
+        dt = T / spec["per"]                         # per: steps per stop time
+        steps = int(np.ceil(1.25 * spec["per"]))     # a whole number of steps past the stop
         return (lambda: _friction_scene(n, spec.get("body", "elastic"))), dt, steps * dt, float("nan")
     raise ValueError(f"unknown case {case!r}")
 
@@ -283,7 +283,8 @@ def _friction_scene(n, body="elastic"):
                                 np.linspace(0.0, f["height"], max(n // 2, 1) + 1)).with_boundaries(
         {"bottom": lambda x: np.isclose(x[1], 0.0)})
     if body == "rigid":
-        blk = sc.RigidBody(mesh, density=f["rho"], model="plane_strain", velocity=(f["v0"], 0.0))
+        blk = sc.RigidBody(mesh, density=f["rho"], model="plane_strain", velocity=(f["v0"], 0.0),
+                           name="block")
     else:
         blk = sc.ElasticBody(mesh, sc.Material(E=f["E"], nu=f["nu"], rho=f["rho"]),
                              model="plane_strain", velocity=(f["v0"], 0.0), name="block")
@@ -747,7 +748,8 @@ def register(subparsers):
         "study", help="work-precision study: error against wall time for each setting",
         description="Sweep mesh, dt/CFL, time parameters, mass, the impact law (velocity "
                     "jumps or mass redistribution) and the LCP "
-                    "solver on the two bars, the sphere and the bar on a rigid wall; write "
+                    "solver on the two bars, the sphere, the bar on a rigid wall and a block "
+                    "sliding to rest with friction; write "
                     "study.csv, study.md and wp_*.png. Start it with OMP_NUM_THREADS=1.")
     p.add_argument("--quick", action="store_true", help="a small study (< 2 min on 2 cores)")
     p.add_argument("--out", default="study_out", help="output folder (default: study_out)")
