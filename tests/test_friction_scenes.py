@@ -11,6 +11,7 @@ Stewart-Trinkle LCP against NSGS). And the bookkeeping: ``scene.effects()``,
 ``mu = 0`` on the frictionless path, ``friction_force`` saved, a checkpoint
 resumed only with the same ``mu``.
 """
+import pathlib
 import warnings
 
 import numpy as np
@@ -290,3 +291,57 @@ def test_bench_times_a_frictional_step_against_a_frictionless_one(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "--help"])
     assert "--friction" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------ a rigid body on an elastic one
+def test_a_rigid_block_slides_on_a_free_elastic_slab_until_they_move_together():
+    """The two-body law of the test above with the block a ``RigidBody``. Its five
+    bottom points press a steel slab whose compliance is 1e-8 of the block's mobility,
+    and the mid-segment points are (nearly) the mean of their neighbours. Lemke meets
+    tol; the cross-check's NSGS creeps there, and the reference is accepted at the
+    problem's round-off floor. Failed on main ("no method solved" at step 5, in the
+    cross-check)."""
+    mu, v0 = 0.3, 1.0
+    blk = block(True, rect(0.1, 0.2, 0.0, 0.05, 4, 2), velocity=(v0, 0.0))
+    slab = sc.ElasticBody(rect(0.0, 0.5, -0.05, 0.0, 10, 1), STEEL, model="plane_strain",
+                          supports={"bottom": "y"})
+    scene = sc.Scene([blk, slab], [sc.Contact(blk, slab, surface_a="bottom", surface_b="top",
+                                              friction=mu)], gravity=(0.0, -G))
+    mb, ms = 0.1 * 0.05 * STEEL.rho, 0.5 * 0.05 * STEEL.rho
+    T = v0 / (mu * G * (1 + mb / ms))
+    dt = T / 20
+    res = run(scene, dt, 26)
+    assert res.crosscheck.max() <= 1e-4 and res.stats["max_residual"] <= 1e-8
+    vb, vs = res.com_velocity[:, 0, 0], res.com_velocity[:, 1, 0]
+    assert first(res.t, vb - vs <= 1e-6 * v0) == pytest.approx(T, abs=1e-6 * dt)
+    p = res.momentum[:, :, 0].sum(axis=1)
+    assert np.abs(p - p[0]).max() <= 1e-9 * mb * v0
+    E = res.energy
+    assert E["friction"][-1] == pytest.approx(0.5 * mb * ms / (mb + ms) * v0**2, rel=1e-5)
+    assert E["friction"][-1] == pytest.approx(E["total"][0] - E["total"][-1], rel=1e-5)
+
+
+def test_a_problem_below_its_round_off_floor_is_accepted_there_and_only_there():
+    """The frictional problem of that scene's fifth step (stored): no method meets
+    tol = 1e-8 alone; the answer accepted at the round-off floor moves the contacts
+    as the problem with the dependent mid-segment points left out does (which every
+    method solves to 1e-11), and an answer above the floor still fails."""
+    from skfem_contact.lcp import friction as fr
+    from skfem_contact.errors import LCPError
+    d = np.load(pathlib.Path(__file__).parent / "data" / "friction_rigid_on_slab.npz")
+    W, q, mu = d["W"], d["q"], d["mu"]
+    floor = fr.round_off_floor(W)
+    assert 1e-8 < floor < 1e-6
+    sol = fr.solve_friction(W, q, mu, tol=1e-8)
+    assert sol.relaxed and sol.residual <= floor
+    with pytest.raises(LCPError, match="round-off floor"):     # an answer above the floor
+        fr.solve_friction(W, q, mu, tol=1e-8, solver="nsgs", fallback=False,
+                          options={"max_sweeps": 3})
+    keep = np.array([0, 2, 4])                     # the points on the slab's vertices
+    rows = np.ravel(np.column_stack([2 * keep, 2 * keep + 1]))
+    ref = fr.solve_friction(W[np.ix_(rows, rows)], q[rows], mu[keep], tol=1e-10)
+    assert not ref.relaxed
+    r = np.zeros((mu.size, 2))
+    r[keep] = ref.r
+    u_ref, u = W @ r.ravel() + q, W @ sol.r.ravel() + q
+    assert np.abs(u - u_ref).max() <= 1e-6 * np.abs(q).max()

@@ -55,7 +55,8 @@ class Result:
         "+" (e.g. "warm+daqp"; "" without LCP)
     stats : dict with ``lcp_solves``, ``impulses``, ``fallbacks``, ``steps``, ``jumps_dropped``,
         ``late_rows`` (rows that joined the LCP after its first answer), ``relaxed_lcps``
-        (LCPs met only to the accepted round-off overlap, a jam), and where a contact has
+        (LCPs met only to the accepted round-off overlap, a jam, and frictional
+        problems met only to their round-off floor, ``lcp.friction.round_off_floor``), and where a contact has
         friction ``stick`` and ``slip`` (check points that stuck or slipped, summed over
         the steps' force problems), ...
     friction_force : (n+1, n_contacts) N or None, the tangential force ``sum P_t`` of each

@@ -61,7 +61,8 @@ class StepReport:
     closed_set_iterations: int = 0
     jumps_dropped: int = 0
     late_rows: int = 0          # rows left out as far open that the answer made penetrate
-    relaxed_lcps: int = 0       # LCPs met only to the accepted overlap (round-off jams)
+    relaxed_lcps: int = 0       # LCPs met only to the accepted overlap (round-off jams), frictional
+                                # problems only to their round-off floor
     obstacle_work: float = 0.0  # J, the work moving obstacles did on the bodies this step
     U3: np.ndarray = None       # the step's rigid increments U_G (m, rad)
     speed_scale: float = 0.0    # m/s, the bodies' largest speed bound at t_i (round-off scale)
@@ -451,6 +452,7 @@ class Stepper:
             _answered(report, sol.solver)
             report.residual = max(report.residual, sol.residual)
             report.iterations += max(sol.iterations, 0)
+            report.relaxed_lcps += int(sol.relaxed)
         out = np.empty(2 * m)
         out[:m], out[m:] = sol.r[:, 0], sol.r[:, 1]
         return out, sol

@@ -49,6 +49,8 @@ from .lemke import lemke
 #: The methods :func:`solve_friction` knows, by dimension, in the order it tries them.
 METHODS = {2: ("lemke", "nsgs", "tresca"), 3: ("nsgs",)}
 _TINY = 1e-300
+#: NSGS gives up when its residual has not halved in this many sweeps.
+STALL_SWEEPS = 200
 
 
 @dataclass
@@ -69,6 +71,9 @@ class FrictionSolution:
         The method that answered.
     iterations : int
         Pivots (Lemke), sweeps (NSGS) or QPs (Tresca).
+    relaxed : bool
+        No method met ``tol``, and this answer was accepted at the problem's own
+        round-off floor (:func:`round_off_floor`) instead.
     """
 
     r: np.ndarray
@@ -79,6 +84,7 @@ class FrictionSolution:
     solver: str
     iterations: int = 0
     time: float = 0.0
+    relaxed: bool = False
 
 
 def _check(W, q, mu, dim):
@@ -199,6 +205,32 @@ def _solution(W, q, mu, r, dim, tol, solver, iterations, t0):
                             time=time.perf_counter() - t0)
 
 
+def round_off_floor(W):
+    """The smallest :func:`coulomb_residual` that double precision can promise on ``W``.
+
+    ``n eps cond(W)``, with the condition number taken over the eigenvalues above
+    ``eps`` of the largest: exactly dependent rows (a rigid face's mid-segment
+    point is the mean of its neighbours) only make the forces non-unique, not the
+    motion, but nearly dependent ones (a rigid block on a steel slab: its mobility
+    1e-5, the slab's compliance 1e-13 in the same units) leave every method an error
+    of that size in the gaps. Dimensionless.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> bool(round_off_floor(np.eye(4)) < 1e-14), bool(round_off_floor(np.diag([1.0, 1e-10])) > 1e-7)
+    (True, True)
+    """
+    W = np.asarray(W, dtype=float)
+    ev = np.linalg.eigvalsh(0.5 * (W + W.T))
+    eps = np.finfo(float).eps
+    top = ev.max(initial=0.0)
+    kept = ev[ev > eps * top]
+    if top <= 0.0 or kept.size == 0:
+        return 0.0
+    return float(W.shape[0] * eps * top / kept.min())
+
+
 # --------------------------------------------------------------------- Lemke (2D)
 def stewart_trinkle(W, q, mu):
     """The 2D frictional problem as an LCP ``(M, b)`` in ``z = (r_n, a, b, beta)``.
@@ -274,12 +306,20 @@ def _nsgs(W, q, mu, dim, tol, options):
     max_sweeps = int(options.get("max_sweeps", 1000 + 50 * n))
     r = np.zeros((n, dim))
     blocks = [slice(i * dim, (i + 1) * dim) for i in range(n)]
+    best, best_at = np.inf, 0
     for sweep in range(1, max_sweeps + 1):
         for i, b in enumerate(blocks):
             Wii = W[b, b]
             qi = q[b] + W[b] @ r.ravel() - Wii @ r[i]
             r[i] = _local_2d(Wii, qi, mu[i]) if dim == 2 else _local_3d(Wii, qi, mu[i], r[i])
-        if coulomb_residual(W, q, mu, r, dim, data_scale=False) <= tol:
+        res = coulomb_residual(W, q, mu, r, dim, data_scale=False)
+        if res <= tol:
+            return r, sweep
+        if res < 0.5 * best:
+            best, best_at = res, sweep
+        elif sweep - best_at >= STALL_SWEEPS:
+            # not halved in that many sweeps: on a nearly singular W (a rigid face on a
+            # stiff body) Gauss-Seidel creeps and would spend every sweep left for nothing
             return r, sweep
     return r, max_sweeps
 
@@ -410,7 +450,7 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
     d = _mean_diagonal(W)
     ws = float(np.max(-q.reshape(n, dim)[:, 0]))
     Wu, qu = W / d, q / ws
-    failures = []
+    failures, best = [], None
     for name in tried:
         try:
             own = {k: v for k, v in options.items() if k in _OPTIONS[name]}
@@ -425,8 +465,16 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
             sol = better if better.residual < sol.residual else sol
         if sol.found:
             return sol
+        best = sol if best is None or sol.residual < best.residual else best
         failures.append(f"{name}: residual {sol.residual:.3g} > tol={tol:g}")
-    raise LCPError("no method solved the frictional contact problem: " + "; ".join(failures))
+    # no method met tol: accept the best answer only if tol is below what the problem's
+    # conditioning lets any method reach (said by ``relaxed``, counted by the step)
+    floor = round_off_floor(Wu) if best is not None else 0.0
+    if best is not None and best.residual <= floor:
+        best.found, best.relaxed = True, True
+        return best
+    raise LCPError("no method solved the frictional contact problem: " + "; ".join(failures)
+                   + f" (its round-off floor is {floor:.3g})")
 
 
 _OPTIONS = {"lemke": ("max_pivots",), "nsgs": ("max_sweeps",), "tresca": ("max_qps", "backend")}
