@@ -169,3 +169,46 @@ def test_a_failure_says_so():
     """An infeasible problem (no force can open a gap that W cannot change)."""
     with pytest.raises(LCPError, match="no method"):
         solve_friction(np.zeros((2, 2)), np.array([-1.0, 0.0]), 0.3)
+
+
+# ------------------------------------------------------------------ warm start
+def test_a_warm_start_is_an_answer_only_where_its_states_solve_the_new_problem():
+    """The states of one problem's answer solve a nearby problem exactly (the same
+    answer as Lemke's to round-off); where the new problem changes a state (a slip
+    that now sticks), the warm start gives way (None) and the methods run."""
+    from skfem_contact.lcp.friction import solve_friction, warm_start
+    rng = np.random.default_rng(7)
+    A = rng.standard_normal((6, 6))
+    W = A @ A.T + 6 * np.eye(6)
+    q = np.array([-1.0, 2.0, -1.0, -3.0, -0.5, 0.1])
+    mu = np.full(3, 0.3)
+    first = solve_friction(W, q, mu, solver="lemke")
+    near = q * (1 + 1e-3)
+    warm = warm_start(W, near, mu, first)
+    assert warm is not None and warm.solver == "warm"
+    ref = solve_friction(W, near, mu, solver="lemke")
+    np.testing.assert_allclose(warm.r, ref.r, atol=1e-9 * np.abs(ref.r).max())
+    assert (warm.status == ref.status).all()
+    far = q.copy()
+    far[1::2] = 1e-6                                   # tangential drive gone: all stick
+    other = solve_friction(W, far, mu, solver="lemke")
+    assert (other.status != first.status).any()
+    assert warm_start(W, far, mu, first) is None
+
+
+def test_the_frictional_warm_start_does_not_change_the_run(monkeypatch):
+    """A sliding, turning elastic block: with the warm start off (every step solved by
+    Lemke), the motion is the same to the LCP tolerance; with it on, most steps are
+    answered warm, and every warm answer passed the Coulomb residual check."""
+    import skfem_contact as sc
+    from skfem_contact.apps import bench
+    from skfem_contact.dynamics import step as step_module
+
+    dt = bench.block_dt()
+    on = sc.simulate(bench.friction_scene(8, 0.3), dt=dt, t_end=40 * dt, crosscheck=True)
+    monkeypatch.setattr(step_module, "warm_start", lambda *a, **k: None)
+    off = sc.simulate(bench.friction_scene(8, 0.3), dt=dt, t_end=40 * dt, crosscheck=True)
+    assert sum(s == "warm" for s in on.solver) >= 30 and "warm" not in off.solver
+    scale = np.abs(off.com_velocity).max()
+    assert np.abs(on.com_velocity - off.com_velocity).max() <= 1e-8 * scale
+    assert on.stats["max_residual"] <= 1e-8 and on.crosscheck.max() <= 1e-6

@@ -345,3 +345,28 @@ def test_a_problem_below_its_round_off_floor_is_accepted_there_and_only_there():
     r[keep] = ref.r
     u_ref, u = W @ r.ravel() + q, W @ sol.r.ravel() + q
     assert np.abs(u - u_ref).max() <= 1e-6 * np.abs(q).max()
+
+
+def test_a_degenerate_problem_is_solved_without_its_dependent_contacts():
+    """A later step of that scene (stored): W has a null space (points that are, to
+    round-off, combinations of the others). Lemke ends on a
+    secondary ray and NSGS creeps on the whole problem; without the dependent point
+    it is well posed, and its answer, with zero force on it, meets tol on the
+    whole problem, exactly and not at a relaxed floor."""
+    from skfem_contact.errors import LCPError
+    from skfem_contact.lcp import friction as fr
+    d = np.load(pathlib.Path(__file__).parent / "data" / "friction_rigid_on_slab_degenerate.npz")
+    W, q, mu = d["W"], d["q"], d["mu"]
+    with pytest.raises(LCPError, match="secondary ray"):       # Lemke on the whole problem
+        fr.lemke(*fr.stewart_trinkle(W / np.abs(np.diag(W)).mean(), q / np.abs(q).max(), mu))
+    keep = fr.independent_contacts(W)
+    assert 0 < keep.size < mu.size
+    dropped = np.setdiff1d(np.arange(5), keep)
+    for c in dropped:           # a dropped contact's rows are combinations of the kept ones
+        rows = np.ravel(np.column_stack([2 * keep, 2 * keep + 1]))
+        for k in (2 * c, 2 * c + 1):
+            x = np.linalg.lstsq(W[:, rows], W[:, k], rcond=None)[0]
+            assert np.abs(W[:, rows] @ x - W[:, k]).max() <= 1e-9 * np.abs(W).max()
+    sol = fr.solve_friction(W, q, mu, tol=1e-8)
+    assert sol.found and not sol.relaxed and sol.residual <= 1e-8
+    assert np.all(sol.r[dropped] == 0.0)

@@ -825,7 +825,8 @@ def bench_friction(nx=16, steps=20, warmup=3):
     The block slides throughout the timed steps (``v0 = 2`` m/s, it would stop
     after ``v0 / (mu g)`` = 0.68 s, 600 steps), so every bottom node slips: the
     frictional step solves the Coulomb problem on ``2 (nx + 1)`` stacked normal
-    and slip rows (Lemke on the Stewart-Trinkle LCP, ``4 (nx + 1)`` unknowns)
+    and slip rows (Lemke on the Stewart-Trinkle LCP, ``4 (nx + 1)`` unknowns,
+    or the last step's stick and slip states where they still solve it)
     where the frictionless one solves the symmetric LCP of ``nx + 1`` rows by a
     QP, warm-started. Returns the two clocks' summaries and ``ratio``, the
     frictional median step over the frictionless one (the aim is <= 2).

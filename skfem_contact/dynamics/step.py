@@ -22,7 +22,7 @@ import scipy.linalg as sla
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
-from ..lcp.friction import solve_friction
+from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
 
@@ -184,6 +184,13 @@ class Operators:
                 and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
 
 
+@dataclass
+class _FrictionMemo:
+    """The last answer of the frictional force problem on one set of rows (``key``)."""
+    key: bytes
+    friction_guess: object = None
+
+
 class Stepper:
     """Advances a :class:`State` by one step of size ``te.dt``."""
 
@@ -202,6 +209,7 @@ class Stepper:
         self._ops = None
         self.operator_builds = 0
         self.geometry_resolves = 0    # steps solved again on their end-state rows
+        self._fmemo = None            # the frictional warm start (_friction_memo)
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)
         self.redone_steps = 0         # steps done again with a contact the broad phase skipped
@@ -420,7 +428,8 @@ class Stepper:
                 Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
                 ops = self.operators(vstack_csr([D, Dt]), np.vstack([DG, DGt]))
                 P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
-                                                 slip[1][sub], T.mu[sub], report)
+                                                 slip[1][sub], T.mu[sub], report,
+                                                 memo=self._friction_memo(geom, rows))
             V3c = V3 - ops.W @ P
             if S.any():
                 V3c -= ops.jump_displacement(S)
@@ -444,13 +453,34 @@ class Stepper:
     #: The frictional methods: the step's, and the cross-check's reference.
     friction_solver, friction_reference = "lemke", "nsgs"
 
-    def _friction(self, W, q, mu, report, solver=None):
+    def _friction_memo(self, geom, rows):
+        """The frictional warm start's state for these rows (a check point's row keeps
+        its place while the same points touch), new when the rows change. It is kept
+        by the stepper, not by the operators: a turning body's operators are built
+        again every step, while its contact states repeat."""
+        key = np.concatenate([geom.contact_of_row[rows], geom.check[rows]]).tobytes()
+        if self._fmemo is None or self._fmemo.key != key:
+            self._fmemo = _FrictionMemo(key)
+        return self._fmemo
+
+    def _friction(self, W, q, mu, report, solver=None, memo=None):
         """Solve the frictional problem on stacked rows ``[normal; slip]`` (``W``, ``q``
-        in that order); return the multipliers stacked the same way."""
+        in that order); return the multipliers stacked the same way.
+
+        ``memo``, the :class:`_FrictionMemo` of the step's force problem: its last answer's
+        contact states are tried first (:func:`~skfem_contact.lcp.friction.warm_start`,
+        checked as every answer is), and the answer found is kept for the next step.
+        """
         m = mu.size
         order = np.column_stack([np.arange(m), m + np.arange(m)]).ravel()
-        sol = solve_friction(W[np.ix_(order, order)], q[order], mu, dim=2,
-                             solver=solver or self.friction_solver, tol=self.tol)
+        Wc, qc = W[np.ix_(order, order)], q[order]
+        sol = warm_start(Wc, qc, mu, memo.friction_guess, dim=2, tol=self.tol) \
+            if memo is not None else None
+        if sol is None:
+            sol = solve_friction(Wc, qc, mu, dim=2, solver=solver or self.friction_solver,
+                                 tol=self.tol)
+        if memo is not None:
+            memo.friction_guess = sol
         if solver is None:
             _answered(report, sol.solver)
             report.residual = max(report.residual, sol.residual)
@@ -460,7 +490,7 @@ class Stepper:
         out[:m], out[m:] = sol.r[:, 0], sol.r[:, 1]
         return out, sol
 
-    def _closed_set_friction(self, ops, G3p, s3p, r, rt, mu, report, solver=None):
+    def _closed_set_friction(self, ops, G3p, s3p, r, rt, mu, report, solver=None, memo=None):
         """:meth:`_closed_set` with Coulomb friction: ``(P, S)`` stacked ``[normal; slip]``.
 
         The force problem is Signorini's on the end gaps ``G3`` and Coulomb's on the
@@ -482,7 +512,8 @@ class Stepper:
             speed = -rt - (ops.C @ S)[m:] if S.any() else -rt
             # a round-off speed (resting contact) is no slip to reverse: no second solve
             speed[np.abs(speed) <= self.jump_floor * report.speed_scale] = 0.0
-            P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver)
+            P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver,
+                                          memo=memo if it == 0 else None)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
             if not self.jumps or np.array_equal(now & keep, closed):
                 break
@@ -505,7 +536,7 @@ class Stepper:
             report.slip += int(np.count_nonzero(sol.status == "slip"))
         return P, S
 
-    def _force_friction(self, W, q, speed, rigid, mu, report, solver):
+    def _force_friction(self, W, q, speed, rigid, mu, report, solver, memo=None):
         """The force problem, on the slips over the step or, on rows where that reverses
         the slip, on the slip velocities at the step's end.
 
@@ -531,7 +562,7 @@ class Stepper:
         """
         m = mu.size
         half_dt = 0.5 * self.te.dt
-        P, sol = self._friction(W, q, mu, report, solver)
+        P, sol = self._friction(W, q, mu, report, solver, memo)
         at_end, banned = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
         while True:
             s3 = -sol.u[:, 1] + np.where(at_end, half_dt * speed, 0.0)
@@ -571,11 +602,19 @@ class Stepper:
         return S
 
     def _crosscheck_friction(self, ops, problem, P, S, report):
-        """:meth:`_crosscheck` for a frictional step: the reference method on the same rows."""
+        """:meth:`_crosscheck` for a frictional step: the reference method on the same rows.
+
+        Where the warm start answered, the step's own method is run too, so that
+        ``crosscheck_backend`` compares the method with the reference, and
+        ``crosscheck`` the answer used."""
         ref = self._closed_set_friction(ops, *problem, StepReport(speed_scale=report.speed_scale),
                                         solver=self.friction_reference)
         d = self._difference(ops, (P, S), ref)
         report.crosscheck = max(report.crosscheck, d)
+        if "warm" in report.solver.split("+"):
+            own = self._closed_set_friction(ops, *problem, StepReport(speed_scale=report.speed_scale),
+                                            solver=self.friction_solver)
+            d = self._difference(ops, own, ref)
         report.crosscheck_backend = max(report.crosscheck_backend, d)
 
     # -- the step --------------------------------------------------------------

@@ -231,6 +231,25 @@ def round_off_floor(W):
     return float(W.shape[0] * eps * top / kept.min())
 
 
+def independent_contacts(W, dim=2):
+    """The contacts that remain when those in ``W``'s null space are left out, in order.
+
+    A null vector of ``W`` (an eigenvalue within ``n eps`` of the largest) is a
+    combination of contacts that moves nothing; the contact with the largest
+    share in it goes, and the rest are looked at again.
+    """
+    n = W.shape[0] // dim
+    keep = np.arange(n)
+    while keep.size:
+        rows = (keep[:, None] * dim + np.arange(dim)).ravel()
+        ev, V = np.linalg.eigh(W[np.ix_(rows, rows)])
+        if ev[0] > W.shape[0] * np.finfo(float).eps * max(ev[-1], _TINY):
+            break
+        share = np.linalg.norm(V[:, 0].reshape(keep.size, dim), axis=1)
+        keep = np.delete(keep, int(np.argmax(share)))
+    return keep
+
+
 # --------------------------------------------------------------------- Lemke (2D)
 def stewart_trinkle(W, q, mu):
     """The 2D frictional problem as an LCP ``(M, b)`` in ``z = (r_n, a, b, beta)``.
@@ -361,30 +380,60 @@ def polish(W, q, mu, r, dim):
     n = q.size // dim
     r = np.asarray(r, dtype=float).reshape(n, dim)
     u = (W @ r.ravel() + q).reshape(n, dim)
-    rho = 1.0 / _mean_diagonal(W)
-    st = _status(r, u, rho, 1e-9)
+    st = _status(r, u, 1.0 / _mean_diagonal(W), 1e-9)
+    return solve_on_states(W, q, mu, st, u[:, 1:], dim)
+
+
+def solve_on_states(W, q, mu, status, slip, dim=2):
+    """The forces of given contact states, from their equations (least squares).
+
+    ``status`` (n,) of "open" / "stick" / "slip"; ``slip`` (n, dim - 1), the
+    direction each slipping contact slides in (any length). Sticking contacts:
+    ``u = 0`` for ``(r_n, r_t)``; slipping ones: ``u_n = 0`` for ``r_n``, with
+    ``r_t = -mu r_n`` along the slip; open ones carry nothing. Whether the states
+    were right is for :func:`coulomb_residual` to say.
+    """
+    n = q.size // dim
     cols, rows = [], []
     for i in range(n):
-        b = slice(i * dim, (i + 1) * dim)
-        if st[i] == "stick":
+        if status[i] == "stick":
             for k in range(dim):
                 e = np.zeros(q.size)
                 e[i * dim + k] = 1.0
                 cols.append(e)
             rows.extend(range(i * dim, (i + 1) * dim))
-        elif st[i] == "slip":
-            ut = u[i, 1:]
+        elif status[i] == "slip":
+            ut = np.asarray(slip[i], dtype=float)
             e = np.zeros(q.size)
             e[i * dim] = 1.0
-            e[i * dim + 1:(i + 1) * dim] = -mu[i] * ut / np.linalg.norm(ut)
+            e[i * dim + 1:(i + 1) * dim] = -mu[i] * ut / max(np.linalg.norm(ut), _TINY)
             cols.append(e)
             rows.append(i * dim)
-        del b
     if not cols:
         return np.zeros((n, dim))
     B = np.array(cols).T                                   # r = B x
     x = np.linalg.lstsq(W[rows] @ B, -q[rows], rcond=None)[0]
     return (B @ x).reshape(n, dim)
+
+
+def warm_start(W, q, mu, guess, dim=2, tol=1e-8):
+    """Persistent contact: the answer on ``guess``'s contact states, if it is one.
+
+    ``guess`` is a :class:`FrictionSolution` of an earlier problem on the same
+    contacts. Its states (and slip directions) give the forces from their
+    equations; the answer is accepted only if it passes the check every method's
+    answer passes (:func:`coulomb_residual` at most ``tol``) with the same states,
+    and is then reported as solver "warm". Otherwise None: the methods run.
+    """
+    W, q, mu, n = _check(W, q, mu, dim)
+    if guess is None or guess.status.shape != (n,) or not np.any(guess.status != "open"):
+        return None
+    t0 = time.perf_counter()
+    r = solve_on_states(W, q, mu, guess.status, guess.u[:, 1:], dim)
+    sol = _solution(W, q, mu, r, dim, tol, "warm", 0, t0)
+    if not sol.found or not np.array_equal(sol.status, guess.status):
+        return None
+    return sol
 
 
 _SOLVERS = {"lemke": lambda W, q, mu, dim, tol, o: _lemke(W, q, mu, tol, o),
@@ -467,8 +516,26 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
             return sol
         best = sol if best is None or sol.residual < best.residual else best
         failures.append(f"{name}: residual {sol.residual:.3g} > tol={tol:g}")
-    # no method met tol: accept the best answer only if tol is below what the problem's
-    # conditioning lets any method reach (said by ``relaxed``, counted by the step)
+    # no method met tol. Rows in W's null space (a rigid face's mid-segment point is the
+    # mean of its neighbours) make the problem degenerate, which Lemke's pivots and
+    # NSGS's sweeps suffer from; their forces can be zero: the rest decide the motion
+    keep = independent_contacts(Wu, dim)
+    if keep.size < n:
+        rows = (keep[:, None] * dim + np.arange(dim)).ravel()
+        try:
+            sub = solve_friction(W[np.ix_(rows, rows)], q[rows], mu[keep], dim, solver, tol,
+                                 options, fallback)
+        except LCPError as err:
+            failures.append(f"without the {n - keep.size} dependent contacts: {err}")
+        else:
+            r = np.zeros((n, dim))
+            r[keep] = sub.r
+            sol = _solution(W, q, mu, r, dim, tol, sub.solver, sub.iterations, t0)
+            if sol.found:
+                return sol
+            best = sol if best is None or sol.residual < best.residual else best
+    # accept the best answer only if tol is below what the problem's conditioning lets
+    # any method reach (said by ``relaxed``, counted by the step)
     floor = round_off_floor(Wu) if best is not None else 0.0
     if best is not None and best.residual <= floor:
         best.found, best.relaxed = True, True
