@@ -17,7 +17,7 @@ other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
     G_j = n . (x_target - x_check)  +  n . (u_target - u_check).
 """
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numbers
 
@@ -255,11 +255,25 @@ def _placed(body, pose, vertices, v=None):
     return X[:, None] + lever, lever
 
 
+def _norms(x):
+    """Column norms of ``x`` (2, n): np.linalg.norm's sum, without its per-call checks
+    (a fifth of a small contact's rows went into them)."""
+    return np.sqrt((x * x).sum(axis=0))
+
+
+def _dots(x, y):
+    """Column dot products of ``x``, ``y`` (2, n): the sum einsum gave, without its parsing."""
+    return (x * y).sum(axis=0)
+
+
 def _segment_normals(A, B, reference):
     """Unit normals of segments ``A -> B``, oriented like ``reference`` (outward)."""
     t = B - A
-    n = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
-    return np.where(np.sum(n * reference, axis=0) < 0.0, -n, n)
+    n = t[::-1] * _FLIP / _norms(t)      # (t_y, -t_x) / |t|
+    return np.where((n * reference).sum(axis=0) < 0.0, -n, n)
+
+
+_FLIP = np.array([[1.0], [-1.0]])
 
 
 #: Above this many (check point, segment) pairs the narrow phase uses a KD-tree.
@@ -270,8 +284,7 @@ def _candidate_pairs(P, A, B, radius):
     """``(j, k)``: every (check point, segment) pair, or those within ``radius``."""
     m, s = P.shape[1], A.shape[1]
     if radius is None or m * s <= DENSE_PAIRS:
-        j, k = np.divmod(np.arange(m * s), s)
-        return j, k
+        return _all_pairs(m, s)
     from scipy.spatial import cKDTree
     L = np.sqrt(((B - A) ** 2).sum(axis=0))
     pairs = cKDTree(P.T).sparse_distance_matrix(cKDTree((0.5 * (A + B)).T), radius + 0.5 * L.max(),
@@ -279,12 +292,21 @@ def _candidate_pairs(P, A, B, radius):
     return pairs["i"].astype(int), pairs["j"].astype(int)
 
 
+@lru_cache(maxsize=256)
+def _all_pairs(m, s):
+    """``(j, k)`` of every (check point, segment) pair, point-major; kept read-only, as a
+    contact's sizes repeat every step."""
+    j, k = np.divmod(np.arange(m * s), s)
+    j.flags.writeable = k.flags.writeable = False
+    return j, k
+
+
 def _vertex_normals_of(ends, seg_normals, n_points):
     """(2, n_points) mean of the adjacent segments' normals at each segment end."""
     acc = np.zeros((2, n_points))
     for e in ends:
         np.add.at(acc, (slice(None), e), seg_normals)
-    return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
+    return acc / np.maximum(_norms(acc), 1e-300)
 
 
 def _end_topology(ends, s=None):
@@ -331,29 +353,29 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     t = B - A
     L2 = (t**2).sum(axis=0)
     Lmax = np.sqrt(L2.max())
-    xi_raw = np.einsum("kp,kp->p", P[:, j] - A[:, k], t[:, k]) / L2[k]
-    xi = np.clip(xi_raw, 0.0, 1.0)
+    xi_raw = _dots(P[:, j] - A[:, k], t[:, k]) / L2[k]
+    xi = np.minimum(np.maximum(xi_raw, 0.0), 1.0)       # np.clip, at a third of its cost
     diff = A[:, k] + xi * t[:, k] - P[:, j]            # foot - P
     n = seg_normals[:, k].copy()
-    gap = np.einsum("kp,kp->p", diff, n)
+    gap = _dots(diff, n)
     # beyond a segment's end: the foot is the vertex, the normal the direction to it;
     # beyond an open end of the surface (a vertex of one segment) the surface stops
     beyond = (xi_raw < -tol) | (xi_raw > 1.0 + tol)
     vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
     if beyond.any():
         vn = _vertex_normals_of(ends, seg_normals, n_vert)[:, vert[beyond]]
-        d = np.linalg.norm(diff[:, beyond], axis=0)
-        sign = np.where(np.einsum("kp,kp->p", -diff[:, beyond], vn) < 0.0, -1.0, 1.0)
+        d = _norms(diff[:, beyond])
+        sign = np.where(_dots(-diff[:, beyond], vn) < 0.0, -1.0, 1.0)
         on_vertex = d <= tol * np.sqrt(L2[k[beyond]])
         nb = np.where(on_vertex, vn, sign * -diff[:, beyond] / np.maximum(d, 1e-300))
         n[:, beyond] = nb
-        gap[beyond] = np.einsum("kp,kp->p", diff[:, beyond], nb)
+        gap[beyond] = _dots(diff[:, beyond], nb)
     dist = np.abs(gap)
     m = P.shape[1]
     best = np.full(m, np.inf)
     np.minimum.at(best, j, dist)
     tied = dist <= best[j] + tol * Lmax
-    facing = np.einsum("kp,kp->p", check_normals[:, j], n)
+    facing = _dots(check_normals[:, j], n)
     most = np.full(m, np.inf)
     np.minimum.at(most, j[tied], facing[tied])
     keep = tied & (facing <= most[j] + tol)
@@ -363,10 +385,10 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
     key = np.where(at_vertex, vert, -1 - k)
     idx = np.flatnonzero(keep)
-    if np.all(j[idx[1:]] > j[idx[:-1]]):
+    if (j[idx[1:]] > j[idx[:-1]]).all():
         # one kept candidate per point, in order (the common case): each its own group
         sel = idx
-        n[:, sel] /= np.maximum(np.linalg.norm(n[:, sel], axis=0), 1e-300)
+        n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
     else:
         # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
         # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
@@ -375,11 +397,11 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         group = group.reshape(-1)
         mean = np.zeros((2, first.size))
         np.add.at(mean, (slice(None), group), n[:, idx])
-        mean /= np.maximum(np.linalg.norm(mean, axis=0), 1e-300)
+        mean /= np.maximum(_norms(mean), 1e-300)
         order = np.argsort(first)
         sel = idx[first[order]]
         n[:, sel] = mean[:, order]
-    gap[sel] = np.einsum("kp,kp->p", diff[:, sel], n[:, sel])
+    gap[sel] = _dots(diff[:, sel], n[:, sel])
     if not beyond[sel].any():       # every foot on its segment: no open end to decide
         return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
     # a point whose closest point is an open end lies beyond the surface: no row
@@ -388,12 +410,12 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         P0, A0, B0 = reference
         js, ks = j[sel], k[sel]
         t0 = B0[:, ks] - A0[:, ks]
-        xi0 = np.einsum("kp,kp->p", P0[:, js] - A0[:, ks], t0) / (t0**2).sum(axis=0)
+        xi0 = _dots(P0[:, js] - A0[:, ks], t0) / (t0**2).sum(axis=0)
         covered = beyond[sel] & ~shared[vert[sel]] & (xi0 >= -tol) & (xi0 <= 1.0 + tol)
         if covered.any():      # the end segment's line, through its end vertex
             c = sel[covered]
             n[:, c] = seg_normals[:, k[c]]
-            gap[c] = np.einsum("kp,kp->p", diff[:, c], n[:, c])
+            gap[c] = _dots(diff[:, c], n[:, c])
     sel = sel[~beyond[sel] | shared[vert[sel]] | covered]
     return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
 
