@@ -341,7 +341,8 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
 
     ``ends`` (2, s) numbers the segment ends so that shared vertices are
     recognised; without it each end is its own vertex. ``reference``, the
-    undeformed ``(P, A, B)`` placed rigidly, decides what an open end covers: a
+    undeformed ``(P, A, B)`` placed rigidly (or a function that returns it, called
+    only where a foot passes an open end), decides what an open end covers: a
     point that the undeformed surface covers keeps its row along the end
     segment when the deformation carries it past the end (a Poisson expansion
     of the check body's face, say). ``topology``, :func:`_end_topology` of
@@ -353,16 +354,19 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     t = B - A
     L2 = (t**2).sum(axis=0)
     Lmax = np.sqrt(L2.max())
-    xi_raw = _dots(P[:, j] - A[:, k], t[:, k]) / L2[k]
+    Pj, Ak, tk = P[:, j], A[:, k], t[:, k]
+    xi_raw = _dots(Pj - Ak, tk) / L2[k]
     xi = np.minimum(np.maximum(xi_raw, 0.0), 1.0)       # np.clip, at a third of its cost
-    diff = A[:, k] + xi * t[:, k] - P[:, j]            # foot - P
-    n = seg_normals[:, k].copy()
+    diff = Ak + xi * tk - Pj            # foot - P
+    n = seg_normals[:, k]               # a copy (fancy indexing): normalised in place below
     gap = _dots(diff, n)
     # beyond a segment's end: the foot is the vertex, the normal the direction to it;
     # beyond an open end of the surface (a vertex of one segment) the surface stops
     beyond = (xi_raw < -tol) | (xi_raw > 1.0 + tol)
-    vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
-    if beyond.any():
+    any_beyond = beyond.any()
+    # the vertex nearer each foot: read only where a foot is beyond an end, or for ties
+    vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k]) if any_beyond else None
+    if any_beyond:
         vn = _vertex_normals_of(ends, seg_normals, n_vert)[:, vert[beyond]]
         d = _norms(diff[:, beyond])
         sign = np.where(_dots(-diff[:, beyond], vn) < 0.0, -1.0, 1.0)
@@ -383,13 +387,15 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     # their mean normal: two near-parallel rows through one point make the LCP singular.
     at_vertex = beyond | (xi_raw <= tol) | (xi_raw >= 1.0 - tol)
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
-    key = np.where(at_vertex, vert, -1 - k)
     idx = np.flatnonzero(keep)
     if (j[idx[1:]] > j[idx[:-1]]).all():
         # one kept candidate per point, in order (the common case): each its own group
         sel = idx
         n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
     else:
+        if vert is None:
+            vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
+        key = np.where(at_vertex, vert, -1 - k)
         # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
         # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
         _, first, group = np.unique(j[idx] * (s + n_vert) + (key[idx] + s), return_index=True,
@@ -402,12 +408,16 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         sel = idx[first[order]]
         n[:, sel] = mean[:, order]
     gap[sel] = _dots(diff[:, sel], n[:, sel])
-    if not beyond[sel].any():       # every foot on its segment: no open end to decide
+    if not any_beyond:              # every foot on its segment: no open end to decide
+        if sel.size == j.size:      # every pair kept (one segment, say): no gather
+            return j[sel], k[sel], xi, gap, n
+        return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
+    if not beyond[sel].any():
         return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
     # a point whose closest point is an open end lies beyond the surface: no row
     covered = np.zeros(sel.size, dtype=bool)
     if reference is not None:
-        P0, A0, B0 = reference
+        P0, A0, B0 = reference() if callable(reference) else reference
         js, ks = j[sel], k[sel]
         t0 = B0[:, ks] - A0[:, ks]
         xi0 = _dots(P0[:, js] - A0[:, ks], t0) / (t0**2).sum(axis=0)
@@ -449,18 +459,22 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     A, B = AB[:, :s], AB[:, s:]
     seg_n = _segment_normals(A, B, Rb @ contact.segment_normals)
     chk_n = Ra @ contact.check_normals
-    radius = None if reach is None else reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
+    # the radius only matters where the pairs are not all taken (see _candidate_pairs)
+    radius = None if reach is None or P.shape[1] * s <= DENSE_PAIRS else \
+        reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
     reference = None
     if v_a is not None or v_b is not None:
-        AB0 = Xb[:, None] + Rb @ r_b
-        reference = (Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:])
+        def reference():        # placed only if a foot passes an open end
+            AB0 = Xb[:, None] + Rb @ r_b
+            return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
     n = n.T
     n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
     ends = contact.segments[:, seg]
-    foot = A[:, seg] + xi * (B[:, seg] - A[:, seg])
+    As = A[:, seg]
+    foot = As + xi * (B[:, seg] - As)
     lever_b = foot - Xb[:, None]
     m = keep.size
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
