@@ -399,9 +399,8 @@ def reach_of(sysm, dt, state):
     speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
     deform = deformation_bounds(sysm, state.V)
-    g = 0.0 if sysm.scene.gravity is None else np.linalg.norm(sysm.scene.gravity)
-    elastic = broad.b >= 0
-    other = np.where(elastic, broad.b, 0)
+    g = sysm.gravity_norm
+    elastic, other = broad.elastic_mask, broad.other
     v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
     d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
     for obstacle, ks, _ in broad.obstacles:

@@ -11,6 +11,7 @@ is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
 ``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
@@ -18,7 +19,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from ..model.contact import elastic_rows, rotation_matrix, second_pass
+from ..model.contact import elastic_rows, rotation_matrix, rotation_of, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
@@ -135,6 +136,8 @@ class System:
                                      for i, lab in enumerate(self.labels)], dtype=np.int64
                                     ).reshape(len(self.bodies), 3)
         self.radius = np.array([b.radius for b in self.bodies])
+        #: |g|, m/s^2 (the loads took the gravity at this point too)
+        self.gravity_norm = 0.0 if scene.gravity is None else np.linalg.norm(scene.gravity)
         self._broad = BroadPhase(scene)
         self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
         self._spinning = {id(b) for b, lab in zip(self.bodies, self.labels) if "theta" in lab}
@@ -200,9 +203,9 @@ class System:
             F = F + body.M_full @ (body._translations @ self.scene.gravity)
         return F if np.any(F) else None
 
-    @property
+    @cached_property
     def time_varying(self):
-        """True if some load is a function of time."""
+        """True if some load is a function of time (the bodies are frozen: asked once)."""
         return any(b.time_loads for b in self.bodies)
 
     def support_samples(self, t, dt):
@@ -559,6 +562,9 @@ class BroadPhase:
         self.size_a = np.array([c.a.size for c in contacts], dtype=float)
         self.radius = np.array([b.radius for b in scene.bodies])
         self.elastic = np.flatnonzero(self.b >= 0)
+        #: per contact: is the target elastic, and its body (0 for an obstacle: read masked)
+        self.elastic_mask = self.b >= 0
+        self.other = np.where(self.elastic_mask, self.b, 0)
         pairs = {}
         for k in self.elastic:
             pairs.setdefault((min(self.a[k], self.b[k]), max(self.a[k], self.b[k])), []).append(int(k))
@@ -622,10 +628,10 @@ def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's (the bounding circles passed)."""
     # _placed, from the positions the contact keeps
-    P = X[ia][:, None] + rotation_matrix(theta[ia]) @ c._check_r0
-    Q = X[ib][:, None] + rotation_matrix(theta[ib]) @ c._target_r0
-    return bool(np.any(P.min(axis=1) - reach > Q.max(axis=1)) or
-                np.any(Q.min(axis=1) - reach > P.max(axis=1)))
+    P = X[ia][:, None] + rotation_of(theta[ia]) @ c._check_r0
+    Q = X[ib][:, None] + rotation_of(theta[ib]) @ c._target_r0
+    return bool((P.min(axis=1) - reach > Q.max(axis=1)).any() or
+                (Q.min(axis=1) - reach > P.max(axis=1)).any())
 
 
 def reach_array(reach, n):

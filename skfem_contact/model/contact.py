@@ -31,6 +31,19 @@ def rotation_matrix(theta):
     return np.array([[c, -s], [s, c]])
 
 
+@lru_cache(maxsize=256)
+def _rotation(theta):
+    R = rotation_matrix(theta)
+    R.flags.writeable = False
+    return R
+
+
+def rotation_of(theta):
+    """:func:`rotation_matrix` of a scalar ``theta`` (rad), read-only and kept: a step's
+    broad phase and rows turn by the same angles, and a body that does not spin keeps one."""
+    return _rotation(float(theta))
+
+
 def outward_normals(mesh, facets):
     """(2, n) outward unit normals of boundary ``facets`` (reference frame)."""
     p = mesh.p
@@ -375,20 +388,25 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         n[:, beyond] = nb
         gap[beyond] = _dots(diff[:, beyond], nb)
     dist = np.abs(gap)
-    m = P.shape[1]
-    best = np.full(m, np.inf)
-    np.minimum.at(best, j, dist)
-    tied = dist <= best[j] + tol * Lmax
     facing = _dots(check_normals[:, j], n)
-    most = np.full(m, np.inf)
-    np.minimum.at(most, j[tied], facing[tied])
-    keep = tied & (facing <= most[j] + tol)
+    if s == 1:
+        # one segment: each pair is its point's only candidate, so its best distance and
+        # most opposing normal are its own (the tests below, without the scatters)
+        keep = (dist <= dist + tol * Lmax) & (facing <= facing + tol)
+    else:
+        m = P.shape[1]
+        best = np.full(m, np.inf)
+        np.minimum.at(best, j, dist)
+        tied = dist <= best[j] + tol * Lmax
+        most = np.full(m, np.inf)
+        np.minimum.at(most, j[tied], facing[tied])
+        keep = tied & (facing <= most[j] + tol)
     # Ties with one foot (the two segments that end at a vertex) give one row, along
     # their mean normal: two near-parallel rows through one point make the LCP singular.
     at_vertex = beyond | (xi_raw <= tol) | (xi_raw >= 1.0 - tol)
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
     idx = np.flatnonzero(keep)
-    if (j[idx[1:]] > j[idx[:-1]]).all():
+    if s == 1 or (j[idx[1:]] > j[idx[:-1]]).all():
         # one kept candidate per point, in order (the common case): each its own group
         sel = idx
         n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
@@ -449,7 +467,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     """
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
-    Ra, Rb = rotation_matrix(theta_a), rotation_matrix(theta_b)
+    Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)
     # as _placed, with the reference positions kept and both segment ends in one product
     r_a, r_b = contact._check_r0, contact._segment_r0
     lever_a = Ra @ (r_a if v_a is None else r_a + v_a[:, contact.check_vertices])
