@@ -202,6 +202,8 @@ class Momenta:
         self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
+        #: the bodies with moving supports (their energies are taken on all DOFs)
+        self.moving = [i for i, sm in enumerate(system.supports_moving) if sm is not None]
 
     def __call__(self, state):
         """``(p, L)``: (n_bodies, 2) N s and (n_bodies,) kg m^2/s about the origin."""
@@ -237,7 +239,7 @@ class Momenta:
         strain energies (J) of all bodies, each a single product over the stacked system."""
         sysm = self.system
         com, vcom, p, L = self.bodies(state)
-        moving = [i for i, sm in enumerate(sysm.supports_moving) if sm is not None]
+        moving = self.moving
         if moving:          # energies on all DOFs, the prescribed ones included: body by body
             diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
             for i in moving:

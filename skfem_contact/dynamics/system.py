@@ -351,14 +351,16 @@ class System:
         if kept is None:
             b = self.bodies[i]
             dof = self.free_maps[i][b.node_dofs[:, vertices]]
-            # the buffer, and where its entries are read from V (fixed DOFs read 0)
+            # the buffer, where its entries are read from V (fixed DOFs read 0: None where
+            # every one is free), and whether the body has DOFs at all (else it stays zero)
+            free = dof >= 0
             kept = (vertex_deformation(self, V, i, vertices), self.voff[i] + np.maximum(dof, 0),
-                    dof >= 0)
+                    None if free.all() else free, bool(self.voff[i + 1] > self.voff[i]))
             self._vertex_buffers[key] = kept
             return kept[0]
-        out, where, free = kept
-        if self.voff[i + 1] > self.voff[i]:     # a body without DOFs stays zero
-            out[:, vertices] = np.where(free, V[where], 0.0)
+        out, where, free, has_dofs = kept
+        if has_dofs:
+            out[:, vertices] = V[where] if free is None else np.where(free, V[where], 0.0)
         return out
 
     def stacked(self, Ds, DGs):
@@ -533,10 +535,19 @@ def body_max_abs(system, x):
 
 
 def speed_bounds(system, state):
-    """(n_bodies,) bound on the speed of any point of each body, m/s."""
+    """(n_bodies,) bound on the speed of any point of each body, m/s.
+
+    Kept for the last velocities (the same array objects): the reach of a state's
+    rows and the step from it both ask. The array returned is shared: do not write it.
+    """
+    last = system.__dict__.get("_speed_at")
+    if last is not None and last[0] is state.Udot and last[1] is state.Vdot:
+        return last[2]
     u = system.rigid_parts(state.Udot)
     deform = body_max_abs(system, state.Vdot)
-    return np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
+    out = np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
+    system.__dict__["_speed_at"] = (state.Udot, state.Vdot, out)
+    return out
 
 
 #: Above this many body-body contacts the broad phase queries a KD-tree of the COMs
@@ -649,7 +660,14 @@ def deformation_bounds(system, V):
     """(n_bodies,) bound on how far any node of each body is moved by ``V``, m (0 without ``V``)."""
     if V is None:
         return np.zeros(len(system.bodies))
-    return np.sqrt(2.0) * body_max_abs(system, V)
+    # kept for the last V (the same array object): a state's reach and its rows both ask;
+    # the array returned is shared, do not write it
+    last = system.__dict__.get("_deform_at")
+    if last is not None and last[0] is V:
+        return last[1]
+    out = np.sqrt(2.0) * body_max_abs(system, V)
+    system.__dict__["_deform_at"] = (V, out)
+    return out
 
 
 def vertex_deformation(system, V, i, vertices, out=None):
