@@ -181,3 +181,114 @@ def test_bench_shapes_are_in_contact_and_timed(shape):
     if shape == "patches":
         assert len(bench.shape_scenes(shape, 300)[0].contacts) == bench.ROLLERS
     assert "ratio" in bench.shapes_table([r])
+
+
+# -- the small contact's shortcuts (perf2) ------------------------------------------------
+
+def _one_segment(seed):
+    """A random segment, its normal, and points around it (beyond its ends too)."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.uniform(-1, 1, (2, 1)), rng.uniform(-1, 1, (2, 1))
+    t = B - A
+    n = np.array([t[1], -t[0]]) / np.linalg.norm(t)
+    mid, L = 0.5 * (A + B), np.linalg.norm(t)
+    P = mid + L * rng.uniform(-1.2, 1.2, (2, 9))
+    chk = -n + 0.3 * rng.standard_normal((2, 9))
+    return P, A, B, n, chk / np.linalg.norm(chk, axis=0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_segment_rows_are_the_general_paths(seed):
+    """A single target segment takes its rows without the tie scatters; the same segment
+    with a second one far away (never the closest) takes the general path: the rows on the
+    first agree exactly, and each |gap| is the brute-force distance (a foot inside the
+    segment) or the distance to the end vertex."""
+    P, A, B, n, chk = _one_segment(seed)
+    ref = (P + 1e-3, A, B)                          # an undeformed placement: open ends decided
+    one = C._closest_pairs(P, A, B, n, chk, 1e-9, ends=np.array([[0], [1]]), reference=ref)
+    far = 1e3 * np.ones((2, 1))
+    A2, B2, n2 = np.hstack([A, A + far]), np.hstack([B, B + far]), np.hstack([n, n])
+    two = C._closest_pairs(P, A2, B2, n2, chk, 1e-9, ends=np.array([[0, 2], [1, 3]]),
+                           reference=(ref[0], A2, B2))
+    assert np.all(two[1] == 0)
+    for x, y in zip(one, two):
+        assert np.array_equal(x, y)
+    j, _, _, gap, _ = one
+    assert np.abs(np.abs(gap) - _point_polyline_distance(P, A, B)[j]).max() <= 1e-12
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_reference_placed_on_demand_is_the_placed_one(seed):
+    """``reference`` given as a function (placed only where a foot passes an open end) gives
+    the rows the placed tuple gives: with points beyond the ends, some covered, some not."""
+    rng = np.random.default_rng(seed)
+    x = np.sort(rng.uniform(-1, 1, 5))
+    V = np.vstack([x, 0.1 * rng.standard_normal(5)])
+    ends = np.array([np.arange(4), np.arange(1, 5)])
+    A, B = V[:, ends[0]], V[:, ends[1]]
+    t = B - A
+    n = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
+    P = np.vstack([rng.uniform(-1.5, 1.5, 12), rng.uniform(-0.3, 0.3, 12)])
+    P[:, :2] = [[x[0] - 0.05, x[-1] + 0.05], [V[1, 0], V[1, -1]]]       # past each end
+    chk = np.tile([[0.0], [-1.0]], 12)
+    # undeformed, the points past the ends lay over the surface: they keep their rows
+    ref = (np.vstack([np.clip(P[0], x[0] + 0.01, x[-1] - 0.01), P[1]]), A, B)
+    calls = []
+    lazy = C._closest_pairs(P, A, B, n, chk, 1e-9, ends=ends,
+                            reference=lambda: calls.append(1) or ref)
+    eager = C._closest_pairs(P, A, B, n, chk, 1e-9, ends=ends, reference=ref)
+    assert calls == [1]                              # some foot passed an open end
+    for u, w in zip(lazy, eager):
+        assert np.array_equal(u, w)
+    bare = C._closest_pairs(P, A, B, n, chk, 1e-9, ends=ends)
+    assert lazy[0].size > bare[0].size               # the reference decided some rows
+
+
+def test_rows_with_a_reach_are_the_rows_without_on_a_small_contact():
+    """Below ``DENSE_PAIRS`` every pair is taken, so the reach (whose radius is no longer
+    computed there) leaves the rows as they are without it."""
+    b1 = sc.ElasticBody(bar(0.08, 0.01, 4), MAT, velocity=(0.01, 0.0))
+    b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.0805, 0.0)), MAT)
+    c = sc.Contact(b1, b2, surface_a="right", surface_b="left")
+    pa, pb = (np.array([0.04, 0.005]), 0.01), (np.array([0.1605, 0.005]), -0.02)
+    with_reach, without = C.elastic_rows(c, pa, pb, reach=1e-3), C.elastic_rows(c, pa, pb)
+    assert with_reach.size > 0
+    assert np.array_equal(with_reach.G0, without.G0)
+    assert np.array_equal(with_reach.normal, without.normal)
+    for ea, eb in zip(with_reach.entries, without.entries):
+        assert all(np.array_equal(x, y) for x, y in zip(ea[1:], eb[1:]))
+
+
+def test_kept_rotations_are_rotation_matrix():
+    """``rotation_of`` is :func:`rotation_matrix`, read-only (it is shared) for any angle."""
+    for theta in (0.0, -0.0, 1e-300, 0.3, -2.0, np.float64(7.5), np.pi):
+        R = C.rotation_of(theta)
+        assert np.array_equal(R, rotation_matrix(theta)) and not R.flags.writeable
+    assert C.rotation_of(0.3) is C.rotation_of(np.float64(0.3))
+
+
+def test_kept_bounds_follow_the_state_they_are_asked_for():
+    """The speed and deformation bounds of a state are kept per array object: the same
+    arrays give the kept answer, new ones (even of equal values) a fresh one, each equal
+    to the bound computed from scratch (a loop over bodies)."""
+    from skfem_contact.dynamics.system import deformation_bounds, speed_bounds
+    system = System(_mixed_scene(), dt=1e-3)
+    s1, s2 = _random_state(system, 0), _random_state(system, 1)
+
+    def fresh(state):
+        u = system.rigid_parts(state.Udot)
+        out = np.zeros(len(system.bodies))
+        for i in range(len(system.bodies)):
+            vd = state.Vdot[system.vslice(i)]
+            out[i] = (np.hypot(u[i, 0], u[i, 1]) + abs(u[i, 2]) * system.radius[i]
+                      + np.sqrt(2.0) * (np.abs(vd).max() if vd.size else 0.0))
+        return out
+    a = speed_bounds(system, s1)
+    assert speed_bounds(system, s1) is a and np.allclose(a, fresh(s1), rtol=1e-15, atol=0)
+    assert np.allclose(speed_bounds(system, s2), fresh(s2), rtol=1e-15, atol=0)
+    d1 = deformation_bounds(system, s1.V)
+    assert deformation_bounds(system, s1.V) is d1
+    V = s1.V.copy()
+    V[0] += 1.0
+    assert deformation_bounds(system, V)[0] == pytest.approx(np.sqrt(2.0) * np.abs(
+        V[system.vslice(0)]).max(), rel=1e-15)
