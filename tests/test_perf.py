@@ -292,3 +292,24 @@ def test_kept_bounds_follow_the_state_they_are_asked_for():
     V[0] += 1.0
     assert deformation_bounds(system, V)[0] == pytest.approx(np.sqrt(2.0) * np.abs(
         V[system.vslice(0)]).max(), rel=1e-15)
+
+
+@pytest.mark.parametrize("inside", [False, True])
+def test_disk_rows_in_one_pass_are_the_generic_ones(inside):
+    """A rigid disk's gaps and normals in one pass are those of its ``g`` and ``grad``
+    through the generic implicit-surface path, exactly (the centre itself, NaN and a moving
+    disk included), and outside the disk the gap is the distance to its circle."""
+    from skfem_contact.model.obstacles import ImplicitSurface
+    rng = np.random.default_rng(int(inside))
+    disk = sc.RigidDisk(center=(0.3, -0.1), radius=0.7, inside=inside,
+                        position=lambda t: (0.1 * t, -0.2 * t))
+    for t in (0.0, 0.37):
+        x = rng.uniform(-2, 2, (2, 40))
+        x[:, 0] = disk.center + disk.offset(t)
+        x[0, 1] = np.nan
+        one, generic = disk._at(x, t), ImplicitSurface._at(disk, x, t)
+        assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(one, generic))
+        r = np.linalg.norm(x - (disk.center + disk.offset(t))[:, None], axis=0)
+        expect = (r - disk.radius) if inside else (disk.radius - r)
+        ok = np.isfinite(r)
+        assert np.allclose(one[0][ok], expect[ok], rtol=0, atol=1e-15)

@@ -264,7 +264,7 @@ def _placed(body, pose, vertices, v=None):
     """
     X, theta = pose
     r = body.r0[:, vertices] if v is None else body.r0[:, vertices] + v[:, vertices]
-    lever = rotation_matrix(theta) @ r
+    lever = rotation_of(theta) @ r
     return X[:, None] + lever, lever
 
 

@@ -14,7 +14,7 @@ an attribute changed mid-run (a plane's ``velocity``) moved it to
 import numpy as np
 
 from .bodies import _vector2
-from .contact import Rows, _placed
+from .contact import Rows, _norms, _placed, rotation_of
 from .frozen import Frozen
 
 
@@ -196,12 +196,11 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         check points; ``G0`` is then their gap. ``dt`` (s), the step the rows
         are for, gives a prescribed motion's rate (:meth:`step_velocity`).
         """
-        from .contact import rotation_matrix
         body = contact.a
         x, lever = _placed(body, pose_a, contact.check_vertices, v)
         G0, n = self._at(x, t)
         m = G0.size
-        n_body = n.T @ rotation_matrix(pose_a[1])
+        n_body = n.T @ rotation_of(pose_a[1])
         entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
         v_obs = self.step_velocity(t, dt)
         return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
@@ -278,6 +277,21 @@ class RigidDisk(ImplicitSurface):
             return -sign * d / np.where(r > 0.0, r, 1.0)
 
         super().__init__(g, grad, velocity, name, position)
+        self._sign = sign
+
+    def _at(self, x, t):
+        # g and grad in one pass (the generic path placed the points and took their
+        # distance to the centre twice, through the lambdas); the same operations
+        xs = x - self.offset(t)[:, None]
+        d = xs - self.center[:, None]
+        r = _norms(d)
+        g = self._sign * (self.radius - r)
+        d = np.where(r > 0.0, d, np.array([[1.0], [0.0]]))
+        grad = -self._sign * d / np.where(r > 0.0, r, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            norm = _norms(grad)
+            norm = np.where(norm > 0.0, norm, np.nan)
+            return g / norm, -(grad / norm)
 
     def __repr__(self):
         return f"RigidDisk(center={tuple(self.center)}, radius={self.radius}, inside={self.inside})"
