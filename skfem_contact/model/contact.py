@@ -17,7 +17,7 @@ other surface with the linear shape weights ``(1 - xi, xi)``. The unit normal
     G_j = n . (x_target - x_check)  +  n . (u_target - u_check).
 """
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numbers
 
@@ -29,6 +29,19 @@ from .bodies import ElasticBody, boundary_facets
 def rotation_matrix(theta):
     c, s = np.cos(theta), np.sin(theta)
     return np.array([[c, -s], [s, c]])
+
+
+@lru_cache(maxsize=256)
+def _rotation(theta):
+    R = rotation_matrix(theta)
+    R.flags.writeable = False
+    return R
+
+
+def rotation_of(theta):
+    """:func:`rotation_matrix` of a scalar ``theta`` (rad), read-only and kept: a step's
+    broad phase and rows turn by the same angles, and a body that does not spin keeps one."""
+    return _rotation(float(theta))
 
 
 def outward_normals(mesh, facets):
@@ -251,15 +264,29 @@ def _placed(body, pose, vertices, v=None):
     """
     X, theta = pose
     r = body.r0[:, vertices] if v is None else body.r0[:, vertices] + v[:, vertices]
-    lever = rotation_matrix(theta) @ r
+    lever = rotation_of(theta) @ r
     return X[:, None] + lever, lever
+
+
+def _norms(x):
+    """Column norms of ``x`` (2, n): np.linalg.norm's sum, without its per-call checks
+    (a fifth of a small contact's rows went into them)."""
+    return np.sqrt((x * x).sum(axis=0))
+
+
+def _dots(x, y):
+    """Column dot products of ``x``, ``y`` (2, n): the sum einsum gave, without its parsing."""
+    return (x * y).sum(axis=0)
 
 
 def _segment_normals(A, B, reference):
     """Unit normals of segments ``A -> B``, oriented like ``reference`` (outward)."""
     t = B - A
-    n = np.array([t[1], -t[0]]) / np.linalg.norm(t, axis=0)
-    return np.where(np.sum(n * reference, axis=0) < 0.0, -n, n)
+    n = t[::-1] * _FLIP / _norms(t)      # (t_y, -t_x) / |t|
+    return np.where((n * reference).sum(axis=0) < 0.0, -n, n)
+
+
+_FLIP = np.array([[1.0], [-1.0]])
 
 
 #: Above this many (check point, segment) pairs the narrow phase uses a KD-tree.
@@ -270,8 +297,7 @@ def _candidate_pairs(P, A, B, radius):
     """``(j, k)``: every (check point, segment) pair, or those within ``radius``."""
     m, s = P.shape[1], A.shape[1]
     if radius is None or m * s <= DENSE_PAIRS:
-        j, k = np.divmod(np.arange(m * s), s)
-        return j, k
+        return _all_pairs(m, s)
     from scipy.spatial import cKDTree
     L = np.sqrt(((B - A) ** 2).sum(axis=0))
     pairs = cKDTree(P.T).sparse_distance_matrix(cKDTree((0.5 * (A + B)).T), radius + 0.5 * L.max(),
@@ -279,12 +305,21 @@ def _candidate_pairs(P, A, B, radius):
     return pairs["i"].astype(int), pairs["j"].astype(int)
 
 
+@lru_cache(maxsize=256)
+def _all_pairs(m, s):
+    """``(j, k)`` of every (check point, segment) pair, point-major; kept read-only, as a
+    contact's sizes repeat every step."""
+    j, k = np.divmod(np.arange(m * s), s)
+    j.flags.writeable = k.flags.writeable = False
+    return j, k
+
+
 def _vertex_normals_of(ends, seg_normals, n_points):
     """(2, n_points) mean of the adjacent segments' normals at each segment end."""
     acc = np.zeros((2, n_points))
     for e in ends:
         np.add.at(acc, (slice(None), e), seg_normals)
-    return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
+    return acc / np.maximum(_norms(acc), 1e-300)
 
 
 def _end_topology(ends, s=None):
@@ -319,7 +354,8 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
 
     ``ends`` (2, s) numbers the segment ends so that shared vertices are
     recognised; without it each end is its own vertex. ``reference``, the
-    undeformed ``(P, A, B)`` placed rigidly, decides what an open end covers: a
+    undeformed ``(P, A, B)`` placed rigidly (or a function that returns it, called
+    only where a foot passes an open end), decides what an open end covers: a
     point that the undeformed surface covers keeps its row along the end
     segment when the deformation carries it past the end (a Poisson expansion
     of the check body's face, say). ``topology``, :func:`_end_topology` of
@@ -331,43 +367,53 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     t = B - A
     L2 = (t**2).sum(axis=0)
     Lmax = np.sqrt(L2.max())
-    xi_raw = np.einsum("kp,kp->p", P[:, j] - A[:, k], t[:, k]) / L2[k]
-    xi = np.clip(xi_raw, 0.0, 1.0)
-    diff = A[:, k] + xi * t[:, k] - P[:, j]            # foot - P
-    n = seg_normals[:, k].copy()
-    gap = np.einsum("kp,kp->p", diff, n)
+    Pj, Ak, tk = P[:, j], A[:, k], t[:, k]
+    xi_raw = _dots(Pj - Ak, tk) / L2[k]
+    xi = np.minimum(np.maximum(xi_raw, 0.0), 1.0)       # np.clip, at a third of its cost
+    diff = Ak + xi * tk - Pj            # foot - P
+    n = seg_normals[:, k]               # a copy (fancy indexing): normalised in place below
+    gap = _dots(diff, n)
     # beyond a segment's end: the foot is the vertex, the normal the direction to it;
     # beyond an open end of the surface (a vertex of one segment) the surface stops
     beyond = (xi_raw < -tol) | (xi_raw > 1.0 + tol)
-    vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
-    if beyond.any():
+    any_beyond = beyond.any()
+    # the vertex nearer each foot: read only where a foot is beyond an end, or for ties
+    vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k]) if any_beyond else None
+    if any_beyond:
         vn = _vertex_normals_of(ends, seg_normals, n_vert)[:, vert[beyond]]
-        d = np.linalg.norm(diff[:, beyond], axis=0)
-        sign = np.where(np.einsum("kp,kp->p", -diff[:, beyond], vn) < 0.0, -1.0, 1.0)
+        d = _norms(diff[:, beyond])
+        sign = np.where(_dots(-diff[:, beyond], vn) < 0.0, -1.0, 1.0)
         on_vertex = d <= tol * np.sqrt(L2[k[beyond]])
         nb = np.where(on_vertex, vn, sign * -diff[:, beyond] / np.maximum(d, 1e-300))
         n[:, beyond] = nb
-        gap[beyond] = np.einsum("kp,kp->p", diff[:, beyond], nb)
+        gap[beyond] = _dots(diff[:, beyond], nb)
     dist = np.abs(gap)
-    m = P.shape[1]
-    best = np.full(m, np.inf)
-    np.minimum.at(best, j, dist)
-    tied = dist <= best[j] + tol * Lmax
-    facing = np.einsum("kp,kp->p", check_normals[:, j], n)
-    most = np.full(m, np.inf)
-    np.minimum.at(most, j[tied], facing[tied])
-    keep = tied & (facing <= most[j] + tol)
+    facing = _dots(check_normals[:, j], n)
+    if s == 1:
+        # one segment: each pair is its point's only candidate, so its best distance and
+        # most opposing normal are its own (the tests below, without the scatters)
+        keep = (dist <= dist + tol * Lmax) & (facing <= facing + tol)
+    else:
+        m = P.shape[1]
+        best = np.full(m, np.inf)
+        np.minimum.at(best, j, dist)
+        tied = dist <= best[j] + tol * Lmax
+        most = np.full(m, np.inf)
+        np.minimum.at(most, j[tied], facing[tied])
+        keep = tied & (facing <= most[j] + tol)
     # Ties with one foot (the two segments that end at a vertex) give one row, along
     # their mean normal: two near-parallel rows through one point make the LCP singular.
     at_vertex = beyond | (xi_raw <= tol) | (xi_raw >= 1.0 - tol)
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
-    key = np.where(at_vertex, vert, -1 - k)
     idx = np.flatnonzero(keep)
-    if np.all(j[idx[1:]] > j[idx[:-1]]):
+    if s == 1 or (j[idx[1:]] > j[idx[:-1]]).all():
         # one kept candidate per point, in order (the common case): each its own group
         sel = idx
-        n[:, sel] /= np.maximum(np.linalg.norm(n[:, sel], axis=0), 1e-300)
+        n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
     else:
+        if vert is None:
+            vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
+        key = np.where(at_vertex, vert, -1 - k)
         # the pairs (j, key) as one integer, ordered as the pairs are (0 <= key + s < s + n_vert):
         # unique on it gives what unique over the stacked pairs gave, at a fraction of the cost
         _, first, group = np.unique(j[idx] * (s + n_vert) + (key[idx] + s), return_index=True,
@@ -375,25 +421,29 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         group = group.reshape(-1)
         mean = np.zeros((2, first.size))
         np.add.at(mean, (slice(None), group), n[:, idx])
-        mean /= np.maximum(np.linalg.norm(mean, axis=0), 1e-300)
+        mean /= np.maximum(_norms(mean), 1e-300)
         order = np.argsort(first)
         sel = idx[first[order]]
         n[:, sel] = mean[:, order]
-    gap[sel] = np.einsum("kp,kp->p", diff[:, sel], n[:, sel])
-    if not beyond[sel].any():       # every foot on its segment: no open end to decide
+    gap[sel] = _dots(diff[:, sel], n[:, sel])
+    if not any_beyond:              # every foot on its segment: no open end to decide
+        if sel.size == j.size:      # every pair kept (one segment, say): no gather
+            return j[sel], k[sel], xi, gap, n
+        return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
+    if not beyond[sel].any():
         return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
     # a point whose closest point is an open end lies beyond the surface: no row
     covered = np.zeros(sel.size, dtype=bool)
     if reference is not None:
-        P0, A0, B0 = reference
+        P0, A0, B0 = reference() if callable(reference) else reference
         js, ks = j[sel], k[sel]
         t0 = B0[:, ks] - A0[:, ks]
-        xi0 = np.einsum("kp,kp->p", P0[:, js] - A0[:, ks], t0) / (t0**2).sum(axis=0)
+        xi0 = _dots(P0[:, js] - A0[:, ks], t0) / (t0**2).sum(axis=0)
         covered = beyond[sel] & ~shared[vert[sel]] & (xi0 >= -tol) & (xi0 <= 1.0 + tol)
         if covered.any():      # the end segment's line, through its end vertex
             c = sel[covered]
             n[:, c] = seg_normals[:, k[c]]
-            gap[c] = np.einsum("kp,kp->p", diff[:, c], n[:, c])
+            gap[c] = _dots(diff[:, c], n[:, c])
     sel = sel[~beyond[sel] | shared[vert[sel]] | covered]
     return j[sel], k[sel], xi[sel], gap[sel], n[:, sel]
 
@@ -417,7 +467,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     """
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
-    Ra, Rb = rotation_matrix(theta_a), rotation_matrix(theta_b)
+    Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)
     # as _placed, with the reference positions kept and both segment ends in one product
     r_a, r_b = contact._check_r0, contact._segment_r0
     lever_a = Ra @ (r_a if v_a is None else r_a + v_a[:, contact.check_vertices])
@@ -427,18 +477,22 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     A, B = AB[:, :s], AB[:, s:]
     seg_n = _segment_normals(A, B, Rb @ contact.segment_normals)
     chk_n = Ra @ contact.check_normals
-    radius = None if reach is None else reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
+    # the radius only matters where the pairs are not all taken (see _candidate_pairs)
+    radius = None if reach is None or P.shape[1] * s <= DENSE_PAIRS else \
+        reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
     reference = None
     if v_a is not None or v_b is not None:
-        AB0 = Xb[:, None] + Rb @ r_b
-        reference = (Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:])
+        def reference():        # placed only if a foot passes an open end
+            AB0 = Xb[:, None] + Rb @ r_b
+            return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
     n = n.T
     n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
     ends = contact.segments[:, seg]
-    foot = A[:, seg] + xi * (B[:, seg] - A[:, seg])
+    As = A[:, seg]
+    foot = As + xi * (B[:, seg] - As)
     lever_b = foot - Xb[:, None]
     m = keep.size
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
