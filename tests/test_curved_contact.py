@@ -15,6 +15,9 @@ Each scene is checked against an independent reference:
 On the original ``main`` the disks left with a sideways velocity of 19 % of
 v0 and a spin (one-way contact), the energy rose 2.5 % (one-way) and 0.12 %
 (two-way), and a vertex approaching a vertex got no gap row at all.
+
+Every scene uses one ``Contact`` between the two bodies, which checks both ways
+by default (``passes=2``); ``passes=1`` is the paper's one pass.
 """
 from types import SimpleNamespace
 
@@ -37,15 +40,15 @@ PEN = 1e-6                 # x h (observed <= 1e-9 h with the end-state re-solve
 SYM = 1e-10                # x v0
 
 
-def disks(v0, two_way=True, nref=3, gap=0.0, turn_b=0.0):
+def disks(v0, passes=None, nref=3, gap=0.0, turn_b=0.0):
     """Two identical plane-stress disks touching (or ``gap`` apart) on the x axis."""
     m = MeshTri.init_circle(nref)
     a = sc.ElasticBody(MeshTri(m.p * R + np.array([[-R - gap / 2], [0.0]]), m.t), MAT,
                        model="plane_stress", velocity=(v0, 0.0))
     b = sc.ElasticBody(MeshTri(rotation_matrix(turn_b) @ m.p * R + np.array([[R + gap / 2], [0.0]]), m.t),
                        MAT, model="plane_stress", velocity=(-v0, 0.0))
-    contacts = [sc.Contact(a, b)] + ([sc.Contact(b, a)] if two_way else [])
-    return sc.Scene([a, b], contacts), 2 * np.pi * R / 2 ** (nref + 2)
+    kw = {} if passes is None else dict(passes=passes)          # None: the library's default
+    return sc.Scene([a, b], [sc.Contact(a, b, **kw)]), 2 * np.pi * R / 2 ** (nref + 2)
 
 
 def annulus(r1, r2, n_theta, n_r):
@@ -70,8 +73,7 @@ def disk_in_ring(v0):
     disk = sc.ElasticBody(MeshTri(m.p * R + np.array([[r1 - R], [0.0]]), m.t), MAT,
                           model="plane_stress", velocity=(v0, 0.0))
     body = sc.ElasticBody(ring, MAT, model="plane_stress")
-    return sc.Scene([disk, body], [sc.Contact(disk, body, surface_b=inner),
-                                   sc.Contact(body, disk, surface_a=inner)]), h
+    return sc.Scene([disk, body], [sc.Contact(disk, body, surface_b=inner)]), h
 
 
 def beam_and_disk(v0):
@@ -80,8 +82,7 @@ def beam_and_disk(v0):
     m = MeshTri.init_circle(3)
     disk = sc.ElasticBody(MeshTri(rotation_matrix(-np.pi / 2) @ m.p * R + np.array([[0.95], [0.1 + R + 1e-3]]),
                                   m.t), MAT, model="plane_stress", velocity=(0.0, -v0))
-    return sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top"),
-                                   sc.Contact(beam, disk, surface_a="top")]), 0.025
+    return sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top")]), 0.025
 
 
 def run(scene, h, cfl, t_end):
@@ -97,7 +98,7 @@ def energy_rise(res):
 # ------------------------------------------------------------------ geometry
 def test_a_vertex_approaching_a_vertex_gets_the_distance_to_it():
     """Outside a convex corner the gap is minus the distance to the vertex, along the line to it."""
-    scene, h = disks(0.5, two_way=False, gap=0.3 * 2 * np.pi * R / 32)
+    scene, h = disks(0.5, passes=1, gap=0.3 * 2 * np.pi * R / 32)
     a, b = scene.bodies
     c = scene.contacts[0]
     rows = C.elastic_rows(c, (a.com, 0.0), (b.com, 0.0))
@@ -126,10 +127,10 @@ def test_a_point_on_a_symmetry_line_keeps_both_tied_segments():
 
 
 # ------------------------------------------------------------------ symmetry
-@pytest.mark.parametrize("two_way", [False, True], ids=["one-way", "two-way"])
-def test_head_on_disks_stay_mirror_symmetric(two_way):
+@pytest.mark.parametrize("passes", [1, None], ids=["one-way", "default"])
+def test_head_on_disks_stay_mirror_symmetric(passes):
     v0 = 0.5
-    scene, h = disks(v0, two_way)
+    scene, h = disks(v0, passes)
     res = run(scene, h, 1.0, 0.006)
     assert res.stats["lcp_solves"] > 10
     v, w = res.com_velocity, res.angular_velocity
@@ -161,7 +162,7 @@ def test_curved_contact_gains_no_energy_and_does_not_penetrate(name, v0, cfl):
 
 
 def test_one_way_disks_gain_no_energy():
-    scene, h = disks(0.5, two_way=False)
+    scene, h = disks(0.5, passes=1)
     res = run(scene, h, 1.0, 0.006)
     assert energy_rise(res) <= ENERGY_RISE                                # main: +2.5 %
 
@@ -231,7 +232,7 @@ def test_deformed_rows_keep_head_on_disks_symmetric_and_conservative(cfl):
                        velocity=(v0, 0.0))
     b = sc.ElasticBody(MeshTri(m.p * R + np.array([[R], [0.0]]), m.t), MAT, model="plane_stress",
                        velocity=(-v0, 0.0))
-    scene = sc.Scene([a, b], [sc.Contact(a, b, geometry="deformed"), sc.Contact(b, a, geometry="deformed")])
+    scene = sc.Scene([a, b], [sc.Contact(a, b, geometry="deformed")])
     h = 2 * np.pi * R / 32
     res = run(scene, h, cfl, 0.006)
     assert energy_rise(res) <= 1e-9                                       # observed: round-off
@@ -273,7 +274,7 @@ def test_two_balls_gain_no_energy_at_low_and_high_speed(v0, cfl):
 
 
 # ------------------------------------------------------ two passes
-def _disk_on_ellipse(passes=2, swap=False):
+def _disk_on_ellipse(passes=None, swap=False):
     """A new user's scene: a 32-gon disk (R = 0.5) hits a larger, stiffer ellipse
     off-centre (plane strain), with one Contact."""
     from matplotlib.path import Path
@@ -282,7 +283,8 @@ def _disk_on_ellipse(passes=2, swap=False):
     ell = MeshTri(m0.p * np.array([[1.5], [1.0]]), m0.t)
     A = sc.ElasticBody(disk, sc.Material(1000.0, 0.3, 0.01), model="plane_strain", velocity=(1.0, 0.0))
     B = sc.ElasticBody(ell, sc.Material(4000.0, 0.3, 0.02), model="plane_strain")
-    c = sc.Contact(B, A, passes=passes) if swap else sc.Contact(A, B, passes=passes)
+    kw = {} if passes is None else dict(passes=passes)          # None: the library's default
+    c = sc.Contact(B, A, **kw) if swap else sc.Contact(A, B, **kw)
     dt = 1.7e-4
     res = sc.simulate(sc.Scene([A, B], [c]), dt=dt, t_end=176 * dt, fields_every=1)
     deep = 0.0           # the deepest node of either body inside the other's deformed polygon

@@ -75,6 +75,23 @@ def node_normals(segments, seg_normals, nodes):
     return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
 
 
+def surface_neighbours(segments, nodes):
+    """(2, n) for each of ``nodes``: its two neighbours along the polyline ``segments``
+    (positions in ``nodes``), or -1 where it has not exactly two (an open end)."""
+    pos = np.searchsorted(nodes, segments)
+    node, other = np.concatenate([pos[0], pos[1]]), np.concatenate([pos[1], pos[0]])
+    order = np.argsort(node, kind="stable")
+    node, other = node[order], other[order]
+    count = np.bincount(node, minlength=nodes.size)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    out = np.full((2, nodes.size), -1)
+    two = np.flatnonzero(count == 2)
+    out[0, two], out[1, two] = other[start[two]], other[start[two] + 1]
+    one = np.flatnonzero(count == 1)
+    out[0, one] = other[start[one]]
+    return out
+
+
 class Contact:
     """Unbonded frictionless contact: check points on ``a`` against surface ``b``.
 
@@ -99,17 +116,18 @@ class Contact:
         by the compression and their normals tilt: the energy then rises during
         contact by about the compression over the radius (two balls, v0 = 0.3:
         +0.21 %), which the deformed rows remove (0.00 %).
-    passes : {1, 2}
-        Between two elastic bodies, ``2`` checks both ways: ``a``'s nodes against
-        ``b``'s surface and ``b``'s against ``a``'s, so neither surface's nodes
-        sink into the other (one pass let a coarse ellipse's nodes sink 0.04 h
-        into a disk, unreported, and left the disk spinning 3x faster); a node
-        meeting a node exactly gives the same constraint in both passes, and the
-        second drops it. ``1`` (default) is the paper's one pass: on flat faces
-        pressed together the second pass adds nearly parallel rows at nodes
-        that slide apart (Poisson), which the LCP solvers answer less exactly
-        (QP and Lemke 1.07e-6 apart on a 1e6 contrast, and +0.2 % energy), so
-        two passes are for curved or coarse surfaces.
+    passes : {1, 2}, optional
+        Between two elastic bodies, ``2`` (the default) checks both ways: ``a``'s
+        nodes against ``b``'s surface and ``b``'s against ``a``'s, so that the two
+        bodies are treated alike and neither surface's nodes sink into the other
+        unseen (one pass let a coarse disk's target, a finer ellipse, sink 0.038 h
+        into it while ``res.penetration`` read 5e-11). The second pass keeps only
+        the rows that the first does not hold (:func:`second_pass`): a node of
+        ``b`` meeting a node of ``a``, and one on a flat stretch of ``b`` (standing
+        out of the line through the first pass's feet by at most ``FLAT`` = 1e-3
+        of their distance, and in no hollow), are dropped, so flat faces pressed
+        together get exactly the paper's one-pass rows. ``1`` is the paper's one
+        pass. Against an obstacle there is one pass (it has no check points).
 
     Examples
     --------
@@ -120,12 +138,17 @@ class Contact:
     >>> b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.08, 0.0)), steel,
     ...                     model="plane_stress", thickness=0.02)
     >>> c = sc.Contact(b1, b2, surface_a="right", surface_b="left")
-    >>> c.check_vertices.size
-    2
+    >>> c.check_vertices.size, c.reverse.check_vertices.size
+    (2, 2)
     """
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
-                 passes=1, friction=0.0):
+                 passes=None, friction=0.0):
+        #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
+        #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
+        self.passes_default = passes is None
+        if passes is None:          # both ways between elastic bodies: they are treated alike
+            passes = 2 if isinstance(b, ElasticBody) else 1
         if passes not in (1, 2) or isinstance(passes, bool):
             raise ValueError(f"passes must be 1 or 2, got {passes!r}")
         if isinstance(friction, bool) or not isinstance(friction, numbers.Real) \
@@ -146,6 +169,9 @@ class Contact:
         self.check_vertices = np.unique(self.check_segments)
         self.check_normals = node_normals(self.check_segments, self.check_segment_normals,
                                           self.check_vertices)
+        #: (2, n) the two neighbours of each check point along ``surface_a`` (indices into
+        #: ``check_vertices``), -1 at an open end or where more than two segments meet
+        self.check_neighbours = surface_neighbours(self.check_segments, self.check_vertices)
         self.elastic_target = isinstance(b, ElasticBody)
         if self.elastic_target:
             self.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
@@ -161,6 +187,13 @@ class Contact:
         #: the second pass, ``b``'s nodes against ``a``'s surface (``passes=2``), or None
         self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
             if self.elastic_target and passes == 2 else None
+
+    def mirrors(self, other):
+        """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
+        return (isinstance(other, Contact) and self.elastic_target and other.elastic_target
+                and other.a is self.b and other.b is self.a
+                and np.array_equal(np.sort(other.facets_a), np.sort(self.facets_b))
+                and np.array_equal(np.sort(other.facets_b), np.sort(self.facets_a)))
 
     def check_point(self, j):
         """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
@@ -190,12 +223,15 @@ class Rows:
     check: np.ndarray       # (m,) index into Contact.check_vertices
     rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
     tangent_rate: np.ndarray = None  # (m,) the obstacle's velocity along tangent(normal), m/s
+    bulge: np.ndarray = None  # (m,) how far the check point stands out toward the target, x its chord
 
     def __post_init__(self):
         if self.rate is None:
             self.rate = np.zeros(self.G0.size)
         if self.tangent_rate is None:
             self.tangent_rate = np.zeros(self.G0.size)
+        if self.bulge is None:
+            self.bulge = np.full(self.G0.size, np.inf)
 
     def tangent(self):
         """The slip rows of these rows: the same points, along ``t = (-n_y, n_x)``.
@@ -400,7 +436,26 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
-    return Rows(G0=gap, normal=n, entries=entries, check=keep)
+    return Rows(G0=gap, normal=n, entries=entries, check=keep,
+                bulge=_bulge(P, contact.check_neighbours, keep, n))
+
+
+def _bulge(P, neighbours, rows, n):
+    """Per row: how far its check point stands out of the chord of its two neighbours
+    toward the target (along ``-n``), over the chord's length.
+
+    Zero on a straight surface, negative in a hollow; zero at an open end of the
+    surface (one neighbour), which is no hollow.
+    """
+    prev, nxt = neighbours[:, rows]
+    out = np.zeros(rows.size)
+    ok = (prev >= 0) & (nxt >= 0)
+    Pp, Pn, Pj = P[:, prev[ok]], P[:, nxt[ok]], P[:, rows[ok]]
+    c = Pn - Pp
+    L2 = (c**2).sum(axis=0)
+    w = Pj - Pp - c * (np.einsum("kp,kp->p", Pj - Pp, c) / L2)      # chord -> point
+    out[ok] = -np.einsum("kp,pk->p", w, n[ok]) / np.sqrt(L2)
+    return out
 
 
 def select_rows(rows, keep):
@@ -408,7 +463,7 @@ def select_rows(rows, keep):
     entries = [(body, v[keep], np.broadcast_to(w, v.shape)[keep], nb[keep], lever[keep])
                for body, v, w, nb, lever in rows.entries]
     return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
-                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep])
+                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -420,14 +475,38 @@ def _foot_vertex(rows, tol):
     return out
 
 
-def second_pass(first, second, tol=1e-9):
+#: A node of the second pass that stands out, toward ``a``, of the line through the first
+#: pass's feet by at most this fraction of their distance is held by the first pass.
+FLAT = 1e-3
+
+
+def second_pass(first, second, tol=1e-9, flat=FLAT):
     """The rows of the second pass that the first does not already hold.
 
-    Where a node of ``a`` and a node of ``b`` meet (each's closest point on the
-    other surface within ``tol`` of a segment's length of the other node), the
-    two passes pose one constraint twice: the LCP's rows are then equal to
-    round-off (condition numbers of 1e16 were seen), and the split between them
-    is set by round-off. The second pass drops those rows.
+    Two kinds are dropped:
+
+    - where a node of ``a`` and a node of ``b`` meet (each's closest point on
+      the other surface within ``tol`` of a segment's length of the other
+      node), the two passes pose one constraint twice: the LCP's rows are then
+      equal to round-off (condition numbers of 1e16 were seen), and the split
+      between them is set by round-off;
+    - ``b``'s node ``Q`` that faces a segment of ``a`` whose two ends the first
+      pass holds, at feet ``F1``, ``F2`` on ``b``, and stands out of the line
+      ``F1 F2`` toward ``a`` by at most ``flat`` of ``|F1 F2|`` (see
+      :func:`_sink`): the segment cannot enter ``b`` past that line, so ``Q``
+      cannot enter ``a`` by more. Posed anyway, on flat faces such a row is
+      nearly a combination of the first pass's rows where the strain slides the
+      nodes apart, and the LCP answers it less exactly (flat blocks at a 1e6
+      stiffness contrast: QP and Lemke 1.07e-6 apart; kept from a sink of 1e-4
+      on, +0.26 % energy under the redistribution impact law).
+
+    A node that stands out further (a convex ``b`` against a coarser ``a``), or
+    sits in a hollow of ``b`` (its bulge, :func:`_bulge`, below ``-tol``: a
+    ring's inner surface round a disk), keeps its row. In a hollow the first
+    pass is not enough: each of its rows follows one segment at ``t_i``, and
+    ``a``'s nodes pass the hollow's vertex across the other (a disk in a ring
+    gained 0.58 % on the first pass alone, a beam bent under a disk let the
+    disk's nodes in by 6e-6 h).
     """
     if first.size == 0 or second.size == 0:
         return second
@@ -436,14 +515,43 @@ def second_pass(first, second, tol=1e-9):
                    first.entries[2][1].max(initial=0))) + 2
     held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
     keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
+    keep &= ~((_sink(first, second) <= flat) & (second.bulge >= -tol))
     return second if keep.all() else select_rows(second, keep)
+
+
+def _sink(first, second):
+    """Per row of the second pass: how far its check point ``Q`` (a node of ``b``) stands
+    out, toward ``a``, of the line through the first pass's feet ``F1``, ``F2`` (on
+    ``b``) of the two ends of the segment of ``a`` it faces, over ``|F1 F2|``; +inf
+    where an end has no row in the first pass.
+
+    The first pass keeps the segment's ends out of ``b`` at ``F1`` and ``F2``, so
+    the segment stays on ``a``'s side of the line ``F1 F2`` and ``Q``, which
+    faces the segment, enters ``a`` by at most this fraction of ``|F1 F2|``.
+    """
+    out = np.full(second.size, np.inf)
+    held, row = np.unique(first.entries[0][1], return_index=True)    # a's node -> its first row
+    ends = [second.entries[1][1], second.entries[2][1]]
+    ok = np.isin(ends[0], held) & np.isin(ends[1], held)
+    if not ok.any():
+        return out
+    foot = first.entries[1][4]                  # feet on b, about b's centre of mass (m, 2)
+    F1, F2 = (foot[row[np.searchsorted(held, e[ok])]] for e in ends)
+    Q = second.entries[0][4][ok]               # b's check points, about the same centre
+    c = F2 - F1
+    L2 = (c**2).sum(axis=1)
+    s = np.einsum("pk,pk->p", Q - F1, c) / np.maximum(L2, 1e-300)
+    w = Q - F1 - s[:, None] * c                 # the line F1 F2 -> Q
+    sink = -np.einsum("pk,pk->p", w, second.normal[ok]) / np.sqrt(np.maximum(L2, 1e-300))
+    out[ok] = np.where(L2 > 0.0, sink, np.inf)
+    return out
 
 
 def auto_contacts(bodies, obstacles=()):
     """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
 
     In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
-    bodies[j], passes=2)``, which checks both ways (the nodes of each
+    bodies[j])``, which checks both ways (the nodes of each
     against the other's surface, so that a vertex of neither side enters a
     facet of the other unseen); then for each body, ``Contact(body,
     obstacle)`` for each obstacle in turn. The broad phase makes the pairs
@@ -483,6 +591,6 @@ def auto_contacts(bodies, obstacles=()):
     out = []
     for i, a in enumerate(bodies):
         for b in bodies[i + 1:]:
-            out.append(Contact(a, b, passes=2))
+            out.append(Contact(a, b))
     out += [Contact(a, o) for a in bodies for o in obstacles]
     return out

@@ -61,7 +61,11 @@ class Scene:
         :func:`skfem_contact.model.contact.auto_contacts` for the order).
         Pairs that cannot touch within a step cost no rows: the broad phase
         (:func:`skfem_contact.dynamics.system.linearize`) finds the close ones
-        through a KD-tree of the bodies' bounding circles.
+        through a KD-tree of the bodies' bounding circles. A contact
+        between two elastic bodies checks both ways by default; listed with
+        its mirror image (``Contact(a, b)`` and ``Contact(b, a)`` on the
+        same surfaces), each runs its one pass, as it did before two passes
+        were the default.
     obstacles : sequence of rigid obstacles, optional
         With ``contacts="auto"`` only: the ``RigidPlane``, ``RigidDisk`` or
         ``ImplicitSurface`` objects every body may touch.
@@ -146,9 +150,11 @@ class Scene:
         self.gravity = None if gravity is None else _vector2("gravity", gravity)
         for c in self.contacts:
             self._check_contact(c)
-        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None
-        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None
-        self.second_passes = [c.reverse for c in self.contacts]
+        #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None;
+        #: None too for a contact left at its default passes whose mirror image is listed:
+        #: the pair checks both ways already, and two passes each would pose each row twice
+        self.second_passes = [None if c.passes_default and any(c.mirrors(o) for o in self.contacts)
+                              else c.reverse for c in self.contacts]
         if self.gravity is not None and any(b.model == "axisymmetric" for b in self.bodies) \
                 and abs(self.gravity[0]) > 1e-12 * np.linalg.norm(self.gravity):
             raise ValueError("gravity: with an axisymmetric body it must act along the axis, "
