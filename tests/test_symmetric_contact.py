@@ -14,7 +14,9 @@ Each test compares with an independent reference:
   sliding apart by the strain), the default's rows are the one-pass rows: the run
   is the one-pass run to round-off, and QP and Lemke agree;
 * a contact listed together with its mirror image runs one pass of each (the
-  pair's rows, not each twice).
+  pair's rows, not each twice);
+* what the default leaves to the first pass, stated: a straight beam bent under
+  a disk, against the same scene checked both ways in full.
 """
 import numpy as np
 import pytest
@@ -25,7 +27,7 @@ from skfem_contact.model import contact as C
 from skfem_contact.model.meshes import bar
 
 from conftest import ENERGY_RISE, PEN_EXACT, ROT, motion_dt
-from test_curved_contact import _disk_on_ellipse
+from test_curved_contact import _disk_on_ellipse, beam_and_disk, energy_rise, run
 
 MAT = sc.Material(E=1e4, nu=0.3, rho=1.0)
 PEN = 1e-6              # x h, as tests/test_curved_contact.py
@@ -140,3 +142,17 @@ def test_a_contact_listed_with_its_mirror_runs_one_pass_each():
     assert np.array_equal(res.contact_force, ref.contact_force)
     lone = sc.Scene(scene.bodies, [scene.contacts[0]])           # alone, it checks both ways
     assert lone.second_passes[0] is scene.contacts[0].reverse
+
+
+def test_a_beam_bent_under_a_disk():
+    """The beam's top is straight: by default its nodes are left to the first pass, and
+    the beam bent under the disk lets the disk's nodes in by the sagitta of its
+    deformed surface over a segment, 6.1e-6 h at CFL 1 (stated in the README), where
+    checking both ways in full (the explicit pair) keeps them out to 2e-10 h."""
+    pair, h = beam_and_disk(0.5)
+    default = sc.Scene(pair.bodies, [pair.contacts[0]])
+    assert default.second_passes[0] is not None and pair.second_passes == [None, None]
+    full, res = (run(s, h, 1.0, 0.004) for s in (pair, default))
+    assert full.penetration.max() <= PEN * h
+    assert res.penetration.max() <= 1e-5 * h                             # observed 6.08e-6 h
+    assert energy_rise(res) <= ENERGY_RISE

@@ -119,13 +119,12 @@ class Contact:
     passes : {1, 2}, optional
         Between two elastic bodies, ``2`` (the default) checks both ways: ``a``'s
         nodes against ``b``'s surface and ``b``'s against ``a``'s, so that the two
-        bodies are treated alike and neither surface's nodes sink into the other
-        unseen (one pass let a coarse disk's target, a finer ellipse, sink 0.038 h
-        into it while ``res.penetration`` read 5e-11). The second pass keeps only
-        the rows that the first does not hold (:func:`second_pass`): a node of
-        ``b`` meeting a node of ``a``, and one on a flat stretch of ``b`` (standing
-        out of the line through the first pass's feet by at most ``FLAT`` = 1e-3
-        of their distance, and in no hollow), are dropped, so flat faces pressed
+        bodies are treated alike and neither's nodes sink into the other unseen
+        (one pass let a coarse disk's target, a finer ellipse, sink 0.038 h into
+        it while ``res.penetration`` read 8e-10 h). The second pass keeps only the
+        rows that the first does not hold (:func:`second_pass`): a node of ``b``
+        meeting a node of ``a``, and one on a straight stretch of ``b`` between
+        the feet of two held nodes of ``a``, are dropped, so flat faces pressed
         together get exactly the paper's one-pass rows. ``1`` is the paper's one
         pass. Against an obstacle there is one pass (it has no check points).
 
@@ -223,7 +222,9 @@ class Rows:
     check: np.ndarray       # (m,) index into Contact.check_vertices
     rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
     tangent_rate: np.ndarray = None  # (m,) the obstacle's velocity along tangent(normal), m/s
-    bulge: np.ndarray = None  # (m,) how far the check point stands out toward the target, x its chord
+    bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
+    check_ref: np.ndarray = None  # (m, 2) undeformed check point about its body's centre, m
+    foot_ref: np.ndarray = None   # (m, 2) the foot's undeformed material point about the target's centre, m
 
     def __post_init__(self):
         if self.rate is None:
@@ -426,6 +427,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
                      _placed(b, pose_b, contact.segments[0])[0], _placed(b, pose_b, contact.segments[1])[0])
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference)
+    P0, A0, B0 = (P, A, B) if reference is None else reference
     n = n.T
     n_a = n @ rotation_matrix(pose_a[1])             # rows: R_a^T n
     n_b = n @ Rb
@@ -436,13 +438,18 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
+    # the undeformed surfaces, placed rigidly, decide what the second pass leaves out:
+    # a property of the meshes and poses, which the strain does not switch on and off
+    foot_ref = A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])
     return Rows(G0=gap, normal=n, entries=entries, check=keep,
-                bulge=_bulge(P, contact.check_neighbours, keep, n))
+                bulge=_bulge(P0, contact.check_neighbours, keep, n),
+                check_ref=P0[:, keep].T, foot_ref=foot_ref.T)
 
 
 def _bulge(P, neighbours, rows, n):
     """Per row: how far its check point stands out of the chord of its two neighbours
-    toward the target (along ``-n``), over the chord's length.
+    toward the target (along ``-n``), over the chord's length (``P``: the undeformed
+    check points placed rigidly).
 
     Zero on a straight surface, negative in a hollow; zero at an open end of the
     surface (one neighbour), which is no hollow.
@@ -463,7 +470,9 @@ def select_rows(rows, keep):
     entries = [(body, v[keep], np.broadcast_to(w, v.shape)[keep], nb[keep], lever[keep])
                for body, v, w, nb, lever in rows.entries]
     return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
-                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep])
+                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep],
+                check_ref=None if rows.check_ref is None else rows.check_ref[keep],
+                foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -475,9 +484,9 @@ def _foot_vertex(rows, tol):
     return out
 
 
-#: A node of the second pass that stands out, toward ``a``, of the line through the first
-#: pass's feet by at most this fraction of their distance is held by the first pass.
-FLAT = 1e-3
+#: A node of ``b`` standing out of the line through the first pass's feet by at most this
+#: fraction of their distance, on the undeformed surfaces, is on a straight stretch.
+FLAT = 1e-9
 
 
 def second_pass(first, second, tol=1e-9, flat=FLAT):
@@ -490,23 +499,30 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
       node), the two passes pose one constraint twice: the LCP's rows are then
       equal to round-off (condition numbers of 1e16 were seen), and the split
       between them is set by round-off;
-    - ``b``'s node ``Q`` that faces a segment of ``a`` whose two ends the first
-      pass holds, at feet ``F1``, ``F2`` on ``b``, and stands out of the line
-      ``F1 F2`` toward ``a`` by at most ``flat`` of ``|F1 F2|`` (see
-      :func:`_sink`): the segment cannot enter ``b`` past that line, so ``Q``
-      cannot enter ``a`` by more. Posed anyway, on flat faces such a row is
-      nearly a combination of the first pass's rows where the strain slides the
-      nodes apart, and the LCP answers it less exactly (flat blocks at a 1e6
-      stiffness contrast: QP and Lemke 1.07e-6 apart; kept from a sink of 1e-4
-      on, +0.26 % energy under the redistribution impact law).
+    - ``b``'s node ``Q`` on a straight stretch of ``b`` facing a segment of ``a``
+      whose two ends the first pass holds (at feet ``F1``, ``F2`` on ``b``):
+      ``Q`` stands out of the line ``F1 F2`` by at most ``flat`` of ``|F1 F2|``
+      (see :func:`_sink`). Posed anyway, on flat faces such a row is nearly a
+      combination of the first pass's rows where the strain slides the nodes
+      apart, and the LCP answers it less exactly (flat blocks at a 1e6
+      stiffness contrast: QP and Lemke 1.07e-6 apart, +0.2 % energy).
 
-    A node that stands out further (a convex ``b`` against a coarser ``a``), or
-    sits in a hollow of ``b`` (its bulge, :func:`_bulge`, below ``-tol``: a
-    ring's inner surface round a disk), keeps its row. In a hollow the first
-    pass is not enough: each of its rows follows one segment at ``t_i``, and
-    ``a``'s nodes pass the hollow's vertex across the other (a disk in a ring
-    gained 0.58 % on the first pass alone, a beam bent under a disk let the
-    disk's nodes in by 6e-6 h).
+    Both are decided on the undeformed surfaces placed rigidly at ``t_i``, a
+    property of the meshes and poses: decided on the deformed ones, the strain
+    switched rows on and off from step to step, and a row switched back on
+    found its node already inside (a block landing on a block gained 6.4 %).
+    So on a straight stretch ``b``'s nodes are left to the first pass, as in
+    the paper, and the strain can bend them into ``a`` unseen, by the
+    sagitta of the deformed surface over a segment (a beam struck by a disk:
+    the disk's nodes entered it by 6e-6 h at CFL 1, where two full passes give
+    2e-10 h).
+
+    A node of a curved ``b`` keeps its row, whether it stands out (a convex
+    ``b`` against a coarser ``a``) or sits in a hollow (its bulge, see
+    :func:`_bulge`, below ``-tol``: a ring's inner surface round a disk). In a
+    hollow the first pass is not enough: each of its rows follows one segment
+    at ``t_i``, and ``a``'s nodes pass the hollow's vertex across the other (a
+    disk in a ring gained 0.58 % on the first pass alone).
     """
     if first.size == 0 or second.size == 0:
         return second
@@ -515,29 +531,29 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
                    first.entries[2][1].max(initial=0))) + 2
     held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
     keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
-    keep &= ~((_sink(first, second) <= flat) & (second.bulge >= -tol))
+    keep &= ~((np.abs(_sink(first, second)) <= flat) & (second.bulge >= -tol))
     return second if keep.all() else select_rows(second, keep)
 
 
 def _sink(first, second):
     """Per row of the second pass: how far its check point ``Q`` (a node of ``b``) stands
     out, toward ``a``, of the line through the first pass's feet ``F1``, ``F2`` (on
-    ``b``) of the two ends of the segment of ``a`` it faces, over ``|F1 F2|``; +inf
-    where an end has no row in the first pass.
+    ``b``) of the two ends of the segment of ``a`` it faces, over ``|F1 F2|``, on the
+    undeformed surfaces placed rigidly; +inf where an end has no row in the first pass.
 
-    The first pass keeps the segment's ends out of ``b`` at ``F1`` and ``F2``, so
-    the segment stays on ``a``'s side of the line ``F1 F2`` and ``Q``, which
-    faces the segment, enters ``a`` by at most this fraction of ``|F1 F2|``.
+    The first pass keeps the segment's ends out of ``b`` at ``F1`` and ``F2``: where
+    ``b`` runs straight through ``F1``, ``Q`` and ``F2`` (a sink of zero), the segment
+    stays on ``a``'s side of ``b``'s line and ``Q`` out of ``a``.
     """
     out = np.full(second.size, np.inf)
     held, row = np.unique(first.entries[0][1], return_index=True)    # a's node -> its first row
     ends = [second.entries[1][1], second.entries[2][1]]
     ok = np.isin(ends[0], held) & np.isin(ends[1], held)
-    if not ok.any():
+    if not ok.any() or first.foot_ref is None or second.check_ref is None:
         return out
-    foot = first.entries[1][4]                  # feet on b, about b's centre of mass (m, 2)
+    foot = first.foot_ref                       # feet on b (m, 2), placed undeformed
     F1, F2 = (foot[row[np.searchsorted(held, e[ok])]] for e in ends)
-    Q = second.entries[0][4][ok]               # b's check points, about the same centre
+    Q = second.check_ref[ok]                    # b's check points, placed undeformed
     c = F2 - F1
     L2 = (c**2).sum(axis=1)
     s = np.einsum("pk,pk->p", Q - F1, c) / np.maximum(L2, 1e-300)
