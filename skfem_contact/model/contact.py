@@ -76,8 +76,9 @@ def node_normals(segments, seg_normals, nodes):
 
 
 def surface_neighbours(segments, nodes):
-    """(2, n) for each of ``nodes``: its two neighbours along the polyline ``segments``
-    (positions in ``nodes``), or -1 where it has not exactly two (an open end)."""
+    """(2, n) for each of ``nodes``: its neighbours along the polyline ``segments``
+    (positions in ``nodes``): two; one and -1 at an open end; -1, -1 where more than
+    two segments meet."""
     pos = np.searchsorted(nodes, segments)
     node, other = np.concatenate([pos[0], pos[1]]), np.concatenate([pos[1], pos[0]])
     order = np.argsort(node, kind="stable")
@@ -168,8 +169,8 @@ class Contact:
         self.check_vertices = np.unique(self.check_segments)
         self.check_normals = node_normals(self.check_segments, self.check_segment_normals,
                                           self.check_vertices)
-        #: (2, n) the two neighbours of each check point along ``surface_a`` (indices into
-        #: ``check_vertices``), -1 at an open end or where more than two segments meet
+        #: (2, n) the neighbours of each check point along ``surface_a`` (indices into
+        #: ``check_vertices``; -1 for none, see :func:`surface_neighbours`)
         self.check_neighbours = surface_neighbours(self.check_segments, self.check_vertices)
         self.elastic_target = isinstance(b, ElasticBody)
         if self.elastic_target:
@@ -223,8 +224,8 @@ class Rows:
     rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
     tangent_rate: np.ndarray = None  # (m,) the obstacle's velocity along tangent(normal), m/s
     bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
-    check_ref: np.ndarray = None  # (m, 2) undeformed check point about its body's centre, m
-    foot_ref: np.ndarray = None   # (m, 2) the foot's undeformed material point about the target's centre, m
+    check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
+    foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
 
     def __post_init__(self):
         if self.rate is None:
