@@ -77,18 +77,12 @@ def disk_in_ring(v0):
 
 
 def beam_and_disk(v0):
-    """A clamped 40 x 4 Q1 beam struck near its tip by a free 32-sided disk, nodes aligned.
-
-    Both ways in full, as the pair ``Contact(disk, beam)``, ``Contact(beam, disk)``:
-    by default the second pass leaves the beam's straight top to the first pass,
-    and the beam bent under the disk let the disk's nodes in by 6.1e-6 h at CFL 1
-    (v0 = 0.5; see ``test_a_beam_bent_under_a_disk``)."""
+    """A clamped 40 x 4 Q1 beam struck near its tip by a free 32-sided disk, nodes aligned."""
     beam = sc.ElasticBody(bar(1.0, 0.1, 40, 4), MAT, model="plane_stress", supports={"left": "xy"})
     m = MeshTri.init_circle(3)
     disk = sc.ElasticBody(MeshTri(rotation_matrix(-np.pi / 2) @ m.p * R + np.array([[0.95], [0.1 + R + 1e-3]]),
                                   m.t), MAT, model="plane_stress", velocity=(0.0, -v0))
-    return sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top"),
-                                   sc.Contact(beam, disk, surface_a="top")]), 0.025
+    return sc.Scene([beam, disk], [sc.Contact(disk, beam, surface_b="top")]), 0.025
 
 
 def run(scene, h, cfl, t_end):

@@ -15,8 +15,8 @@ Each test compares with an independent reference:
   is the one-pass run to round-off, and QP and Lemke agree;
 * a contact listed together with its mirror image runs one pass of each (the
   pair's rows, not each twice);
-* what the default leaves to the first pass, stated: a straight beam bent under
-  a disk, against the same scene checked both ways in full.
+* a straight beam struck by a disk: the surfaces do not conform, and the beam's
+  nodes keep their rows.
 """
 import numpy as np
 import pytest
@@ -145,14 +145,11 @@ def test_a_contact_listed_with_its_mirror_runs_one_pass_each():
 
 
 def test_a_beam_bent_under_a_disk():
-    """The beam's top is straight: by default its nodes are left to the first pass, and
-    the beam bent under the disk lets the disk's nodes in by the sagitta of its
-    deformed surface over a segment, 6.1e-6 h at CFL 1 (stated in the README), where
-    checking both ways in full (the explicit pair) keeps them out to 2e-10 h."""
-    pair, h = beam_and_disk(0.5)
-    default = sc.Scene(pair.bodies, [pair.contacts[0]])
-    assert default.second_passes[0] is not None and pair.second_passes == [None, None]
-    full, res = (run(s, h, 1.0, 0.004) for s in (pair, default))
-    assert full.penetration.max() <= PEN * h
-    assert res.penetration.max() <= 1e-5 * h                             # observed 6.08e-6 h
+    """The beam's top is straight but the disk's segments are not parallel to it: the
+    beam's nodes keep their rows. Left to the first pass (as on a straight stretch that
+    conforms), the beam bent under the disk let the disk's nodes in by 6.1e-6 h at CFL 1."""
+    scene, h = beam_and_disk(0.5)
+    assert scene.second_passes[0] is not None
+    res = run(scene, h, 1.0, 0.004)
+    assert res.penetration.max() <= PEN * h                              # observed 2e-10 h
     assert energy_rise(res) <= ENERGY_RISE

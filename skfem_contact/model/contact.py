@@ -124,10 +124,11 @@ class Contact:
         (one pass let a coarse disk's target, a finer ellipse, sink 0.038 h into
         it while ``res.penetration`` read 8e-10 h). The second pass keeps only the
         rows that the first does not hold (:func:`second_pass`): a node of ``b``
-        meeting a node of ``a``, and one on a straight stretch of ``b`` between
-        the feet of two held nodes of ``a``, are dropped, so flat faces pressed
-        together get exactly the paper's one-pass rows. ``1`` is the paper's one
-        pass. Against an obstacle there is one pass (it has no check points).
+        meeting a node of ``a``, and one where the two surfaces conform (``b``
+        straight there, ``a``'s segment parallel to it as meshed), are dropped,
+        so flat faces pressed together get exactly the paper's one-pass rows.
+        ``1`` is the paper's one pass. Against an obstacle there is one pass (it
+        has no check points).
 
     Examples
     --------
@@ -226,6 +227,8 @@ class Rows:
     bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
     check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
     foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
+    skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
+                                  # the check point's neighbours' chord (+inf at an open end)
 
     def __post_init__(self):
         if self.rate is None:
@@ -444,7 +447,28 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     foot_ref = A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])
     return Rows(G0=gap, normal=n, entries=entries, check=keep,
                 bulge=_bulge(P0, contact.check_neighbours, keep, n),
-                check_ref=P0[:, keep].T, foot_ref=foot_ref.T)
+                check_ref=P0[:, keep].T, foot_ref=foot_ref.T,
+                skew=_skew(contact, keep, ends))
+
+
+def _skew(contact, rows, ends):
+    """Per row: the sine of the angle between its target segment and the check point's
+    surface there (the chord of its two neighbours, or its one segment at an open end),
+    each in its own body's mesh coordinates: as meshed, so that neither the strain nor
+    a rigid turn changes it; +inf without a neighbour."""
+    prev, nxt = contact.check_neighbours[:, rows]
+    cv = contact.check_vertices
+    here = np.arange(rows.size)
+    first = np.where(nxt >= 0, prev, -1)              # open end: from the point itself
+    lo = np.where(first >= 0, cv[np.maximum(first, 0)], cv[rows])
+    hi = cv[np.maximum(np.where(nxt >= 0, nxt, prev), 0)]
+    out = np.full(here.size, np.inf)
+    ok = (prev >= 0) | (nxt >= 0)
+    pa, pb = contact.a.mesh.p, contact.b.mesh.p
+    c = pa[:, hi[ok]] - pa[:, lo[ok]]
+    d = pb[:, ends[1, ok]] - pb[:, ends[0, ok]]
+    out[ok] = np.abs(c[0] * d[1] - c[1] * d[0]) / (np.linalg.norm(c, axis=0) * np.linalg.norm(d, axis=0))
+    return out
 
 
 def _bulge(P, neighbours, rows, n):
@@ -473,7 +497,8 @@ def select_rows(rows, keep):
     return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
                 rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep],
                 check_ref=None if rows.check_ref is None else rows.check_ref[keep],
-                foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep])
+                foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep],
+                skew=None if rows.skew is None else rows.skew[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -488,6 +513,9 @@ def _foot_vertex(rows, tol):
 #: A node of ``b`` standing out of the line through the first pass's feet by at most this
 #: fraction of their distance, on the undeformed surfaces, is on a straight stretch.
 FLAT = 1e-9
+#: ``b``'s surface at a node and the segment of ``a`` it faces conform where, as meshed,
+#: the sine of the angle between them is at most this.
+CONFORM = 1e-3
 
 
 def second_pass(first, second, tol=1e-9, flat=FLAT):
@@ -500,30 +528,35 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
       node), the two passes pose one constraint twice: the LCP's rows are then
       equal to round-off (condition numbers of 1e16 were seen), and the split
       between them is set by round-off;
-    - ``b``'s node ``Q`` on a straight stretch of ``b`` facing a segment of ``a``
-      whose two ends the first pass holds (at feet ``F1``, ``F2`` on ``b``):
-      ``Q`` stands out of the line ``F1 F2`` by at most ``flat`` of ``|F1 F2|``
-      (see :func:`_sink`). Posed anyway, on flat faces such a row is nearly a
+    - ``b``'s node ``Q`` where the surfaces conform: ``b`` runs straight through
+      ``Q`` (out of its neighbours' chord by at most ``flat`` of it, see
+      :func:`_bulge`) and through the first pass's feet ``F1``, ``F2`` of the
+      two ends of the segment of ``a`` that ``Q`` faces (``Q`` out of the line
+      ``F1 F2`` by at most ``flat`` of ``|F1 F2|``, see :func:`_sink`; a foot
+      on ``Q`` puts any ``Q`` on that line, hence both), and that segment is
+      parallel to ``b`` there as meshed (to ``CONFORM``, see :func:`_skew`).
+      The first pass keeps the segment's ends out of ``b``'s line, so the
+      segment stays out of it. Posed anyway, such a row is nearly a
       combination of the first pass's rows where the strain slides the nodes
       apart, and the LCP answers it less exactly (flat blocks at a 1e6
       stiffness contrast: QP and Lemke 1.07e-6 apart, +0.2 % energy).
 
-    Both are decided on the undeformed surfaces placed rigidly at ``t_i``, a
-    property of the meshes and poses: decided on the deformed ones, the strain
-    switched rows on and off from step to step, and a row switched back on
-    found its node already inside (a block landing on a block gained 6.4 %).
-    So on a straight stretch ``b``'s nodes are left to the first pass, as in
-    the paper, and the strain can bend them into ``a`` unseen, by the
-    sagitta of the deformed surface over a segment (a beam struck by a disk:
-    the disk's nodes entered it by 6e-6 h at CFL 1, where two full passes give
-    2e-10 h).
+    Both are decided on the undeformed surfaces, placed rigidly at ``t_i`` or
+    as meshed: properties of the meshes and poses. Decided on the deformed
+    surfaces, the strain switched rows on and off from step to step, and a row
+    switched back on found its node already inside (a block landing on a
+    block gained 6.4 %); decided on the placed angle, the turn of an
+    off-centre block switched rows on mid-contact (+0.54 %).
 
-    A node of a curved ``b`` keeps its row, whether it stands out (a convex
-    ``b`` against a coarser ``a``) or sits in a hollow (its bulge, see
-    :func:`_bulge`, below ``-tol``: a ring's inner surface round a disk). In a
-    hollow the first pass is not enough: each of its rows follows one segment
-    at ``t_i``, and ``a``'s nodes pass the hollow's vertex across the other (a
-    disk in a ring gained 0.58 % on the first pass alone).
+    Every other node keeps its row: a node of a curved ``b``, bulging (a
+    convex ``b`` against a coarser ``a``) or in a hollow (a ring's inner
+    surface round a disk), and
+    one of a straight ``b`` that a curved ``a`` faces (a beam bent under a
+    disk: without them the disk's nodes entered it by 6e-6 h at CFL 1). In a
+    hollow, and where the strain bends a straight ``b`` into one, the first
+    pass is not enough: each of its rows follows one segment at ``t_i``, and
+    ``a``'s nodes pass the hollow's vertex across the other (a disk in a ring
+    gained 0.58 % on the first pass alone).
     """
     if first.size == 0 or second.size == 0:
         return second
@@ -532,7 +565,10 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
                    first.entries[2][1].max(initial=0))) + 2
     held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
     keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
-    keep &= ~((np.abs(_sink(first, second)) <= flat) & (second.bulge >= -tol))
+    # straight at Q itself and through the feet: a foot on Q makes any Q look straight
+    straight = (np.abs(_sink(first, second)) <= flat) & (np.abs(second.bulge) <= flat)
+    conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
+    keep &= ~(straight & conforming)
     return second if keep.all() else select_rows(second, keep)
 
 
