@@ -89,6 +89,24 @@ def node_normals(segments, seg_normals, nodes):
     return acc / np.maximum(np.linalg.norm(acc, axis=0), 1e-300)
 
 
+def surface_neighbours(segments, nodes):
+    """(2, n) for each of ``nodes``: its neighbours along the polyline ``segments``
+    (positions in ``nodes``): two; one and -1 at an open end; -1, -1 where more than
+    two segments meet."""
+    pos = np.searchsorted(nodes, segments)
+    node, other = np.concatenate([pos[0], pos[1]]), np.concatenate([pos[1], pos[0]])
+    order = np.argsort(node, kind="stable")
+    node, other = node[order], other[order]
+    count = np.bincount(node, minlength=nodes.size)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    out = np.full((2, nodes.size), -1)
+    two = np.flatnonzero(count == 2)
+    out[0, two], out[1, two] = other[start[two]], other[start[two] + 1]
+    one = np.flatnonzero(count == 1)
+    out[0, one] = other[start[one]]
+    return out
+
+
 class Contact:
     """Unbonded frictionless contact: check points on ``a`` against surface ``b``.
 
@@ -113,17 +131,18 @@ class Contact:
         by the compression and their normals tilt: the energy then rises during
         contact by about the compression over the radius (two balls, v0 = 0.3:
         +0.21 %), which the deformed rows remove (0.00 %).
-    passes : {1, 2}
-        Between two elastic bodies, ``2`` checks both ways: ``a``'s nodes against
-        ``b``'s surface and ``b``'s against ``a``'s, so neither surface's nodes
-        sink into the other (one pass let a coarse ellipse's nodes sink 0.04 h
-        into a disk, unreported, and left the disk spinning 3x faster); a node
-        meeting a node exactly gives the same constraint in both passes, and the
-        second drops it. ``1`` (default) is the paper's one pass: on flat faces
-        pressed together the second pass adds nearly parallel rows at nodes
-        that slide apart (Poisson), which the LCP solvers answer less exactly
-        (QP and Lemke 1.07e-6 apart on a 1e6 contrast, and +0.2 % energy), so
-        two passes are for curved or coarse surfaces.
+    passes : {1, 2}, optional
+        Between two elastic bodies, ``2`` (the default) checks both ways: ``a``'s
+        nodes against ``b``'s surface and ``b``'s against ``a``'s, so that the two
+        bodies are treated alike and neither's nodes sink into the other unseen
+        (one pass let a coarse disk's target, a finer ellipse, sink 0.038 h into
+        it while ``res.penetration`` read 8e-10 h). The second pass keeps only the
+        rows that the first does not hold (:func:`second_pass`): a node of ``b``
+        meeting a node of ``a``, and one where the two surfaces conform (``b``
+        straight there, ``a``'s segment parallel to it as meshed), are dropped,
+        so flat faces pressed together get exactly the paper's one-pass rows.
+        ``1`` is the paper's one pass. Against an obstacle there is one pass (it
+        has no check points).
 
     Examples
     --------
@@ -134,12 +153,17 @@ class Contact:
     >>> b2 = sc.ElasticBody(bar(0.16, 0.01, 8, origin=(0.08, 0.0)), steel,
     ...                     model="plane_stress", thickness=0.02)
     >>> c = sc.Contact(b1, b2, surface_a="right", surface_b="left")
-    >>> c.check_vertices.size
-    2
+    >>> c.check_vertices.size, c.reverse.check_vertices.size
+    (2, 2)
     """
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
-                 passes=1, friction=0.0):
+                 passes=None, friction=0.0):
+        #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
+        #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
+        self.passes_default = passes is None
+        if passes is None:          # both ways between elastic bodies: they are treated alike
+            passes = 2 if isinstance(b, ElasticBody) else 1
         if passes not in (1, 2) or isinstance(passes, bool):
             raise ValueError(f"passes must be 1 or 2, got {passes!r}")
         if isinstance(friction, bool) or not isinstance(friction, numbers.Real) \
@@ -160,6 +184,9 @@ class Contact:
         self.check_vertices = np.unique(self.check_segments)
         self.check_normals = node_normals(self.check_segments, self.check_segment_normals,
                                           self.check_vertices)
+        #: (2, n) the neighbours of each check point along ``surface_a`` (indices into
+        #: ``check_vertices``; -1 for none, see :func:`surface_neighbours`)
+        self.check_neighbours = surface_neighbours(self.check_segments, self.check_vertices)
         self.elastic_target = isinstance(b, ElasticBody)
         if self.elastic_target:
             self.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
@@ -198,6 +225,13 @@ class Contact:
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
 
+    def mirrors(self, other):
+        """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
+        return (isinstance(other, Contact) and self.elastic_target and other.elastic_target
+                and other.a is self.b and other.b is self.a
+                and np.array_equal(np.sort(other.facets_a), np.sort(self.facets_b))
+                and np.array_equal(np.sort(other.facets_b), np.sort(self.facets_a)))
+
     def check_point(self, j):
         """``(body, vertex)`` of check point ``j`` of this contact's rows: ``a``'s first,
         then (two passes) ``b``'s, numbered after ``a``'s."""
@@ -226,12 +260,19 @@ class Rows:
     check: np.ndarray       # (m,) index into Contact.check_vertices
     rate: np.ndarray = None  # (m,) known gap rate from a moving obstacle, m/s
     tangent_rate: np.ndarray = None  # (m,) the obstacle's velocity along tangent(normal), m/s
+    bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
+    check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
+    foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
+    skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
+                                  # the check point's neighbours' chord (+inf at an open end)
 
     def __post_init__(self):
         if self.rate is None:
             self.rate = np.zeros(self.G0.size)
         if self.tangent_rate is None:
             self.tangent_rate = np.zeros(self.G0.size)
+        if self.bulge is None:
+            self.bulge = np.full(self.G0.size, np.inf)
 
     def tangent(self):
         """The slip rows of these rows: the same points, along ``t = (-n_y, n_x)``.
@@ -487,6 +528,8 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
             return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
+    # the second pass decides on the undeformed surfaces (see second_pass)
+    P0, A0, B0 = (P, A, B) if reference is None else reference()
     n = n.T
     n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
@@ -498,7 +541,52 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
-    return Rows(G0=gap, normal=n, entries=entries, check=keep)
+    # the undeformed surfaces, placed rigidly, decide what the second pass leaves out:
+    # a property of the meshes and poses, which the strain does not switch on and off
+    foot_ref = A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])
+    return Rows(G0=gap, normal=n, entries=entries, check=keep,
+                bulge=_bulge(P0, contact.check_neighbours, keep, n),
+                check_ref=P0[:, keep].T, foot_ref=foot_ref.T,
+                skew=_skew(contact, keep, ends))
+
+
+def _skew(contact, rows, ends):
+    """Per row: the sine of the angle between its target segment and the check point's
+    surface there (the chord of its two neighbours, or its one segment at an open end),
+    each in its own body's mesh coordinates: as meshed, so that neither the strain nor
+    a rigid turn changes it; +inf without a neighbour."""
+    prev, nxt = contact.check_neighbours[:, rows]
+    cv = contact.check_vertices
+    here = np.arange(rows.size)
+    first = np.where(nxt >= 0, prev, -1)              # open end: from the point itself
+    lo = np.where(first >= 0, cv[np.maximum(first, 0)], cv[rows])
+    hi = cv[np.maximum(np.where(nxt >= 0, nxt, prev), 0)]
+    out = np.full(here.size, np.inf)
+    ok = (prev >= 0) | (nxt >= 0)
+    pa, pb = contact.a.mesh.p, contact.b.mesh.p
+    c = pa[:, hi[ok]] - pa[:, lo[ok]]
+    d = pb[:, ends[1, ok]] - pb[:, ends[0, ok]]
+    out[ok] = np.abs(c[0] * d[1] - c[1] * d[0]) / (np.linalg.norm(c, axis=0) * np.linalg.norm(d, axis=0))
+    return out
+
+
+def _bulge(P, neighbours, rows, n):
+    """Per row: how far its check point stands out of the chord of its two neighbours
+    toward the target (along ``-n``), over the chord's length (``P``: the undeformed
+    check points placed rigidly).
+
+    Zero on a straight surface, negative in a hollow; zero at an open end of the
+    surface (one neighbour), which is no hollow.
+    """
+    prev, nxt = neighbours[:, rows]
+    out = np.zeros(rows.size)
+    ok = (prev >= 0) & (nxt >= 0)
+    Pp, Pn, Pj = P[:, prev[ok]], P[:, nxt[ok]], P[:, rows[ok]]
+    c = Pn - Pp
+    L2 = (c**2).sum(axis=0)
+    w = Pj - Pp - c * (np.einsum("kp,kp->p", Pj - Pp, c) / L2)      # chord -> point
+    out[ok] = -np.einsum("kp,pk->p", w, n[ok]) / np.sqrt(L2)
+    return out
 
 
 def select_rows(rows, keep):
@@ -506,7 +594,10 @@ def select_rows(rows, keep):
     entries = [(body, v[keep], np.broadcast_to(w, v.shape)[keep], nb[keep], lever[keep])
                for body, v, w, nb, lever in rows.entries]
     return Rows(G0=rows.G0[keep], normal=rows.normal[keep], entries=entries, check=rows.check[keep],
-                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep])
+                rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep],
+                check_ref=None if rows.check_ref is None else rows.check_ref[keep],
+                foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep],
+                skew=None if rows.skew is None else rows.skew[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -518,14 +609,53 @@ def _foot_vertex(rows, tol):
     return out
 
 
-def second_pass(first, second, tol=1e-9):
+#: A node of ``b`` standing out of the line through the first pass's feet by at most this
+#: fraction of their distance, on the undeformed surfaces, is on a straight stretch.
+FLAT = 1e-9
+#: ``b``'s surface at a node and the segment of ``a`` it faces conform where, as meshed,
+#: the sine of the angle between them is at most this.
+CONFORM = 1e-3
+
+
+def second_pass(first, second, tol=1e-9, flat=FLAT):
     """The rows of the second pass that the first does not already hold.
 
-    Where a node of ``a`` and a node of ``b`` meet (each's closest point on the
-    other surface within ``tol`` of a segment's length of the other node), the
-    two passes pose one constraint twice: the LCP's rows are then equal to
-    round-off (condition numbers of 1e16 were seen), and the split between them
-    is set by round-off. The second pass drops those rows.
+    Two kinds are dropped:
+
+    - where a node of ``a`` and a node of ``b`` meet (each's closest point on
+      the other surface within ``tol`` of a segment's length of the other
+      node), the two passes pose one constraint twice: the LCP's rows are then
+      equal to round-off (condition numbers of 1e16 were seen), and the split
+      between them is set by round-off;
+    - ``b``'s node ``Q`` where the surfaces conform: ``b`` runs straight through
+      ``Q`` (out of its neighbours' chord by at most ``flat`` of it, see
+      :func:`_bulge`) and through the first pass's feet ``F1``, ``F2`` of the
+      two ends of the segment of ``a`` that ``Q`` faces (``Q`` out of the line
+      ``F1 F2`` by at most ``flat`` of ``|F1 F2|``, see :func:`_sink`; a foot
+      on ``Q`` puts any ``Q`` on that line, hence both), and that segment is
+      parallel to ``b`` there as meshed (to ``CONFORM``, see :func:`_skew`).
+      The first pass keeps the segment's ends out of ``b``'s line, so the
+      segment stays out of it. Posed anyway, such a row is nearly a
+      combination of the first pass's rows where the strain slides the nodes
+      apart, and the LCP answers it less exactly (flat blocks at a 1e6
+      stiffness contrast: QP and Lemke 1.07e-6 apart, +0.2 % energy).
+
+    Both are decided on the undeformed surfaces, placed rigidly at ``t_i`` or
+    as meshed: properties of the meshes and poses. Decided on the deformed
+    surfaces, the strain switched rows on and off from step to step, and a row
+    switched back on found its node already inside (a block landing on a
+    block gained 6.4 %); decided on the placed angle, the turn of an
+    off-centre block switched rows on mid-contact (+0.54 %).
+
+    Every other node keeps its row: a node of a curved ``b``, bulging (a
+    convex ``b`` against a coarser ``a``) or in a hollow (a ring's inner
+    surface round a disk), and
+    one of a straight ``b`` that a curved ``a`` faces (a beam bent under a
+    disk: without them the disk's nodes entered it by 6e-6 h at CFL 1). In a
+    hollow, and where the strain bends a straight ``b`` into one, the first
+    pass is not enough: each of its rows follows one segment at ``t_i``, and
+    ``a``'s nodes pass the hollow's vertex across the other (a disk in a ring
+    gained 0.58 % on the first pass alone).
     """
     if first.size == 0 or second.size == 0:
         return second
@@ -534,14 +664,46 @@ def second_pass(first, second, tol=1e-9):
                    first.entries[2][1].max(initial=0))) + 2
     held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
     keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
+    # straight at Q itself and through the feet: a foot on Q makes any Q look straight
+    straight = (np.abs(_sink(first, second)) <= flat) & (np.abs(second.bulge) <= flat)
+    conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
+    keep &= ~(straight & conforming)
     return second if keep.all() else select_rows(second, keep)
+
+
+def _sink(first, second):
+    """Per row of the second pass: how far its check point ``Q`` (a node of ``b``) stands
+    out, toward ``a``, of the line through the first pass's feet ``F1``, ``F2`` (on
+    ``b``) of the two ends of the segment of ``a`` it faces, over ``|F1 F2|``, on the
+    undeformed surfaces placed rigidly; +inf where an end has no row in the first pass.
+
+    The first pass keeps the segment's ends out of ``b`` at ``F1`` and ``F2``: where
+    ``b`` runs straight through ``F1``, ``Q`` and ``F2`` (a sink of zero), the segment
+    stays on ``a``'s side of ``b``'s line and ``Q`` out of ``a``.
+    """
+    out = np.full(second.size, np.inf)
+    held, row = np.unique(first.entries[0][1], return_index=True)    # a's node -> its first row
+    ends = [second.entries[1][1], second.entries[2][1]]
+    ok = np.isin(ends[0], held) & np.isin(ends[1], held)
+    if not ok.any() or first.foot_ref is None or second.check_ref is None:
+        return out
+    foot = first.foot_ref                       # feet on b (m, 2), placed undeformed
+    F1, F2 = (foot[row[np.searchsorted(held, e[ok])]] for e in ends)
+    Q = second.check_ref[ok]                    # b's check points, placed undeformed
+    c = F2 - F1
+    L2 = (c**2).sum(axis=1)
+    s = np.einsum("pk,pk->p", Q - F1, c) / np.maximum(L2, 1e-300)
+    w = Q - F1 - s[:, None] * c                 # the line F1 F2 -> Q
+    sink = -np.einsum("pk,pk->p", w, second.normal[ok]) / np.sqrt(np.maximum(L2, 1e-300))
+    out[ok] = np.where(L2 > 0.0, sink, np.inf)
+    return out
 
 
 def auto_contacts(bodies, obstacles=()):
     """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
 
     In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
-    bodies[j], passes=2)``, which checks both ways (the nodes of each
+    bodies[j])``, which checks both ways (the nodes of each
     against the other's surface, so that a vertex of neither side enters a
     facet of the other unseen); then for each body, ``Contact(body,
     obstacle)`` for each obstacle in turn. The broad phase makes the pairs
@@ -581,6 +743,6 @@ def auto_contacts(bodies, obstacles=()):
     out = []
     for i, a in enumerate(bodies):
         for b in bodies[i + 1:]:
-            out.append(Contact(a, b, passes=2))
+            out.append(Contact(a, b))
     out += [Contact(a, o) for a in bodies for o in obstacles]
     return out
