@@ -1,4 +1,4 @@
-"""skfem_contact: dynamic frictionless contact of elastic bodies for scikit-fem.
+"""skfem_contact: dynamic contact of elastic bodies, frictionless or with Coulomb friction, for scikit-fem.
 
 Implements Huh & Kwak (1991), "Constrained variational approach for dynamic
 analysis of elastic contact problems", Finite Elements in Analysis and Design

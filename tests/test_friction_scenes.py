@@ -370,3 +370,23 @@ def test_a_degenerate_problem_is_solved_without_its_dependent_contacts():
     sol = fr.solve_friction(W, q, mu, tol=1e-8)
     assert sol.found and not sol.relaxed and sol.residual <= 1e-8
     assert np.all(sol.r[dropped] == 0.0)
+
+
+def test_auto_pairing_takes_one_friction_for_every_contact():
+    """``Scene(..., contacts="auto", friction=mu)`` is the hand-written pairs with
+    ``friction=mu`` (the same contacts, the same run); with explicit contacts the
+    argument is refused, as it would be ignored."""
+    a = block(True, rect(0.0, 0.1, 0.0, 0.05, 2, 1), velocity=(1.0, 0.0))
+    b = block(False, rect(0.3, 0.4, 0.0, 0.05, 2, 1))
+    floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
+    auto = sc.Scene([a, b], contacts="auto", obstacles=[floor], friction=0.4, gravity=(0.0, -G))
+    assert [c.friction for c in auto.contacts] == [0.4, 0.4, 0.4]
+    hand = sc.Scene([a, b], [sc.Contact(a, b, friction=0.4), sc.Contact(a, floor, friction=0.4),
+                             sc.Contact(b, floor, friction=0.4)], gravity=(0.0, -G))
+    ra, rh = run(auto, 1e-3, 20), run(hand, 1e-3, 20)
+    assert np.array_equal(ra.com_velocity, rh.com_velocity)
+    assert ra.energy["friction"][-1] > 0.0
+    with pytest.raises(ValueError, match="friction: only with contacts='auto'"):
+        sc.Scene([a], [sc.Contact(a, floor)], friction=0.4)
+    plain = run(sc.Scene([a], [sc.Contact(a, floor, surface_a="bottom")], gravity=(0.0, -G)), 1e-3, 3)
+    assert np.array_equal(plain.energy["friction"], np.zeros(4))    # there, and zero

@@ -69,8 +69,9 @@ class Result:
         the steps' force problems), ...
     friction_force : (n+1, n_contacts) N or None, the tangential force ``sum P_t`` of each
         contact over the step, along ``t = (-n_y, n_x)`` of body ``a``'s check points
-        (None where no contact has friction); with friction ``energy["friction"]`` is the
-        work friction has dissipated since t = 0 (J, >= 0; ``total`` drops by it)
+        (None where no contact has friction); ``energy["friction"]`` is the work friction
+        has dissipated since t = 0 (J; zeros without friction; it may dip by round-off
+        of the impulses within a step, but never with ``impact``: see ``energy``)
     fields : list of snapshots (only with ``fields_every``): dicts with ``t``,
         ``step``, ``displacement`` and ``velocity`` (per body, (2, n_vertices) in m and
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
@@ -264,7 +265,7 @@ def csv_columns(result):
     >>> from skfem_contact.apps.paper import bar_scene
     >>> names, cols = csv_columns(sc.simulate(bar_scene(4), dt=2e-6, t_end=2e-5))
     >>> names[2:4], cols.shape
-    (['force_bar 1-bar 2', 'impulse_bar 1-bar 2'], (11, 25))
+    (['force_bar 1-bar 2', 'impulse_bar 1-bar 2'], (11, 26))
     """
     cols = {"t": result.t, "force_time": result.force_time}
     for k, name in enumerate(result.contact_names):

@@ -102,9 +102,10 @@ class _Recorder:
                      max_residual=max(x["residual"] for x in r), wall_time=wall)
         energy["impact"] = np.cumsum([x.get("impact_work", 0.0) for x in r])
         energy["closing"] = np.cumsum([x.get("closing_work", 0.0) for x in r])
+        # always there (zeros without friction): a script's ledger runs at mu = 0 too
+        energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
-            energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
             stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
         nan2 = np.full((len(self.system.bodies), 2), np.nan)
         result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),

@@ -108,7 +108,7 @@ def surface_neighbours(segments, nodes):
 
 
 class Contact:
-    """Unbonded frictionless contact: check points on ``a`` against surface ``b``.
+    """Unbonded contact, frictionless or with Coulomb friction: check points on ``a`` against surface ``b``.
 
     Parameters
     ----------
@@ -699,7 +699,7 @@ def _sink(first, second):
     return out
 
 
-def auto_contacts(bodies, obstacles=()):
+def auto_contacts(bodies, obstacles=(), friction=0.0):
     """Every contact a scene of ``bodies`` and rigid ``obstacles`` can need, on whole boundaries.
 
     In this order: for each pair ``i < j`` of bodies ``Contact(bodies[i],
@@ -713,6 +713,8 @@ def auto_contacts(bodies, obstacles=()):
     ----------
     bodies : sequence of ElasticBody
     obstacles : sequence of rigid obstacles (``RigidPlane``, ``RigidDisk``, ``ImplicitSurface``)
+    friction : float
+        Coulomb's coefficient of every contact made (see :class:`Contact`).
 
     Returns
     -------
@@ -743,6 +745,6 @@ def auto_contacts(bodies, obstacles=()):
     out = []
     for i, a in enumerate(bodies):
         for b in bodies[i + 1:]:
-            out.append(Contact(a, b))
-    out += [Contact(a, o) for a in bodies for o in obstacles]
+            out.append(Contact(a, b, friction=friction))
+    out += [Contact(a, o, friction=friction) for a in bodies for o in obstacles]
     return out

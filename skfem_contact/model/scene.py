@@ -71,6 +71,9 @@ class Scene:
         ``ImplicitSurface`` objects every body may touch.
     gravity : (2,) float, optional
         Gravitational acceleration, m/s^2, acting on every body.
+    friction : float, optional
+        With ``contacts="auto"`` only: Coulomb's coefficient of every contact
+        made (default 0, frictionless).
 
     Attributes
     ----------
@@ -83,8 +86,8 @@ class Scene:
     Notes
     -----
     **Piles settle slowly.** Nothing in the model dissipates but the impact
-    law and the damping given: the contact is frictionless, so a disk rocking
-    or sliding on its neighbours loses nothing, and each disk rings as a stiff
+    law and the damping given: without friction (``friction=0``, the
+    default) a disk rocking or sliding on its neighbours loses nothing, and each disk rings as a stiff
     spring between them. In persistent contact the rows re-pick their closest
     vertex or segment as the disks rock, and every point that closes gets a
     velocity jump: a damped pile jumps on nearly every step (each jump costs a
@@ -118,7 +121,7 @@ class Scene:
     ['body 0-body 1', 'body 0-plane', 'body 1-plane']
     """
 
-    def __init__(self, bodies, contacts=(), gravity=None, obstacles=None):
+    def __init__(self, bodies, contacts=(), gravity=None, obstacles=None, friction=None):
         self.bodies = list(bodies)
         if not self.bodies:
             raise ValueError("bodies must hold at least one body")
@@ -131,10 +134,14 @@ class Scene:
             if contacts != "auto":
                 raise ValueError(f"contacts must be a sequence of Contact or 'auto', got {contacts!r}")
             self.obstacles = list(obstacles or ())
-            contacts = auto_contacts(self.bodies, self.obstacles)
+            contacts = auto_contacts(self.bodies, self.obstacles,
+                                     0.0 if friction is None else friction)
         elif obstacles is not None:
             raise ValueError("obstacles: only with contacts='auto' (explicit contacts name "
                              "their obstacles themselves)")
+        elif friction is not None:
+            raise ValueError("friction: only with contacts='auto' (an explicit Contact takes "
+                             "its own friction=)")
         else:
             self.obstacles = []
         self.contacts = list(contacts)
