@@ -199,7 +199,7 @@ def test_frictionless_impacts_balance():
     res, _ = paper.run_bars(4, dt=2e-6, crosscheck=False)
     assert np.abs(_defect(res)).max() <= BALANCE
     _check_losses(res)
-    assert res.energy["impact"][-1] > 0.0 and "friction" not in res.energy
+    assert res.energy["impact"][-1] > 0.0 and not res.energy["friction"].any()
     # the redistribution law has no jumps: the force phase is all (2.5e-11 of the peak)
     res, _ = paper.run_bars(4, dt=2e-6, crosscheck=False, impact="redistribution")
     assert np.abs(_defect(res)).max() <= BALANCE

@@ -141,7 +141,7 @@ def test_mu_zero_takes_the_frictionless_path_exactly():
         assert sc.prepare(zero, dt=1e-5)[2].tangent is None            # no slip rows
     a, b = run(zero, 1e-5, 80), run(plain, 1e-5, 80)
     assert a.stats["lcp_solves"] > 0 and a.stats["impulses"] > 0       # it did touch
-    assert a.friction_force is None and "friction" not in a.energy and "stick" not in a.stats
+    assert a.friction_force is None and not a.energy["friction"].any() and "stick" not in a.stats
     for name in ("contact_force", "impulse", "com_velocity", "com_position", "rotation", "crosscheck"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     assert a.solver == b.solver and not any("nsgs" in s or "lemke" == s for s in a.solver)
