@@ -326,6 +326,10 @@ def _safe_step(stepper, before, geom, reach, search):
     """
     sysm = stepper.system
     geometry_left = stepper.geometry_iterations
+    # the rows at t_i: what the broad phase linearised. A re-solve's rows (the end
+    # state's) may lack a point these have (it changed target, or the second pass
+    # dropped it); that is no skip, so the skips are judged against these
+    start = geom
     while True:
         state, report = stepper.step(before, geom)
         nxt_reach = _reach(stepper, state) if search == "broad" else None
@@ -338,15 +342,15 @@ def _safe_step(stepper, before, geom, reach, search):
         gap = nxt.gap(state.V)
         if gap.max(initial=0.0) <= stepper.penetration_tol:
             return state, report, nxt, nxt_reach
-        missed = _missed(nxt, gap, geom, reach, stepper.penetration_tol)
+        missed = _missed(nxt, gap, start, reach, stepper.penetration_tol)
         if missed:
             reach = reach.copy()
             reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
                              dt=stepper.te.dt)
             # unskipped, the missed points may still have no row at the start pose
-            if redo.size != geom.size:
-                geom = redo
+            if redo.size != start.size:
+                geom = start = redo
                 stepper.redone_steps += 1
                 continue
         if geometry_left == 0:
