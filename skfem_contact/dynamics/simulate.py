@@ -330,8 +330,12 @@ def _safe_step(stepper, before, geom, reach, search):
     # state's) may lack a point these have (it changed target, or the second pass
     # dropped it); that is no skip, so the skips are judged against these
     start = geom
+    kept = None             # the solve a re-solve replaces, returned if it is refused
     while True:
         state, report = stepper.step(before, geom)
+        if kept is not None and _phantom(geom, report, start, before.V, kept[-1]):
+            stepper.geometry_refused += 1
+            return kept[:4]
         nxt_reach = _reach(stepper, state) if search == "broad" else None
         # a user's g or grad that goes bad mid-run is a failed step too
         nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
@@ -351,13 +355,49 @@ def _safe_step(stepper, before, geom, reach, search):
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != start.size:
                 geom = start = redo
+                kept = None
                 stepper.redone_steps += 1
                 continue
         if geometry_left == 0:
             return state, report, nxt, nxt_reach
         geometry_left -= 1
+        kept = state, report, nxt, nxt_reach, np.maximum(gap, 0.0)
         geom = stepper.shifted(nxt, report)
         stepper.geometry_resolves += 1
+
+
+def _phantom(rows, report, start, V, overlap):
+    """Whether a re-solve on ``rows`` (the end state's, moved back) pushed out more
+    overlap that is not there than it removed.
+
+    Moved back along the end state's normals, a row's gap at ``t_i`` is not its
+    true one: a point that slid over a curved target, or turned a corner,
+    starts it deeper by the second-order change of the normal (at CFL 4 by a
+    good part of an element). The force ``P`` (N) pushes that phantom overlap
+    out, and its work ``P . excess`` (J) is energy gained; each re-solve deeper
+    than the last, the gain grows step after step. Against it stands the
+    ``overlap`` (m, per row) the solve before it left at its end, which the next
+    step would push out: ``P . overlap``. The re-solve is kept only where it gains
+    less than it removes; else the solve before it stands, and its overlap is
+    recorded as penetration. ``start`` holds the true start gaps (its row for
+    the same contact and check point, at the deformation ``V`` at ``t_i``, m;
+    an accepted overlap counted as 0, a point it lacks, out of reach, as 0).
+    """
+    loaded = report.P > 0.0
+    if not loaded.any():
+        return False
+    truth = np.zeros(rows.size)
+    if start.size:
+        span = max(int(rows.check.max(initial=0)), int(start.check.max(initial=0))) + 1
+        key_rows = rows.contact_of_row.astype(np.int64) * span + rows.check
+        key_start = start.contact_of_row.astype(np.int64) * span + start.check
+        order = np.argsort(key_start)
+        at = np.searchsorted(key_start, key_rows, sorter=order).clip(max=key_start.size - 1)
+        found = key_start[order[at]] == key_rows
+        truth[found] = np.maximum(start.gap(V)[order[at[found]]], 0.0)
+    excess = np.maximum(rows.gap(V) - truth, 0.0)
+    P = report.P[loaded]
+    return float(P @ excess[loaded]) > float(P @ overlap[loaded])
 
 
 def _missed(nxt, gap, geom, reach, tol):
@@ -602,6 +642,7 @@ def _info(stepper):
     stepper.info["operator_builds"] = stepper.operator_builds
     stepper.info["redone_steps"] = stepper.redone_steps
     stepper.info["geometry_resolves"] = stepper.geometry_resolves
+    stepper.info["geometry_refused"] = stepper.geometry_refused
     return stepper.info
 
 

@@ -209,6 +209,7 @@ class Stepper:
         self._ops = None
         self.operator_builds = 0
         self.geometry_resolves = 0    # steps solved again on their end-state rows
+        self.geometry_refused = 0     # re-solves refused: they pushed out an overlap not there
         self._fmemo = None            # the frictional warm start (_friction_memo)
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)
