@@ -319,7 +319,12 @@ def _safe_step(stepper, before, geom, reach, search):
       geometry (a check point that passed a target vertex, a normal that
       turned): the step is solved again on the end-state rows moved back to
       ``t_i``, at most ``stepper.geometry_iterations`` times
-      (``geometry_resolves``); what remains is recorded as penetration.
+      (``geometry_resolves``); a re-solve that pushes out more phantom overlap
+      than it removes is refused (``geometry_refused``, see :func:`_phantom`)
+      and the solve before it stands; what remains is recorded as penetration.
+
+    Skips are judged against the rows at ``t_i`` (the broad phase's), never a
+    re-solve's: its end-state rows may lack a point that ``t_i``'s had.
 
     Returns the new state, its report, the rows at the new state and the reach
     they were built with.
