@@ -319,8 +319,9 @@ def _safe_step(stepper, before, geom, reach, search):
       geometry (a check point that passed a target vertex, a normal that
       turned): the step is solved again on the end-state rows moved back to
       ``t_i``, at most ``stepper.geometry_iterations`` times
-      (``geometry_resolves``); a re-solve that pushes out more phantom overlap
-      than it removes is refused (``geometry_refused``, see :func:`_phantom`)
+      (``geometry_resolves``); a second or third re-solve whose forces gain more
+      energy (pushing out an overlap its rows moved back invent) than the
+      overlap it removes would cost is refused (``geometry_refused``, see :func:`_phantom`)
       and the solve before it stands; what remains is recorded as penetration.
 
     Skips are judged against the rows at ``t_i`` (the broad phase's), never a
@@ -335,10 +336,17 @@ def _safe_step(stepper, before, geom, reach, search):
     # state's) may lack a point these have (it changed target, or the second pass
     # dropped it); that is no skip, so the skips are judged against these
     start = geom
-    kept = None             # the solve a re-solve replaces, returned if it is refused
+    # the re-solve that a further one replaces, returned if that is refused. The
+    # first re-solve always stands: it replaces the rows of t_i, which miss what the
+    # step changed; the further ones only converge it, and it is they that pushed
+    # out ever deeper phantom overlap (a disk crushed at CFL 4: -0.2 J, then -0.6 J,
+    # -0.7 J of closing work in one step, while the overlap they removed, 2.4e-6 m,
+    # would have cost 0.02 J)
+    kept, resolving = None, False
     while True:
         state, report = stepper.step(before, geom)
-        if kept is not None and _phantom(geom, report, start, before.V, kept[-1]):
+        if kept is not None and _phantom(geom, report, start, before.V, kept[-1],
+                                         stepper.penetration_tol):
             stepper.geometry_refused += 1
             return kept[:4]
         nxt_reach = _reach(stepper, state) if search == "broad" else None
@@ -360,33 +368,36 @@ def _safe_step(stepper, before, geom, reach, search):
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != start.size:
                 geom = start = redo
-                kept = None
+                kept, resolving = None, False
                 stepper.redone_steps += 1
                 continue
         if geometry_left == 0:
             return state, report, nxt, nxt_reach
         geometry_left -= 1
-        kept = state, report, nxt, nxt_reach, np.maximum(gap, 0.0)
-        geom = stepper.shifted(nxt, report)
+        if resolving:
+            kept = state, report, nxt, nxt_reach, np.maximum(gap, 0.0)
+        geom, resolving = stepper.shifted(nxt, report), True
         stepper.geometry_resolves += 1
 
 
-def _phantom(rows, report, start, V, overlap):
-    """Whether a re-solve on ``rows`` (the end state's, moved back) pushed out more
-    overlap that is not there than it removed.
+def _phantom(rows, report, start, V, overlap, tol):
+    """Whether a re-solve on ``rows`` (the end state's, moved back) made the
+    contact forces gain energy over the step.
 
     Moved back along the end state's normals, a row's gap at ``t_i`` is not its
     true one: a point that slid over a curved target, or turned a corner,
     starts it deeper by the second-order change of the normal (at CFL 4 by a
     good part of an element). The force ``P`` (N) pushes that phantom overlap
-    out, and its work ``P . excess`` (J) is energy gained; each re-solve deeper
-    than the last, the gain grows step after step. Against it stands the
-    ``overlap`` (m, per row) the solve before it left at its end, which the next
-    step would push out: ``P . overlap``. The re-solve is kept only where it gains
-    less than it removes; else the solve before it stands, and its overlap is
-    recorded as penetration. ``start`` holds the true start gaps (its row for
-    the same contact and check point, at the deformation ``V`` at ``t_i``, m;
-    an accepted overlap counted as 0, a point it lacks, out of reach, as 0).
+    out, and its work is energy gained; each re-solve deeper than the last, the
+    gain grew step after step. The forces' work on the bodies over the step is
+    ``-closing_work`` (J); with the true start gaps it is at most what pushing
+    out the accepted overlap gives, ``P . max(G(0), 0)``: ``start``'s row for the
+    same contact and check point, at the deformation ``V`` at ``t_i`` (m; a
+    point it lacks was out of reach, 0). Refusing a re-solve has its price too:
+    the ``overlap`` (m, per row) the solve before it left at its end, which the
+    next step pushes out, ``P . overlap``. A re-solve whose forces gain more
+    than both, by ``tol`` (m) times the force, is refused, and the solve before
+    it stands (its overlap recorded as penetration).
     """
     loaded = report.P > 0.0
     if not loaded.any():
@@ -400,9 +411,9 @@ def _phantom(rows, report, start, V, overlap):
         at = np.searchsorted(key_start, key_rows, sorter=order).clip(max=key_start.size - 1)
         found = key_start[order[at]] == key_rows
         truth[found] = np.maximum(start.gap(V)[order[at[found]]], 0.0)
-    excess = np.maximum(rows.gap(V) - truth, 0.0)
     P = report.P[loaded]
-    return float(P @ excess[loaded]) > float(P @ overlap[loaded])
+    allowed = float(P @ (truth[loaded] + overlap[loaded])) + tol * float(P.sum())
+    return -report.closing_work > allowed
 
 
 def _missed(nxt, gap, geom, reach, tol):
