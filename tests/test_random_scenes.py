@@ -349,7 +349,18 @@ def skip_differences(a, b):
     d = differences(ra, rb)
     if same(d, bound):
         return d, bound
-    return d, max(bound, TWIN * roundoff_spread(a, ra, tol))
+    try:
+        return d, max(bound, TWIN * roundoff_spread(a, ra, tol))
+    except sc.SimulationError as err:
+        # the 1-ulp twin's LCPs cannot be met at TIGHT either (10^4 profile: residual
+        # 2.7e-12): judge the pair, and the twin, at the default tolerance
+        if tol is None or "LCP solution" not in str(err):
+            raise
+    ra, rb = a(None), b(None)
+    d, bound = differences(ra, rb), AT_TOL * DEFAULT_TOL
+    if same(d, bound):
+        return d, bound
+    return d, max(bound, TWIN * roundoff_spread(a, ra, None))
 
 
 def roundoff_spread(a, ra, tol):

@@ -178,7 +178,8 @@ class Contact:
         if geometry not in ("undeformed", "deformed"):
             raise ValueError(f"geometry must be 'undeformed' or 'deformed', got {geometry!r}")
         self.a, self.b, self.name, self.geometry = a, b, name, geometry
-        self.facets_a = boundary_facets(a.mesh, surface_a, "surface_a")
+        self.facets_a = _off_axis(a, boundary_facets(a.mesh, surface_a, "surface_a"), surface_a,
+                                  "surface_a")
         # every surface node is a check point: the vertices and, on P2/Q2, the mid-nodes
         self.check_segments, self.check_segment_normals = surface_polyline(a, self.facets_a)
         self.check_vertices = np.unique(self.check_segments)
@@ -189,7 +190,8 @@ class Contact:
         self.check_neighbours = surface_neighbours(self.check_segments, self.check_vertices)
         self.elastic_target = isinstance(b, ElasticBody)
         if self.elastic_target:
-            self.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
+            self.facets_b = _off_axis(b, boundary_facets(b.mesh, surface_b, "surface_b"),
+                                      surface_b, "surface_b")
             self.segments, self.segment_normals = surface_polyline(b, self.facets_b)
             self.segment_vertices = np.unique(self.segments)
         elif not hasattr(b, "rows"):
@@ -697,6 +699,32 @@ def _sink(first, second):
     sink = -np.einsum("pk,pk->p", w, second.normal[ok]) / np.sqrt(np.maximum(L2, 1e-300))
     out[ok] = np.where(L2 > 0.0, sink, np.inf)
     return out
+
+
+def _off_axis(body, facets, given, argname):
+    """``facets`` less those on the symmetry axis r = 0 of an axisymmetric ``body``.
+
+    The axis is a line of symmetry, not a surface: a check point on it against
+    another ball's axis facets found a zero gap along r, and two balls falling
+    freely 2e-5 m apart pressed each other with 31 N (10^4 profile, the broad
+    phase, which skipped the pair, disagreeing with ``search="all"``). The whole
+    boundary (``None``) is taken without them; a surface given with them is
+    refused.
+    """
+    if not body.kinematics.hoop or facets.size == 0:
+        return facets
+    p = body.mesh.p
+    nodes = body.mesh.facets[:, facets]
+    on = np.all(np.abs(p[0, nodes]) <= 1e-12 * np.abs(p).max(), axis=0)
+    if not on.any():
+        return facets
+    if given is not None:
+        raise ValueError(f"{argname}: {int(on.sum())} of its facets lie on the symmetry axis "
+                         "r = 0 of an axisymmetric body, which is not a surface; give the "
+                         "boundary without them")
+    if on.all():
+        raise ValueError(f"{argname}: the body's whole boundary lies on the axis r = 0")
+    return facets[~on]
 
 
 def auto_contacts(bodies, obstacles=(), friction=0.0):
