@@ -212,3 +212,13 @@ def test_the_frictional_warm_start_does_not_change_the_run(monkeypatch):
     scale = np.abs(off.com_velocity).max()
     assert np.abs(on.com_velocity - off.com_velocity).max() <= 1e-8 * scale
     assert on.stats["max_residual"] <= 1e-8 and on.crosscheck.max() <= 1e-6
+
+
+def test_the_degenerate_and_warm_helpers_refuse_nonsense():
+    from skfem_contact.lcp.friction import independent_contacts, round_off_floor, warm_start
+    with pytest.raises(ValueError, match="W must be a finite square matrix"):
+        round_off_floor(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="dim must be 2 or 3"):
+        independent_contacts(np.eye(3))
+    with pytest.raises(ValueError, match="guess must be a FrictionSolution"):
+        warm_start(np.eye(2), np.array([-1.0, 0.0]), 0.2, "last step")

@@ -52,14 +52,10 @@ def first(t, where):
 
 
 # ------------------------------------------------------------ two elastic bodies
-def test_a_block_slides_on_a_free_slab_until_they_move_together():
-    """An elastic block at v0 on an elastic slab free to slide (its bottom held in y
-    only, so no force acts along x). Friction pulls them together: the relative speed
-    falls at mu g (1 + m_b / m_s) and the slip stops at T = v0 / (mu g (1 + m_b / m_s)),
-    both then moving at m_b v0 / (m_b + m_s); the x momentum is conserved throughout and
-    friction dissipates the relative kinetic energy m_b m_s v0^2 / (2 (m_b + m_s))."""
-    mu, v0 = 0.3, 1.0
-    blk = block(False, rect(0.1, 0.2, 0.0, 0.05, 4, 2), velocity=(v0, 0.0))
+def slide_on_slab(rigid, mu=0.3, v0=1.0):
+    """A block (elastic or ``RigidBody``) at ``v0`` on a steel slab held in y only, for 26
+    steps of T/20, T the two-body stopping time. Returns ``(v0, m_b, m_s, T, dt, res)``."""
+    blk = block(rigid, rect(0.1, 0.2, 0.0, 0.05, 4, 2), velocity=(v0, 0.0))
     slab = sc.ElasticBody(rect(0.0, 0.5, -0.05, 0.0, 10, 1), STEEL, model="plane_strain",
                           supports={"bottom": "y"})
     scene = sc.Scene([blk, slab], [sc.Contact(blk, slab, surface_a="bottom", surface_b="top",
@@ -67,7 +63,16 @@ def test_a_block_slides_on_a_free_slab_until_they_move_together():
     mb, ms = 0.1 * 0.05 * STEEL.rho, 0.5 * 0.05 * STEEL.rho
     T = v0 / (mu * G * (1 + mb / ms))
     dt = T / 20
-    res = run(scene, dt, 26)
+    return v0, mb, ms, T, dt, run(scene, dt, 26)
+
+
+def test_a_block_slides_on_a_free_slab_until_they_move_together():
+    """An elastic block at v0 on an elastic slab free to slide (its bottom held in y
+    only, so no force acts along x). Friction pulls them together: the relative speed
+    falls at mu g (1 + m_b / m_s) and the slip stops at T = v0 / (mu g (1 + m_b / m_s)),
+    both then moving at m_b v0 / (m_b + m_s); the x momentum is conserved throughout and
+    friction dissipates the relative kinetic energy m_b m_s v0^2 / (2 (m_b + m_s))."""
+    v0, mb, ms, T, dt, res = slide_on_slab(False)
     vb, vs = res.com_velocity[:, 0, 0], res.com_velocity[:, 1, 0]
     assert first(res.t, vb - vs <= 1e-6 * v0) == pytest.approx(T, abs=1e-6 * dt)
     common = mb * v0 / (mb + ms)
@@ -301,16 +306,7 @@ def test_a_rigid_block_slides_on_a_free_elastic_slab_until_they_move_together():
     tol; the cross-check's NSGS creeps there, and the reference is accepted at the
     problem's round-off floor. Failed on main ("no method solved" at step 5, in the
     cross-check)."""
-    mu, v0 = 0.3, 1.0
-    blk = block(True, rect(0.1, 0.2, 0.0, 0.05, 4, 2), velocity=(v0, 0.0))
-    slab = sc.ElasticBody(rect(0.0, 0.5, -0.05, 0.0, 10, 1), STEEL, model="plane_strain",
-                          supports={"bottom": "y"})
-    scene = sc.Scene([blk, slab], [sc.Contact(blk, slab, surface_a="bottom", surface_b="top",
-                                              friction=mu)], gravity=(0.0, -G))
-    mb, ms = 0.1 * 0.05 * STEEL.rho, 0.5 * 0.05 * STEEL.rho
-    T = v0 / (mu * G * (1 + mb / ms))
-    dt = T / 20
-    res = run(scene, dt, 26)
+    v0, mb, ms, T, dt, res = slide_on_slab(True)
     assert res.crosscheck.max() <= 1e-4 and res.stats["max_residual"] <= 1e-8
     vb, vs = res.com_velocity[:, 0, 0], res.com_velocity[:, 1, 0]
     assert first(res.t, vb - vs <= 1e-6 * v0) == pytest.approx(T, abs=1e-6 * dt)

@@ -184,6 +184,21 @@ class Operators:
                 and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
 
 
+def _next_closed_set(now, keep, closed, seen, report):
+    """``(closed, keep)`` for the next pass of a closed-set iteration: the rows ``now``
+    closed, less those ``keep`` has dropped. A set met before is a cycle: the rows that
+    flip between it and ``closed`` lose their impulse (``report.jumps_dropped``), and
+    the record of sets starts again. ``seen`` (a set of keys) is updated in place."""
+    key = (now & keep).tobytes()
+    if key in seen:
+        flip = (now & keep) ^ closed
+        keep = keep & ~flip
+        report.jumps_dropped += int(np.count_nonzero(flip))
+        seen.clear()
+    seen.add(key)
+    return now & keep, keep
+
+
 @dataclass
 class _FrictionMemo:
     """The last answer of the frictional force problem on one set of rows (``key``)."""
@@ -327,14 +342,7 @@ class Stepper:
             if not self.jumps or np.array_equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
-            key = (now & keep).tobytes()
-            if key in seen:                    # a cycle: the flipping points lose their impulse
-                flip = (now & keep) ^ closed
-                keep &= ~flip
-                report.jumps_dropped += int(np.count_nonzero(flip))
-                seen.clear()
-            seen.add(key)
-            closed = now & keep
+            closed, keep = _next_closed_set(now, keep, closed, seen, report)
             S_before, S = S, self._solve_S(ops, r, closed, P, report, solver)
             if not S.any() and not S_before.any():
                 # no impulse before or now: the P problem would repeat itself exactly
@@ -518,14 +526,7 @@ class Stepper:
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
             if not self.jumps or np.array_equal(now & keep, closed):
                 break
-            key = (now & keep).tobytes()
-            if key in seen:
-                flip = (now & keep) ^ closed
-                keep &= ~flip
-                report.jumps_dropped += int(np.count_nonzero(flip))
-                seen.clear()
-            seen.add(key)
-            closed = now & keep
+            closed, keep = _next_closed_set(now, keep, closed, seen, report)
             S_before, S = S, self._solve_S_friction(ops, r, rt, closed, P, mu, report, solver)
             if not S.any() and not S_before.any():
                 break

@@ -205,6 +205,13 @@ def _solution(W, q, mu, r, dim, tol, solver, iterations, t0):
                             time=time.perf_counter() - t0)
 
 
+def _square(W):
+    W = np.asarray(W, dtype=float)
+    if W.ndim != 2 or W.shape[0] != W.shape[1] or not np.all(np.isfinite(W)):
+        raise ValueError(f"W must be a finite square matrix, got shape {W.shape}")
+    return W
+
+
 def round_off_floor(W):
     """The smallest :func:`coulomb_residual` that double precision can promise on ``W``.
 
@@ -221,7 +228,7 @@ def round_off_floor(W):
     >>> bool(round_off_floor(np.eye(4)) < 1e-14), bool(round_off_floor(np.diag([1.0, 1e-10])) > 1e-7)
     (True, True)
     """
-    W = np.asarray(W, dtype=float)
+    W = _square(W)
     ev = np.linalg.eigvalsh(0.5 * (W + W.T))
     eps = np.finfo(float).eps
     top = ev.max(initial=0.0)
@@ -238,6 +245,9 @@ def independent_contacts(W, dim=2):
     combination of contacts that moves nothing; the contact with the largest
     share in it goes, and the rest are looked at again.
     """
+    W = _square(W)
+    if dim not in (2, 3) or W.shape[0] % dim:
+        raise ValueError(f"dim must be 2 or 3 and divide W's size {W.shape[0]}, got {dim!r}")
     n = W.shape[0] // dim
     keep = np.arange(n)
     while keep.size:
@@ -426,6 +436,8 @@ def warm_start(W, q, mu, guess, dim=2, tol=1e-8):
     and is then reported as solver "warm". Otherwise None: the methods run.
     """
     W, q, mu, n = _check(W, q, mu, dim)
+    if guess is not None and not isinstance(guess, FrictionSolution):
+        raise ValueError(f"guess must be a FrictionSolution or None, got {type(guess).__name__}")
     if guess is None or guess.status.shape != (n,) or not np.any(guess.status != "open"):
         return None
     t0 = time.perf_counter()
