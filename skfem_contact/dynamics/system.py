@@ -19,7 +19,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
-from ..model.contact import elastic_rows, rotation_matrix, rotation_of, second_pass
+from ..model.contact import (elastic_rows, rotation_matrix, rotation_of, second_pass,
+                              second_pass_void)
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
 
@@ -734,7 +735,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
             back = scene.second_passes[k]
-            if back is not None:        # b's nodes on a's surface, less those pass one holds
+            # b's nodes on a's surface, less those pass one holds: none on flat faces pressed
+            # together, which are then never built
+            if back is not None and not second_pass_void(c, rows, X[ib]):
                 vb2 = va2 = None
                 if V is not None and c.geometry == "deformed":
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
