@@ -313,3 +313,155 @@ def test_disk_rows_in_one_pass_are_the_generic_ones(inside):
         expect = (r - disk.radius) if inside else (disk.radius - r)
         ok = np.isfinite(r)
         assert np.allclose(one[0][ok], expect[ok], rtol=0, atol=1e-15)
+
+
+# -- the second pass where the rule drops it whole (pass2) ----------------------------------
+
+STEEL = sc.Material(E=0.206e12, nu=0.0, rho=0.785e4)
+
+
+def _bars(scale=1.0, passes=None):
+    """The paper's bars (10 + 20 quads, the scene of the bar benchmark), lengths x ``scale``."""
+    b1 = sc.ElasticBody(bar(0.08 * scale, 0.01 * scale, 10), STEEL, model="plane_stress",
+                        thickness=0.02, velocity=(0.01, 0.0))
+    b2 = sc.ElasticBody(bar(0.16 * scale, 0.01 * scale, 20, origin=(0.08 * scale, 0.0)), STEEL,
+                        model="plane_stress", thickness=0.02)
+    kw = {} if passes is None else dict(passes=passes)
+    return sc.Scene([b1, b2], contacts=[sc.Contact(b1, b2, "right", "left", **kw)])
+
+
+def _tilted_blocks(angle, shift=0.0, scale=1.0):
+    """tests/test_symmetric_contact.py's flat blocks, both meshes turned by ``angle`` about
+    the origin, x ``scale`` and moved by ``shift`` along x (their faces along no axis)."""
+    import dataclasses
+    from test_symmetric_contact import _blocks
+    R = scale * rotation_matrix(angle)
+    old = _blocks(0.0, None)
+    bodies = [sc.ElasticBody(dataclasses.replace(b.mesh, doflocs=R @ b.mesh.doflocs
+                                                 + np.array([[shift], [0.0]])),
+                             b.material, velocity=tuple(R @ np.asarray(b.velocity))) for b in old.bodies]
+    return sc.Scene(bodies, [sc.Contact(*bodies, "right", "left")])
+
+
+def _pass_decisions(scene, dt, steps):
+    """At every state of a run: (second_pass_void, the size of the second pass built in full
+    and judged by second_pass), on the deformed surfaces as linearize places them."""
+    from itertools import islice
+    from skfem_contact.dynamics.system import vertex_deformation
+    stepper, state, geom = sc.prepare(scene, dt=dt)
+    system, c = stepper.system, scene.contacts[0]
+    back, ia, ib = c.reverse, scene.index(c.a), scene.index(c.b)
+    out = []
+    for state, _, _ in islice(sc.evolve(stepper, state, geom), steps):
+        V = state.V
+        pa, pb = (state.X[ia], state.theta[ia]), (state.X[ib], state.theta[ib])
+        first = C.elastic_rows(c, pa, pb, vertex_deformation(system, V, ia, c.check_vertices),
+                               vertex_deformation(system, V, ib, c.segment_vertices))
+        second = C.second_pass(first, C.elastic_rows(
+            back, pb, pa, vertex_deformation(system, V, ib, back.check_vertices),
+            vertex_deformation(system, V, ia, back.segment_vertices)))
+        out.append((C.second_pass_void(c, first, pb), second.size))
+    return np.array(out)
+
+
+def _ring():
+    from test_curved_contact import MAT as M, disk_in_ring
+    scene, h = disk_in_ring(0.5)
+    return scene, h / M.wave_speed
+
+
+VOID_SCENES = {   # scene, dt, steps, whether the shortcut holds at every state
+    "bars": (lambda: (_bars(), 2e-6), 50, True),
+    "blocks turned 30 deg": (lambda: (_tilted_blocks(np.pi / 6), 0.02), 150, True),
+    "blocks offset": (lambda: (__import__("test_symmetric_contact")._blocks(0.5, None), 0.02), 400,
+                      False),
+    "disk in ring": (lambda: _ring(), 60, False),
+}
+
+
+@pytest.mark.parametrize("name", list(VOID_SCENES))
+def test_a_void_second_pass_is_one_the_rule_drops_whole(name):
+    """Where ``second_pass_void`` says so, the second pass built in full and judged by the
+    rule has no row left; it says so at every state of the bars and of flat blocks turned
+    off the axes, and never where the rule keeps rows (a corner of the offset blocks on
+    the other's face, the disk in a ring, whose surfaces do not conform)."""
+    make, steps, everywhere = VOID_SCENES[name]
+    scene, dt = make()
+    d = _pass_decisions(scene, dt, steps)
+    void, size = d[:, 0].astype(bool), d[:, 1]
+    assert np.all(size[void] == 0)
+    if everywhere:
+        assert void.all()
+    else:
+        assert not void.any() and size.max() > 0
+
+
+def _run_arrays(res):
+    out = {k: v for k, v in vars(res).items() if isinstance(v, np.ndarray)}
+    out.update({f"energy.{k}": v for k, v in res.energy.items()})
+    return out
+
+
+@pytest.mark.parametrize("name", ["bars", "blocks", "blocks offset"])
+def test_the_shortcut_run_is_the_built_run_bitwise(name, monkeypatch):
+    """A run that skips the void second pass is, to the last bit, the run that builds and
+    judges it every step (the shortcut turned off)."""
+    from test_symmetric_contact import _blocks
+    from skfem_contact.dynamics import system as S
+    make = {"bars": lambda: (_bars(), 2e-6, 1e-4), "blocks": lambda: (_blocks(0.0, None), 0.02, 4.0),
+            "blocks offset": lambda: (_blocks(0.5, None), 0.02, 4.0)}[name]
+    scene, dt, t_end = make()
+    fast = sc.simulate(scene, dt=dt, t_end=t_end, fields_every=5)
+    monkeypatch.setattr(S, "second_pass_void", lambda *a, **k: False)
+    built = sc.simulate(scene, dt=dt, t_end=t_end, fields_every=5)
+    a, b = _run_arrays(fast), _run_arrays(built)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    for f, g in zip(fast.fields, built.fields):
+        assert all(np.array_equal(x, y) for x, y in zip(f["displacement"] + f["velocity"],
+                                                        g["displacement"] + g["velocity"]))
+    assert fast.stats["lcp_solves"] > 5
+
+
+def test_the_second_pass_is_not_built_on_flat_faces(monkeypatch):
+    """The bars' second pass, which the rule drops at every step, is never built (main built
+    it every step, ~0.3 ms of the bar's 0.7 ms); the disk in a ring, whose rows it keeps,
+    still builds it."""
+    from skfem_contact.dynamics import system as S
+    built = []
+
+    def counted(contact, *args, **kw):
+        built.append(contact)
+        return C.elastic_rows(contact, *args, **kw)
+    monkeypatch.setattr(S, "elastic_rows", counted)
+    scene = _bars()
+    sc.simulate(scene, dt=2e-6, t_end=1e-4)
+    assert len(built) > 30 and scene.contacts[0].reverse not in built
+    built.clear()
+    scene, dt = _ring()
+    sc.simulate(scene, dt=dt, t_end=5 * dt)
+    assert scene.contacts[0].reverse in built
+
+
+def _void_at_rest(scene):
+    """``second_pass_void`` of the scene's first contact with the bodies as meshed."""
+    c = scene.contacts[0]
+    pa, pb = (c.a.com, 0.0), (c.b.com, 0.0)
+    first = C.elastic_rows(c, pa, pb)
+    assert first.size == c.check_vertices.size
+    return C.second_pass_void(c, first, pb)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
+def test_the_void_second_pass_is_scale_free(scale):
+    """The bars and the turned blocks, every length x 1e-6 or x 1e6, take the shortcut as
+    at scale 1; the turned blocks moved 1e7 of their size off the origin do not (the
+    round-off of placing them there is above the bound), nor do two flat faces with a
+    vertex of b out of line by 1e-6 of a segment."""
+    assert _void_at_rest(_bars(scale)) and _void_at_rest(_tilted_blocks(np.pi / 6, scale=scale))
+    assert not _void_at_rest(_tilted_blocks(np.pi / 6, shift=1e7 * scale, scale=scale))
+    import dataclasses
+    a, b = _tilted_blocks(0.0, scale=scale).bodies
+    p = b.mesh.doflocs.copy()
+    p[0, (p[0] == p[0].min()) & (p[1] == 0.5 * scale)] -= 0.5e-6 * scale   # b's left face bent
+    b = sc.ElasticBody(dataclasses.replace(b.mesh, doflocs=p), b.material)
+    assert not _void_at_rest(sc.Scene([a, b], [sc.Contact(a, b, "right", "left")]))

@@ -737,7 +737,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
             back = scene.second_passes[k]
             # b's nodes on a's surface, less those pass one holds: none on flat faces pressed
             # together, which are then never built
-            if back is not None and not second_pass_void(c, rows, X[ib]):
+            if back is not None and not second_pass_void(c, rows, (X[ib], theta[ib])):
                 vb2 = va2 = None
                 if V is not None and c.geometry == "deformed":
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)

@@ -234,33 +234,37 @@ class Contact:
 
         None unless every node of ``b`` conforms with every segment of ``a`` (the
         rule's own :func:`_skew`, on every pairing: flat faces pressed together).
-        Else ``(delta, diameter, chord, rmax, ends)``: how far ``b``'s nodes lie off
-        one line, the diameter of their box, the shortest chord of a node's two
-        neighbours (inf without one), the largest coordinate, m, all in ``b``'s
-        frame; and the ends of ``a``'s segments as positions in ``check_vertices``.
+        Else ``(delta, aligned, diameter, chord, rmax, ends)``, in ``b``'s frame: how
+        far ``b``'s nodes lie off one line (m); whether they share one coordinate
+        exactly (a face along an axis: 0 off it, placed unturned, to the last bit);
+        the diameter of their box, the shortest chord of a node's two neighbours (inf
+        without one) and their largest coordinate, m; and the ends of ``a``'s segments
+        as positions in ``check_vertices``.
         """
         back = self.reverse
         if back is None:
             return None
         nq, nk = back.check_vertices.size, back.segments.shape[1]
         # in pieces of about 2^16 pairings: a large curved pair fails on its first piece
-        for piece in np.array_split(np.arange(nq), max(1, nq * nk // 65536)):
+        for piece in np.array_split(np.arange(nq), min(nq, max(1, nq * nk // 65536))):
             if not (_skew(back, np.repeat(piece, nk), np.tile(back.segments, piece.size))
                     <= CONFORM).all():
                 return None
         r = self.b.r0[:, back.check_vertices]
-        i0, i1 = np.searchsorted(back.check_vertices, back.check_segments[:, 0])
-        t = (r[:, i1] - r[:, i0]) / np.sqrt(((r[:, i1] - r[:, i0]) ** 2).sum())  # b's first segment
-        w = r - r[:, [i0]]
         diameter = float(np.sqrt(((r.max(axis=1) - r.min(axis=1)) ** 2).sum()))
-        # the distance from that line, and the round-off of computing it
-        delta = float(np.abs(w[0] * t[1] - w[1] * t[0]).max()) + 4.0 * _U * diameter
+        aligned = bool((r[0] == r[0, 0]).all() or (r[1] == r[1, 0]).all())
+        delta = 0.0
+        if not aligned:     # the distance from the line of b's first segment, and its round-off
+            i0, i1 = np.searchsorted(back.check_vertices, back.check_segments[:, 0])
+            t = (r[:, i1] - r[:, i0]) / np.sqrt(((r[:, i1] - r[:, i0]) ** 2).sum())
+            w = r - r[:, [i0]]
+            delta = float(np.abs(w[0] * t[1] - w[1] * t[0]).max()) + 4.0 * _U * diameter
         prev, nxt = back.check_neighbours
         inner = (prev >= 0) & (nxt >= 0)
         chord = float(np.sqrt(((r[:, nxt[inner]] - r[:, prev[inner]]) ** 2).sum(axis=0)).min()) \
             if inner.any() else np.inf
         ends = np.searchsorted(self.check_vertices, back.segments)
-        return delta, diameter, chord, float(np.abs(r).max()), ends
+        return delta, aligned, diameter, chord, float(np.abs(r).max()), ends
 
     def mirrors(self, other):
         """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
@@ -714,35 +718,39 @@ _U = np.finfo(float).eps / 2
 SPARE = 100.0
 
 
-def second_pass_void(contact, first, x_b, flat=FLAT):
+def second_pass_void(contact, first, pose_b, flat=FLAT):
     """Whether :func:`second_pass` drops every row of ``contact``'s second pass, decided
     from the first pass's rows ``first`` alone, without building the second's.
 
     True only where the rule must drop each of them as conforming: every node of
     ``b`` conforms with every segment of ``a`` and ``b``'s nodes lie on one line,
     as meshed (:attr:`Contact._flat_pairing`), and every node of ``a`` has a row
-    in ``first``, so that any row of the second pass has feet ``F1``, ``F2`` on
-    ``b``'s line (:func:`_sink`) and its node on that line too (:func:`_bulge`).
-    Both measures are then round-off, and a bound on it must be met :data:`SPARE`
-    times below ``flat``: points within ``eta`` of one line, ``Q`` within the
-    diameter ``D`` of ``b``'s nodes of ``F1``, over the shortest ``L`` of
-    ``|F1 F2|`` and the chords, measure at most ``(eta (3 + 2 D / L) + 8 u D) / L``
-    (``u`` the unit round-off; ``eta`` the meshed ``delta`` plus the placing's
-    ``8 u (|x_b| + 2 max|r0|)``). Otherwise False: the rows are built and judged.
+    in ``first``, so that any row of the second pass has its feet ``F1``, ``F2``
+    on ``b``'s line (:func:`_sink`) and its node ``Q`` on that line too
+    (:func:`_bulge`). Both measures are then round-off, and a bound on it must
+    hold :data:`SPARE` times below ``flat``. Points within ``eta`` of one line,
+    ``Q`` within the diameter ``D`` of ``b``'s nodes of ``F1``, over the
+    shortest ``L`` of ``|F1 F2|`` and the chords, measure at most ``(eta (3 +
+    2 D / L) + 8 u D) / L`` (``u`` the unit round-off): ``eta`` is the meshed
+    ``delta`` plus the placing's ``8 u (|x_b| + 2 max|r0|)``, and 0 for a face
+    along an axis placed unturned (every point's coordinate off it is then the
+    same float). Otherwise False: the rows are built and judged.
 
-    ``x_b`` (2,), m: ``b``'s position at the pose of ``first``.
+    ``pose_b = (x_b, theta_b)``: ``b``'s position (m) and turn (rad) at ``first``'s pose.
     """
     kept = contact._flat_pairing
     if kept is None or first.size == 0:
         return False
-    delta, diameter, chord, rmax, ends = kept
+    delta, aligned, diameter, chord, rmax, ends = kept
     nodes, row = np.unique(first.check, return_index=True)
     if nodes.size < contact.check_vertices.size:     # a node of a without a row: kept rows
         return False
     foot = first.foot_ref[row]                       # per node of a, its first row's (as _sink)
     c = foot[ends[1]] - foot[ends[0]]
     L = min(float(np.sqrt((c * c).sum(axis=1).min())), chord)
-    eta = delta + 8.0 * _U * (float(np.abs(x_b).max()) + 2.0 * rmax)
+    x_b, theta_b = pose_b
+    eta = 0.0 if aligned and theta_b == 0.0 else \
+        delta + 8.0 * _U * (float(np.abs(x_b).max()) + 2.0 * rmax)
     return SPARE * (eta * (3.0 * L + 2.0 * diameter) + 8.0 * _U * diameter * L) <= flat * L * L
 
 
