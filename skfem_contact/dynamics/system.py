@@ -290,16 +290,24 @@ class System:
         on it are recognised at once.
         """
         if key is not None:
-            # the levers enter only the rotation column of D_G
-            sig = [(e[0], e[1], e[2], e[3]) + ((e[4],) if self._spins(e[0]) else ())
-                   for e in rows.entries]
+            sig = self._signature(rows)
             last = self._gap_cache.get(key)
-            if last is not None and _same_entries(last[0], sig):
+            if last is not None and _same_signature(last[0], sig):
                 return last[1], last[2]
             D, DG = self._gap_matrices(rows, key)
             self._gap_cache[key] = (sig, D, DG)
             return D, DG
         return self._gap_matrices(rows)
+
+    def _signature(self, rows):
+        """What ``(D, D_G)`` of ``rows`` are made of: the entries' bodies, and their vertices,
+        weights and normals (the levers where the body spins: they enter only the rotation
+        column of ``D_G``) as their shapes and one array of their values (the vertex numbers
+        exact as floats), compared at once."""
+        parts = [x for e in rows.entries
+                 for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
+        return (tuple(e[0] for e in rows.entries), tuple(np.shape(x) for x in parts),
+                np.concatenate([np.ravel(x) for x in parts]) if parts else np.zeros(0))
 
     def _gap_matrices(self, rows, key=None):
         """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
@@ -504,17 +512,11 @@ def vstack_csr(mats):
                          shape=(sum(m.shape[0] for m in mats), n))
 
 
-def _same_entries(a, b):
-    if len(a) != len(b):
-        return False
-    for ea, eb in zip(a, b):
-        if ea[0] is not eb[0]:
-            return False
-        for x, y in zip(ea[1:], eb[1:]):
-            # np.array_equal's test without its wrapping (NaN is unequal in both)
-            if x.shape != y.shape or not (x == y).all():
-                return False
-    return True
+def _same_signature(a, b):
+    """Whether two :meth:`System._signature` are equal: the same bodies (by identity), shapes
+    and values (NaN unequal, as in np.array_equal)."""
+    return (len(a[0]) == len(b[0]) and all(x is y for x, y in zip(a[0], b[0]))
+            and a[1] == b[1] and bool((a[2] == b[2]).all()))
 
 
 def _block_diag(mats):
@@ -639,11 +641,19 @@ class BroadPhase:
 def _far_apart(c, ia, ib, X, theta, reach):
     """Broad phase between two elastic bodies: True if the check points' bounding box,
     grown by ``reach``, misses the target surface's (the bounding circles passed)."""
-    # _placed, from the positions the contact keeps
-    P = X[ia][:, None] + rotation_of(theta[ia]) @ c._check_r0
-    Q = X[ib][:, None] + rotation_of(theta[ib]) @ c._target_r0
-    return bool((P.min(axis=1) - reach > Q.max(axis=1)).any() or
-                (Q.min(axis=1) - reach > P.max(axis=1)).any())
+    (P0, P1), (Q0, Q1) = (_placed_box(X[i], theta[i], r0, box) for i, r0, box in
+                          zip((ia, ib), (c._check_r0, c._target_r0), c._boxes))
+    return bool((P0 - reach > Q1).any() or (Q0 - reach > P1).any())
+
+
+def _placed_box(x, theta, r0, box):
+    """``(lo, hi)``, m: the box of the points ``x + R(theta) r0`` (_placed, from the positions
+    the contact keeps). Unturned, ``R r0`` is ``r0`` and rounding is monotonic: the box is
+    ``x`` plus ``r0``'s ``box``, to the bit."""
+    if theta == 0.0:
+        return x + box[0], x + box[1]
+    P = x[:, None] + rotation_of(theta) @ r0
+    return P.min(axis=1), P.max(axis=1)
 
 
 def reach_array(reach, n):
@@ -733,8 +743,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
             if V is not None and c.geometry == "deformed":   # G0 + D V: the gap at t_i
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
-            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk)
             back = scene.second_passes[k]
+            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk,
+                                measures=back is not None and "feet")
             # b's nodes on a's surface, less those pass one holds: none on flat faces pressed
             # together, which are then never built
             if back is not None and not second_pass_void(c, rows, (X[ib], theta[ib])):

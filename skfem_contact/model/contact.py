@@ -223,6 +223,11 @@ class Contact:
         return self.b.r0[:, self.segment_vertices]
 
     @cached_property
+    def _boxes(self):
+        """``((lo, hi), (lo, hi))``: the boxes of ``_check_r0`` and ``_target_r0``, m."""
+        return tuple((r.min(axis=1), r.max(axis=1)) for r in (self._check_r0, self._target_r0))
+
+    @cached_property
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
@@ -265,6 +270,21 @@ class Contact:
             if inner.any() else np.inf
         ends = np.searchsorted(self.check_vertices, back.segments)
         return delta, aligned, diameter, chord, float(np.abs(r).max()), ends
+
+    @cached_property
+    def _skew_table(self):
+        """:func:`_skew` of every (check point, segment) pairing, (m, s), where there are at
+        most ``DENSE_PAIRS`` of them (as meshed: it never changes); None above."""
+        m, s = self.check_vertices.size, self.segments.shape[1] if self.elastic_target else 0
+        if not s or m * s > DENSE_PAIRS:
+            return None
+        j, k = _all_pairs(m, s)
+        return _skew(self, j, self.segments[:, k]).reshape(m, s)
+
+    def _skew_of(self, rows, seg):
+        """:func:`_skew` of check points ``rows`` against segments ``seg``: the kept table's."""
+        table = self._skew_table
+        return _skew(self, rows, self.segments[:, seg]) if table is None else table[rows, seg]
 
     def mirrors(self, other):
         """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
@@ -539,13 +559,18 @@ def _closest_segments(P, A, B, seg_normals, check_normals, tol, radius=None, end
     return seg, xis, gaps
 
 
-def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None):
+def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None,
+                 measures=True):
     """Rows of a contact between two elastic bodies at the given poses.
 
     With the deformations ``v_a``, ``v_b`` the closest points, normals and
     levers are those of the deformed surfaces, and ``G0`` is their gap. With
     ``reach`` (m), large surfaces only pair check points with segments within
     twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
+    ``measures``: what :func:`second_pass` reads of the rows beside them: True,
+    all (a second pass's ``bulge``, ``skew`` and ``check_ref``, and the feet
+    ``foot_ref``); ``"feet"``, the feet alone (the first of two passes); False,
+    none (a contact of one pass). They change no row.
     """
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
@@ -569,8 +594,6 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
             return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
-    # the second pass decides on the undeformed surfaces (see second_pass)
-    P0, A0, B0 = (P, A, B) if reference is None else reference()
     n = n.T
     n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
@@ -582,13 +605,19 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
+    rows = Rows(G0=gap, normal=n, entries=entries, check=keep)
+    if not measures:
+        return rows
     # the undeformed surfaces, placed rigidly, decide what the second pass leaves out:
     # a property of the meshes and poses, which the strain does not switch on and off
-    foot_ref = A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])
-    return Rows(G0=gap, normal=n, entries=entries, check=keep,
-                bulge=_bulge(P0, contact.check_neighbours, keep, n),
-                check_ref=P0[:, keep].T, foot_ref=foot_ref.T,
-                skew=_skew(contact, keep, ends))
+    P0, A0, B0 = (P, A, B) if reference is None else reference()
+    rows.foot_ref = (A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])).T
+    if measures == "feet":
+        return rows
+    rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
+    rows.check_ref = P0[:, keep].T
+    rows.skew = contact._skew_of(keep, seg)
+    return rows
 
 
 def _skew(contact, rows, ends):
@@ -742,10 +771,14 @@ def second_pass_void(contact, first, pose_b, flat=FLAT):
     if kept is None or first.size == 0:
         return False
     delta, aligned, diameter, chord, rmax, ends = kept
-    nodes, row = np.unique(first.check, return_index=True)
-    if nodes.size < contact.check_vertices.size:     # a node of a without a row: kept rows
-        return False
-    foot = first.foot_ref[row]                       # per node of a, its first row's (as _sink)
+    n = contact.check_vertices.size
+    if first.size == n and first.check[-1] == n - 1 and (first.check[1:] > first.check[:-1]).all():
+        foot = first.foot_ref                        # one row per node of a, in order
+    else:
+        nodes, row = np.unique(first.check, return_index=True)
+        if nodes.size < n:                           # a node of a without a row: kept rows
+            return False
+        foot = first.foot_ref[row]                   # per node of a, its first row's (as _sink)
     c = foot[ends[1]] - foot[ends[0]]
     L = min(float(np.sqrt((c * c).sum(axis=1).min())), chord)
     x_b, theta_b = pose_b
