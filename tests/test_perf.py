@@ -465,3 +465,54 @@ def test_the_void_second_pass_is_scale_free(scale):
     p[0, (p[0] == p[0].min()) & (p[1] == 0.5 * scale)] -= 0.5e-6 * scale   # b's left face bent
     b = sc.ElasticBody(dataclasses.replace(b.mesh, doflocs=p), b.material)
     assert not _void_at_rest(sc.Scene([a, b], [sc.Contact(a, b, "right", "left")]))
+
+
+def test_kept_skew_table_is_skew_on_every_pairing():
+    """The skew kept per contact is :func:`_skew` of each (check point, segment) pairing, to
+    the bit (the disk in a ring's second pass, which reads it); above ``DENSE_PAIRS``
+    pairings none is kept and the rows' own are computed."""
+    scene, _ = _ring()
+    back = scene.contacts[0].reverse
+    m, s = back.check_vertices.size, back.segments.shape[1]
+    j, k = np.divmod(np.arange(m * s), s)
+    assert np.array_equal(back._skew_table[j, k], C._skew(back, j, back.segments[:, k]))
+    assert np.isfinite(back._skew_table).all() and (back._skew_table > C.CONFORM).any()
+    big = sc.Contact(*(sc.ElasticBody(bar(1.0, 1.0, 40, 2, origin=(x, 0.0)), MAT) for x in (0.0, 1.0)))
+    assert big.check_vertices.size * big.segments.shape[1] > C.DENSE_PAIRS
+    rows, seg = np.array([0, 5, 7]), np.array([3, 0, 60])
+    assert big._skew_table is None
+    assert np.array_equal(big._skew_of(rows, seg), C._skew(big, rows, big.segments[:, seg]))
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
+def test_unturned_box_is_the_placed_box(scale):
+    """The broad phase's box of an unturned body, from the kept box of its reference
+    positions, is the box of the placed positions to the bit, at any scale and offset."""
+    from skfem_contact.dynamics.system import _placed_box
+    rng = np.random.default_rng(int(np.log10(scale)) + 6)
+    for _ in range(20):
+        r0 = scale * rng.standard_normal((2, 30))
+        x = scale * 10.0 ** rng.uniform(-3, 6) * rng.standard_normal(2)
+        box = (r0.min(axis=1), r0.max(axis=1))
+        for theta in (0.0, -0.0):
+            P = x[:, None] + rotation_matrix(theta) @ r0
+            lo, hi = _placed_box(x, theta, r0, box)
+            assert np.array_equal(lo, P.min(axis=1)) and np.array_equal(hi, P.max(axis=1))
+
+
+def test_rows_without_measures_are_the_same_rows():
+    """The first pass's rows built without the measures only a second pass is judged by
+    are the rows built with them, the same feet included."""
+    a, b = _tilted_blocks(0.3).bodies
+    c = sc.Contact(a, b, "right", "left")
+    rng = np.random.default_rng(0)
+    va, vb = 1e-3 * rng.standard_normal(a.r0.shape), 1e-3 * rng.standard_normal(b.r0.shape)
+    pa, pb = (a.com, 0.1), (b.com + 0.01, 0.1)
+    full = C.elastic_rows(c, pa, pb, va, vb)
+    for measures in ("feet", False):
+        part = C.elastic_rows(c, pa, pb, va, vb, measures=measures)
+        assert all(np.array_equal(getattr(full, f), getattr(part, f)) for f in ("G0", "normal", "check"))
+        for ea, eb in zip(full.entries, part.entries):
+            assert ea[0] is eb[0] and all(np.array_equal(x, y) for x, y in zip(ea[1:], eb[1:]))
+        assert part.skew is None and part.check_ref is None
+        assert np.array_equal(part.foot_ref, full.foot_ref) if measures else part.foot_ref is None

@@ -145,6 +145,11 @@ class System:
         #: the bodies with deformation DOFs, and where each one's start in the stacked V
         self._deformable = np.flatnonzero(np.diff(self.voff) > 0)
 
+    @cached_property
+    def friction(self):
+        """Whether some contact of the scene has friction (its slip rows are then built)."""
+        return any(c.friction > 0.0 for c in self.scene.contacts)
+
     @property
     def broad(self):
         """The scene's :class:`BroadPhase` tables, built once."""
@@ -634,8 +639,10 @@ class BroadPhase:
 
     def candidates(self, X, t, reach, deform, tree=None):
         """Sorted indices of the contacts that the broad phase cannot leave out."""
-        return np.sort(np.concatenate([self.elastic_candidates(X, reach, tree),
-                                       self.obstacle_candidates(X, t, reach, deform)]))
+        elastic = self.elastic_candidates(X, reach, tree)
+        if not self.obstacles:          # sorted already: nothing to merge
+            return elastic
+        return np.sort(np.concatenate([elastic, self.obstacle_candidates(X, t, reach, deform)]))
 
 
 def _far_apart(c, ia, ib, X, theta, reach):
@@ -722,7 +729,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
-    friction = any(c.friction > 0.0 for c in scene.contacts)
+    friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
     reach = reach_array(reach, len(scene.contacts))
     if reach is None:
@@ -744,17 +751,16 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 va = system.deformation_at((k, "a"), ia, V, c.check_vertices)
                 vb = system.deformation_at((k, "b"), ib, V, c.segment_vertices)
             back = scene.second_passes[k]
-            rows = elastic_rows(c, (X[ia], theta[ia]), (X[ib], theta[ib]), va, vb, reach=rk,
-                                measures=back is not None and "feet")
+            pa, pb = (X[ia], theta[ia]), (X[ib], theta[ib])
+            rows = elastic_rows(c, pa, pb, va, vb, reach=rk, measures=back is not None and "feet")
             # b's nodes on a's surface, less those pass one holds: none on flat faces pressed
             # together, which are then never built
-            if back is not None and not second_pass_void(c, rows, (X[ib], theta[ib])):
+            if back is not None and not second_pass_void(c, rows, pb):
                 vb2 = va2 = None
                 if V is not None and c.geometry == "deformed":
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
-                second = second_pass(rows, elastic_rows(back, (X[ib], theta[ib]), (X[ia], theta[ia]),
-                                                        vb2, va2, reach=rk))
+                second = second_pass(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 D2, DG2 = system.gap_matrices(second, key=(k, "r"))
                 if V is not None and vb2 is not None:
                     second.G0 = second.G0 - D2 @ V
@@ -792,8 +798,13 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    return Geometry(np.concatenate(G0), D, DG, np.concatenate(rate), np.concatenate(cid),
-                    np.concatenate(chk), tangent)
+    return Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+
+
+def _joined(parts):
+    """The arrays ``parts`` end to end; one part is returned as it is (a Geometry's arrays
+    are new to it and nothing writes them)."""
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 class _SupportMotion:
