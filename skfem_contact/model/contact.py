@@ -469,11 +469,18 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     t = B - A
     L2 = (t**2).sum(axis=0)
     Lmax = np.sqrt(L2.max())
-    Pj, Ak, tk = P[:, j], A[:, k], t[:, k]
-    xi_raw = _dots(Pj - Ak, tk) / L2[k]
+    if s == 1 and (radius is None or P.shape[1] <= DENSE_PAIRS):
+        # every point against the one segment, in order (_candidate_pairs took all pairs): its
+        # columns broadcast (the same products as gathered), the normals copied (normalised
+        # in place below)
+        Pj, Ak, tk, L2k, chk_j = P, A, t, L2, check_normals
+        n = np.repeat(seg_normals, j.size, axis=1)
+    else:
+        Pj, Ak, tk, L2k, chk_j = P[:, j], A[:, k], t[:, k], L2[k], check_normals[:, j]
+        n = seg_normals[:, k]           # a copy (fancy indexing): normalised in place below
+    xi_raw = _dots(Pj - Ak, tk) / L2k
     xi = np.minimum(np.maximum(xi_raw, 0.0), 1.0)       # np.clip, at a third of its cost
     diff = Ak + xi * tk - Pj            # foot - P
-    n = seg_normals[:, k]               # a copy (fancy indexing): normalised in place below
     gap = _dots(diff, n)
     # beyond a segment's end: the foot is the vertex, the normal the direction to it;
     # beyond an open end of the surface (a vertex of one segment) the surface stops
@@ -490,7 +497,7 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         n[:, beyond] = nb
         gap[beyond] = _dots(diff[:, beyond], nb)
     dist = np.abs(gap)
-    facing = _dots(check_normals[:, j], n)
+    facing = _dots(chk_j, n)
     if s == 1:
         # one segment: each pair is its point's only candidate, so its best distance and
         # most opposing normal are its own (the tests below, without the scatters)
