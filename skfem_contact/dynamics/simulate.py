@@ -62,14 +62,15 @@ class _Recorder:
             else self.reactions(self.last, state, report)
         self.last = state
         pen = max(0.0, float(geom.gap(state.V).max(initial=0.0)))
-        force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
         if report is not None and report.P.size:
             # per contact, the rows' sum in row order (as np.add.at, a tenth of its cost)
             k = report.contact_of_row
             force = np.bincount(k, weights=report.P, minlength=n_contacts)
             imp = np.bincount(k, weights=report.S, minlength=n_contacts)
-            if report.Pt.size:
-                tangential = np.bincount(k, weights=report.Pt, minlength=n_contacts)
+            tangential = np.bincount(k, weights=report.Pt, minlength=n_contacts) \
+                if report.Pt.size else np.zeros(n_contacts)
+        else:
+            force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
         self.rows.append(dict(
             t=state.t, force=force, impulse=imp, com=com, vcom=vcom,
             kinetic=kinetic, strain=strain, potential=-state.work,
