@@ -309,10 +309,10 @@ class System:
         weights and normals (the levers where the body spins: they enter only the rotation
         column of ``D_G``) as their shapes and one array of their values (the vertex numbers
         exact as floats), compared at once."""
-        parts = [x for e in rows.entries
+        parts = [np.asarray(x) for e in rows.entries
                  for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
-        return (tuple(e[0] for e in rows.entries), tuple(np.shape(x) for x in parts),
-                np.concatenate([np.ravel(x) for x in parts]) if parts else np.zeros(0))
+        return (tuple(e[0] for e in rows.entries), tuple(x.shape for x in parts),
+                np.concatenate([x.ravel() for x in parts]) if parts else np.zeros(0))
 
     def _gap_matrices(self, rows, key=None):
         """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
