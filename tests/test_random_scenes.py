@@ -601,18 +601,21 @@ def test_impulse_floor_follows_the_lcp_tolerance():
     assert same(d), d
 
 
-def test_a_roundoff_sensitive_scene_is_judged_by_its_twin():
+def test_redundant_rows_take_one_split():
     """Node-on-node two-way contact as the raw explicit pair (each row twice, as the 10^4
-    profile drew it before the default dropped the duplicates): the skip-off reference
-    and the 1-ulp twin move the motion alike (2.1e-9), more than SAME; the skip, no more
-    than ``TWIN`` spreads."""
+    profile drew it before the default dropped the duplicates). The split of the force
+    between a row and its twin was each solver's own, and once the disks deformed it
+    moved the motion: the impulse-skip and LCP-skip references differed from the
+    library by 2.1e-9 and 1.2e-8 of the velocity, and the 1-ulp twin by 2.1e-9. With
+    the least-norm split (``lcp/split.py``) every run takes one answer."""
     spec = _three_disks(BodySpec(shape="disk", nu=0.0, body_force=(0.5390625, 0.0625),
                                  traction=("half", (1.5329584461070972e-08, 0.0))),
                         cfl=0.25, mach=1e-2)
     built = build(spec)
     lib = run(built, geometry_iterations=0, tol=TIGHT)
-    d = differences(lib, reference(built, NoImpulseSkip, tol=TIGHT))
+    for hook in (NoImpulseSkip, NoLcpSkip):
+        d = differences(lib, reference(built, hook, tol=TIGHT))
+        assert same(d), (hook.__name__, d)
     spread = roundoff_spread(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
                                                         ulp=ulp), lib, TIGHT)
-    assert spread > SAME                      # the scene is round-off sensitive ...
-    assert same(d, TWIN * spread), (d, spread)    # ... and the skip moves it no more
+    assert spread <= SAME

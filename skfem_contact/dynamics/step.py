@@ -22,6 +22,7 @@ import scipy.linalg as sla
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
+from ..lcp.split import least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
@@ -262,9 +263,11 @@ class Stepper:
         except LCPError:
             if not slack > 0.0:
                 raise
-            sol = solve_lcp(M, q + slack, solver=solver or self.solver, tol=self.tol,
-                            options=options)
+            q = q + slack
+            sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol, options=options)
             report.relaxed_lcps += 1
+        # redundant rows: one answer whatever the solver or the open rows (lcp/split.py)
+        sol = least_norm_split(M, q, sol, self.tol)
         if solver is None:
             _answered(report, sol.solver)
             report.fell_back |= sol.fell_back
