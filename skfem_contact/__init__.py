@@ -12,7 +12,7 @@ from .model.bodies import ElasticBody, RigidBody
 from .model.contact import Contact
 from .errors import (CourantWarning, LCPError, LockingWarning, NonFiniteStep, RayTermination,
                      SimulationError, SkfemContactError, SkfemContactWarning, SolverNotFound,
-                     StabilityError, TimeGridWarning)
+                     StabilityError, SurfaceWarning, TimeGridWarning)
 from .model.materials import AnisotropicMaterial, Material
 from .model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
 from .dynamics.result import Result, load
@@ -23,7 +23,7 @@ from .dynamics.timestep import TimeElement
 __all__ = ["Material", "AnisotropicMaterial", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
            "Result", "load", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError", "SkfemContactWarning", "TimeGridWarning",
-           "CourantWarning", "LockingWarning"]
+           "CourantWarning", "LockingWarning", "SurfaceWarning"]
 
 from importlib import metadata as _metadata
 

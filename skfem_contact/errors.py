@@ -49,3 +49,7 @@ class CourantWarning(SkfemContactWarning):
 
 class LockingWarning(SkfemContactWarning):
     """Nearly incompressible material on linear elements: volumetric locking stiffens the body."""
+
+
+class SurfaceWarning(SkfemContactWarning):
+    """A check point came behind a partial contact surface through facets not in it."""

@@ -3,12 +3,14 @@ import os
 import sys
 import time
 import warnings
+from functools import cache
 from itertools import islice
 
 import numpy as np
 
 from . import checkpoint as ckpt
-from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
+from ..errors import (CourantWarning, LCPError, NonFiniteStep, SimulationError, SurfaceWarning,
+                      TimeGridWarning)
 from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
@@ -297,6 +299,7 @@ def evolve(stepper, state, geom, search="broad"):
         before = state
         try:
             state, report, geom, reach = _safe_step(stepper, before, geom, reach, search)
+            stepper.behind_rows += geom.behind
         except (LCPError, NonFiniteStep) as err:
             # only the method's own failures are a failed step; any other exception (a
             # programming error, a user's function that raises) propagates as it is
@@ -333,6 +336,8 @@ def _safe_step(stepper, before, geom, reach, search):
     """
     sysm = stepper.system
     geometry_left = stepper.geometry_iterations
+    # how deep a point in front can seem behind an open surface: computed only where one has rows
+    depth = cache(lambda: _depth(stepper, before, geom))
     # the rows at t_i: what the broad phase linearised. A re-solve's rows (the end
     # state's) may lack a point these have (it changed target, or the second pass
     # dropped it); that is no skip, so the skips are judged against these
@@ -354,6 +359,7 @@ def _safe_step(stepper, before, geom, reach, search):
         # a user's g or grad that goes bad mid-run is a failed step too
         nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
                         dt=stepper.te.dt)
+        nxt = _in_front(stepper, nxt, lambda: stepper.shifted(nxt, report).gap(before.V), depth)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
@@ -366,6 +372,7 @@ def _safe_step(stepper, before, geom, reach, search):
             reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
                              dt=stepper.te.dt)
+            redo = _in_front(stepper, redo, lambda: redo.gap(before.V), depth)
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != start.size:
                 geom = start = redo
@@ -379,6 +386,51 @@ def _safe_step(stepper, before, geom, reach, search):
             kept = state, report, nxt, nxt_reach, np.maximum(gap, 0.0)
         geom, resolving = stepper.shifted(nxt, report), True
         stepper.geometry_resolves += 1
+
+
+def _depth(stepper, before, rows):
+    """Per contact, the deepest a check point that is in front of its target can be
+    behind the target's surface at ``before``, measured along a row of the step's end
+    state moved back to ``before``, m: the overlap ``before``'s rows left (their deepest
+    gap) plus one step's reach (three times the relative travel bound, the
+    deformation's bound): what the end state's normals, turned within the step, can
+    make a point in front seem (see :func:`_in_front`)."""
+    left = float(rows.gap(before.V).max(initial=0.0)) if rows.size else 0.0
+    return reach_of(stepper.system, stepper.te.dt, before) + max(left, 0.0)
+
+
+def _in_front(stepper, rows, start_gap, depth):
+    """``rows`` less the check points that were behind an open target surface at the
+    step's start, deeper than ``depth()`` (per contact, m); ``start_gap()`` gives each
+    row's gap at the start (m); both are called only where an open surface has rows.
+
+    A partial surface (``Contact.open_target``) is open: a point can come behind it
+    through facets of the target that are not in it. Pushed out, such a point went
+    through the target the wrong way, with work no force did: a block and a triangle
+    tumbling in a container at CFL 4, on their facing surfaces, went from 0.81 J to
+    65.7 J in one step, the block's corner 0.053 m (1.4 h) behind the triangle's
+    surface at the step's start. Judged at the start, before the step's motion, a
+    point an impact within the step throws through the surface keeps its row. The
+    rows left out are counted (``Geometry.behind``) and warned about
+    (:class:`~skfem_contact.errors.SurfaceWarning`).
+    """
+    if not rows.size:
+        return rows
+    open_rows = stepper.system.open_rows(rows)
+    if not open_rows.any():
+        return rows
+    behind = open_rows & (start_gap() > depth()[rows.contact_of_row])
+    if not behind.any():
+        return rows
+    names = sorted({stepper.system.scene.contact_names[k] for k in rows.contact_of_row[behind]})
+    warnings.warn(f"contact {', '.join(map(repr, names))}: a check point is behind the target's "
+                  "surface, deeper than it can have come through it: it came in through facets "
+                  "of the target that are not in the surface, and gets no row. Give the whole "
+                  "boundary (surface_a=None, surface_b=None) where bodies can turn.",
+                  SurfaceWarning, stacklevel=2)
+    kept = rows.take(~behind)
+    kept.behind = rows.behind + int(behind.sum())
+    return kept
 
 
 def _phantom(rows, report, start, V, overlap, tol):
@@ -660,6 +712,7 @@ def _info(stepper):
     stepper.info["redone_steps"] = stepper.redone_steps
     stepper.info["geometry_resolves"] = stepper.geometry_resolves
     stepper.info["geometry_refused"] = stepper.geometry_refused
+    stepper.info["behind_rows"] = stepper.behind_rows
     return stepper.info
 
 

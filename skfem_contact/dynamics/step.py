@@ -226,6 +226,7 @@ class Stepper:
         self.operator_builds = 0
         self.geometry_resolves = 0    # steps solved again on their end-state rows
         self.geometry_refused = 0     # re-solves refused: they pushed out an overlap not there
+        self.behind_rows = 0          # check points behind an open surface, left out (linearize)
         self._fmemo = None            # the frictional warm start (_friction_memo)
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)

@@ -144,6 +144,22 @@ class System:
         #: the bodies with deformation DOFs, and where each one's start in the stacked V
         self._deformable = np.flatnonzero(np.diff(self.voff) > 0)
 
+    @cached_property
+    def _open_targets(self):
+        """Per contact: ``(n_a, open_a, open_b)``, its check points of the first pass and
+        whether the first and second pass's targets are open (``Contact.open_target``)."""
+        cs = self.scene.contacts
+        second = self.scene.second_passes
+        return (np.array([c.check_vertices.size for c in cs], dtype=np.int64),
+                np.array([c.open_target for c in cs], dtype=bool),
+                np.array([s is not None and s.open_target for s in second], dtype=bool))
+
+    def open_rows(self, rows):
+        """Per row of ``rows``: whether its target surface is open (a partial boundary)."""
+        n_a, open_a, open_b = self._open_targets
+        k = rows.contact_of_row
+        return np.where(rows.check < n_a[k], open_a[k], open_b[k])
+
     @property
     def broad(self):
         """The scene's :class:`BroadPhase` tables, built once."""
@@ -415,10 +431,20 @@ class Geometry:
     #: the slip rows, one per row, where a contact of the scene has friction (else None):
     #: ``s = D_G,t U_G + D_t (V - V_i) + rate_t tau``, Coulomb's ``mu`` per row
     tangent: "Tangent" = None
+    #: check points left out behind an open target surface (``simulate``'s driver)
+    behind: int = 0
 
     @property
     def size(self):
         return self.G0.size
+
+    def take(self, keep):
+        """These rows where ``keep`` (bool, per row) holds, their slip rows with them."""
+        T = self.tangent
+        if T is not None:
+            T = Tangent(T.D[keep], T.DG[keep], T.rate[keep], T.mu[keep])
+        return Geometry(self.G0[keep], self.D[keep], self.DG[keep], self.rate[keep],
+                        self.contact_of_row[keep], self.check[keep], T, self.behind)
 
     def gap(self, V):
         """``D V + G0``, m: the rows' gap at the deformation ``V`` (without the rigid part).

@@ -120,7 +120,12 @@ class Contact:
         ``surface_b`` (two per facet on a quadratic mesh), or a rigid obstacle.
     surface_a, surface_b : str or array of int, optional
         Boundary names (``mesh.with_boundaries``) or facet indices; ``None``
-        means the whole boundary.
+        means the whole boundary. A partial ``surface_b`` is open
+        (:attr:`open_target`): contact through ``b``'s other facets is not
+        seen, and a check point behind the surface at the start of a step,
+        deeper than it can have come through it, gets no row (a
+        :class:`~skfem_contact.errors.SurfaceWarning`). Give the whole boundary
+        where the bodies can turn.
     name : str, optional
     geometry : {"undeformed", "deformed"}
         Between two elastic bodies, where the gap rows are built: on the
@@ -226,6 +231,15 @@ class Contact:
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
+
+    @cached_property
+    def open_target(self):
+        """Whether the target surface has an open end (a partial boundary of ``b``).
+
+        A point can come behind such a surface through ``b``'s facets that are not
+        in it; behind a closed surface it is inside ``b``.
+        """
+        return self.elastic_target and not bool(self._topology[2].all())
 
     def mirrors(self, other):
         """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
