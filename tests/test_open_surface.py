@@ -44,8 +44,19 @@ def rows_with_a_inside(scene, depth):
     geom = linearize(system, X, np.zeros(2), V=V)
     if depth is None:
         return geom
-    driver = SimpleNamespace(system=system)          # what _in_front reads of the stepper
-    return _in_front(driver, geom, lambda: geom.gap(V), lambda: np.array([depth]))
+    limit = np.array([depth])
+    return _in_front(SimpleNamespace(system=system), geom, lambda: geom.gap(V),
+                     _Fixed(limit))
+
+
+class _Fixed:
+    """A :class:`_Depth` of a given value (floor and value alike)."""
+
+    def __init__(self, value):
+        self.floor = value
+
+    def __call__(self):
+        return self.floor
 
 
 def test_a_point_deeper_than_it_can_have_come_gets_no_row():

@@ -3,7 +3,6 @@ import os
 import sys
 import time
 import warnings
-from functools import cache
 from itertools import islice
 
 import numpy as np
@@ -336,8 +335,7 @@ def _safe_step(stepper, before, geom, reach, search):
     """
     sysm = stepper.system
     geometry_left = stepper.geometry_iterations
-    # how deep a point in front can seem behind an open surface: computed only where one has rows
-    depth = cache(lambda: _depth(stepper, before, geom))
+    depth = _Depth(stepper, before, geom)
     # the rows at t_i: what the broad phase linearised. A re-solve's rows (the end
     # state's) may lack a point these have (it changed target, or the second pass
     # dropped it); that is no skip, so the skips are judged against these
@@ -388,21 +386,35 @@ def _safe_step(stepper, before, geom, reach, search):
         stepper.geometry_resolves += 1
 
 
-def _depth(stepper, before, rows):
+class _Depth:
     """Per contact, the deepest a check point that is in front of its target can be
     behind the target's surface at ``before``, measured along a row of the step's end
     state moved back to ``before``, m: the overlap ``before``'s rows left (their deepest
     gap) plus one step's reach (three times the relative travel bound, the
-    deformation's bound): what the end state's normals, turned within the step, can
-    make a point in front seem (see :func:`_in_front`)."""
-    left = float(rows.gap(before.V).max(initial=0.0)) if rows.size else 0.0
-    return reach_of(stepper.system, stepper.te.dt, before) + max(left, 0.0)
+    deformation's bound), what the end state's normals, turned within the step, can
+    make a point in front seem (see :func:`_in_front`).
+
+    ``floor`` is a lower bound at no cost (the overlap and the reach's own floor); the
+    reach itself is computed on the first call, only where a row is deeper than that.
+    """
+
+    def __init__(self, stepper, before, rows):
+        self.stepper, self.before = stepper, before
+        left = float(rows.gap(before.V).max(initial=0.0)) if rows.size else 0.0
+        self.left = max(left, 0.0)
+        self.floor = self.left + 1e-9 * stepper.system.broad.size_a
+        self._full = None
+
+    def __call__(self):
+        if self._full is None:
+            self._full = reach_of(self.stepper.system, self.stepper.te.dt, self.before) + self.left
+        return self._full
 
 
 def _in_front(stepper, rows, start_gap, depth):
     """``rows`` less the check points that were behind an open target surface at the
-    step's start, deeper than ``depth()`` (per contact, m); ``start_gap()`` gives each
-    row's gap at the start (m); both are called only where an open surface has rows.
+    step's start, deeper than ``depth`` (a :class:`_Depth`); ``start_gap()`` gives each
+    row's gap at the start (m), called only where an open surface has rows.
 
     A partial surface (``Contact.open_target``) is open: a point can come behind it
     through facets of the target that are not in it. Pushed out, such a point went
@@ -419,7 +431,11 @@ def _in_front(stepper, rows, start_gap, depth):
     open_rows = stepper.system.open_rows(rows)
     if not open_rows.any():
         return rows
-    behind = open_rows & (start_gap() > depth()[rows.contact_of_row])
+    g, k = start_gap(), rows.contact_of_row
+    behind = open_rows & (g > depth.floor[k])
+    if not behind.any():
+        return rows
+    behind &= g > depth()[k]
     if not behind.any():
         return rows
     names = sorted({stepper.system.scene.contact_names[k] for k in rows.contact_of_row[behind]})
