@@ -187,7 +187,7 @@ def test_unsupported_meshes_are_refused_up_front():
     with pytest.raises(ValueError, match="mesh: a MeshQuad2 .* needs 15 nodes"):
         sc.ElasticBody(skfem.MeshQuad2.init_tensor([0, 1, 2], [0, 1]), STEEL)
     with pytest.raises(ValueError, match="mesh"):
-        sc.ElasticBody(skfem.MeshTet1(), STEEL)
+        sc.ElasticBody(skfem.MeshTet2(), STEEL)       # quadratic 3D: not yet
 
 
 def test_bar_on_wall_pressure_and_fields_on_quadratic_mesh():

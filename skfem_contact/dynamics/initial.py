@@ -64,9 +64,13 @@ def split_fields(body, labels, M):
     deformation in the body frame; udot_G : (len(labels),) the frame's velocities
     (m/s, rad/s) from the field alone.
     """
+    if set(labels) & set(body.kinematics.rotations) and body.kinematics.dim == 3:
+        raise ValueError("initial_displacement, initial_velocity: the initial fields of a 3D "
+                         "body whose frame turns are not supported yet (give the body "
+                         "rotation=False, supports, or a uniform velocity and angular_velocity)")
     n = body.node_dofs.shape[1]
-    u = np.zeros((2, n)) if body.initial_displacement is None else body.initial_displacement
-    ud = np.zeros((2, n)) if body.initial_velocity is None else body.initial_velocity
+    u = np.zeros(body.node_dofs.shape) if body.initial_displacement is None else body.initial_displacement
+    ud = np.zeros(body.node_dofs.shape) if body.initial_velocity is None else body.initial_velocity
     trans = [k for k in labels if k != "theta"]
     Pt = body.rigid_modes(trans)
     m0 = Pt.T @ (M @ Pt)
@@ -74,7 +78,7 @@ def split_fields(body, labels, M):
     def mean(field):
         """Mass-weighted translation of ``field`` along ``trans`` and the nodal field it is."""
         if not trans:
-            return np.zeros(0), np.zeros((2, n))
+            return np.zeros(0), np.zeros(body.node_dofs.shape)
         c = np.linalg.solve(m0, Pt.T @ (M @ _dofs(body, field)))
         return c, _nodal(body, Pt @ c)
 
@@ -90,7 +94,9 @@ def split_fields(body, labels, M):
         Mr = M @ _dofs(body, r0)                        # sum_M r0 . (), sum_M r0 x () below
         Mt = M @ _dofs(body, _turn(r0))
         theta = float(np.arctan2(Mt @ _dofs(body, q), Mr @ _dofs(body, q)))
-    R = rotation_matrix(theta)
+    R = rotation_matrix(theta) if body.kinematics.dim == 2 else np.eye(3)
+    if body.kinematics.dim == 3:
+        theta = R
     v = R.T @ q - r0
     wb = R.T @ w
     if "theta" in labels:
@@ -106,7 +112,8 @@ def initial_state(system):
     Vdot, Udot = system.initial_velocities()
     V = np.zeros(system.n_dofs)
     X = np.array([b.com for b in system.bodies])
-    theta = np.zeros(len(system.bodies))
+    # the frames' orientations: angles in the plane, rotation matrices in 3D
+    theta = np.zeros(len(system.bodies)) if system.dim == 2 else np.tile(np.eye(3), (len(system.bodies), 1, 1))
     for i, (b, lab) in enumerate(zip(system.bodies, system.labels)):
         if b.initial_displacement is None and b.initial_velocity is None:
             continue
@@ -132,8 +139,8 @@ def check_initial_state(state, system):
         raise ValueError(f"initial_state must be a State (res.final_state, or prepare()'s), "
                          f"got {type(state)}")
     nb = len(system.bodies)
-    want = dict(V=(system.n_dofs,), Vdot=(system.n_dofs,), Udot=(system.n_rigid,), X=(nb, 2),
-                theta=(nb,))
+    want = dict(V=(system.n_dofs,), Vdot=(system.n_dofs,), Udot=(system.n_rigid,),
+                X=(nb, system.dim), theta=(nb,) if system.dim == 2 else (nb, 3, 3))
     for name, shape in want.items():
         value = np.asarray(getattr(state, name))
         if value.shape != shape or not np.all(np.isfinite(value)):

@@ -67,7 +67,7 @@ class SupportForces:
             F = system._global_loads[i]
             self.rows[i] = (np.asarray(T @ system.body_M_full[i][c][:, f]),
                             np.asarray(T @ b.K_full[c][:, f]), b.damping[0], b.damping[1],
-                            np.zeros(2) if F is None else T @ F[c])
+                            np.zeros(system.dim) if F is None else T @ F[c])
             # loads in time and moving supports: their W-means over each step (as the step's)
             sm = system.supports_moving[i]
             self.extra[i] = (T, c, None if sm is None else
@@ -133,7 +133,7 @@ class SupportForces:
         the step from ``t``: ``-<F_c>`` and ``M_cp <u_p''> + K_cp <u_p>``."""
         sysm, te = self.system, self.te
         b, (T, c, moving) = sysm.bodies[i], self.extra[i]
-        out = np.zeros(2)
+        out = np.zeros(sysm.dim)
         if b.time_loads:
             F = sum(w * (b.F_at(t + k * te.dt) - b.F_full) for w, k in te.load_weights)
             out -= T @ F[c]
@@ -145,7 +145,7 @@ class SupportForces:
     def __call__(self, before, after, report=None):
         """(n_bodies, 2) N: the supports' force on each body over the step ``before -> after``
         (``report``: the step's, to see contact forces on supported nodes)."""
-        out = np.zeros((len(self.system.bodies), 2))
+        out = np.zeros((len(self.system.bodies), self.system.dim))
         if not self.rows:
             return out
         unknown = self._pushed_on_supports(before, report)
@@ -184,6 +184,12 @@ class Momenta:
     def __init__(self, system):
         self.system = system
         self.rows, self.polar = [], []
+        #: the bodies with moving supports (their energies are taken on all DOFs)
+        self.moving = [i for i, sm in enumerate(system.supports_moving) if sm is not None]
+        self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
+        if system.dim == 3:
+            self._init_3d(system)
+            return
         for b, M in zip(system.bodies, system.body_M_full):
             lever = np.zeros(b.basis.N)
             lever[b.node_dofs] = [-b.r0[1], b.r0[0]]          # e_z x r0, every node
@@ -202,8 +208,32 @@ class Momenta:
         self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
-        #: the bodies with moving supports (their energies are taken on all DOFs)
-        self.moving = [i for i, sm in enumerate(system.supports_moving) if sm is not None]
+
+    def _init_3d(self, system):
+        """Per 3D body: the rows ``sum_M ()`` and ``sum_M r0 x ()`` on its free DOFs (3 each),
+        and the inertia tensor ``J`` of the undeformed body about its centre of mass."""
+        self.rows3, self.inertia3 = [], []
+        for b, M in zip(system.bodies, system.body_M_full):
+            Phi = b.rigid_modes(("rx", "ry", "rz"), free=False)        # e_k x r0 at every DOF
+            self.rows3.append((np.asarray(b._translations.T @ M[:, b.free_dofs]),
+                               np.asarray(Phi.T @ M[:, b.free_dofs])))
+            self.inertia3.append(Phi.T @ (M @ Phi))
+
+    def _bodies_3d(self, state):
+        """:meth:`bodies` in 3D: (n_bodies, 3) each, ``L`` a vector about the origin:
+        ``m x_G x xdot_G + x_G x R sum_M vdot + R J Omega + R sum_M r0 x vdot``."""
+        sysm = self.system
+        u = sysm.rigid_parts(state.Udot)
+        nb = len(sysm.bodies)
+        com, vcom, p, L = (np.zeros((nb, 3)) for _ in range(4))
+        for i, ((T, Rot), J) in enumerate(zip(self.rows3, self.inertia3)):
+            s, R = sysm.vslice(i), state.theta[i]
+            w, wd = R @ (T @ state.V[s]), R @ (T @ state.Vdot[s])
+            com[i] = state.X[i] + w / self.mass[i]
+            vcom[i] = u[i, :3] + wd / self.mass[i]
+            p[i] = self.mass[i] * u[i, :3] + wd
+            L[i] = np.cross(state.X[i], p[i]) + R @ (J @ u[i, 3:] + Rot @ state.Vdot[s])
+        return com, vcom, p, L
 
     def __call__(self, state):
         """``(p, L)``: (n_bodies, 2) N s and (n_bodies,) kg m^2/s about the origin."""
@@ -216,6 +246,8 @@ class Momenta:
         :func:`~skfem_contact.dynamics.system.body_diagnostics` (the field's own centre
         of mass; a body with moving supports is left to it, see :meth:`diagnostics`)."""
         sysm = self.system
+        if sysm.dim == 3:
+            return self._bodies_3d(state)
         u = sysm.rigid_parts(state.Udot)
         c, s = np.cos(state.theta), np.sin(state.theta)
         w = (self.stacked @ state.V).reshape(-1, 3)       # sum_M v, per body

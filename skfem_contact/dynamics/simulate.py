@@ -58,7 +58,7 @@ class _Recorder:
             self.snapshot(state, report, geom)
         # every body's COM, energies and momenta in one pass over the stacked system
         com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
-        reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
+        reaction = np.zeros((len(sysm.bodies), sysm.dim)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
         self.last = state
         pen = max(0.0, float(geom.gap(state.V).max(initial=0.0)))
@@ -73,7 +73,7 @@ class _Recorder:
         self.rows.append(dict(
             t=state.t, force=force, impulse=imp, com=com, vcom=vcom,
             kinetic=kinetic, strain=strain, potential=-state.work,
-            theta=state.theta.copy(), omega=sysm.spins(state.Udot), pen=pen,
+            theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta), pen=pen,
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
             crosscheck_backend=report.crosscheck_backend if report else 0.0,
@@ -107,7 +107,7 @@ class _Recorder:
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
             stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
-        nan2 = np.full((len(self.system.bodies), 2), np.nan)
+        nan2 = np.full((len(self.system.bodies), self.system.dim), np.nan)
         result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                         impulse=np.array([x["impulse"] for x in r]), energy=energy,
                         com_position=np.array([x["com"] for x in r]),
@@ -124,7 +124,8 @@ class _Recorder:
                         # rows of a checkpoint written before these histories lack them: NaN
                         reactions=np.array([x.get("reaction", nan2) for x in r]),
                         momentum=np.array([x.get("momentum", nan2) for x in r]),
-                        angular_momentum=np.array([x.get("angular", nan2[:, 0]) for x in r]))
+                        angular_momentum=np.array([x.get("angular", nan2[:, 0] if self.system.dim == 2
+                                                                  else nan2) for x in r]))
         result.final_state = self.last
         return result
 

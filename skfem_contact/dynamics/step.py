@@ -35,8 +35,8 @@ class State:
     V: np.ndarray        # deformation, body frames, m
     Vdot: np.ndarray     # deformation velocity, m/s
     Udot: np.ndarray     # rigid velocities (m/s, rad/s)
-    X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
-    theta: np.ndarray    # (n_bodies,) frame rotations, rad
+    X: np.ndarray        # (n_bodies, dim) frame origins (COM), m
+    theta: np.ndarray    # (n_bodies,) frame rotations, rad; in 3D (n_bodies, 3, 3) rotation matrices
     work: float = 0.0    # work of the loads, moving obstacles and supports since t = 0, J
     step: int = 0
     scene_key: str = ""  # hash of the scene it was made on (dynamics.initial.scene_key)
@@ -623,7 +623,7 @@ class Stepper:
     def predictor(self, state, FV, FG):
         te, sysm = self.te, self.system
         f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
-        return self.kss.solve(f0), te.dt * state.Udot + 0.5 * te.dt**2 * (sysm.M0inv @ FG)
+        return self.kss.solve(f0), sysm.rigid_predictor(state, FG, te.dt)
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
     #: :func:`skfem_contact.dynamics.simulate.evolve`).
@@ -736,8 +736,7 @@ class Stepper:
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system
-        u = sysm.rigid_parts(U3)
-        X, theta = state.X + u[:, :2], state.theta + u[:, 2]
+        X, theta = sysm.advance_poses(state, U3)
         work = state.work + FG @ U3 + FV @ (V3 - state.V)
         # State(...) rather than replace(): the same fields, without replace's introspection
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),

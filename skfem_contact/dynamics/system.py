@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from ..model.contact import elastic_rows, rotation_matrix, rotation_of, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
+from .rotation import INCREMENT, hat, project, rotation_increment
 
 
 def _cho_solve(factor, b):
@@ -34,6 +35,10 @@ def _cho_solve(factor, b):
 
 
 _ZERO = np.zeros(1)
+
+#: The columns of :meth:`System.rigid_parts`, by dimension: the frame's translations, then
+#: its rotations (the angle theta in the plane; three rotation-vector components in 3D).
+FRAME_COLUMNS = {2: ("x", "y", "theta"), 3: ("x", "y", "z", "rx", "ry", "rz")}
 
 #: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
 #: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
@@ -86,6 +91,8 @@ class System:
         #: the step, s: the velocity of a moving support follows the time element's interpolant
         self.dt = dt
         self.bodies = scene.bodies
+        #: the dimension of the scene's bodies (2, or 3 for solids)
+        self.dim = scene.dim
         self.labels = scene.rigid_labels()
         nv = [b.free_dofs.size for b in self.bodies]
         nu = [len(lab) for lab in self.labels]
@@ -130,17 +137,25 @@ class System:
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
         self._stack = None            # (the parts, their stacked D and D_G)
         self._empty = None            # the Geometry without rows
-        # (n_bodies, 3) positions of x, y, theta in U_G, -1 where a body lacks that DOF
+        # (n_bodies, 3) positions of x, y, theta in U_G (in 3D (n_bodies, 6): x, y, z and the
+        # rotation vector), -1 where a body lacks that DOF
+        cols = FRAME_COLUMNS[self.dim]
         self.rigid_index = np.array([[self.uoff[i] + lab.index(k) if k in lab else -1
-                                      for k in ("x", "y", "theta")]
+                                      for k in cols]
                                      for i, lab in enumerate(self.labels)], dtype=np.int64
-                                    ).reshape(len(self.bodies), 3)
+                                    ).reshape(len(self.bodies), len(cols))
+        #: per 3D body with a rotating frame: (body, U_G slice of its rotation, J, J^{-1})
+        self._turning = [(i, slice(self.uoff[i] + 3, self.uoff[i] + 6),
+                          self.M0[self.uoff[i] + 3:self.uoff[i] + 6, self.uoff[i] + 3:self.uoff[i] + 6],
+                          self.M0inv[self.uoff[i] + 3:self.uoff[i] + 6, self.uoff[i] + 3:self.uoff[i] + 6])
+                         for i, lab in enumerate(self.labels) if "rx" in lab] if self.dim == 3 else []
         self.radius = np.array([b.radius for b in self.bodies])
         #: |g|, m/s^2 (the loads took the gravity at this point too)
         self.gravity_norm = 0.0 if scene.gravity is None else np.linalg.norm(scene.gravity)
         self._broad = BroadPhase(scene)
         self._body_index = {id(b): i for i, b in enumerate(self.bodies)}
-        self._spinning = {id(b) for b, lab in zip(self.bodies, self.labels) if "theta" in lab}
+        self._spinning = {id(b) for b, lab in zip(self.bodies, self.labels)
+                          if set(lab) & {"theta", "rx"}}
         #: the bodies with deformation DOFs, and where each one's start in the stacked V
         self._deformable = np.flatnonzero(np.diff(self.voff) > 0)
 
@@ -150,7 +165,9 @@ class System:
         return self._broad
 
     def rigid_parts(self, U):
-        """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one."""
+        """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one.
+
+        In 3D (n_bodies, 6): x, y, z and the body-frame rotation vector (:data:`FRAME_COLUMNS`)."""
         return np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
 
     @property
@@ -182,7 +199,8 @@ class System:
         """
         Vdot, Udot = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
-            rigid = {"x": b.velocity[0], "y": b.velocity[1], "theta": b.angular_velocity}
+            # the frame starts at R = I: a 3D body's global spin is its body-frame one
+            rigid = b.kinematics.rigid_velocities(b.velocity, b.angular_velocity)
             Udot[self.uslice(i)] = [rigid[k] for k in lab]
             # what the frame does not carry is deformation velocity
             rest = {k: v for k, v in rigid.items() if k not in lab and v != 0.0}
@@ -191,9 +209,47 @@ class System:
                 Vdot[self.vslice(i)] = modes @ np.array(list(rest.values()))
         return Vdot, Udot
 
-    def spins(self, Udot):
-        """(n_bodies,) frame angular velocities, rad/s (0 without a rotational DOF)."""
-        return self.rigid_parts(Udot)[:, 2]
+    def spins(self, Udot, theta=None):
+        """(n_bodies,) frame angular velocities, rad/s (0 without a rotational DOF).
+
+        In 3D (n_bodies, 3), the spin vectors in the global frame, ``R Omega``:
+        ``theta`` the frames' rotation matrices (n_bodies, 3, 3).
+        """
+        u = self.rigid_parts(Udot)
+        if self.dim == 2:
+            return u[:, 2]
+        return np.einsum("bij,bj->bi", theta, u[:, 3:])
+
+    # -- the floating frames' motion over a step -------------------------------
+    def frame_rotation(self, theta):
+        """The rotation matrix of one frame's orientation ``theta`` (an angle in 2D, the
+        matrix itself in 3D)."""
+        return rotation_matrix(theta) if self.dim == 2 else theta
+
+    def rigid_predictor(self, state, FG, dt):
+        """``U_G`` over a step without contact: the trapezoidal rule ``dt Udot + dt^2/2
+        M0^{-1} F_G``, with each turning 3D frame's rotation vector from Euler's
+        equations (:func:`~skfem_contact.dynamics.rotation.rotation_increment`: the
+        gyroscopic term, energy and angular momentum kept exactly)."""
+        U3 = dt * state.Udot + 0.5 * dt**2 * (self.M0inv @ FG)
+        for i, sl, J, Jinv in self._turning:
+            U3[sl] = rotation_increment(J, Jinv, state.Udot[sl], FG[sl], dt)
+        return U3
+
+    def advance_poses(self, state, U3):
+        """``(X, theta)`` at the step's end from its rigid increments ``U3``.
+
+        The translations add; a plane angle adds; a 3D frame turns by
+        ``R_n Q(Theta)``, kept on SO(3).
+        """
+        u = self.rigid_parts(U3)
+        d = self.dim
+        if d == 2:
+            return state.X + u[:, :2], state.theta + u[:, 2]
+        theta = state.theta.copy()
+        for i, sl, _, _ in self._turning:
+            theta[i] = project(state.theta[i] @ INCREMENT(U3[sl]))
+        return state.X + u[:, :d], theta
 
     # -- loads ---------------------------------------------------------------
     def _global_load(self, body):
@@ -268,12 +324,17 @@ class System:
             if F is None:
                 continue
             Fb = F
-            if thetas[i] != 0.0:
+            if self.dim == 3:           # into the body frame, R^T F at every node
+                Fb = F.copy()
+                Fb[b.node_dofs] = thetas[i].T @ F[b.node_dofs]
+            elif thetas[i] != 0.0:
                 Fb = F.copy()
                 Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
             FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
-                resultant = {"x": F[0::2].sum(), "y": F[1::2].sum()}
+                resultant = {k: F[b.node_dofs[c]].sum() for c, k in
+                             enumerate(FRAME_COLUMNS[self.dim][:self.dim])} \
+                    if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
                 modes = b.rigid_modes(lab, free=False)
                 FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
                                       for j, k in enumerate(lab)]
@@ -545,7 +606,11 @@ def speed_bounds(system, state):
         return last[2]
     u = system.rigid_parts(state.Udot)
     deform = body_max_abs(system, state.Vdot)
-    out = np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
+    if system.dim == 2:
+        out = np.hypot(u[:, 0], u[:, 1]) + np.abs(u[:, 2]) * system.radius + np.sqrt(2.0) * deform
+    else:
+        out = (np.linalg.norm(u[:, :3], axis=1) + np.linalg.norm(u[:, 3:], axis=1) * system.radius
+               + np.sqrt(3.0) * deform)
     system.__dict__["_speed_at"] = (state.Udot, state.Vdot, out)
     return out
 
@@ -665,7 +730,7 @@ def deformation_bounds(system, V):
     last = system.__dict__.get("_deform_at")
     if last is not None and last[0] is V:
         return last[1]
-    out = np.sqrt(2.0) * body_max_abs(system, V)
+    out = np.sqrt(system.dim) * body_max_abs(system, V)
     system.__dict__["_deform_at"] = (V, out)
     return out
 
@@ -850,9 +915,10 @@ def body_diagnostics(system, i, state):
     M, K = system.body_M[i], b.K       # the mass the dynamics uses (see impact.py)
     # the field's own centre of mass, sum_ab M_ab x_b / m: all rows, a support's included
     TM = system.com_rows[i]
-    R = rotation_matrix(state.theta[i])
+    R = system.frame_rotation(state.theta[i])
     com = state.X[i] + R @ (TM @ v) / b.mass_total
-    vcom = np.array([ud.get("x", 0.0), ud.get("y", 0.0)]) + R @ (TM @ vd) / b.mass_total
+    vcom = np.array([ud.get(k, 0.0) for k in FRAME_COLUMNS[system.dim][:system.dim]]) \
+        + R @ (TM @ vd) / b.mass_total
     if b.model == "axisymmetric":
         # the r "translation" is a uniform radial expansion, not a motion of the COM:
         # a body of revolution keeps its centre of mass on the axis
@@ -878,7 +944,7 @@ def _moving_diagnostics(system, i, state, sm):
 
 
 def body_fields(system, i, state):
-    """Global nodal displacement and velocity of body ``i``, each (2, n_nodes): every node of ``mesh.p``.
+    """Global nodal displacement and velocity of body ``i``, each (dim, n_nodes): every node of ``mesh.p``.
 
     The displacement is measured from the reference mesh, rigid motion included:
     ``x = X_G + R(theta) (r0 + v)``.
@@ -890,9 +956,13 @@ def body_fields(system, i, state):
     if sm is not None:
         full_v[sm.p], full_vd[sm.p] = sm.at(state.t), sm.velocity(state.t, system.dt)
     v, vd = full_v[b.node_dofs], full_vd[b.node_dofs]
-    R = rotation_matrix(state.theta[i])
+    R = system.frame_rotation(state.theta[i])
     rel = R @ (b.r0 + v)
     ud = dict(zip(lab, state.Udot[system.uslice(i)]))
+    if system.dim == 3:
+        omega = R @ np.array([ud.get(k, 0.0) for k in ("rx", "ry", "rz")])   # global spin
+        vel = (np.array([ud.get(k, 0.0) for k in "xyz"])[:, None] + hat(omega) @ rel + R @ vd)
+        return state.X[i][:, None] + rel - b.mesh.p, vel
     omega = ud.get("theta", 0.0)
     vel = (np.array([ud.get("x", 0.0), ud.get("y", 0.0)])[:, None]
            + omega * np.array([-rel[1], rel[0]]) + R @ vd)

@@ -173,18 +173,22 @@ class ElasticBody(Frozen):
         neither; its Courant number is estimated from ``omega_max`` (see
         :func:`~skfem_contact.dynamics.simulate.courant_number`). To bring
         matrices assembled elsewhere, see :meth:`from_matrices`.
-    model : {"plane_stress", "plane_strain", "axisymmetric"} or KinematicModel
+    model : {"plane_stress", "plane_strain", "axisymmetric", "solid"} or KinematicModel
         The kinematic model by name, or an instance of a
         :class:`~skfem_contact.model.models.KinematicModel` subclass (which carries
         its own thickness). ``body.model`` is its name, ``body.kinematics`` the
-        model itself.
+        model itself. Default: ``"plane_strain"`` for a 2D mesh, ``"solid"``
+        (3D linear elasticity) for a 3D one, ``MeshTet1`` or ``MeshHex1``; a
+        model of the other dimension is refused (ValueError naming ``model``).
     thickness : float, optional
         Out-of-plane thickness, m, default 1 (plane models named by ``model``
         only; refused for ``model="axisymmetric"``, where it would be ignored).
-    velocity : (2,) float
-        Initial translational velocity, m/s.
-    angular_velocity : float
-        Initial spin about the centre of mass, rad/s (plane models only).
+    velocity : (2,) or (3,) float
+        Initial translational velocity, m/s, global frame; default 0.
+    angular_velocity : float or (3,) float
+        Initial spin about the centre of mass, rad/s: a number for plane
+        models, the spin vector ``(wx, wy, wz)`` in the global frame for a 3D
+        body; default 0.
     mass : {"consistent", "lumped"} or skfem.BilinearForm
         Consistent mass, or HRZ-lumped (diagonal) mass; or, with a stiffness
         form as ``material``, the user's own (consistent) mass form, assembled
@@ -283,17 +287,18 @@ class ElasticBody(Frozen):
     0.002
     """
 
-    def __init__(self, mesh, material, model="plane_strain", thickness=None,
-                 velocity=(0.0, 0.0), angular_velocity=0.0, mass="consistent",
+    def __init__(self, mesh, material, model=None, thickness=None,
+                 velocity=None, angular_velocity=None, mass="consistent",
                  supports=None, body_force=None, tractions=None, rotation="auto",
                  damping=(0.0, 0.0), name=None, density=None, initial_displacement=None,
                  initial_velocity=None):
-        self.kinematics = kinematic_model(model, thickness)
+        self.kinematics = kinematic_model(model, thickness, mesh)
         self.order = self.kinematics.check_mesh(mesh)
         self.mesh, self.model = mesh, self.kinematics.name
         self._constitute(material, density, mass)
         self.thickness = self.kinematics.thickness
-        self.velocity = self.kinematics.vector("velocity", velocity)
+        self.velocity = self.kinematics.vector(
+            "velocity", np.zeros(self.kinematics.dim) if velocity is None else velocity)
         self.angular_velocity = self.kinematics.spin("angular_velocity", angular_velocity)
         self.kinematics.check_motion(self.velocity, self.angular_velocity)
         given = _boundary_dict(mesh, supports, "supports", self._support)
@@ -403,7 +408,7 @@ class ElasticBody(Frozen):
                              f"a skfem BilinearForm (or use ElasticBody.from_matrices), got {type(material)}")
 
     @classmethod
-    def from_matrices(cls, basis, K, M, model="plane_strain", thickness=None, **kwargs):
+    def from_matrices(cls, basis, K, M, model=None, thickness=None, **kwargs):
         """A body whose stiffness and mass were assembled elsewhere.
 
         Parameters
@@ -440,8 +445,8 @@ class ElasticBody(Frozen):
         """
         if not cls.deformable:
             raise ValueError("from_matrices: a RigidBody has no stiffness; give its density or mass")
-        kin = kinematic_model(model, thickness)
         mesh = getattr(basis, "mesh", basis)
+        kin = kinematic_model(model, thickness, mesh)
         if hasattr(basis, "mesh"):
             own = kin.basis(mesh)
             if (type(basis.elem) is not type(own.elem) or basis.N != own.N
@@ -540,9 +545,15 @@ class ElasticBody(Frozen):
 
     @cached_property
     def h_min(self):
-        """Shortest distance between neighbouring nodes of a facet, m (half an edge for P2)."""
-        nodes = self.facet_nodes(np.arange(self.mesh.facets.shape[1]))
-        e = np.diff(self.mesh.p[:, nodes], axis=1)
+        """Shortest distance between neighbouring nodes of a facet, m (half an edge for P2).
+
+        In 3D the mesh's element edges (the model's :meth:`edge_nodes`)."""
+        if self.kinematics.dim == 2:
+            nodes = self.facet_nodes(np.arange(self.mesh.facets.shape[1]))
+            e = np.diff(self.mesh.p[:, nodes], axis=1)
+        else:
+            ends = self.kinematics.edge_nodes(self.mesh, self.order)
+            e = self.mesh.p[:, ends[1]] - self.mesh.p[:, ends[0]]
         return float(np.sqrt((e**2).sum(axis=0)).min())
 
     def facet_nodes(self, facets):
@@ -797,8 +808,8 @@ class RigidBody(ElasticBody):
 
     deformable = False
 
-    def __init__(self, mesh, density=None, mass=None, model="plane_strain", thickness=None,
-                 velocity=(0.0, 0.0), angular_velocity=0.0, rotation="auto", name=None):
+    def __init__(self, mesh, density=None, mass=None, model=None, thickness=None,
+                 velocity=None, angular_velocity=None, rotation="auto", name=None):
         if (density is None) == (mass is None):
             raise ValueError("give exactly one of density (kg/m^3) and mass (kg)")
         if not hasattr(mesh, "p"):

@@ -159,6 +159,9 @@ class Contact:
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
                  passes=None, friction=0.0):
+        if any(getattr(getattr(x, "kinematics", None), "dim", 2) == 3 for x in (a, b)):
+            raise ValueError("contacts: 3D contact is not supported yet (a Contact or an "
+                             "obstacle with a 3D body)")
         #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
         #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
         self.passes_default = passes is None

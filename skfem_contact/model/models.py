@@ -5,7 +5,7 @@ DOF maps, supports, loads, cached mass properties) and asks its model for
 everything that depends on the dimension or the hypothesis:
 
 ===============  =====================  =======================  ====================
-                 plane stress / strain  axisymmetric, (r, z)     a 3D solid (next)
+                 plane stress / strain  axisymmetric, (r, z)     a 3D solid
 ===============  =====================  =======================  ====================
 mesh, element    2D: P1, Q1, P2, Q2     2D, r >= 0               3D: tet, hex
 measure ``dV``   ``t dA``               ``2 pi r dA``            ``dV``
@@ -26,7 +26,8 @@ them into modes on its DOFs, and its mass properties (mass, centre of mass,
 in any dimension.
 """
 import numpy as np
-from skfem import Basis, ElementQuad1, ElementQuad2, ElementTriP1, ElementTriP2, ElementVector
+from skfem import (Basis, ElementHex1, ElementQuad1, ElementQuad2, ElementTetP1, ElementTriP1,
+                   ElementTriP2, ElementVector)
 from skfem.helpers import sym_grad
 
 from . import forms
@@ -189,6 +190,19 @@ class KinematicModel:
         """An initial angular velocity, rad/s, in the model's form (a number in 2D)."""
         raise NotImplementedError
 
+    def rigid_velocities(self, velocity, angular_velocity):
+        """``{label: value}`` of a uniform motion over every rigid field the model names.
+
+        The body's frame carries those of its labels; the others (``"x"`` of a
+        body of revolution, a rotation left out) become deformation velocity.
+        """
+        raise NotImplementedError
+
+    def edge_nodes(self, mesh, order):
+        """(2, n) the node pairs along the mesh's element edges (for ``h_min``)."""
+        nodes = self.facet_nodes(mesh, order, np.arange(mesh.facets.shape[1]))
+        return np.vstack([nodes[:-1].T.reshape(-1), nodes[1:].T.reshape(-1)])
+
     def check_motion(self, velocity, angular_velocity):
         """Refuse an initial motion the model cannot carry."""
 
@@ -267,10 +281,17 @@ class Planar(KinematicModel):
         return sym_grad(u), None
 
     def spin(self, name, value):
-        w = float(value)
+        try:
+            w = float(0.0 if value is None else value)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be one finite number (rad/s) for a 2D body, "
+                             f"got {value!r}") from None
         if not np.isfinite(w):
             raise ValueError(f"{name} must be finite, got {value!r}")
         return w
+
+    def rigid_velocities(self, velocity, angular_velocity):
+        return {"x": velocity[0], "y": velocity[1], "theta": angular_velocity}
 
     def facet_nodes(self, mesh, order, facets):
         """(order + 1, n) nodes of each facet in order along it: ``v0, v1`` or ``v0, mid, v1``.
@@ -378,20 +399,124 @@ class Axisymmetric(Planar):
         return node_dofs[0, on_axis]
 
 
+class Solid(KinematicModel):
+    """A three-dimensional body (3D linear elasticity): ``dV = dx``, the 3D Lame parameters.
+
+    Its floating frame has six rigid DOFs: the translations ``"x"``, ``"y"``,
+    ``"z"`` and the rotations ``"rx"``, ``"ry"``, ``"rz"``, whose rigid fields
+    are the infinitesimal rotations ``e_k x r`` about the centre of mass.
+    Linear tetrahedra and hexahedra only: the node layout of the quadratic
+    3D meshes (edge and face nodes) is not yet mapped to check points.
+    """
+
+    name = "solid"
+    dim = 3
+    elements = {ElementTetP1: 1, ElementHex1: 1}
+    supported_meshes = "MeshTet1 and MeshHex1 (linear)"
+    axes = {"x": 0, "y": 1, "z": 2}
+    translations = ("x", "y", "z")
+    rotations = ("rx", "ry", "rz")
+
+    def __init__(self, thickness=None):
+        if thickness is not None:
+            raise ValueError("thickness: a 3D body has no thickness (its forms integrate over "
+                             "its volume); leave it out")
+
+    def check_mesh(self, mesh):
+        if getattr(mesh, "dim", lambda: None)() != 3 or not hasattr(mesh, "elem"):
+            raise ValueError("mesh must be a 3D scikit-fem mesh for model='solid'")
+        order = self.order_of(mesh)
+        if order is None:
+            raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
+                             f"supported in 3D; supported are {self.supported_meshes}")
+        if mesh.p.shape[1] != mesh.nvertices:
+            raise ValueError(f"mesh: a {type(mesh).__name__} needs one node per vertex "
+                             f"({mesh.nvertices}), it has {mesh.p.shape[1]}")
+        if not np.all(np.isfinite(mesh.p)):
+            raise ValueError("mesh: the node coordinates must be finite")
+        return order
+
+    def weight(self, x):
+        return 1.0 + 0.0 * x[0]
+
+    def strain(self, u, x):
+        return sym_grad(u), None
+
+    def voigt(self, material):
+        """The 6x6 Voigt matrix, orders ``(e_xx, e_yy, e_zz, 2 e_yz, 2 e_xz, 2 e_xy)``, Pa.
+
+        An :class:`AnisotropicMaterial` is refused: its matrices are 2D (3x3, 4x4)."""
+        if not isinstance(material, Material):
+            raise ValueError("material: an AnisotropicMaterial is 2D (its C is 3x3 or 4x4); "
+                             "a 3D body takes an isotropic Material or its own stiffness form")
+        lam, mu = self.lame(material)
+        C = np.zeros((6, 6))
+        C[:3, :3] = lam
+        C[np.arange(6), np.arange(6)] = [lam + 2.0 * mu] * 3 + [mu] * 3
+        return C
+
+    def stiffness(self, material):
+        self.voigt(material)            # refuses an AnisotropicMaterial, naming material
+        return super().stiffness(material)
+
+    def dilatational_speed(self, material):
+        lam, mu = self.lame(material)
+        return float(np.sqrt((lam + 2.0 * mu) / material.rho))
+
+    def locking_message(self, material, mesh):
+        return super().locking_message(material, mesh) if isinstance(material, Material) else None
+
+    def facet_nodes(self, mesh, order, facets):
+        """(3 or 4, n) the vertices of each triangular or quadrilateral facet."""
+        return mesh.facets[:, np.asarray(facets, dtype=np.int64)]
+
+    def surface_segments(self, mesh, order, facets):
+        raise ValueError("contacts: 3D contact is not supported yet (a 3D body has no contact "
+                         "surface segments)")
+
+    def edge_nodes(self, mesh, order):
+        return mesh.edges
+
+    def rigid_field(self, label, x):
+        k = {"rx": 0, "ry": 1, "rz": 2}.get(label)
+        if k is None:
+            return super().rigid_field(label, x)
+        e = np.zeros((3, 1))
+        e[k] = 1.0
+        return np.cross(e, x, axis=0)     # e_k x r: the infinitesimal rotation about axis k
+
+    def spin(self, name, value):
+        return finite_vector(name, (0.0, 0.0, 0.0) if value is None else value, 3)
+
+    def rigid_velocities(self, velocity, angular_velocity):
+        return {**dict(zip(self.translations, velocity)),
+                **dict(zip(self.rotations, angular_velocity))}
+
+
 #: The models a body can name, by ``model=``.
-MODELS = {m.name: m for m in (PlaneStress, PlaneStrain, Axisymmetric)}
+MODELS = {m.name: m for m in (PlaneStress, PlaneStrain, Axisymmetric, Solid)}
+
+#: The model of a mesh when ``model`` is not given, by the mesh's dimension.
+DEFAULT_MODELS = {2: "plane_strain", 3: "solid"}
 
 
-def kinematic_model(model, thickness=None):
+def kinematic_model(model, thickness=None, mesh=None):
     """The :class:`KinematicModel` for a body's ``model`` and ``thickness`` arguments.
 
     Parameters
     ----------
-    model : str or KinematicModel
-        A name in :data:`MODELS`, or a model instance (which carries its own thickness).
+    model : str, KinematicModel or None
+        A name in :data:`MODELS`, or a model instance (which carries its own
+        thickness); None: the default of the ``mesh``'s dimension
+        (:data:`DEFAULT_MODELS`, plane strain in 2D, ``"solid"`` in 3D).
     thickness : float, optional
         m; for the plane models named by ``model``.
+    mesh : skfem.Mesh, optional
+        The body's mesh: a named model of another dimension is refused, naming ``model``.
     """
+    dim = getattr(mesh, "dim", lambda: None)() if mesh is not None else None
+    if model is None:
+        model = DEFAULT_MODELS.get(dim, "plane_strain")
     if isinstance(model, KinematicModel):
         if thickness is not None:
             raise ValueError("thickness: give it to the model instance, not to the body "
@@ -399,4 +524,8 @@ def kinematic_model(model, thickness=None):
         return model
     if model not in MODELS:
         raise ValueError(f"model must be one of {tuple(MODELS)} or a KinematicModel, got {model!r}")
+    if dim in DEFAULT_MODELS and MODELS[model].dim != dim:
+        fits = [n for n, m in MODELS.items() if m.dim == dim]
+        raise ValueError(f"model: {model!r} is a {MODELS[model].dim}D model, the mesh "
+                         f"({type(mesh).__name__}) is {dim}D; use one of {fits}")
     return MODELS[model](thickness)

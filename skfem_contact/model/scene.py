@@ -5,7 +5,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skfem import FacetBasis, asm
 
-from .bodies import ElasticBody, _vector2, boundary_facets, check_on_boundary
+from .bodies import ElasticBody, boundary_facets, check_on_boundary
+from .models import finite_vector
 from .contact import Contact, auto_contacts
 from .naming import scene_names
 from .obstacles import RigidPlane
@@ -130,9 +131,17 @@ class Scene:
                 raise ValueError(f"bodies: expected ElasticBody, got {type(b)}")
         if len({id(b) for b in self.bodies}) != len(self.bodies):
             raise ValueError("bodies: the same body is listed twice")
+        dims = {b.kinematics.dim for b in self.bodies}
+        if len(dims) > 1:
+            raise ValueError("bodies: a scene holds 2D or 3D bodies, not both")
+        #: the dimension of the scene's bodies, 2 or 3
+        self.dim = dims.pop()
         if isinstance(contacts, str):
             if contacts != "auto":
                 raise ValueError(f"contacts must be a sequence of Contact or 'auto', got {contacts!r}")
+            if self.dim == 3:
+                raise ValueError("contacts: 3D contact is not supported yet (contacts='auto' "
+                                 "with 3D bodies); a 3D scene has no contacts for now")
             self.obstacles = list(obstacles or ())
             contacts = auto_contacts(self.bodies, self.obstacles,
                                      0.0 if friction is None else friction)
@@ -154,7 +163,7 @@ class Scene:
                     raise ValueError("contacts: a contact names a body that is not in bodies")
         # what the CSV columns and plots call each body and contact (unique; refused if given twice)
         self.body_names, self.contact_names = scene_names(self.bodies, self.contacts)
-        self.gravity = None if gravity is None else _vector2("gravity", gravity)
+        self.gravity = None if gravity is None else finite_vector("gravity", gravity, self.dim)
         for c in self.contacts:
             self._check_contact(c)
         #: per contact, its second pass (``b``'s nodes against ``a``'s surface) or None;
@@ -246,16 +255,20 @@ class Scene:
         ``B f(t)``, cancels nothing at every t: it is torque-free only if each
         unit load in ``B`` has no moment, whatever ``f`` does.
         """
-        rot = body.rigid_modes(("theta",), free=False)[:, 0]
+        rots = body.rigid_modes(body.kinematics.rotations or ("theta",), free=False).T
         for name, _, B in body.time_loads:
-            if np.any(np.abs(rot @ B) > 1e-12 * np.abs(B).sum(axis=0) * body.size):
+            if any(np.any(np.abs(rot @ B) > 1e-12 * np.abs(B).sum(axis=0) * body.size)
+                   for rot in rots):
                 return name
         loads = self._loads(body)
-        moments = [rot @ F for _, F in loads]
-        scale = sum(np.abs(F).sum() for _, F in loads) * body.size
-        if abs(sum(moments)) <= 1e-12 * scale:
+        if not loads:
             return None
-        return loads[int(np.argmax(np.abs(moments)))][0]
+        # per load its moment about each rotation axis (one in the plane, three in 3D)
+        moments = np.array([[rot @ F for rot in rots] for _, F in loads])
+        scale = sum(np.abs(F).sum() for _, F in loads) * body.size
+        if np.abs(moments.sum(axis=0)).max() <= 1e-12 * scale:
+            return None
+        return loads[int(np.argmax(np.abs(moments).max(axis=1)))][0]
 
     def _components(self):
         """``(group, contacts)``: per body the label of the bodies linked to it through
@@ -372,7 +385,7 @@ class Scene:
             return False, "axisymmetric: rigid motion along the axis only"
         if body.rotation != "auto":
             return bool(body.rotation), f"rotation={body.rotation} set by the user"
-        if body.angular_velocity != 0.0:
+        if np.any(body.angular_velocity != 0.0):
             return True, "initial spin"
         if body.initial_displacement is not None or body.initial_velocity is not None:
             return True, "an initial field (initial_displacement, initial_velocity) can turn it"
@@ -401,6 +414,18 @@ class Scene:
         """Per body, the rigid DOFs of its floating frame."""
         return [b.rigid_labels(on) for b, (on, _) in zip(self.bodies, self._rotation_reasons())]
 
+    @staticmethod
+    def _rigid_why(body, on, why):
+        """Which rigid DOFs ``body``'s frame carries out of its model's, and why."""
+        every = body.kinematics.translations + body.kinematics.rotations
+        if body.supported:
+            return f"none of the {len(every)} rigid DOFs {every}: supported"
+        have = body.rigid_labels(on)
+        if len(have) == len(every):
+            return f"all {len(every)} rigid DOFs {every}: free, and it turns ({why})"
+        return (f"the translations {tuple(have)}; not the rotations {body.kinematics.rotations}: "
+                f"{why}")
+
     def effects(self):
         """Which effects the scene calls for, and why, per body and overall."""
         out = {"bodies": []}
@@ -408,6 +433,8 @@ class Scene:
             out["bodies"].append({
                 "name": b.name or repr(b), "deformation": b.deformable,
                 "rigid": list(b.rigid_labels(on)), "rotation": on, "rotation_why": why,
+                # the floating frame's DOFs in words: which of the three (six in 3D) it has
+                "rigid_why": self._rigid_why(b, on, why),
                 # a rigid body has no deformation to constrain (see System.mean_axis)
                 "mean_axis": b.deformable and not b.supported,
                 "loads": b.body_force is not None or bool(b.tractions) or self.gravity is not None,
