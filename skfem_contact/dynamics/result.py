@@ -48,9 +48,11 @@ class Result:
         ``Pt . slip`` and impulses' ``St . (s- + s+)/2``
     energy_drift : (n+1,) the change of ``energy["total"]`` relative to the run's
         energy scale (see :attr:`energy_drift`)
-    com_position, com_velocity : (n+1, n_bodies, 2) m, m/s
-    rotation : (n+1, n_bodies) rad
-    angular_velocity : (n+1, n_bodies) rad/s, spin of each floating frame
+    com_position, com_velocity : (n+1, n_bodies, 2) m, m/s; (n+1, n_bodies, 3) in 3D
+    rotation : (n+1, n_bodies) rad; in 3D (n+1, n_bodies, 3, 3), each frame's rotation
+        matrix (body frame to global, ``x = x_G + R (r0 + v)``)
+    angular_velocity : (n+1, n_bodies) rad/s, spin of each floating frame; in 3D
+        (n+1, n_bodies, 3), the spin vectors in the global frame
     penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
     residual : (n+1,) relative complementarity residual of each step (0 without LCP)
     crosscheck : (n+1,) with ``crosscheck=True``: the relative difference between the
@@ -77,17 +79,18 @@ class Result:
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
         dict of ``vertices`` of body ``a`` and their forces ``P``, N)
     body_names, contact_names : list of str, the scene's names (``info``)
-    reactions : (n+1, n_bodies, 2) N, the force the supports exert on each body over
+    reactions : (n+1, n_bodies, 2) N ((n+1, n_bodies, 3) in 3D), the force the supports exert on each body over
         the step ending at ``t[i]`` (zero for a free body, and in row 0): the
         time element's W-weighted balance at the fixed DOFs, at ``force_time``
         like ``contact_force`` (see :mod:`skfem_contact.dynamics.reactions`)
     momentum : (n+1, n_bodies, 2) N s, each body's linear momentum ``sum M xdot``
-        over all its DOFs (``mass_total * com_velocity``)
+        over all its DOFs (``mass_total * com_velocity``); (n+1, n_bodies, 3) in 3D
     angular_momentum : (n+1, n_bodies) kg m^2/s, each body's angular momentum
         about the origin in the small-deformation kinematics: ``m x_G x xdot_G
         + J_G omega`` for a free body, ``sum_ab M_ab x_a x udot_b`` about the
         reference nodes for a supported one (see
-        :mod:`skfem_contact.dynamics.reactions`; 0 for axisymmetric bodies)
+        :mod:`skfem_contact.dynamics.reactions`; 0 for axisymmetric bodies); in 3D
+        (n+1, n_bodies, 3), the vector ``m x_G x xdot_G + R J Omega`` of a free body
     final_state : State, the state at ``t[-1]``: ``simulate(..., initial_state=res.final_state)``
         continues the run (in memory only: None after :func:`load`)
 
@@ -277,13 +280,22 @@ def csv_columns(result):
         cols[f"energy_{key}"] = val
     cols["energy_drift"] = result.energy_drift
     cols["penetration"], cols["residual"] = result.penetration, result.residual
+    axes = "xyz"[:result.com_position.shape[2]]
     for i, name in enumerate(result.body_names):
-        for c, ax in enumerate("xy"):
+        for c, ax in enumerate(axes):
             cols[f"com_{ax}_{name}"] = result.com_position[:, i, c]
-        for c, ax in enumerate("xy"):
+        for c, ax in enumerate(axes):
             cols[f"vcom_{ax}_{name}"] = result.com_velocity[:, i, c]
-        cols[f"rotation_{name}"] = result.rotation[:, i]
-        cols[f"angular_velocity_{name}"] = result.angular_velocity[:, i]
+        if result.rotation.ndim == 2:
+            cols[f"rotation_{name}"] = result.rotation[:, i]
+            cols[f"angular_velocity_{name}"] = result.angular_velocity[:, i]
+            continue
+        # 3D: the rotation matrix entry by entry (R_xy: row x, column y), the spin vector
+        for r, ra in enumerate(axes):
+            for c, ca in enumerate(axes):
+                cols[f"rotation_{ra}{ca}_{name}"] = result.rotation[:, i, r, c]
+        for c, ax in enumerate(axes):
+            cols[f"angular_velocity_{ax}_{name}"] = result.angular_velocity[:, i, c]
     return list(cols), np.column_stack(list(cols.values()))
 
 

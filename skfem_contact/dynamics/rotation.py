@@ -1,8 +1,9 @@
 """The rotation of a 3D floating frame: a step on SO(3) that keeps energy and momentum.
 
 A free body's frame turns by ``R_{n+1} = R_n Q(Theta)``, ``Theta`` the step's
-rotation vector in the body frame at ``t_n`` and ``Q`` the exponential map
-(Rodrigues). Euler's equations with the body-frame inertia tensor ``J``
+rotation vector in the body frame at ``t_n`` and ``Q`` Cayley's map
+(:data:`INCREMENT`, chosen over the exponential map by measurement). Euler's
+equations with the body-frame inertia tensor ``J``
 (constant: the body frame is the one the mean-axis rows fix) are stepped as
 
     Pi_n = J Omega_n,    Pi_{n+1} = Q^T (Pi_n + dt N),
@@ -60,9 +61,13 @@ def cayley_so3(theta):
     return np.eye(3) + 4.0 / (4.0 + float(theta @ theta)) * (W + 0.5 * (W @ W))
 
 
-#: The map from a step's rotation vector to its rotation (the choice, by measurement, of
-#: tests/test_solid3d.py: the exponential map's flip period error is a quarter of Cayley's).
-INCREMENT = expm_so3
+#: The map from a step's rotation vector to its rotation, chosen by measurement: both
+#: keep energy and angular momentum to round-off, but the flip period of a box spun near
+#: its intermediate axis (tests/test_solid3d.py, |Omega| dt = 0.04, ten flips) came out
+#: 1.7e-5 short with Cayley's map and 1.5e-4 short with the exponential map, both
+#: second order in dt (4x less at dt / 2). Cayley's angle, 2 atan(|Theta| / 2), takes
+#: back part of the trapezoidal rule's phase lag; and it needs no trigonometry.
+INCREMENT = cayley_so3
 
 
 def project(R):
@@ -72,6 +77,11 @@ def project(R):
     per step; one step ``R (3 I - R^T R) / 2`` takes it back to round-off.
     """
     return 0.5 * R @ (3.0 * np.eye(3) - R.T @ R)
+
+
+def turned(R, theta):
+    """The frame ``R`` turned by the step's body-frame rotation vector ``theta``: ``R Q(theta)``."""
+    return project(R @ INCREMENT(theta))
 
 
 def rotation_increment(J, Jinv, omega, torque, dt, increment=None):

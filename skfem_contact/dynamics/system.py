@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from ..model.contact import elastic_rows, rotation_matrix, rotation_of, second_pass
 from ..model.obstacles import RigidDisk, RigidPlane
 from .impact import body_mass_matrices
-from .rotation import INCREMENT, hat, project, rotation_increment
+from .rotation import hat, rotation_increment, turned
 
 
 def _cho_solve(factor, b):
@@ -240,7 +240,7 @@ class System:
         """``(X, theta)`` at the step's end from its rigid increments ``U3``.
 
         The translations add; a plane angle adds; a 3D frame turns by
-        ``R_n Q(Theta)``, kept on SO(3).
+        ``R_n Q(Theta)``, kept on SO(3) (:func:`~skfem_contact.dynamics.rotation.turned`).
         """
         u = self.rigid_parts(U3)
         d = self.dim
@@ -248,7 +248,7 @@ class System:
             return state.X + u[:, :2], state.theta + u[:, 2]
         theta = state.theta.copy()
         for i, sl, _, _ in self._turning:
-            theta[i] = project(state.theta[i] @ INCREMENT(U3[sl]))
+            theta[i] = turned(state.theta[i], U3[sl])
         return state.X + u[:, :d], theta
 
     # -- loads ---------------------------------------------------------------
