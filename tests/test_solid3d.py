@@ -158,6 +158,24 @@ def test_an_elastic_body_spinning_in_free_fall_is_a_rigid_one_on_the_parabola():
     assert np.abs(a.energy_drift).max() <= 1e-10
 
 
+def test_a_free_elastic_body_pushed_off_centre_keeps_newton_and_its_energy_ledger():
+    """A traction along z on one end of a free elastic box turns it (the load has a moment)
+    and deforms it: the momentum is the load's impulse ``F t`` exactly (the trapezoidal
+    rule), and kinetic plus strain energy is the loads' work (the rotation's share
+    ``N . Theta`` exactly: see dynamics/rotation.py) to round-off."""
+    mesh = box(n=(4, 1, 1))
+    body = sc.ElasticBody(mesh, sc.Material(E=1e6, nu=0.3, rho=1000.0),
+                          tractions={"right": (0.0, 0.0, 1e3)})
+    assert sc.Scene([body]).effects()["bodies"][0]["rotation"]
+    res = sc.simulate(sc.Scene([body]), dt=2e-4, t_end=0.1)
+    F = np.array([0.0, 0.0, 1e3 * 0.2 * 0.1])                        # N
+    p = res.momentum[:, 0]
+    assert np.abs(p - F * res.t[:, None]).max() <= 1e-12 * np.linalg.norm(F) * res.t[-1]
+    assert res.energy["strain"].max() > 1e-3 * res.energy["kinetic"].max()   # it deforms
+    assert np.abs(res.rotation[-1, 0] - np.eye(3)).max() > 1e-2              # and turns
+    assert np.abs(res.energy_drift).max() <= 1e-10
+
+
 # -- supports, tractions, damping, both masses ---------------------------------------
 @pytest.mark.parametrize("mass", ["consistent", "lumped"])
 def test_a_bar_against_a_support_carries_the_wave_speed(mass):
@@ -291,7 +309,52 @@ def test_a_scene_of_2d_and_3d_bodies_and_a_2d_gravity_in_3d_are_refused():
         sc.Scene([sc.ElasticBody(box(), STEEL)], gravity=(0.0, -9.81))
 
 
-def test_initial_fields_of_a_turning_3d_body_are_refused():
-    body = sc.ElasticBody(box(), STEEL, initial_velocity=lambda x: 1e-3 * x)
-    with pytest.raises(ValueError, match="initial_displacement, initial_velocity: .* 3D body"):
-        sc.simulate(sc.Scene([body]), dt=1e-6, t_end=1e-6)
+# -- initial fields: split by the mean-axis conditions in 3D --------------------------
+def _prepared(body):
+    stepper, state, _ = sc.prepare(sc.Scene([body]), dt=1e-4)
+    return stepper.system, state
+
+
+def test_a_rigidly_turned_initial_field_is_the_frame_and_no_deformation():
+    """An initial displacement that is a rigid rotation ``R0`` and a shift ``d``, and a
+    velocity that is a rigid spin ``w0`` and a drift ``v0`` (both of the displaced body):
+    the split gives the frame exactly those (``R0``, ``x_G = com + d``, spin ``w0`` in
+    the global frame) and no deformation."""
+    from skfem_contact.dynamics.rotation import expm_so3
+    R0, d = expm_so3(np.array([0.3, -0.2, 0.5])), np.array([0.01, 0.02, -0.03])
+    w0, v0 = np.array([1.0, -2.0, 0.5]), np.array([0.1, 0.0, 0.2])
+    mesh = box(n=(2, 2, 1))
+    com = sc.ElasticBody(mesh, STEEL).com
+
+    def u(x):
+        return R0 @ (x - com[:, None]) + com[:, None] + d[:, None] - x
+
+    def udot(x):
+        return v0[:, None] + np.cross(w0, R0 @ (x - com[:, None]), axis=0)
+    body = sc.ElasticBody(mesh, STEEL, initial_displacement=u, initial_velocity=udot)
+    sysm, state = _prepared(body)
+    assert np.abs(state.theta[0] - R0).max() <= 1e-13
+    assert np.abs(state.X[0] - (com + d)).max() <= 1e-13 * body.size
+    assert np.abs(state.V).max() <= 1e-13 * body.size
+    assert np.abs(state.Udot[:3] - v0).max() <= 1e-13 * np.linalg.norm(v0)
+    assert np.abs(sysm.spins(state.Udot, state.theta)[0] - w0).max() <= 1e-13 * np.linalg.norm(w0)
+    assert np.abs(state.Vdot).max() <= 1e-12 * np.linalg.norm(w0) * body.size
+
+
+def test_a_general_initial_field_is_split_exactly():
+    """Any field: the frame and the deformation give back the given nodal positions and
+    velocities (``x_G + R (r0 + v)``, ``xdot_G + omega x R (r0 + v) + R vdot``), and the
+    deformation meets the six mean-axis conditions, to round-off."""
+    from skfem_contact.dynamics.system import body_fields
+    rng = np.random.default_rng(3)
+    mesh = box(n=(2, 2, 1), kind=skfem.MeshTet)
+    u0 = 1e-2 * rng.standard_normal(mesh.p.shape)
+    ud0 = rng.standard_normal(mesh.p.shape)
+    body = sc.ElasticBody(mesh, STEEL, initial_displacement=u0, initial_velocity=ud0)
+    sysm, state = _prepared(body)
+    disp, vel = body_fields(sysm, 0, state)
+    assert np.abs(disp - u0).max() <= 1e-13 * body.size
+    assert np.abs(vel - ud0).max() <= 1e-13 * np.abs(ud0).max()
+    rows = body.mean_axis_rows(sysm.labels[0], sysm.body_M[0])
+    assert np.abs(rows @ state.V).max() <= 1e-13 * body.mass_total * body.size
+    assert np.abs(rows @ state.Vdot).max() <= 1e-13 * body.mass_total * np.abs(ud0).max()

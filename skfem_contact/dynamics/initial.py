@@ -64,14 +64,9 @@ def split_fields(body, labels, M):
     deformation in the body frame; udot_G : (len(labels),) the frame's velocities
     (m/s, rad/s) from the field alone.
     """
-    if set(labels) & set(body.kinematics.rotations) and body.kinematics.dim == 3:
-        raise ValueError("initial_displacement, initial_velocity: the initial fields of a 3D "
-                         "body whose frame turns are not supported yet (give the body "
-                         "rotation=False, supports, or a uniform velocity and angular_velocity)")
-    n = body.node_dofs.shape[1]
     u = np.zeros(body.node_dofs.shape) if body.initial_displacement is None else body.initial_displacement
     ud = np.zeros(body.node_dofs.shape) if body.initial_velocity is None else body.initial_velocity
-    trans = [k for k in labels if k != "theta"]
+    trans = [k for k in labels if k in body.kinematics.translations]
     Pt = body.rigid_modes(trans)
     m0 = Pt.T @ (M @ Pt)
 
@@ -94,9 +89,10 @@ def split_fields(body, labels, M):
         Mr = M @ _dofs(body, r0)                        # sum_M r0 . (), sum_M r0 x () below
         Mt = M @ _dofs(body, _turn(r0))
         theta = float(np.arctan2(Mt @ _dofs(body, q), Mr @ _dofs(body, q)))
-    R = rotation_matrix(theta) if body.kinematics.dim == 2 else np.eye(3)
     if body.kinematics.dim == 3:
-        theta = R
+        R, v, omega, wb = _split_3d(body, labels, M, q, w)
+        return x_G, R, _dofs(body, v), np.concatenate([c_d, omega]), _dofs(body, wb)
+    R = rotation_matrix(theta)
     v = R.T @ q - r0
     wb = R.T @ w
     if "theta" in labels:
@@ -105,6 +101,44 @@ def split_fields(body, labels, M):
         wb = wb - omega[0] * _turn(rel)
     udot = {**dict(zip(trans, c_d)), **({"theta": omega[0]} if omega else {})}
     return x_G, theta, _dofs(body, v), np.array([udot[k] for k in labels]), _dofs(body, wb)
+
+
+def _pairs(body, M, f, g):
+    """(3, 3) ``sum_M f_i g_j``: the mass-weighted products of the components of the nodal
+    fields ``f`` and ``g`` (the mass couples each component with itself only)."""
+    out = np.zeros((3, 3))
+    for i in range(3):
+        fi = np.zeros_like(f)
+        fi[i] = f[i]
+        Mf = M @ _dofs(body, fi)
+        for j in range(3):
+            gj = np.zeros_like(g)
+            gj[i] = g[j]                # g's component j placed where f's i is
+            out[i, j] = Mf @ _dofs(body, gj)
+    return out
+
+
+def _split_3d(body, labels, M, q, w):
+    """The rotational split of a 3D body: ``(R, v, omega, vdot)``, nodal ``v`` and ``vdot``.
+
+    ``R`` is the rotation of the polar decomposition ``H = R S`` of ``H = sum_M q r0^T``
+    (``q`` the displaced nodes about the new centre of mass): ``R^T H`` symmetric is
+    ``sum_M r0 x R^T q = 0``, the rotational mean-axis condition on ``v = R^T q - r0``.
+    The body-frame spin solves ``A omega = sum_M r0 x R^T w`` with ``A = tr(G) I - G``,
+    ``G = sum_M (r0 + v) r0^T``, which makes ``vdot = R^T w - omega x (r0 + v)`` meet it.
+    Without rotational DOFs ``R = I`` and the field keeps its turning as deformation.
+    """
+    r0 = body.r0
+    if "rx" not in labels:
+        return np.eye(3), q - r0, np.zeros(0), w
+    U, _, Vt = np.linalg.svd(_pairs(body, M, q, r0))
+    R = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    v, wb = R.T @ q - r0, R.T @ w
+    rel = r0 + v
+    G = _pairs(body, M, rel, r0)
+    rows = body.mean_axis_rows(("rx", "ry", "rz"), M)     # sum_M (e_k x r0) . ()
+    omega = np.linalg.solve(np.trace(G) * np.eye(3) - G, rows @ _dofs(body, wb))
+    return R, v, omega, wb - np.cross(omega, rel, axis=0)
 
 
 def initial_state(system):
