@@ -22,6 +22,7 @@ from scipy.special import ellipk
 
 import skfem_contact as sc
 from skfem_contact.dynamics import checkpoint
+from skfem_contact.dynamics.result import csv_columns
 from skfem_contact.dynamics.rotation import cayley_so3, expm_so3, rotation_increment
 
 STEEL = sc.Material(E=0.206e12, nu=0.3, rho=7850.0)
@@ -320,7 +321,6 @@ def test_a_rigidly_turned_initial_field_is_the_frame_and_no_deformation():
     velocity that is a rigid spin ``w0`` and a drift ``v0`` (both of the displaced body):
     the split gives the frame exactly those (``R0``, ``x_G = com + d``, spin ``w0`` in
     the global frame) and no deformation."""
-    from skfem_contact.dynamics.rotation import expm_so3
     R0, d = expm_so3(np.array([0.3, -0.2, 0.5])), np.array([0.01, 0.02, -0.03])
     w0, v0 = np.array([1.0, -2.0, 0.5]), np.array([0.1, 0.0, 0.2])
     mesh = box(n=(2, 2, 1))
@@ -358,3 +358,16 @@ def test_a_general_initial_field_is_split_exactly():
     rows = body.mean_axis_rows(sysm.labels[0], sysm.body_M[0])
     assert np.abs(rows @ state.V).max() <= 1e-13 * body.mass_total * body.size
     assert np.abs(rows @ state.Vdot).max() <= 1e-13 * body.mass_total * np.abs(ud0).max()
+
+
+def test_a_3d_result_saves_and_loads(tmp_path):
+    body = sc.RigidBody(box(), density=1000.0, angular_velocity=W0)
+    res = sc.simulate(sc.Scene([body]), dt=1e-2, t_end=0.1)
+    npz, _ = res.save(tmp_path / "spin")
+    back = sc.load(npz)
+    assert np.array_equal(back.rotation, res.rotation)
+    assert np.array_equal(back.angular_momentum, res.angular_momentum)
+    names, table = csv_columns(res)
+    assert "rotation_zx_body 0" in names and "angular_velocity_z_body 0" in names
+    col = table[:, names.index("rotation_zx_body 0")]
+    assert np.array_equal(col, res.rotation[:, 0, 2, 0])
