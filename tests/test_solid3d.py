@@ -219,6 +219,29 @@ def test_a_damped_bar_pulled_by_a_traction_comes_to_the_static_stretch(kind):
     assert abs(-res.energy["potential"][-1] / (2.0 * strain) - 1.0) <= 1e-8
 
 
+def test_a_3d_bar_of_nu_0_is_the_2d_plane_stress_bar():
+    """nu = 0 decouples the section: a hex bar one element across, a moving support and a
+    traction given in time, runs as the 2D plane-stress bar of the same section (a second
+    code path's answer: the 2D model), the out-of-plane motion zero."""
+    from skfem_contact.model.meshes import bar as bar2d
+    L, a = 1.0, 0.1
+    move = (lambda t: (1e-3 * np.sin(t), 0.0)), (lambda t: (1e-3 * np.sin(t), 0.0, 0.0))
+    pull = (lambda t: (0.0, 1e-4 * t)), (lambda t: (0.0, 1e-4 * t, 0.0))
+    flat = sc.ElasticBody(bar2d(L, a, 8, 1), UNIT, model="plane_stress", thickness=a,
+                          supports={"left": ("xy", move[0])}, tractions={"right": pull[0]})
+    solid = sc.ElasticBody(box(L, a, a, n=(8, 1, 1)), UNIT, supports={"left": ("xyz", move[1])},
+                           tractions={"right": pull[1]})
+    r2, r3 = (sc.simulate(sc.Scene([b]), dt=1 / 8, t_end=2.0) for b in (flat, solid))
+    scale = np.abs(r2.com_position[:, 0] - flat.com).max()
+    assert np.abs(r3.com_position[:, 0, :2] - r2.com_position[:, 0]).max() <= 1e-10 * scale
+    assert np.abs(r3.com_position[:, 0, 2] - solid.com[2]).max() <= 1e-10 * scale
+    for key in ("kinetic", "strain", "potential"):
+        e = r2.energy[key]
+        assert np.abs(r3.energy[key] - e).max() <= 1e-10 * np.abs(e).max()
+    assert np.abs(r3.reactions[:, 0, :2] - r2.reactions[:, 0]).max() \
+        <= 1e-10 * np.abs(r2.reactions).max()
+
+
 def test_a_body_force_in_three_components_is_the_resultant():
     mesh = box(n=(2, 1, 1))
     f = (1.0, -2.0, 3.0)

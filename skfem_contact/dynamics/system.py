@@ -144,11 +144,13 @@ class System:
                                       for k in cols]
                                      for i, lab in enumerate(self.labels)], dtype=np.int64
                                     ).reshape(len(self.bodies), len(cols))
-        #: per 3D body with a rotating frame: (body, U_G slice of its rotation, J, J^{-1})
-        self._turning = [(i, slice(self.uoff[i] + 3, self.uoff[i] + 6),
-                          self.M0[self.uoff[i] + 3:self.uoff[i] + 6, self.uoff[i] + 3:self.uoff[i] + 6],
-                          self.M0inv[self.uoff[i] + 3:self.uoff[i] + 6, self.uoff[i] + 3:self.uoff[i] + 6])
-                         for i, lab in enumerate(self.labels) if "rx" in lab] if self.dim == 3 else []
+        #: per 3D body whose frame turns: (body, U_G slice of its rotation vector, J, J^{-1}),
+        #: J the body-frame inertia tensor (its M0 block: constant, the body frame's)
+        self._turning = []
+        for i, lab in enumerate(self.labels):
+            if self.dim == 3 and "rx" in lab:
+                sl = slice(self.uoff[i] + 3, self.uoff[i] + 6)
+                self._turning.append((i, sl, self.M0[sl, sl], self.M0inv[sl, sl]))
         self.radius = np.array([b.radius for b in self.bodies])
         #: |g|, m/s^2 (the loads took the gravity at this point too)
         self.gravity_norm = 0.0 if scene.gravity is None else np.linalg.norm(scene.gravity)
@@ -332,8 +334,7 @@ class System:
                 Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
             FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
-                resultant = {k: F[b.node_dofs[c]].sum() for c, k in
-                             enumerate(FRAME_COLUMNS[self.dim][:self.dim])} \
+                resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
                     if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
                 modes = b.rigid_modes(lab, free=False)
                 FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
@@ -917,8 +918,7 @@ def body_diagnostics(system, i, state):
     TM = system.com_rows[i]
     R = system.frame_rotation(state.theta[i])
     com = state.X[i] + R @ (TM @ v) / b.mass_total
-    vcom = np.array([ud.get(k, 0.0) for k in FRAME_COLUMNS[system.dim][:system.dim]]) \
-        + R @ (TM @ vd) / b.mass_total
+    vcom = np.array([ud.get(k, 0.0) for k in "xyz"[:system.dim]]) + R @ (TM @ vd) / b.mass_total
     if b.model == "axisymmetric":
         # the r "translation" is a uniform radial expansion, not a motion of the COM:
         # a body of revolution keeps its centre of mass on the axis

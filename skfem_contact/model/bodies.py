@@ -545,15 +545,10 @@ class ElasticBody(Frozen):
 
     @cached_property
     def h_min(self):
-        """Shortest distance between neighbouring nodes of a facet, m (half an edge for P2).
-
-        In 3D the mesh's element edges (the model's :meth:`edge_nodes`)."""
-        if self.kinematics.dim == 2:
-            nodes = self.facet_nodes(np.arange(self.mesh.facets.shape[1]))
-            e = np.diff(self.mesh.p[:, nodes], axis=1)
-        else:
-            ends = self.kinematics.edge_nodes(self.mesh, self.order)
-            e = self.mesh.p[:, ends[1]] - self.mesh.p[:, ends[0]]
+        """Shortest distance between neighbouring nodes of a facet, m (half an edge for P2);
+        in 3D the shortest element edge (the model's ``edge_nodes``)."""
+        ends = self.kinematics.edge_nodes(self.mesh, self.order)
+        e = self.mesh.p[:, ends[1]] - self.mesh.p[:, ends[0]]
         return float(np.sqrt((e**2).sum(axis=0)).min())
 
     def facet_nodes(self, facets):

@@ -199,9 +199,10 @@ class KinematicModel:
         raise NotImplementedError
 
     def edge_nodes(self, mesh, order):
-        """(2, n) the node pairs along the mesh's element edges (for ``h_min``)."""
+        """(2, n) neighbouring node pairs along the element edges (for ``h_min``): in 2D
+        consecutive nodes of each facet."""
         nodes = self.facet_nodes(mesh, order, np.arange(mesh.facets.shape[1]))
-        return np.vstack([nodes[:-1].T.reshape(-1), nodes[1:].T.reshape(-1)])
+        return np.vstack([nodes[:-1].reshape(-1), nodes[1:].reshape(-1)])
 
     def check_motion(self, velocity, angular_velocity):
         """Refuse an initial motion the model cannot carry."""
