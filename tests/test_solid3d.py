@@ -303,7 +303,8 @@ def test_quadratic_3d_meshes_are_refused(mesh):
     (dict(tractions={"right": (1.0, 0.0)}), r"tractions\['right'\] must be three"),
     (dict(supports={"left": "xw"}), r"supports\['left'\]: components must be"),
     (dict(thickness=0.1), "thickness: a 3D body has no thickness"),
-    (dict(material=sc.AnisotropicMaterial(np.eye(3), rho=1.0)), "material: an AnisotropicMaterial is 2D"),
+    (dict(material=sc.AnisotropicMaterial(np.eye(3), rho=1.0)),
+     "material: an AnisotropicMaterial is 2D"),
 ])
 def test_bad_3d_arguments_are_refused(kwargs, match):
     material = kwargs.pop("material", STEEL)
@@ -394,3 +395,16 @@ def test_a_3d_result_saves_and_loads(tmp_path):
     assert "rotation_zx_body 0" in names and "angular_velocity_z_body 0" in names
     col = table[:, names.index("rotation_zx_body 0")]
     assert np.array_equal(col, res.rotation[:, 0, 2, 0])
+
+
+def test_a_3d_run_continues_from_its_final_state():
+    """Two halves, the second from the first's ``final_state``, are the whole run."""
+    body = sc.ElasticBody(box(n=(2, 1, 1)), sc.Material(E=1e6, nu=0.3, rho=1000.0),
+                          angular_velocity=W0, tractions={"right": (0.0, 0.0, 1e2)})
+    scene = sc.Scene([body])
+    whole = sc.simulate(scene, dt=1e-3, t_end=0.2)
+    half = sc.simulate(scene, dt=1e-3, t_end=0.1)
+    rest = sc.simulate(scene, dt=1e-3, t_end=0.2, initial_state=half.final_state)
+    assert np.array_equal(rest.rotation[-1], whole.rotation[-1])
+    assert np.array_equal(rest.com_position[-1], whole.com_position[-1])
+    assert sc.Scene([body]).initial_poses()[0][1].shape == (3, 3)

@@ -64,8 +64,9 @@ def split_fields(body, labels, M):
     deformation in the body frame; udot_G : (len(labels),) the frame's velocities
     (m/s, rad/s) from the field alone.
     """
-    u = np.zeros(body.node_dofs.shape) if body.initial_displacement is None else body.initial_displacement
-    ud = np.zeros(body.node_dofs.shape) if body.initial_velocity is None else body.initial_velocity
+    zero = np.zeros(body.node_dofs.shape)
+    u = zero if body.initial_displacement is None else body.initial_displacement
+    ud = zero if body.initial_velocity is None else body.initial_velocity
     trans = [k for k in labels if k in body.kinematics.translations]
     Pt = body.rigid_modes(trans)
     m0 = Pt.T @ (M @ Pt)
@@ -147,7 +148,8 @@ def initial_state(system):
     V = np.zeros(system.n_dofs)
     X = np.array([b.com for b in system.bodies])
     # the frames' orientations: angles in the plane, rotation matrices in 3D
-    theta = np.zeros(len(system.bodies)) if system.dim == 2 else np.tile(np.eye(3), (len(system.bodies), 1, 1))
+    nb = len(system.bodies)
+    theta = np.zeros(nb) if system.dim == 2 else np.tile(np.eye(3), (nb, 1, 1))
     for i, (b, lab) in enumerate(zip(system.bodies, system.labels)):
         if b.initial_displacement is None and b.initial_velocity is None:
             continue

@@ -79,10 +79,10 @@ class Result:
         m/s, global frame, rigid motion included) and ``contact`` (per contact, a
         dict of ``vertices`` of body ``a`` and their forces ``P``, N)
     body_names, contact_names : list of str, the scene's names (``info``)
-    reactions : (n+1, n_bodies, 2) N ((n+1, n_bodies, 3) in 3D), the force the supports exert on each body over
-        the step ending at ``t[i]`` (zero for a free body, and in row 0): the
-        time element's W-weighted balance at the fixed DOFs, at ``force_time``
-        like ``contact_force`` (see :mod:`skfem_contact.dynamics.reactions`)
+    reactions : (n+1, n_bodies, 2) N ((n+1, n_bodies, 3) in 3D), the force the supports
+        exert on each body over the step ending at ``t[i]`` (zero for a free body, and
+        in row 0): the time element's W-weighted balance at the fixed DOFs, at
+        ``force_time`` like ``contact_force`` (see :mod:`skfem_contact.dynamics.reactions`)
     momentum : (n+1, n_bodies, 2) N s, each body's linear momentum ``sum M xdot``
         over all its DOFs (``mass_total * com_velocity``); (n+1, n_bodies, 3) in 3D
     angular_momentum : (n+1, n_bodies) kg m^2/s, each body's angular momentum

@@ -944,7 +944,8 @@ def _moving_diagnostics(system, i, state, sm):
 
 
 def body_fields(system, i, state):
-    """Global nodal displacement and velocity of body ``i``, each (dim, n_nodes): every node of ``mesh.p``.
+    """Global nodal displacement and velocity of body ``i``, each (dim, n_nodes): every node
+    of ``mesh.p``.
 
     The displacement is measured from the reference mesh, rigid motion included:
     ``x = X_G + R(theta) (r0 + v)``.

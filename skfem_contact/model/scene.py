@@ -224,8 +224,9 @@ class Scene:
         return i
 
     def initial_poses(self):
-        """List of ``(X_G, theta)`` at t = 0: the reference COM and zero rotation."""
-        return [(b.com.copy(), 0.0) for b in self.bodies]
+        """List of ``(X_G, theta)`` at t = 0: the reference COM and zero rotation (in 3D
+        the identity matrix)."""
+        return [(b.com.copy(), 0.0 if self.dim == 2 else np.eye(3)) for b in self.bodies]
 
     # -- effects -----------------------------------------------------------
     def _loads(self, body):
