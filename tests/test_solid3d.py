@@ -242,6 +242,23 @@ def test_a_3d_bar_of_nu_0_is_the_2d_plane_stress_bar():
         <= 1e-10 * np.abs(r2.reactions).max()
 
 
+@pytest.mark.parametrize("kind", [skfem.MeshHex, skfem.MeshTet])
+def test_the_3d_stiffness_is_elasticity_with_six_rigid_modes(kind):
+    """The solid's stiffness (written on gradients) is the textbook form on sym_grad to
+    round-off, and its null space is exactly the six rigid modes of the frame."""
+    from skfem.helpers import sym_grad
+    from skfem_contact.model import forms
+    body = sc.ElasticBody(box(n=(2, 2, 1), kind=kind), STEEL)
+    lam, mu = STEEL.lame_3d
+    ref = skfem.asm(forms.elasticity(lam, mu, lambda u, x: (sym_grad(u), None),
+                                     lambda x: 1.0 + 0.0 * x[0]), body.basis)
+    assert abs(body.K_full - ref).max() <= 1e-14 * abs(ref).max()
+    ev = np.linalg.eigvalsh(body.K_full.toarray())
+    assert np.sum(np.abs(ev) <= 1e-10 * ev.max()) == 6
+    Phi = body.rigid_modes(body.rigid_labels(True), free=False)
+    assert np.abs(body.K_full @ Phi).max() <= 1e-12 * abs(body.K_full).max()
+
+
 def test_a_body_force_in_three_components_is_the_resultant():
     mesh = box(n=(2, 1, 1))
     f = (1.0, -2.0, 3.0)

@@ -438,7 +438,7 @@ class Solid(KinematicModel):
         return order
 
     def weight(self, x):
-        return 1.0 + 0.0 * x[0]
+        return 1.0          # a number, not a field of ones: it multiplies every form's kernel
 
     def strain(self, u, x):
         return sym_grad(u), None
@@ -458,7 +458,7 @@ class Solid(KinematicModel):
 
     def stiffness(self, material):
         self.voigt(material)            # refuses an AnisotropicMaterial, naming material
-        return super().stiffness(material)
+        return forms.solid_elasticity(*self.lame(material))
 
     def dilatational_speed(self, material):
         lam, mu = self.lame(material)
