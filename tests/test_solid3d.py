@@ -177,6 +177,27 @@ def test_a_free_elastic_body_pushed_off_centre_keeps_newton_and_its_energy_ledge
     assert np.abs(res.energy_drift).max() <= 1e-10
 
 
+def test_what_the_neglected_spin_stretch_would_add_is_small_and_measured():
+    """The frame neglects the coupling of spin and deformation (as the paper): a bar spun
+    about a transverse axis does not stretch. What that misses, measured on the body's own
+    K and M: the static centrifugal stretch under ``omega^2 M r`` (the six mean-axis rows
+    holding the frame) adds ``dJ = 2 sum_M r . u`` to the inertia. The 1D bar's exact
+    value is ``(omega L / c)^2 / 5`` of J; the hex bar gives 0.997 of it (nu = 0)."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+    L, a, w = 1.0, 0.05, 0.1                     # omega L / c = 0.1
+    body = sc.ElasticBody(box(L, a, a, n=(32, 1, 1)), UNIT)
+    x = body.basis.doflocs - body.com[:, None]
+    comp = np.argmax(body._translations, axis=1)
+    r = np.where(comp < 2, x[comp, np.arange(body.basis.N)], 0.0)     # (x, y, 0): about z
+    rows = body.M_full @ body.rigid_modes(body.rigid_labels(True), free=False)
+    A = sp.bmat([[body.K_full, sp.csr_matrix(rows)], [sp.csr_matrix(rows.T), None]]).tocsc()
+    u = spla.spsolve(A, np.concatenate([w**2 * (body.M_full @ r), np.zeros(6)]))[:body.basis.N]
+    J = r @ (body.M_full @ r)
+    missed = 2.0 * r @ (body.M_full @ u) / J
+    assert abs(missed / ((w * L)**2 / 5.0) - 1.0) <= 1e-2
+
+
 # -- supports, tractions, damping, both masses ---------------------------------------
 @pytest.mark.parametrize("mass", ["consistent", "lumped"])
 def test_a_bar_against_a_support_carries_the_wave_speed(mass):
