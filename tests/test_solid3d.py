@@ -446,3 +446,15 @@ def test_a_3d_run_continues_from_its_final_state():
     assert np.array_equal(rest.rotation[-1], whole.rotation[-1])
     assert np.array_equal(rest.com_position[-1], whole.com_position[-1])
     assert sc.Scene([body]).initial_poses()[0][1].shape == (3, 3)
+
+
+def test_a_3d_run_resumes_from_its_checkpoint(tmp_path):
+    """A checkpointed run stopped half way and resumed gives the uninterrupted histories."""
+    def scene():
+        return sc.Scene([sc.RigidBody(box(), density=1000.0, angular_velocity=W0)])
+    path = tmp_path / "spin.ckpt"
+    whole = sc.simulate(scene(), dt=4e-3, t_end=0.4)
+    sc.simulate(scene(), dt=4e-3, t_end=0.2, checkpoint=path, every=10)
+    resumed = sc.simulate(scene(), dt=4e-3, t_end=0.4, checkpoint=path, every=10, resume=True)
+    assert np.array_equal(resumed.rotation, whole.rotation)
+    assert np.array_equal(resumed.angular_momentum, whole.angular_momentum)
