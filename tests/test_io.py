@@ -249,3 +249,21 @@ def test_tributary_areas_add_up_to_the_surface():
     plate = sc.ElasticBody(bar(2.0, 0.5, 4, 2), SOFT, thickness=0.3)
     c = sc.Contact(plate, sc.RigidPlane(point=(0.0, 0.0)))
     assert io.tributary_areas(c).sum() == pytest.approx(2 * (2.0 + 0.5) * 0.3, rel=1e-12)
+
+
+def test_a_3d_result_is_refused_by_the_2d_drawing_and_export_tools(tmp_path):
+    """The field tools draw plane and axisymmetric bodies; a 3D result gets a ValueError
+    naming the tool, not a TypeError from deep inside (the 3D output is still to come)."""
+    import skfem
+    from skfem_contact.apps import io, plots
+    mesh = skfem.MeshHex.init_tensor(*(np.linspace(0.0, 0.1, 2),) * 3)
+    body = sc.ElasticBody(mesh, sc.Material(E=1e7, nu=0.3, rho=1000.0), velocity=(0.0, 0.0, 1.0))
+    res = sc.simulate(sc.Scene([body]), dt=1e-5, t_end=2e-5, fields_every=1)
+    calls = {"deformation": lambda: io.deformation(res, 0, 0),
+             "nodal_stress": lambda: io.nodal_stress(res, 0, 0),
+             "export_vtk": lambda: io.export_vtk(res, tmp_path),
+             "export_xdmf": lambda: io.export_xdmf(res, tmp_path / "run.xdmf"),
+             "plot_snapshot": lambda: plots.plot_snapshot(res, 0)}
+    for name, call in calls.items():
+        with pytest.raises(ValueError, match="not yet 3D"):
+            call()

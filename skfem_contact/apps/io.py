@@ -38,6 +38,10 @@ def _need_scene(result, what):
     if getattr(result, "scene", None) is None:
         raise ValueError(f"result: {what} needs result.scene (meshes and models), which only the "
                          "in-memory result of simulate() has; load() cannot restore it")
+    if result.scene.dim != 2:
+        raise ValueError(f"result: {what} draws and exports plane and axisymmetric bodies only, "
+                         "not yet 3D ones; a 3D result's histories (com_position, rotation, "
+                         "angular_velocity, energy) and field snapshots (result.fields) are there")
     return result.scene
 
 
