@@ -8,7 +8,8 @@ from itertools import islice
 import numpy as np
 
 from . import checkpoint as ckpt
-from ..errors import CourantWarning, LCPError, NonFiniteStep, SimulationError, TimeGridWarning
+from ..errors import (CourantWarning, LCPError, NonFiniteStep, SimulationError, SurfaceWarning,
+                      TimeGridWarning)
 from .impact import check_impact
 from ..lcp import DEFAULT_SOLVER, check_options, check_solver, check_tol
 from ..model.obstacles import ImplicitSurface, RigidDisk, RigidPlane
@@ -58,7 +59,7 @@ class _Recorder:
             self.snapshot(state, report, geom)
         # every body's COM, energies and momenta in one pass over the stacked system
         com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
-        reaction = np.zeros((len(sysm.bodies), 2)) if self.last is None or report is None \
+        reaction = np.zeros((len(sysm.bodies), sysm.dim)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
         self.last = state
         pen = max(0.0, float(geom.gap(state.V).max(initial=0.0)))
@@ -74,7 +75,7 @@ class _Recorder:
         self.rows.append(dict(
             t=state.t, force=force, impulse=imp, com=com, vcom=vcom,
             kinetic=kinetic, strain=strain, potential=-state.work,
-            theta=state.theta.copy(), omega=sysm.spins(state.Udot), pen=pen,
+            theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta), pen=pen,
             residual=report.residual if report else 0.0, solver=report.solver if report else "",
             crosscheck=report.crosscheck if report else 0.0,
             crosscheck_backend=report.crosscheck_backend if report else 0.0,
@@ -108,7 +109,7 @@ class _Recorder:
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
             stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
-        nan2 = np.full((len(self.system.bodies), 2), np.nan)
+        nan2 = np.full((len(self.system.bodies), self.system.dim), np.nan)
         result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
                         impulse=np.array([x["impulse"] for x in r]), energy=energy,
                         com_position=np.array([x["com"] for x in r]),
@@ -125,7 +126,8 @@ class _Recorder:
                         # rows of a checkpoint written before these histories lack them: NaN
                         reactions=np.array([x.get("reaction", nan2) for x in r]),
                         momentum=np.array([x.get("momentum", nan2) for x in r]),
-                        angular_momentum=np.array([x.get("angular", nan2[:, 0]) for x in r]))
+                        angular_momentum=np.array([x.get("angular", nan2[:, 0] if self.system.dim == 2
+                                                                  else nan2) for x in r]))
         result.final_state = self.last
         return result
 
@@ -298,6 +300,7 @@ def evolve(stepper, state, geom, search="broad"):
         before = state
         try:
             state, report, geom, reach = _safe_step(stepper, before, geom, reach, search)
+            stepper.behind_rows += geom.behind
         except (LCPError, NonFiniteStep) as err:
             # only the method's own failures are a failed step; any other exception (a
             # programming error, a user's function that raises) propagates as it is
@@ -334,6 +337,7 @@ def _safe_step(stepper, before, geom, reach, search):
     """
     sysm = stepper.system
     geometry_left = stepper.geometry_iterations
+    depth = _Depth(stepper, before, geom)
     # the rows at t_i: what the broad phase linearised. A re-solve's rows (the end
     # state's) may lack a point these have (it changed target, or the second pass
     # dropped it); that is no skip, so the skips are judged against these
@@ -355,6 +359,7 @@ def _safe_step(stepper, before, geom, reach, search):
         # a user's g or grad that goes bad mid-run is a failed step too
         nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
                         dt=stepper.te.dt)
+        nxt = _in_front(stepper, nxt, lambda: stepper.shifted(nxt, report).gap(before.V), depth)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
@@ -367,6 +372,7 @@ def _safe_step(stepper, before, geom, reach, search):
             reach[missed] = np.inf          # never left out again in this step
             redo = linearize(sysm, before.X, before.theta, before.t, reach=reach, V=before.V,
                              dt=stepper.te.dt)
+            redo = _in_front(stepper, redo, lambda: redo.gap(before.V), depth)
             # unskipped, the missed points may still have no row at the start pose
             if redo.size != start.size:
                 geom = start = redo
@@ -380,6 +386,69 @@ def _safe_step(stepper, before, geom, reach, search):
             kept = state, report, nxt, nxt_reach, np.maximum(gap, 0.0)
         geom, resolving = stepper.shifted(nxt, report), True
         stepper.geometry_resolves += 1
+
+
+class _Depth:
+    """Per contact, the deepest a check point that is in front of its target can be
+    behind the target's surface at ``before``, measured along a row of the step's end
+    state moved back to ``before``, m: the overlap ``before``'s rows left (their deepest
+    gap) plus one step's reach (three times the relative travel bound, the
+    deformation's bound), what the end state's normals, turned within the step, can
+    make a point in front seem (see :func:`_in_front`).
+
+    ``floor`` is a lower bound at no cost (the overlap and the reach's own floor); the
+    reach itself is computed on the first call, only where a row is deeper than that.
+    """
+
+    def __init__(self, stepper, before, rows):
+        self.stepper, self.before = stepper, before
+        left = float(rows.gap(before.V).max(initial=0.0)) if rows.size else 0.0
+        self.left = max(left, 0.0)
+        self.floor = self.left + 1e-9 * stepper.system.broad.size_a
+        self._full = None
+
+    def __call__(self):
+        if self._full is None:
+            self._full = reach_of(self.stepper.system, self.stepper.te.dt, self.before) + self.left
+        return self._full
+
+
+def _in_front(stepper, rows, start_gap, depth):
+    """``rows`` less the check points that were behind an open target surface at the
+    step's start, deeper than ``depth`` (a :class:`_Depth`); ``start_gap()`` gives each
+    row's gap at the start (m), called only where an open surface has rows.
+
+    A partial surface (``Contact.open_target``) is open: a point can come behind it
+    through facets of the target that are not in it. Pushed out, such a point went
+    through the target the wrong way, with work no force did: a block and a triangle
+    tumbling in a container at CFL 4, on their facing surfaces, went from 0.81 J to
+    65.7 J in one step, the block's corner 0.053 m (1.4 h) behind the triangle's
+    surface at the step's start. Judged at the start, before the step's motion, a
+    point an impact within the step throws through the surface keeps its row. The
+    rows left out are counted (``Geometry.behind``) and warned about
+    (:class:`~skfem_contact.errors.SurfaceWarning`).
+    """
+    if not rows.size:
+        return rows
+    open_rows = stepper.system.open_rows(rows)
+    if not open_rows.any():
+        return rows
+    g, k = start_gap(), rows.contact_of_row
+    behind = open_rows & (g > depth.floor[k])
+    if not behind.any():
+        return rows
+    behind &= g > depth()[k]
+    if not behind.any():
+        return rows
+    names = sorted({stepper.system.scene.contact_names[k] for k in rows.contact_of_row[behind]})
+    warnings.warn(f"contact {', '.join(map(repr, names))}: a check point is behind the target's "
+                  "surface, deeper than it can have come through it: it came in through facets "
+                  "of the target that are not in the surface, and gets no row. Give the whole "
+                  "boundary (surface_a=None, surface_b=None) where bodies can turn.",
+                  SurfaceWarning, stacklevel=2)
+    kept = rows.take(~behind)
+    kept.behind = rows.behind + int(behind.sum())
+    return kept
 
 
 def _phantom(rows, report, start, V, overlap, tol):
@@ -661,6 +730,7 @@ def _info(stepper):
     stepper.info["redone_steps"] = stepper.redone_steps
     stepper.info["geometry_resolves"] = stepper.geometry_resolves
     stepper.info["geometry_refused"] = stepper.geometry_refused
+    stepper.info["behind_rows"] = stepper.behind_rows
     return stepper.info
 
 

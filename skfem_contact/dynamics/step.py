@@ -22,6 +22,7 @@ import scipy.linalg as sla
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
+from ..lcp.split import least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
 from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
@@ -35,8 +36,8 @@ class State:
     V: np.ndarray        # deformation, body frames, m
     Vdot: np.ndarray     # deformation velocity, m/s
     Udot: np.ndarray     # rigid velocities (m/s, rad/s)
-    X: np.ndarray        # (n_bodies, 2) frame origins (COM), m
-    theta: np.ndarray    # (n_bodies,) frame rotations, rad
+    X: np.ndarray        # (n_bodies, dim) frame origins (COM), m
+    theta: np.ndarray    # (n_bodies,) frame rotations, rad; in 3D (n_bodies, 3, 3) rotation matrices
     work: float = 0.0    # work of the loads, moving obstacles and supports since t = 0, J
     step: int = 0
     scene_key: str = ""  # hash of the scene it was made on (dynamics.initial.scene_key)
@@ -225,6 +226,7 @@ class Stepper:
         self.operator_builds = 0
         self.geometry_resolves = 0    # steps solved again on their end-state rows
         self.geometry_refused = 0     # re-solves refused: they pushed out an overlap not there
+        self.behind_rows = 0          # check points behind an open surface, left out (linearize)
         self._fmemo = None            # the frictional warm start (_friction_memo)
         #: Round-off gap, m: 1e-9 of the smallest element (the overlap accepted at t = 0).
         self.penetration_tol = 1e-9 * min(b.h_min for b in system.bodies)
@@ -262,9 +264,11 @@ class Stepper:
         except LCPError:
             if not slack > 0.0:
                 raise
-            sol = solve_lcp(M, q + slack, solver=solver or self.solver, tol=self.tol,
-                            options=options)
+            q = q + slack
+            sol = solve_lcp(M, q, solver=solver or self.solver, tol=self.tol, options=options)
             report.relaxed_lcps += 1
+        # redundant rows: one answer whatever the solver or the open rows (lcp/split.py)
+        sol = least_norm_split(M, q, sol, self.tol)
         if solver is None:
             _answered(report, sol.solver)
             report.fell_back |= sol.fell_back
@@ -623,7 +627,7 @@ class Stepper:
     def predictor(self, state, FV, FG):
         te, sysm = self.te, self.system
         f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
-        return self.kss.solve(f0), te.dt * state.Udot + 0.5 * te.dt**2 * (sysm.M0inv @ FG)
+        return self.kss.solve(f0), sysm.rigid_predictor(state, FG, te.dt)
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
     #: :func:`skfem_contact.dynamics.simulate.evolve`).
@@ -736,8 +740,7 @@ class Stepper:
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system
-        u = sysm.rigid_parts(U3)
-        X, theta = state.X + u[:, :2], state.theta + u[:, 2]
+        X, theta = sysm.advance_poses(state, U3)
         work = state.work + FG @ U3 + FV @ (V3 - state.V)
         # State(...) rather than replace(): the same fields, without replace's introspection
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),

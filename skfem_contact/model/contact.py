@@ -120,7 +120,12 @@ class Contact:
         ``surface_b`` (two per facet on a quadratic mesh), or a rigid obstacle.
     surface_a, surface_b : str or array of int, optional
         Boundary names (``mesh.with_boundaries``) or facet indices; ``None``
-        means the whole boundary.
+        means the whole boundary. A partial ``surface_b`` is open
+        (:attr:`open_target`): contact through ``b``'s other facets is not
+        seen, and a check point behind the surface at the start of a step,
+        deeper than it can have come through it, gets no row (a
+        :class:`~skfem_contact.errors.SurfaceWarning`). Give the whole boundary
+        where the bodies can turn.
     name : str, optional
     geometry : {"undeformed", "deformed"}
         Between two elastic bodies, where the gap rows are built: on the
@@ -159,6 +164,9 @@ class Contact:
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
                  passes=None, friction=0.0):
+        if any(getattr(getattr(x, "kinematics", None), "dim", 2) == 3 for x in (a, b)):
+            raise ValueError("contacts: 3D contact is not supported yet (a Contact or an "
+                             "obstacle with a 3D body)")
         #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
         #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
         self.passes_default = passes is None
@@ -231,6 +239,15 @@ class Contact:
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
+
+    @cached_property
+    def open_target(self):
+        """Whether the target surface has an open end (a partial boundary of ``b``).
+
+        A point can come behind such a surface through ``b``'s facets that are not
+        in it; behind a closed surface it is inside ``b``.
+        """
+        return self.elastic_target and not bool(self._topology[2].all())
 
     @cached_property
     def _flat_pairing(self):
