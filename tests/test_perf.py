@@ -330,13 +330,14 @@ def _bars(scale=1.0, passes=None):
     return sc.Scene([b1, b2], contacts=[sc.Contact(b1, b2, "right", "left", **kw)])
 
 
-def _tilted_blocks(angle, shift=0.0, scale=1.0):
-    """tests/test_symmetric_contact.py's flat blocks, both meshes turned by ``angle`` about
-    the origin, x ``scale`` and moved by ``shift`` along x (their faces along no axis)."""
+def _tilted_blocks(angle, shift=0.0, scale=1.0, offset=0.0):
+    """tests/test_symmetric_contact.py's flat blocks (b ``offset`` along their faces), both
+    meshes turned by ``angle`` about the origin, x ``scale`` and moved by ``shift`` along x
+    (their faces along no axis)."""
     import dataclasses
     from test_symmetric_contact import _blocks
     R = scale * rotation_matrix(angle)
-    old = _blocks(0.0, None)
+    old = _blocks(offset, None)
     bodies = [sc.ElasticBody(dataclasses.replace(b.mesh, doflocs=R @ b.mesh.doflocs
                                                  + np.array([[shift], [0.0]])),
                              b.material, velocity=tuple(R @ np.asarray(b.velocity))) for b in old.bodies]
@@ -516,3 +517,38 @@ def test_rows_without_measures_are_the_same_rows():
             assert ea[0] is eb[0] and all(np.array_equal(x, y) for x, y in zip(ea[1:], eb[1:]))
         assert part.skew is None and part.check_ref is None
         assert np.array_equal(part.foot_ref, full.foot_ref) if measures else part.foot_ref is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_void_holds_wherever_it_is_claimed_at_random_poses(seed):
+    """Flat blocks turned, scaled, offset along their faces, placed at random near their
+    meshed poses with random deformations: wherever ``second_pass_void`` says so, the
+    second pass built in full and judged by the rule is empty; it says so in a good part of
+    the cases (unturned, turned, deformed), and never where a node of a has no row."""
+    rng = np.random.default_rng(seed)
+    claimed = 0
+    for _ in range(40):
+        angle = rng.choice([0.0, np.pi / 2, rng.uniform(-np.pi, np.pi)])
+        scale = 10.0 ** rng.uniform(-3, 3)
+        offset = rng.choice([0.0, rng.uniform(-0.6, 0.6)])
+        scene = _tilted_blocks(angle, scale=scale, offset=offset)
+        c = scene.contacts[0]
+        a, b = c.a, c.b
+        turn = rng.choice([0.0, rng.uniform(-0.3, 0.3)])             # the pair, about the origin
+        R = rotation_matrix(turn)
+        normal = R @ rotation_matrix(angle) @ np.array([1.0, 0.0])   # the faces' normal, placed
+        if rng.random() < 0.5:      # moved and strained across the faces only: nodes stay aligned
+            pa = (R @ a.com + scale * 1e-3 * rng.standard_normal() * normal, turn)
+            va, vb = (scale * 1e-3 * (R.T @ normal)[:, None] * rng.standard_normal(x.r0.shape[1])
+                      for x in (a, b))
+        else:                       # any way
+            pa = (R @ a.com + scale * 1e-3 * rng.standard_normal(2), turn + rng.choice([0.0, 1e-4]))
+            va, vb = (scale * 1e-3 * rng.standard_normal(x.r0.shape) for x in (a, b))
+        pb = (R @ b.com, turn)
+        first = C.elastic_rows(c, pa, pb, va, vb, measures="feet")
+        second = C.second_pass(first, C.elastic_rows(c.reverse, pb, pa, vb, va))
+        void = C.second_pass_void(c, first, pb)
+        assert not void or second.size == 0
+        assert not void or np.unique(first.check).size == c.check_vertices.size
+        claimed += void
+    assert claimed >= 10
