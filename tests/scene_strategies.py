@@ -216,8 +216,9 @@ def build(spec, rotation=None):
                 contacts.append(_contact(bodies[j], bodies[i], spec.whole, spec.passes))
     allp = np.hstack([m.p for m in placed])
     obstacles = []
+    cap = _closing_cap(spec, placed, v_ref * spec.steps * dt)
     for o in spec.obstacles:
-        obs, desc = _obstacle(o, spec, allp, v_ref, dt, vec)
+        obs, desc = _obstacle(o, spec, allp, v_ref, dt, vec, cap)
         obstacles.append((obs, desc))
         contacts += [sc.Contact(b, obs, surface_a=None if spec.whole or o.kind == "container"
                                 else _facing(b, -desc_normal(desc, b))) for b in bodies]
@@ -225,6 +226,31 @@ def build(spec, rotation=None):
     scene = sc.Scene(bodies, contacts, gravity=gravity)
     return Built(scene, dt, spec.steps, min(_h(m) for m in placed), v_ref, obstacles, spec,
                  impact=_impact_law(spec.impact, scene))
+
+
+#: How far moving obstacles may close in on the bodies between them over a run, as a
+#: fraction of the smallest body's extent: the method is linear elasticity.
+CLOSING = 0.1
+
+
+def _closing_cap(spec, placed, reach):
+    """The factor on the obstacles' speeds that keeps a body squeezed between two
+    obstacles within small strain: their travel over the run (``reach`` per unit
+    speed, m) at most :data:`CLOSING` of the smallest body's extent.
+
+    Beyond it the scene leaves the method's premise, as a rigid body crushed between
+    closing obstacles does (made stationary in :func:`scenes`): a container carried
+    0.126 m in 15 steps squeezed a 0.075 m triangle against a fixed plane, and once
+    the travel passed the triangle's size (strain near 1, penetration 2.8 h) the
+    energy rose 1.3 times its scale in one step (10^4 profile; the energy guard
+    stopped the run, as it should).
+    """
+    speeds = [float(np.hypot(*o.velocity)) for o in spec.obstacles]
+    if len(spec.obstacles) < 2 or not any(speeds):
+        return 1.0
+    extent = min(float(np.ptp(m.p, axis=1).min()) for m in placed)
+    travel = max(speeds) * reach
+    return min(1.0, CLOSING * extent / travel)
 
 
 def _impact_law(impact, scene):
@@ -271,7 +297,7 @@ def _h(mesh):
     return float(np.sqrt((e**2).sum(axis=0)).min())
 
 
-def _obstacle(o, spec, allp, v_ref, dt, vec):
+def _obstacle(o, spec, allp, v_ref, dt, vec, cap=1.0):
     L = spec.length
     d, e = _frame(spec)
     if spec.model == "axisymmetric":
@@ -279,7 +305,7 @@ def _obstacle(o, spec, allp, v_ref, dt, vec):
     else:
         n = np.cos(o.normal) * d + np.sin(o.normal) * e
     gap = o.gap * v_ref * dt
-    vel = vec(np.asarray(o.velocity) * v_ref)
+    vel = vec(np.asarray(o.velocity) * v_ref * cap)
     # the obstacle lies on the side -n of every node: n . x >= n . point + gap
     point = n * (float((n @ allp).min()) - gap)
     if o.kind == "plane":
