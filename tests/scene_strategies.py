@@ -155,8 +155,10 @@ def _frame(spec):
     return d, np.array([-d[1], d[0]])
 
 
-def build(spec, rotation=None):
-    """The :class:`Built` scene of ``spec``; ``rotation`` overrides every body's switch."""
+def build(spec, rotation=None, closing=True):
+    """The :class:`Built` scene of ``spec``; ``rotation`` overrides every body's switch;
+    ``closing=False`` leaves the obstacles' speeds uncapped (:func:`_closing_cap`), for a
+    scene built to crush on purpose."""
     L, model = spec.length, spec.model
     d, e = _frame(spec)
     axi = model == "axisymmetric"
@@ -216,7 +218,7 @@ def build(spec, rotation=None):
                 contacts.append(_contact(bodies[j], bodies[i], spec.whole, spec.passes))
     allp = np.hstack([m.p for m in placed])
     obstacles = []
-    cap = _closing_cap(spec, placed, v_ref * spec.steps * dt)
+    cap = _closing_cap(spec, placed, v_ref * spec.steps * dt) if closing else 1.0
     for o in spec.obstacles:
         obs, desc = _obstacle(o, spec, allp, v_ref, dt, vec, cap)
         obstacles.append((obs, desc))

@@ -64,7 +64,7 @@ CRUSH = SceneSpec(
 def _crush(geometry_iterations, monkeypatch):
     from skfem_contact.dynamics.step import Stepper
     monkeypatch.setattr(Stepper, "geometry_iterations", geometry_iterations)
-    built = build(CRUSH)
+    built = build(CRUSH, closing=False)
     return built, sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt)
 
 
