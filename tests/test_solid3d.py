@@ -355,16 +355,6 @@ def test_a_spin_vector_on_a_2d_body_is_refused():
         sc.ElasticBody(TRI, STEEL, angular_velocity=(0.0, 0.0, 1.0))
 
 
-def test_3d_contact_is_refused_until_it_exists():
-    a, b = sc.ElasticBody(box(), STEEL), sc.ElasticBody(box().translated((1.0, 0.0, 0.0)), STEEL)
-    with pytest.raises(ValueError, match="3D contact is not supported yet"):
-        sc.Contact(a, b)
-    with pytest.raises(ValueError, match="3D contact is not supported yet"):
-        sc.Contact(a, sc.RigidPlane(point=(0.0, -1.0), normal=(0.0, 1.0)))
-    with pytest.raises(ValueError, match="3D contact is not supported yet"):
-        sc.Scene([a, b], contacts="auto")
-
-
 def test_a_scene_of_2d_and_3d_bodies_and_a_2d_gravity_in_3d_are_refused():
     with pytest.raises(ValueError, match="bodies: a scene holds 2D or 3D bodies"):
         sc.Scene([sc.ElasticBody(box(), STEEL), sc.ElasticBody(TRI, STEEL)])

@@ -20,7 +20,7 @@ import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 from ..model.contact import elastic_rows, rotation_matrix, rotation_of, second_pass
-from ..model.obstacles import RigidDisk, RigidPlane
+from ..model.obstacles import RigidDisk, RigidPlane, RigidSphere
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
 
@@ -358,8 +358,11 @@ class System:
         return FV, FG
 
     # -- contact rows -> matrices -------------------------------------------
-    def gap_matrices(self, rows, key=None):
+    def gap_matrices(self, rows, key=None, theta=None):
         """``(D, D_G)``: sparse deformation rows and dense rigid rows of ``rows``.
+
+        ``theta``, the frames' orientations (n_bodies, 3, 3), is needed in 3D only:
+        a 3D frame's rotation DOFs are a body-frame rotation vector.
 
         With a ``key`` (the contact's index) the matrices of the last call are
         returned again, the same objects, when the rows' entries are unchanged:
@@ -373,12 +376,12 @@ class System:
             last = self._gap_cache.get(key)
             if last is not None and _same_entries(last[0], sig):
                 return last[1], last[2]
-            D, DG = self._gap_matrices(rows, key)
+            D, DG = self._gap_matrices(rows, key, theta)
             self._gap_cache[key] = (sig, D, DG)
             return D, DG
-        return self._gap_matrices(rows)
+        return self._gap_matrices(rows, theta=theta)
 
-    def _gap_matrices(self, rows, key=None):
+    def _gap_matrices(self, rows, key=None, theta=None):
         """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
 
         Which DOFs the rows touch follows from their bodies and vertices alone:
@@ -396,8 +399,11 @@ class System:
                 self._layouts[key] = layout
         X = []
         for (i, (body, verts, w, nb, lever)), ok in zip(parts, layout["ok"]):
-            X.append((w * nb[:, 0])[ok[0]]); X.append((w * nb[:, 1])[ok[1]])
-            self._rigid_rows(DG, i, w, rows.normal, lever)
+            X.extend((w * nb[:, c])[ok[c]] for c in range(self.dim))
+            if self.dim == 2:
+                self._rigid_rows(DG, i, w, rows.normal, lever)
+            else:
+                self._rigid_rows_3d(DG, i, w, rows.normal, lever, theta)
         if not X:
             return sp.csr_matrix((m, self.n_dofs)), DG
         return _csr(layout["I"], layout["J"], np.concatenate(X), (m, self.n_dofs), layout), DG
@@ -409,7 +415,7 @@ class System:
         r = np.arange(m)
         for i, (body, verts, *_) in parts:
             fmap, ok2 = self.free_maps[i], []
-            for c in range(2):
+            for c in range(self.dim):
                 dof = fmap[body.node_dofs[c, verts]]
                 ok = dof >= 0
                 I.append(r[ok]); J.append(dof[ok] + self.voff[i]); ok2.append(ok)
@@ -478,6 +484,21 @@ class System:
                 DG[:, col] += w * normal[:, 1]
             else:
                 DG[:, col] += w * (-lever[:, 1] * normal[:, 0] + lever[:, 0] * normal[:, 1])
+
+    def _rigid_rows_3d(self, DG, i, w, normal, lever, theta):
+        """Add body ``i``'s 3D rigid rows: ``w n`` on the translations and, on the
+        rotation vector ``Theta`` (body frame at ``t_i``, :data:`FRAME_COLUMNS`),
+        ``w R^T (lever x n)``: a point at ``lever`` moves by ``R (Theta x R^T lever)
+        = (R Theta) x lever``, whose normal part is ``Theta . R^T (lever x n)``."""
+        moment = None
+        for j, lab in enumerate(self.labels[i]):
+            col = self.uoff[i] + j
+            if lab in "xyz":
+                DG[:, col] += w * normal[:, "xyz".index(lab)]
+                continue
+            if moment is None:
+                moment = np.cross(lever, normal) @ theta[i]        # rows (R^T (lever x n))^T
+            DG[:, col] += w * moment[:, ("rx", "ry", "rz").index(lab)]
 
 
 @dataclass
@@ -699,7 +720,8 @@ class BroadPhase:
         ia, ib = self.a[k], self.b[k]
         d = X[ia] - X[ib]
         # the test of _far_apart's first stage, element by element: the same contacts
-        far = np.hypot(d[:, 0], d[:, 1]) - self.radius[ia] - self.radius[ib] > reach[k]
+        dist = np.hypot(d[:, 0], d[:, 1]) if d.shape[1] == 2 else np.sqrt((d * d).sum(axis=1))
+        far = dist - self.radius[ia] - self.radius[ib] > reach[k]
         return k[~far]
 
     def obstacle_candidates(self, X, t, reach, deform):
@@ -714,7 +736,7 @@ class BroadPhase:
         """
         out = []
         for o, ks, ia in self.obstacles:
-            if type(o) not in (RigidPlane, RigidDisk):
+            if type(o) not in (RigidPlane, RigidDisk, RigidSphere):
                 out.append(ks)
                 continue
             G, _ = o._at(X[ia].T, t)
@@ -833,7 +855,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 second = second_pass(rows, elastic_rows(back, (X[ib], theta[ib]), (X[ia], theta[ia]),
                                                         vb2, va2, reach=rk))
-                D2, DG2 = system.gap_matrices(second, key=(k, "r"))
+                D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
                 if V is not None and vb2 is not None:
                     second.G0 = second.G0 - D2 @ V
                 G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
@@ -853,7 +875,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
-        D, DG = system.gap_matrices(rows, key=k)
+        D, DG = system.gap_matrices(rows, key=k, theta=theta)
         if V is not None and (va is not None or not c.elastic_target):
             rows.G0 = rows.G0 - D @ V
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)

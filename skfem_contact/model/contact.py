@@ -23,6 +23,7 @@ import numbers
 
 import numpy as np
 
+from . import facets
 from .bodies import ElasticBody, boundary_facets
 
 
@@ -40,7 +41,10 @@ def _rotation(theta):
 
 def rotation_of(theta):
     """:func:`rotation_matrix` of a scalar ``theta`` (rad), read-only and kept: a step's
-    broad phase and rows turn by the same angles, and a body that does not spin keeps one."""
+    broad phase and rows turn by the same angles, and a body that does not spin keeps one.
+    A 3D frame's orientation is its (3, 3) rotation matrix already: given back as it is."""
+    if isinstance(theta, np.ndarray) and theta.ndim == 2:
+        return theta
     return _rotation(float(theta))
 
 
@@ -164,9 +168,6 @@ class Contact:
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
                  passes=None, friction=0.0):
-        if any(getattr(getattr(x, "kinematics", None), "dim", 2) == 3 for x in (a, b)):
-            raise ValueError("contacts: 3D contact is not supported yet (a Contact or an "
-                             "obstacle with a 3D body)")
         #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
         #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
         self.passes_default = passes is None
@@ -183,11 +184,18 @@ class Contact:
             raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
         if a is b:
             raise ValueError("b must differ from a (self-contact is not supported)")
+        #: the bodies' dimension: 3D contact is node-to-face (:mod:`.facets`)
+        self.dim = a.kinematics.dim
+        passes = facets.check_dimension(a, b, None if self.passes_default else passes, friction) \
+            or passes
         if geometry not in ("undeformed", "deformed"):
             raise ValueError(f"geometry must be 'undeformed' or 'deformed', got {geometry!r}")
         self.a, self.b, self.name, self.geometry = a, b, name, geometry
         self.facets_a = _off_axis(a, boundary_facets(a.mesh, surface_a, "surface_a"), surface_a,
                                   "surface_a")
+        if self.dim == 3:
+            self.passes, self.reverse = 1, None
+            return facets.init_surfaces(self, surface_b)
         # every surface node is a check point: the vertices and, on P2/Q2, the mid-nodes
         self.check_segments, self.check_segment_normals = surface_polyline(a, self.facets_a)
         self.check_vertices = np.unique(self.check_segments)
@@ -525,6 +533,9 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     ``reach`` (m), large surfaces only pair check points with segments within
     twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
     """
+    if contact.dim == 3:
+        G0, n, entries, check = facets.facet_rows(contact, pose_a, pose_b, v_a, v_b, tol, reach)
+        return Rows(G0=G0, normal=n, entries=entries, check=check)
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
     Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)

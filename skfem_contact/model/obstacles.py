@@ -7,15 +7,17 @@ obstacle. A check point ``a_j`` placed rigidly at ``t_i`` gives the row
 
 so gaps stay in length units. An obstacle translates with a constant
 ``velocity`` or along a prescribed ``position(t)``; its motion enters as a
-known gap rate. Obstacles are immutable: a run reads them at every step, and
+known gap rate. Points, normals and velocities have two components in 2D and
+three in 3D: a plane's ``point``, a sphere's ``center`` or a velocity fixes the
+obstacle's dimension, and a contact with a body of the other one is refused. Obstacles are immutable: a run reads them at every step, and
 an attribute changed mid-run (a plane's ``velocity``) moved it to
 ``point + v t`` at once, a jump in position with no warning.
 """
 import numpy as np
 
-from .bodies import _vector2
 from .contact import Rows, _norms, _placed, rotation_of
 from .frozen import Frozen
+from .models import finite_vector
 
 
 class _FrozenAfterInit(type):
@@ -31,18 +33,31 @@ class _FrozenAfterInit(type):
 SPEED_SAMPLES = 8
 
 
-def _motion(velocity, position):
-    """``(velocity, position)`` checked: a constant (2,) velocity, or a callable ``position(t)``."""
+def _point(name, value, dim=None):
+    """``value`` as a finite point or vector of two (2D) or three (3D) numbers; ``dim``
+    (2 or 3), when known, is the only length accepted."""
+    if dim is None:
+        dim = 3 if np.size(value) == 3 else 2
+    return finite_vector(name, value, dim)
+
+
+def _motion(velocity, position, dim=None):
+    """``(velocity, position, dim)`` checked: a constant velocity of ``dim`` components
+    (None: 2 or 3, as given), or a callable ``position(t)``; ``dim`` as fixed by them
+    (None if nothing does: an obstacle at rest whose ``g`` takes either)."""
     if position is None:
-        return _vector2("velocity", velocity), None
+        if velocity is None:
+            return np.zeros(2 if dim is None else dim), None, dim
+        v = _point("velocity", velocity, dim)
+        return v, None, v.size
     if not callable(position):
         raise ValueError(f"position must be a callable of t (s) returning the obstacle's "
-                         f"translation (2,) m, got {position!r}")
-    if np.any(_vector2("velocity", velocity)):
+                         f"translation (2,) or (3,) m, got {position!r}")
+    if velocity is not None and np.any(_point("velocity", velocity, dim)):
         raise ValueError("velocity: give either a constant velocity or position=callable(t), "
                          "not both (the velocity of a prescribed motion is its derivative)")
-    _vector2("position(0.0)", position(0.0))
-    return np.zeros(2), position
+    p0 = _point("position(0.0)", position(0.0), dim)
+    return np.zeros(p0.size), position, p0.size
 
 
 class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
@@ -51,18 +66,18 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
     Parameters
     ----------
     g : callable
-        ``g(x)`` for points ``x`` of shape (2, n), returning (n,); positive inside
-        the obstacle (penetration), m.
+        ``g(x)`` for points ``x`` of shape (d, n), d = 2 or 3, returning (n,);
+        positive inside the obstacle (penetration), m.
     grad : callable
-        ``grad(x)`` returning (2, n).
-    velocity : (2,) float
+        ``grad(x)`` returning (d, n).
+    velocity : (d,) float, optional
         Constant translation velocity of the obstacle, m/s: at time t the
-        obstacle is moved by ``velocity * t``.
+        obstacle is moved by ``velocity * t``. Default: at rest.
     name : str, optional
         What contact names and CSV columns call it (default "plane", "disk", "surface").
     position : callable, optional
         A prescribed translation instead: ``position(t)`` (t in s) returns the
-        obstacle's displacement (2,), m, from where ``g`` puts it. Its velocity
+        obstacle's displacement (d,), m, from where ``g`` puts it. Its velocity
         is not asked for: over a step ``[t, t + dt]`` the gap rate is the
         central difference about the step's midpoint,
         ``(position(t + dt) - position(t)) / dt``, which puts the obstacle
@@ -90,11 +105,12 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
     -0.501
     """
 
-    def __init__(self, g, grad, velocity=(0.0, 0.0), name=None, position=None):
+    def __init__(self, g, grad, velocity=None, name=None, position=None, dim=None):
         if not (callable(g) and callable(grad)):
-            raise ValueError("g and grad must be callables of x with shape (2, n)")
+            raise ValueError("g and grad must be callables of x with shape (d, n), d = 2 or 3")
         self.g, self.grad, self.name = g, grad, name
-        self.velocity, self.position = _motion(velocity, position)
+        #: 2 or 3 where a velocity, a motion or the shape fixes it; None: at rest, any
+        self.velocity, self.position, self.dim = _motion(velocity, position, dim)
 
     def _frozen_message(self, name):
         return (f"{type(self).__name__} is immutable: {name} cannot change after construction "
@@ -103,13 +119,19 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
                 f"with position=callable(t)")
 
     def offset(self, t):
-        """The obstacle's translation at time ``t`` (s), (2,) m."""
+        """The obstacle's translation at time ``t`` (s), (d,) m."""
         if self.position is None:
             return self.velocity * t
-        return _vector2(f"position({t!r})", self.position(t))
+        return _point(f"position({t!r})", self.position(t), self.dim)
+
+    def _shifted(self, x, t):
+        """Points ``x`` (d, n) in the obstacle's own coordinates at time ``t``."""
+        if self.dim is None:        # at rest, of either dimension: no translation
+            return x
+        return x - self.offset(t)[:, None]
 
     def step_velocity(self, t, dt=None):
-        """The translation velocity over the step ``[t, t + dt]``, (2,) m/s.
+        """The translation velocity over the step ``[t, t + dt]``, (d,) m/s.
 
         The constant ``velocity``, or the central difference of ``position``
         about the step's midpoint (exact for the gap at the step's end).
@@ -141,7 +163,7 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         Non-finite values (a NaN ``g``, a zero or NaN ``grad``) are passed on:
         the stepper stops on them, naming the contact and the check point.
         """
-        xs = x - self.offset(t)[:, None]
+        xs = self._shifted(x, t)
         grad = np.asarray(self.grad(xs), dtype=float)
         g = np.asarray(self.g(xs), dtype=float)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -150,7 +172,7 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
             return g / norm, -(grad / norm)
 
     def check_grad(self, x, length, rtol=1e-3):
-        """Refuse a ``grad`` that is not the gradient of ``g`` at the points ``x`` (2, n).
+        """Refuse a ``grad`` that is not the gradient of ``g`` at the points ``x`` (d, n).
 
         ``grad`` gives every normal and scales every gap (``g / |grad g|``): one
         of the wrong sign pulls bodies into the obstacle and the run blows up
@@ -167,12 +189,13 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         """
         x = np.asarray(x, dtype=float)
         h = 1e-6 * length
-        grad = np.asarray(self.grad(x), dtype=float).reshape(2, -1)
+        d = x.shape[0]
+        grad = np.asarray(self.grad(x), dtype=float).reshape(d, -1)
         with np.errstate(all="ignore"):
             g0 = np.asarray(self.g(x), dtype=float)
-            diffs = np.zeros((3, 2, x.shape[1]))
-            for k in range(2):
-                e = np.zeros((2, 1))
+            diffs = np.zeros((3, d, x.shape[1]))
+            for k in range(d):
+                e = np.zeros((d, 1))
                 e[k] = h
                 gp, gm = np.asarray(self.g(x + e), float), np.asarray(self.g(x - e), float)
                 diffs[:, k] = [(gp - gm) / (2.0 * h), (gp - g0) / h, (g0 - gm) / h]
@@ -182,17 +205,19 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         bad = np.flatnonzero(checked & ~(np.nan_to_num(err, nan=np.inf) <= rtol).any(axis=0))
         if bad.size:
             j = bad[0]
+            def fmt(v):
+                return "(" + ", ".join(f"{c:.6g}" for c in v) + ")"
             raise ValueError(
                 f"grad: it is not the gradient of g at check point {j}, x = "
-                f"({x[0, j]:.6g}, {x[1, j]:.6g}) m: grad = ({grad[0, j]:.6g}, {grad[1, j]:.6g}), "
-                f"central difference of g = ({diffs[0, 0, j]:.6g}, {diffs[0, 1, j]:.6g}) "
+                f"{fmt(x[:, j])} m: grad = {fmt(grad[:, j])}, "
+                f"central difference of g = {fmt(diffs[0, :, j])} "
                 f"(at {bad.size} of {x.shape[1]} check points). grad must be d g / d x, "
                 f"pointing into the obstacle (where g > 0)")
 
     def rows(self, contact, pose_a, t=0.0, v=None, dt=None):
         """Gap rows of the check points of ``contact`` against this obstacle.
 
-        ``v`` (2, n_vertices), the body-frame deformation, places the deformed
+        ``v`` (d, n_vertices), the body-frame deformation, places the deformed
         check points; ``G0`` is then their gap. ``dt`` (s), the step the rows
         are for, gives a prescribed motion's rate (:meth:`step_velocity`).
         """
@@ -202,17 +227,22 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         m = G0.size
         n_body = n.T @ rotation_of(pose_a[1])
         entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
+        if self.dim is None:        # at rest
+            return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m))
         v_obs = self.step_velocity(t, dt)
+        # the tangent's rate is the 2D friction's (3D contact is frictionless)
+        slide = np.column_stack([-n[1], n[0]]) @ v_obs if n.shape[0] == 2 else None
         return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
-                    rate=n.T @ v_obs, tangent_rate=np.column_stack([-n[1], n[0]]) @ v_obs)
+                    rate=n.T @ v_obs, tangent_rate=slide)
 
     def __repr__(self):
         return f"{type(self).__name__}()"
 
 
 class RigidPlane(ImplicitSurface):
-    """A rigid half-plane; ``normal`` points out of the obstacle.
+    """A rigid half-plane (2D) or half-space (3D); ``normal`` points out of the obstacle.
 
+    ``point`` and ``normal`` have two components in 2D, three in 3D.
     ``velocity``, ``position`` and ``name`` are those of :class:`ImplicitSurface`:
     a constant velocity, m/s, or a prescribed translation ``position(t)``, m.
 
@@ -221,18 +251,21 @@ class RigidPlane(ImplicitSurface):
     >>> plane = RigidPlane(point=(0.0, -5.0), normal=(0.0, 1.0))
     >>> float(plane.g(np.array([[0.0], [-5.5]]))[0])
     0.5
+    >>> floor = RigidPlane(point=(0.0, 0.0, -1.0), normal=(0.0, 0.0, 1.0))
+    >>> float(floor.g(np.array([[3.0], [2.0], [-1.25]]))[0])
+    0.25
     """
 
-    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0), name=None,
+    def __init__(self, point=(0.0, 0.0), normal=(0.0, 1.0), velocity=None, name=None,
                  position=None):
-        self.point = _vector2("point", point)
-        n = _vector2("normal", normal)
+        self.point = _point("point", point)
+        n = _point("normal", normal, self.point.size)
         if np.linalg.norm(n) == 0.0:
             raise ValueError("normal must be nonzero")
         self.normal = n / np.linalg.norm(n)
         super().__init__(lambda x: self.normal @ (self.point[:, None] - x),
                          lambda x: -np.repeat(self.normal[:, None], x.shape[1], axis=1),
-                         velocity, name, position)
+                         velocity, name, position, dim=self.point.size)
 
     def _at(self, x, t):
         # closed form: the generic path evaluates g and grad through lambdas
@@ -247,6 +280,7 @@ class RigidPlane(ImplicitSurface):
 class RigidDisk(ImplicitSurface):
     """A rigid disk; the body stays outside it, or inside it with ``inside=True``.
 
+    ``center`` has two components: the 3D ball is :class:`RigidSphere`.
     ``velocity``, ``position`` and ``name`` are those of :class:`ImplicitSurface`.
 
     Examples
@@ -256,14 +290,26 @@ class RigidDisk(ImplicitSurface):
     0.5
     """
 
-    def __init__(self, center=(0.0, 0.0), radius=1.0, inside=False, velocity=(0.0, 0.0), name=None,
+    #: the number of components of ``center``
+    dims = 2
+
+    def __init__(self, center=None, radius=1.0, inside=False, velocity=None, name=None,
                  position=None):
-        self.center = _vector2("center", center)
+        d = self.dims
+        center = np.zeros(d) if center is None else center
+        if np.size(center) != d:
+            other = {2: "RigidDisk", 3: "RigidSphere"}.get(np.size(center))
+            hint = f"; a ball of {np.size(center)} components is a {other}" if other else ""
+            raise ValueError(f"center must be {d} finite numbers for a {type(self).__name__}, "
+                             f"got {center!r}{hint}")
+        self.center = finite_vector("center", center, d)
         self.radius = float(radius)
         if not np.isfinite(self.radius) or self.radius <= 0.0:
             raise ValueError(f"radius must be a finite number > 0, got {radius!r}")
         self.inside = bool(inside)
         sign = -1.0 if inside else 1.0
+        #: where the direction to the centre is undefined (a point on it): the first axis
+        self._axis = np.eye(d)[:, :1]
 
         def g(x):
             return sign * (self.radius - np.linalg.norm(x - self.center[:, None], axis=0))
@@ -273,10 +319,10 @@ class RigidDisk(ImplicitSurface):
             r = np.linalg.norm(d, axis=0)
             # at the centre the gap is the radius in every direction: take x, not 0/0
             # (a check point there gave NaN rows; property suite)
-            d = np.where(r > 0.0, d, np.array([[1.0], [0.0]]))
+            d = np.where(r > 0.0, d, self._axis)
             return -sign * d / np.where(r > 0.0, r, 1.0)
 
-        super().__init__(g, grad, velocity, name, position)
+        super().__init__(g, grad, velocity, name, position, dim=d)
         self._sign = sign
 
     def _at(self, x, t):
@@ -286,7 +332,7 @@ class RigidDisk(ImplicitSurface):
         d = xs - self.center[:, None]
         r = _norms(d)
         g = self._sign * (self.radius - r)
-        d = np.where(r > 0.0, d, np.array([[1.0], [0.0]]))
+        d = np.where(r > 0.0, d, self._axis)
         grad = -self._sign * d / np.where(r > 0.0, r, 1.0)
         with np.errstate(divide="ignore", invalid="ignore"):
             norm = _norms(grad)
@@ -294,4 +340,25 @@ class RigidDisk(ImplicitSurface):
             return g / norm, -(grad / norm)
 
     def __repr__(self):
-        return f"RigidDisk(center={tuple(self.center)}, radius={self.radius}, inside={self.inside})"
+        return (f"{type(self).__name__}(center={tuple(self.center)}, radius={self.radius}, "
+                f"inside={self.inside})")
+
+
+class RigidSphere(RigidDisk):
+    """A rigid ball in 3D; the body stays outside it, or inside it with ``inside=True``.
+
+    :class:`RigidDisk` with a centre of three components: the same signed
+    distance ``g = radius - |x - center|`` (``inside``: its negative).
+    ``velocity``, ``position`` and ``name`` are those of :class:`ImplicitSurface`.
+
+    Examples
+    --------
+    >>> ball = RigidSphere(center=(0.0, 0.0, 0.0), radius=1.0)
+    >>> float(ball.g(np.array([[0.0], [0.6], [0.0]]))[0])
+    0.4
+    >>> bowl = RigidSphere(center=(0.0, 0.0, 0.0), radius=1.0, inside=True)
+    >>> float(bowl.g(np.array([[0.0], [0.0], [-1.1]]))[0])
+    0.1
+    """
+
+    dims = 3

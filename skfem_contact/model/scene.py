@@ -139,9 +139,10 @@ class Scene:
         if isinstance(contacts, str):
             if contacts != "auto":
                 raise ValueError(f"contacts must be a sequence of Contact or 'auto', got {contacts!r}")
-            if self.dim == 3:
-                raise ValueError("contacts: 3D contact is not supported yet (contacts='auto' "
-                                 "with 3D bodies); a 3D scene has no contacts for now")
+            if self.dim == 3 and len(self.bodies) > 1:
+                raise ValueError("contacts: contacts='auto' pairs 3D bodies with obstacles "
+                                 "only, not with each other yet (two 3D bodies need the second "
+                                 "pass, which 3D contact lacks): list Contact(a, b) explicitly")
             self.obstacles = list(obstacles or ())
             contacts = auto_contacts(self.bodies, self.obstacles,
                                      0.0 if friction is None else friction)
@@ -318,6 +319,8 @@ class Scene:
         """
         bodies = self.bodies if bodies is None else bodies
         contacts = self.contacts if contacts is None else contacts
+        if self.dim == 3:
+            return None          # no mirror argument in 3D yet: a 3D body in contact may turn
         if any(b.time_loads or b.support_motions for b in bodies):
             return None          # a load or support motion in time may turn: no fixed mirror line
         if any(b.initial_displacement is not None or b.initial_velocity is not None for b in bodies):

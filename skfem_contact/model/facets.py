@@ -1,0 +1,266 @@
+"""3D contact surfaces: check points at surface nodes against the target's surface triangles.
+
+The 3D counterpart of the 2D node-to-segment geometry of :mod:`.contact`,
+with the same rows (:class:`~skfem_contact.model.contact.Rows`): a check
+point ``P`` (a node of ``a``'s surface, weight -1) against the closest point
+``F`` of ``b``'s surface, a point of one triangle ``(A, B, C)`` with its
+barycentric weights ``(w_A, w_B, w_C)``. The gap, with the paper's sign, is
+
+    G = n . (F - P),
+
+``n`` the outward unit normal of ``b`` there: the triangle's where ``F`` is
+inside it; on an edge or a vertex (``P`` beyond the triangle) the direction
+from ``F`` to ``P``, signed by the edge's or vertex's pseudo-normal (the sum
+of the adjacent triangles' normals, angle-weighted at a vertex: Baerentzen
+and Aanaes 2005), which tells inside from outside at any convex or concave
+corner.
+
+A quadrilateral facet (``MeshHex1``) is split along one diagonal into two
+triangles: a planar quad is then exactly its two triangles, so flat faces
+pressed together keep exact gaps and normals; a warped one is approximated
+by a fold along the diagonal (the bilinear patch differs from it by
+``O(h^2 kappa)``, the curvature of the warp). The pairs (check point,
+triangle) come from a KD-tree of the triangles' centroids when the surfaces
+are large (:data:`~skfem_contact.model.contact.DENSE_PAIRS`).
+"""
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .bodies import ElasticBody, boundary_facets
+
+#: Above this many (check point, triangle) pairs the closest points are searched through
+#: a KD-tree (the 2D value, :data:`skfem_contact.model.contact.DENSE_PAIRS`).
+DENSE_PAIRS = 4096
+
+
+def check_dimension(a, b, passes, friction):
+    """Refuse a contact whose two sides differ in dimension, and what 3D contact lacks.
+
+    ``passes`` is the user's (None: the default). Returns the passes to run.
+    """
+    dim = a.kinematics.dim
+    kin = getattr(b, "kinematics", None)
+    other = kin.dim if kin is not None else getattr(b, "dim", None)
+    if other is not None and other != dim:
+        what = "body" if kin is not None else "obstacle"
+        raise ValueError(f"b: a {other}D {what} cannot touch a {dim}D body (a); give "
+                         f"{'a body' if kin is not None else 'an obstacle'} of {dim} components")
+    if dim != 3:
+        return passes
+    if friction:
+        raise ValueError("friction: 3D contact is frictionless for now (friction=0); "
+                         "Coulomb friction needs two tangent directions per row")
+    if passes == 2:
+        raise ValueError("passes: 3D contact between elastic bodies runs one pass for now "
+                         "(passes=1: a's nodes against b's surface triangles); the second "
+                         "pass needs 3D rules for the rows it would duplicate")
+    return 1
+
+
+def triangles(mesh, facets):
+    """(3, 2 n or n) the surface triangles of boundary ``facets``, each ordered so that
+    ``(B - A) x (C - A)`` points out of the body; quads split along the diagonal 0-2."""
+    f = mesh.facets[:, np.asarray(facets, dtype=np.int64)]
+    tri = f if f.shape[0] == 3 else np.hstack([f[[0, 1, 2]], f[[0, 2, 3]]])
+    # the element on the inside of each triangle's facet: orient away from its centroid
+    owner = np.tile(mesh.f2t[0, np.asarray(facets, dtype=np.int64)], tri.shape[1] // f.shape[1])
+    p = mesh.p
+    A, B, C = p[:, tri[0]], p[:, tri[1]], p[:, tri[2]]
+    out = (A + B + C) / 3.0 - p[:, mesh.t[:, owner]].mean(axis=1)
+    flip = (np.cross(B - A, C - A, axis=0) * out).sum(axis=0) < 0.0
+    tri[1:, flip] = tri[2:0:-1, flip]
+    return tri
+
+
+def _unit(x):
+    return x / np.maximum(np.sqrt((x * x).sum(axis=0)), 1e-300)
+
+
+class Surface:
+    """A body's surface triangles and what their pseudo-normals need, built once.
+
+    Attributes
+    ----------
+    tri : (3, t) node numbers, outward ordered (:func:`triangles`).
+    nodes : (n,) the surface nodes.
+    edges : (3, t) per triangle corner-edge (AB, BC, CA) its edge number.
+    open : bool, whether some edge has one triangle (a partial boundary).
+    """
+
+    def __init__(self, mesh, facets):
+        self.tri = triangles(mesh, facets)
+        self.nodes = np.unique(self.tri)
+        t = self.tri.shape[1]
+        pairs = np.hstack([self.tri[[0, 1]], self.tri[[1, 2]], self.tri[[2, 0]]])
+        _, inv, count = np.unique(np.sort(pairs, axis=0), axis=1, return_inverse=True,
+                                  return_counts=True)
+        self.edges = inv.reshape(3, t)
+        self.n_edges = count.size
+        self.open = bool((count == 1).any())
+
+    def normals(self, x):
+        """``(face, edge, vertex)`` unit (pseudo-)normals of the surface placed at node
+        positions ``x`` (3, n_nodes): per triangle, per edge, per node."""
+        A, B, C = (x[:, self.tri[k]] for k in range(3))
+        cross = np.cross(B - A, C - A, axis=0)
+        face = _unit(cross)
+        edge = np.zeros((3, self.n_edges))
+        for k in range(3):
+            np.add.at(edge, (slice(None), self.edges[k]), face)
+        vert = np.zeros((3, x.shape[1]))
+        for k, (P, Q, R) in enumerate(((A, B, C), (B, C, A), (C, A, B))):
+            u, v = _unit(Q - P), _unit(R - P)
+            angle = np.arccos(np.clip((u * v).sum(axis=0), -1.0, 1.0))
+            np.add.at(vert, (slice(None), self.tri[k]), angle * face)
+        return face, _unit(edge), _unit(vert)
+
+
+def init_surfaces(contact, surface_b):
+    """A 3D :class:`~skfem_contact.model.contact.Contact`'s check points and target surface.
+
+    The check points are every node of ``surface_a`` (the vertices of its
+    triangles or quads); the target is ``b``'s :class:`Surface` (elastic
+    ``b``) or the obstacle itself.
+    """
+    a, b = contact.a, contact.b
+    own = Surface(a.mesh, contact.facets_a)
+    contact.check_vertices = own.nodes
+    contact.check_normals = own.normals(a.mesh.p)[2][:, own.nodes]
+    contact.elastic_target = isinstance(b, ElasticBody)
+    if contact.elastic_target:
+        contact.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
+        contact.surface = Surface(b.mesh, contact.facets_b)
+        contact.segment_vertices = contact.surface.nodes
+        contact.__dict__["open_target"] = contact.surface.open     # the cached property's value
+    elif not hasattr(b, "rows"):
+        raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")
+    elif surface_b is not None:
+        raise ValueError("surface_b is only meaningful when b is an elastic body")
+
+
+def closest_on_triangles(P, A, B, C):
+    """Closest points of points ``P`` on triangles ``(A, B, C)``, pair by pair (all (3, k)).
+
+    Returns ``(w, region)``: the barycentric weights (3, k) of the foot, and
+    where it lies: 0 inside, 1-3 on the edge AB, BC, CA, 4-6 on the vertex A,
+    B, C (Ericson, *Real-Time Collision Detection*, 5.1.5).
+    """
+    def dot(x, y):
+        return (x * y).sum(axis=0)
+    ab, ac = B - A, C - A
+    ap, bp, cp = P - A, P - B, P - C
+    d1, d2, d3, d4, d5, d6 = dot(ab, ap), dot(ac, ap), dot(ab, bp), dot(ac, bp), dot(ab, cp), dot(ac, cp)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        v, w = vb / denom, vc / denom
+        weights = np.array([1.0 - v - w, v, w])
+        region = np.zeros(P.shape[1], dtype=np.int64)
+        # Ericson's tests in reverse order: the first that holds is written last
+        s = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        cases = [
+            ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 2, (0.0 * s, 1.0 - s, s)),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), 3, (1.0 - d2 / (d2 - d6), 0.0 * d2, d2 / (d2 - d6))),
+            ((d6 >= 0) & (d5 <= d6), 6, (0.0, 0.0, 1.0)),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), 1, (1.0 - d1 / (d1 - d3), d1 / (d1 - d3), 0.0 * d1)),
+            ((d3 >= 0) & (d4 <= d3), 5, (0.0, 1.0, 0.0)),
+            ((d1 <= 0) & (d2 <= 0), 4, (1.0, 0.0, 0.0)),
+        ]
+        for mask, code, wts in cases:
+            region[mask] = code
+            for k in range(3):
+                weights[k][mask] = np.broadcast_to(wts[k], mask.shape)[mask]
+    return weights, region
+
+
+def _pairs(P, centroids, spread, radius):
+    """``(j, k)``: every (check point, triangle) pair, or those within ``radius`` of a
+    triangle (``spread``: the largest centroid-to-vertex distance)."""
+    m, t = P.shape[1], centroids.shape[1]
+    if radius is None or m * t <= DENSE_PAIRS:
+        j, k = np.divmod(np.arange(m * t), t)
+        return j, k
+    pairs = cKDTree(P.T).sparse_distance_matrix(cKDTree(centroids.T), radius + spread,
+                                                output_type="ndarray")
+    return pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+
+
+def closest_points(P, x, surface, check_normals, tol=1e-9, radius=None):
+    """Per check point ``P`` (3, m) its closest point on ``surface`` placed at ``x`` (3, n).
+
+    Returns ``(j, k, w, gap, n)`` per row: check point ``j``, triangle ``k``,
+    the foot's weights ``w`` (3, rows) on its corners, the signed gap and the
+    unit normal ``n`` (3, rows). Of equally close triangles (to ``tol`` of the
+    longest edge) the one whose normal most opposes the check point's
+    (``check_normals``) is taken, then the first: one row per point.
+    """
+    tri = surface.tri
+    A, B, C = x[:, tri[0]], x[:, tri[1]], x[:, tri[2]]
+    centroids = (A + B + C) / 3.0
+    spread = np.sqrt(np.max([((V - centroids) ** 2).sum(axis=0) for V in (A, B, C)]))
+    j, k = _pairs(P, centroids, spread, radius)
+    if j.size == 0:
+        return j, k, np.zeros((3, 0)), np.zeros(0), np.zeros((3, 0))
+    Pj = P[:, j]
+    w, region = closest_on_triangles(Pj, A[:, k], B[:, k], C[:, k])
+    foot = w[0] * A[:, k] + w[1] * B[:, k] + w[2] * C[:, k]
+    face, edge, vert = surface.normals(x)
+    pseudo = face[:, k].copy()
+    on_edge = (region >= 1) & (region <= 3)
+    e = surface.edges[region[on_edge] - 1, k[on_edge]]
+    pseudo[:, on_edge] = edge[:, e]
+    on_vert = region >= 4
+    pseudo[:, on_vert] = vert[:, tri[region[on_vert] - 4, k[on_vert]]]
+    d = Pj - foot
+    dist = np.sqrt((d * d).sum(axis=0))
+    size = np.sqrt(max(((B - A) ** 2).sum(axis=0).max(), ((C - A) ** 2).sum(axis=0).max()))
+    # beyond the triangle and off its edge or vertex: the direction to the point, signed
+    # by the pseudo-normal; inside it, or on the surface itself, the (pseudo-)normal
+    along = (region > 0) & (dist > tol * size)
+    sign = np.where((d * pseudo).sum(axis=0) < 0.0, -1.0, 1.0)
+    n = np.where(along, sign * d / np.maximum(dist, 1e-300), pseudo)
+    gap = ((foot - Pj) * n).sum(axis=0)
+    # one row per point: the nearest, then the most opposing normal, then the first
+    absg = np.abs(gap)
+    m = P.shape[1]
+    best = np.full(m, np.inf)
+    np.minimum.at(best, j, absg)
+    tied = absg <= best[j] + tol * size
+    facing = (check_normals[:, j] * n).sum(axis=0)
+    most = np.full(m, np.inf)
+    np.minimum.at(most, j[tied], facing[tied])
+    keep = np.flatnonzero(tied & (facing <= most[j] + tol))
+    _, first = np.unique(j[keep], return_index=True)
+    sel = keep[first]
+    return j[sel], k[sel], w[:, sel], gap[sel], n[:, sel]
+
+
+def facet_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None):
+    """``(G0, normal, entries, check)`` of the rows of a 3D contact between two elastic
+    bodies at the given poses (see :class:`~skfem_contact.model.contact.Rows`).
+
+    ``pose = (X, R)``, ``R`` the frame's (3, 3) rotation matrix. With the
+    deformations ``v_a``, ``v_b`` (3, n_nodes, body frames) the check points
+    and the target surface are the deformed ones and ``G0`` their gap; with
+    ``reach`` (m), only check points within ``reach`` of a triangle are paired
+    (a KD-tree), as in 2D.
+    """
+    a, b = contact.a, contact.b
+    (Xa, Ra), (Xb, Rb) = pose_a, pose_b
+    cv = contact.check_vertices
+    r_a = a.r0[:, cv] if v_a is None else a.r0[:, cv] + v_a[:, cv]
+    lever_a = Ra @ r_a
+    P = Xa[:, None] + lever_a
+    r_b = b.r0 if v_b is None else b.r0 + v_b
+    x_b = Xb[:, None] + Rb @ r_b
+    radius = None if reach is None else float(reach)
+    j, k, w, gap, n = closest_points(P, x_b, contact.surface, Ra @ contact.check_normals, tol,
+                                     radius)
+    tri = contact.surface.tri[:, k]
+    foot = w[0] * x_b[:, tri[0]] + w[1] * x_b[:, tri[1]] + w[2] * x_b[:, tri[2]]
+    lever_b = (foot - Xb[:, None]).T
+    n = n.T
+    n_a, n_b = n @ Ra, n @ Rb                          # rows: R^T n, the body-frame normals
+    entries = [(a, cv[j], -np.ones(j.size), n_a, lever_a[:, j].T)]
+    entries += [(b, tri[c], w[c], n_b, lever_b) for c in range(3)]
+    return gap, n, entries, j

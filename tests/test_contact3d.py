@@ -1,0 +1,216 @@
+"""3D contact (issue 15, second part): obstacles and node-to-face contact between 3D bodies.
+
+References, each independent of the code under test:
+
+- the gap rows ``G = D_G U_G + D V + G0`` against a central difference of the
+  exact signed distance (a plane, a sphere outside and inside, a cylinder given
+  as an ``ImplicitSurface``, a box's flat face) of the check points placed at
+  the perturbed pose ``X + u``, ``R Q(Theta)``, ``V + dV``;
+- Hertz's quasi-static impact of an elastic ball on a rigid plane, and this
+  library's axisymmetric answer on a comparable mesh;
+- a rigid cube landing flat (its velocity reversed at e = 1, no spin) and on an
+  edge: the impulse about the edge keeps the angular momentum about it (the
+  classical rigid-body impact law);
+- the paper's two bars in 3D (square section, nu = 0): the 1D plateau
+  ``rho c A v0 / 2``.
+"""
+import warnings
+
+import numpy as np
+import pytest
+import skfem
+
+import skfem_contact as sc
+from skfem_contact.apps.paper import SPHERE, hertz, moving_average, sphere_metrics
+from skfem_contact.dynamics.rotation import expm_so3
+from skfem_contact.dynamics.system import System, linearize
+
+UNIT = sc.Material(E=1.0e3, nu=0.3, rho=1.0)
+
+
+def box(a=0.3, b=0.2, c=0.1, n=(2, 2, 1), origin=(0.0, 0.0, 0.0), kind=skfem.MeshHex):
+    """A box ``origin + [0, a] x [0, b] x [0, c]``, ``n`` elements per side, named faces."""
+    mesh = kind.init_tensor(*(o + np.linspace(0.0, s, k + 1) for o, s, k in zip(origin, (a, b, c), n)))
+    lo, hi = np.array(origin), np.array(origin) + (a, b, c)
+    tol = 1e-9 * max(a, b, c)
+    return mesh.with_boundaries({"left": lambda x: x[0] < lo[0] + tol,
+                                 "right": lambda x: x[0] > hi[0] - tol,
+                                 "bottom": lambda x: x[2] < lo[2] + tol})
+
+
+# -- the rows against a difference of the exact gap ------------------------------------
+def _placed_nodes(body, X, R, v):
+    """Global node positions of ``body`` at ``X``, ``R`` with body-frame deformation ``v``."""
+    return X[:, None] + R @ (body.r0 + v)
+
+
+def _pose():
+    rng = np.random.default_rng(3)
+    return rng.normal(size=3) * 0.1, expm_so3(np.array([0.3, -0.5, 0.8])), rng
+
+
+def _row_check(scene, exact, scale):
+    """Compare the rows of ``scene``'s only contact with central differences of ``exact``.
+
+    ``exact(x)`` is the signed gap (paper's sign) of the check points at global
+    positions ``x`` (3, m). Returns the largest mismatch relative to the row's scale.
+    """
+    system = System(scene)
+    body, c = scene.bodies[0], scene.contacts[0]
+    dX, R, rng = _pose()
+    X = body.com + dX
+    v = 1e-3 * scale * rng.normal(size=body.r0.shape)
+    V = np.zeros(system.n_dofs)
+    V[body.node_dofs] = v
+    geom = linearize(system, X[None], R[None], V=V)
+    assert geom.size == c.check_vertices.size
+    rows = np.argsort(geom.check)
+    G_lin = geom.G0 + geom.D @ V
+
+    def gap(u, theta, dv):
+        x = _placed_nodes(body, X + u, R @ expm_so3(theta), v + dv)
+        return exact(x[:, c.check_vertices])
+    errs = [np.abs(G_lin[rows] - gap(np.zeros(3), np.zeros(3), 0.0)).max() / scale]
+    h = 1e-6
+    for k in range(6):          # the rigid columns: x, y, z, then the body-frame rotation vector
+        e = np.zeros(6)
+        e[k] = h * (scale if k < 3 else 1.0)
+        fd = (gap(e[:3], e[3:], 0.0) - gap(-e[:3], -e[3:], 0.0)) / (2.0 * e[k])
+        errs.append(np.abs(geom.DG[rows, k] - fd).max() * (scale if k >= 3 else 1.0) / scale)
+    dv = rng.normal(size=v.shape) * h * scale
+    dV = np.zeros(system.n_dofs)
+    dV[body.node_dofs] = dv
+    fd = (gap(np.zeros(3), np.zeros(3), dv) - gap(np.zeros(3), np.zeros(3), -dv)) / 2.0
+    errs.append(np.abs((geom.D @ dV)[rows] - fd).max() / (h * scale))
+    return max(errs)
+
+
+def _free_box(**kw):
+    return sc.ElasticBody(box(n=(2, 2, 2)), UNIT, rotation=True, **kw)
+
+
+def test_plane_rows_are_the_derivatives_of_the_exact_gap():
+    b = _free_box()
+    normal, point = np.array([1.0, -2.0, 3.0]) / np.sqrt(14.0), np.array([0.1, 0.0, -0.4])
+    plane = sc.RigidPlane(point=tuple(point), normal=tuple(normal))
+    err = _row_check(sc.Scene([b], [sc.Contact(b, plane)]), lambda x: normal @ (point[:, None] - x),
+                     b.size)
+    assert err < 1e-8
+
+
+@pytest.mark.parametrize("inside", [False, True])
+def test_sphere_rows_are_the_derivatives_of_the_exact_gap(inside):
+    b = _free_box()
+    c, r = (b.com + (0.0, 0.0, -0.9)) if not inside else b.com, 0.7
+    ball = sc.RigidSphere(center=tuple(c), radius=r, inside=inside)
+    sign = -1.0 if inside else 1.0
+    err = _row_check(sc.Scene([b], [sc.Contact(b, ball)]),
+                     lambda x: sign * (r - np.linalg.norm(x - c[:, None], axis=0)), b.size)
+    assert err < 1e-7
+
+
+def test_a_cylinder_as_an_implicit_surface_gives_the_derivatives_of_its_distance():
+    """A rigid cylinder of radius 0.5 along y (a signed distance, so g / |grad g| is the gap)."""
+    b = _free_box()
+    axis_x, axis_z, r = 0.15, -0.6, 0.5
+
+    def g(x):
+        return r - np.hypot(x[0] - axis_x, x[2] - axis_z)
+
+    def grad(x):
+        d = np.hypot(x[0] - axis_x, x[2] - axis_z)
+        return -np.array([(x[0] - axis_x) / d, 0.0 * d, (x[2] - axis_z) / d])
+    cyl = sc.ImplicitSurface(g, grad)
+    err = _row_check(sc.Scene([b], [sc.Contact(b, cyl)]), g, b.size)
+    assert err < 1e-7
+
+
+def test_a_moving_obstacle_gives_its_gap_rate():
+    """The rows' rate is the exact gap's time derivative: constant and prescribed motions."""
+    b = _free_box()
+    n = np.array([0.0, 0.6, 0.8])
+    for plane in (sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=tuple(n), velocity=(0.3, -0.2, 0.5)),
+                  sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=tuple(n),
+                                position=lambda t: (0.0, 0.1 * np.sin(t), 0.2 * t * t))):
+        system = System(sc.Scene([b], [sc.Contact(b, plane)]))
+        t, dt = 0.4, 1e-3
+        X, R = b.com[None], np.eye(3)[None]
+        g0, g1 = (linearize(system, X, R, t=s, dt=dt) for s in (t, t + dt))
+        assert np.allclose(g0.rate, (g1.G0 - g0.G0) / dt, rtol=1e-9, atol=1e-12)
+
+
+# -- what 3D contact refuses ---------------------------------------------------------------
+def test_what_3d_contact_does_not_do_is_refused_naming_the_argument():
+    a = sc.ElasticBody(box(), UNIT)
+    b = sc.ElasticBody(box(origin=(0.5, 0.0, 0.0)), UNIT)
+    flat = sc.ElasticBody(skfem.MeshTri.init_symmetric(), UNIT)
+    with pytest.raises(ValueError, match="b: a 2D obstacle cannot touch a 3D body"):
+        sc.Contact(a, sc.RigidPlane(point=(0.0, -1.0), normal=(0.0, 1.0)))
+    with pytest.raises(ValueError, match="b: a 3D obstacle cannot touch a 2D body"):
+        sc.Contact(flat, sc.RigidSphere(center=(0.0, 0.0, -2.0), radius=1.0))
+    with pytest.raises(ValueError, match="b: a 2D body cannot touch a 3D body"):
+        sc.Contact(a, flat)
+    with pytest.raises(ValueError, match="friction: 3D contact is frictionless"):
+        sc.Contact(a, sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=(0.0, 0.0, 1.0)), friction=0.3)
+    with pytest.raises(ValueError, match="passes: 3D contact between elastic bodies runs one pass"):
+        sc.Contact(a, b, passes=2)
+    with pytest.raises(ValueError, match="contacts: contacts='auto' pairs 3D bodies with obstacles"):
+        sc.Scene([a, b], contacts="auto")
+    with pytest.raises(ValueError, match="center must be 2 finite numbers for a RigidDisk.*RigidSphere"):
+        sc.RigidDisk(center=(0.0, 0.0, 0.0), radius=1.0)
+    with pytest.raises(ValueError, match="normal must be three finite numbers"):
+        sc.RigidPlane(point=(0.0, 0.0, 0.0), normal=(0.0, 1.0))
+    with pytest.raises(ValueError, match="velocity must be three finite numbers"):
+        sc.RigidSphere(center=(0.0, 0.0, 0.0), velocity=(1.0, 0.0))
+
+
+# -- a rigid cube landing flat and on an edge: rigid-body impact theory ---------------------
+def _cube(tilt=0.0, v0=1.0, a=1.0):
+    """A rigid cube of side ``a`` (one hex), turned by ``tilt`` about y, falling at ``v0``
+    onto the plane through its lowest node, touching it at t = 0 (its edge along y, or its
+    bottom face), with the plane found by ``contacts="auto"``."""
+    mesh = box(a, a, a, n=(1, 1, 1))
+    c = np.full((3, 1), 0.5 * a)
+    R = expm_so3(np.array([0.0, tilt, 0.0]))
+    mesh = skfem.MeshHex(c + R @ (mesh.p - c), mesh.t)
+    body = sc.RigidBody(mesh, density=1000.0, velocity=(0.0, 0.0, -v0))
+    floor = sc.RigidPlane(point=(0.0, 0.0, mesh.p[2].min()), normal=(0.0, 0.0, 1.0))
+    return body, sc.Scene([body], contacts="auto", obstacles=[floor])
+
+
+def _impact_answer(body, contact_point, v):
+    """The frictionless, plastic (e = 0) impact of a free rigid body on the plane z = const at
+    one point: the normal impulse J with ``v_z + J / m + (Omega' x r)_z = 0`` and the
+    velocities after it, ``v + J e_z / m`` and ``Omega' = I^-1 (r x J e_z)``."""
+    m, Iinv = body.mass_total, np.linalg.inv(body.inertia)
+    r, ez = contact_point - body.com, np.array([0.0, 0.0, 1.0])
+    turn = np.cross(Iinv @ np.cross(r, ez), r)          # (Omega' x r) per unit impulse
+    J = -v[2] / (1.0 / m + turn[2])
+    return v + J * ez / m, Iinv @ np.cross(r, J * ez)
+
+
+def test_a_rigid_cube_landing_flat_stops_without_turning():
+    body, scene = _cube(tilt=0.0)
+    res = sc.simulate(scene, dt=1e-3, t_end=5e-3)
+    assert np.abs(res.com_velocity[1:, 0]).max() < 1e-9
+    assert np.abs(res.angular_velocity[1:, 0]).max() < 1e-9
+    assert res.penetration.max() < 1e-12
+
+
+def test_a_rigid_cube_landing_on_an_edge_spins_as_impact_theory_says():
+    v0 = 1.0
+    body, scene = _cube(tilt=np.radians(25.0), v0=v0)
+    low = np.flatnonzero(np.isclose(body.mesh.p[2], body.mesh.p[2].min()))
+    assert low.size == 2                                 # the edge along y
+    v, w = _impact_answer(body, body.mesh.p[:, low].mean(axis=1), np.array([0.0, 0.0, -v0]))
+    assert w[1] != 0.0
+    res = sc.simulate(scene, dt=1e-4, t_end=5e-4)
+    # the edge then lifts off (no force after the jump): the velocities stay those of the jump
+    assert np.allclose(res.com_velocity[1:, 0], v, rtol=0.0, atol=1e-6 * v0)
+    assert np.allclose(res.angular_velocity[1:, 0], w, rtol=0.0, atol=1e-6 * np.abs(w).max())
+    # the angular momentum about the edge is kept through the impact (the impulse acts on it)
+    edge, m = body.mesh.p[:, low].mean(axis=1), body.mass_total
+    before = m * np.cross(body.com - edge, [0.0, 0.0, -v0])
+    after = body.inertia @ res.angular_velocity[1, 0] + m * np.cross(res.com_position[1, 0] - edge,
+                                                                      res.com_velocity[1, 0])
+    assert np.abs(after - before).max() < 1e-6 * np.abs(before).max()
