@@ -214,3 +214,104 @@ def test_a_rigid_cube_landing_on_an_edge_spins_as_impact_theory_says():
     after = body.inertia @ res.angular_velocity[1, 0] + m * np.cross(res.com_position[1, 0] - edge,
                                                                       res.com_velocity[1, 0])
     assert np.abs(after - before).max() < 1e-6 * np.abs(before).max()
+
+
+# -- the paper's two bars in 3D: node-to-face between hex bars --------------------------------
+def _hex_bar(L, n, x0, side, m):
+    mesh = skfem.MeshHex.init_tensor(np.linspace(x0, x0 + L, n + 1), np.linspace(0.0, side, m + 1),
+                                     np.linspace(0.0, side, m + 1))
+    return mesh.with_boundaries({"left": lambda x: x[0] < x0 + 1e-9 * L,
+                                 "right": lambda x: x[0] > x0 + L - 1e-9 * L})
+
+
+def _bars_3d(n1, m1, m2):
+    """The paper's bars (nu = 0), square section of the paper's area 2e-4 m^2 (40.2 N), meshed
+    ``m1 x m1`` and ``m2 x m2`` across."""
+    from skfem_contact.apps.paper import BARS as p
+    side = np.sqrt(p["height"] * p["thickness"])
+    steel = sc.Material(E=p["E"], nu=0.0, rho=p["rho"])
+    b1 = sc.ElasticBody(_hex_bar(p["L1"], n1, 0.0, side, m1), steel, velocity=(p["v0"], 0.0, 0.0))
+    b2 = sc.ElasticBody(_hex_bar(p["L2"], 2 * n1, p["L1"], side, m2), steel)
+    return sc.Scene([b1, b2], contacts=[sc.Contact(b1, b2, surface_a="right", surface_b="left")])
+
+
+@pytest.mark.parametrize("m2", [2, 3])
+def test_the_paper_bars_in_3d_give_the_1d_plateau_and_the_2d_answer(m2):
+    """CFL 1, 16 + 32 hexes. Node on node (m2 = 2) the 3D run is the 2D plane-stress run of
+    this library (the same rows, force for force); on a face mesh that does not match (3 x 3
+    against 2 x 2: check points inside triangles and on their edges) the plateau still
+    holds. Both: ``rho c A v0 / 2`` within 1 %, the energy never rises."""
+    from skfem_contact.apps.paper import bar_metrics, bar_reference, cfl_dt, run_bars, whole_steps
+    from skfem_contact.apps.paper import BARS as p
+    n1, dt = 16, cfl_dt(16)
+    res = sc.simulate(_bars_3d(n1, 2, m2), dt=dt, t_end=whole_steps(p["t_end"], dt), beta=0.5,
+                      gamma=0.5)
+    got = bar_metrics(res)
+    F_exact, _ = bar_reference()
+    assert abs(got["plateau_force"] / F_exact - 1.0) < 0.01
+    assert got["max_energy_ratio"] <= 1.0 + 1e-12
+    assert res.penetration.max() < 1e-9 * p["L1"] / n1
+    if m2 == 2:
+        flat, row = run_bars(n1, beta=0.5, gamma=0.5, crosscheck=False)
+        assert np.abs(res.contact_force[:, 0] - flat.contact_force[:, 0]).max() < 1e-9 * F_exact
+        assert abs(got["energy_ratio"] - row["energy_ratio"]) < 1e-9
+
+
+# -- a ball dropped on a rigid plane against Hertz ----------------------------------------------
+def _ball_graded_to_the_pole(R, shift=0.5, radii=(0.3, 0.15)):
+    """A tetrahedral ball of radius ``R``, graded toward its south pole.
+
+    ``MeshTet1.init_ball(3)``'s nodes are pulled toward the pole by the ball's
+    Moebius automorphism of parameter ``shift`` (it maps the ball and its sphere
+    onto themselves and keeps angles, so elements keep their shape), then the
+    elements within ``radii`` (unit ball) of the pole are refined, the new
+    boundary nodes put back on the sphere.
+    """
+    mesh = skfem.MeshTet1.init_ball(3)
+    a = np.array([[0.0], [0.0], [shift]])
+    x = mesh.p
+    d = x - a
+    p = ((1.0 - (a * a).sum()) * d - (d * d).sum(axis=0) * a) / \
+        (1.0 - 2.0 * (x * a).sum(axis=0) + (x * x).sum(axis=0) * (a * a).sum())
+    mesh = skfem.MeshTet1(p, mesh.t)
+    pole = np.array([[0.0], [0.0], [-1.0]])
+    for r in radii:
+        centres = mesh.p[:, mesh.t].mean(axis=1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = mesh.refined(np.flatnonzero(np.linalg.norm(centres - pole, axis=0) < r))
+        p = mesh.p.copy()
+        on = mesh.boundary_nodes()
+        p[:, on] /= np.linalg.norm(p[:, on], axis=0)
+        mesh = skfem.MeshTet1(p, mesh.t)
+    return skfem.MeshTet1(R * mesh.p, mesh.t)
+
+
+def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
+    """The paper's sphere (E = 1000, nu = 0.3, R = 5, v0 = 0.1: a/R = 0.051) in full 3D.
+
+    On this mesh (1902 nodes, 5 surface nodes within the contact radius) the smoothed
+    peak force is 2.0 % below Hertz and the duration 1.5 % short; at the mesh's own mass
+    (6 % short of the sphere's: the coarse top chords the sphere) +1.6 % and +0.9 %. The
+    3D answer is not mesh-converged: refining the pole once more (radius 0.08, 9 nodes in
+    the contact radius) gave +7.1 % and -3.8 % at the mesh's mass. The energy never
+    rises and the penetration is round-off.
+    """
+    v0, R = 0.1, SPHERE["R"]
+    mesh = _ball_graded_to_the_pole(R)
+    ball = sc.ElasticBody(mesh, sc.Material(E=SPHERE["E"], nu=SPHERE["nu"], rho=SPHERE["rho"]),
+                          velocity=(0.0, 0.0, -v0))
+    floor = sc.RigidPlane(point=(0.0, 0.0, mesh.p[2].min()), normal=(0.0, 0.0, 1.0))
+    F_h, T_h, _ = hertz(v0, mass=ball.mass_total)
+    dt = 2.0 * SPHERE["dt"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sc.CourantWarning)   # quasi-static, as in 2D
+        res = sc.simulate(sc.Scene([ball], [sc.Contact(ball, floor)]), dt=dt,
+                          t_end=round(1.3 * T_h / dt) * dt)
+    got = sphere_metrics(res, v0)
+    assert got["complete"]
+    assert abs(got["max_force"] / F_h - 1.0) < 0.03
+    assert abs(got["duration"] / T_h - 1.0) < 0.04
+    E = res.energy["total"]
+    assert (E - E[0]).max() <= 1e-12 * E[0]
+    assert res.penetration.max() < 1e-9 * ball.h_min
