@@ -315,3 +315,37 @@ def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
     E = res.energy["total"]
     assert (E - E[0]).max() <= 1e-12 * E[0]
     assert res.penetration.max() < 1e-9 * ball.h_min
+
+
+# -- an off-centre impact of two free elastic bodies ------------------------------------------
+def _off_centre(dt):
+    mat = sc.Material(E=1e6, nu=0.3, rho=1000.0)
+    a = sc.ElasticBody(box(0.2, 0.1, 0.1, n=(4, 2, 2)), mat, velocity=(1.0, 0.0, 0.0))
+    b = sc.ElasticBody(box(0.2, 0.1, 0.1, n=(4, 2, 2), origin=(0.2, 0.05, 0.03)), mat)
+    scene = sc.Scene([a, b], contacts=[sc.Contact(a, b, surface_a="right", surface_b="left")])
+    return sc.simulate(scene, dt=dt, t_end=0.03), a, b
+
+
+def test_an_off_centre_impact_keeps_momentum_and_angular_momentum_to_first_order():
+    """Two boxes meeting on a quarter of their faces (offset in y and z) spin up to 4 rad/s.
+
+    The linear momentum is kept to round-off. Each force pair acts on one line (the
+    check point and its foot on the target's normal), so the angular momentum moves
+    only as the levers turn within a step: at most the contact impulse times the largest
+    lever times the turn per step, ``sum(P) dt r_max |omega|_max dt``; measured 30 times
+    below that bound, halving with dt (1.8e-5 and 6.6e-6 kg m^2/s, dt = 1 and 0.5 ms).
+    """
+    errs = []
+    for dt in (1e-3, 5e-4):
+        res, a, b = _off_centre(dt)
+        p, L = res.momentum.sum(axis=1), res.angular_momentum.sum(axis=1)
+        assert np.abs(p - p[0]).max() < 1e-8 * np.abs(p[0]).max()
+        impulse = res.contact_force.sum() * dt
+        spin = np.linalg.norm(res.angular_velocity, axis=2).max()
+        bound = impulse * max(a.radius, b.radius) * spin * dt
+        err = np.linalg.norm(L - L[0], axis=1).max()
+        assert spin > 3.0 and err < bound
+        E = res.energy["total"]
+        assert E.max() <= E[0] * (1.0 + 1e-12)
+        errs.append(err)
+    assert 1.5 < errs[0] / errs[1] < 4.5            # first order (or better) in dt

@@ -85,6 +85,7 @@ class Surface:
     nodes : (n,) the surface nodes.
     edges : (3, t) per triangle corner-edge (AB, BC, CA) its edge number.
     open : bool, whether some edge has one triangle (a partial boundary).
+    rim_edges, rim_nodes : bool per edge and per node, on such an open edge.
     """
 
     def __init__(self, mesh, facets):
@@ -96,7 +97,12 @@ class Surface:
                                   return_counts=True)
         self.edges = inv.reshape(3, t)
         self.n_edges = count.size
-        self.open = bool((count == 1).any())
+        self.rim_edges = count == 1
+        self.open = bool(self.rim_edges.any())
+        self.rim_nodes = np.zeros(int(self.tri.max()) + 1, dtype=bool)
+        for k in range(3):
+            self.rim_nodes[self.tri[k][self.rim_edges[self.edges[k]]]] = True
+            self.rim_nodes[self.tri[(k + 1) % 3][self.rim_edges[self.edges[k]]]] = True
 
     def normals(self, x):
         """``(face, edge, vertex)`` unit (pseudo-)normals of the surface placed at node
@@ -232,6 +238,12 @@ def closest_points(P, x, surface, check_normals, tol=1e-9, radius=None):
     keep = np.flatnonzero(tied & (facing <= most[j] + tol))
     _, first = np.unique(j[keep], return_index=True)
     sel = keep[first]
+    # a point whose closest point is on the rim of an open surface lies beyond it: no row
+    # (its direction to the rim is no normal of the surface), as beyond an open end in 2D
+    rim = np.zeros(j.size, dtype=bool)
+    rim[on_edge] = surface.rim_edges[e]
+    rim[on_vert] = surface.rim_nodes[tri[region[on_vert] - 4, k[on_vert]]]
+    sel = sel[~(rim & along)[sel]]
     return j[sel], k[sel], w[:, sel], gap[sel], n[:, sel]
 
 
