@@ -349,3 +349,48 @@ def test_an_off_centre_impact_keeps_momentum_and_angular_momentum_to_first_order
         assert E.max() <= E[0] * (1.0 + 1e-12)
         errs.append(err)
     assert 1.5 < errs[0] / errs[1] < 4.5            # first order (or better) in dt
+
+
+def test_node_to_face_rows_are_the_derivatives_of_the_exact_gap():
+    """Box a's left face over box b's right face (a flat quad face split in triangles), both
+    bodies turned and moved: each rigid column of both bodies and a's deformation rows
+    against central differences of ``n_b . (q - P)``, the distance to b's face plane."""
+    a = sc.ElasticBody(box(0.2, 0.12, 0.06, n=(2, 3, 2), origin=(0.31, 0.04, 0.02)), UNIT,
+                       rotation=True, name="a")
+    b = sc.ElasticBody(box(n=(2, 2, 2)), UNIT, rotation=True, name="b")
+    scene = sc.Scene([a, b], [sc.Contact(a, b, surface_a="left", surface_b="right")])
+    system = System(scene)
+    c = scene.contacts[0]
+    rng = np.random.default_rng(5)
+    X = np.array([a.com, b.com]) + 1e-3 * rng.normal(size=(2, 3))
+    R = np.array([expm_so3(np.array([0.02, -0.01, 0.03])), expm_so3(np.array([0.01, 0.02, -0.02]))])
+    v = 1e-3 * a.size * rng.normal(size=a.r0.shape)
+    V = np.zeros(system.n_dofs)
+    V[a.node_dofs] = v                 # body a comes first: its DOFs are the first ones
+    geom = linearize(system, X, R, V=V)
+    assert geom.size == c.check_vertices.size
+    rows = np.argsort(geom.check)
+    face = np.flatnonzero(np.isclose(b.mesh.p[0], 0.3))
+
+    def gap(u, dv=0.0):
+        """The exact gap of a's check points to b's face plane, the bodies moved by ``u``
+        (12: each body's translation and body-frame rotation vector)."""
+        Xa, Xb = X[0] + u[:3], X[1] + u[6:9]
+        Ra, Rb = R[0] @ expm_so3(u[3:6]), R[1] @ expm_so3(u[9:12])
+        P = (Xa[:, None] + Ra @ (a.r0 + v + dv))[:, c.check_vertices]
+        q = Xb + Rb @ b.r0[:, face[0]]
+        return (Rb @ [1.0, 0.0, 0.0]) @ (q[:, None] - P)
+    G_lin = geom.G0 + geom.D @ V
+    assert np.abs(G_lin[rows] - gap(np.zeros(12))).max() < 1e-12 * a.size
+    h = 1e-6
+    cols = [system.uslice(0).start + k for k in range(6)] + [system.uslice(1).start + k for k in range(6)]
+    for k, col in enumerate(cols):
+        e = np.zeros(12)
+        e[k] = h
+        fd = (gap(e) - gap(-e)) / (2.0 * h)
+        assert np.abs(geom.DG[rows, col] - fd).max() < 1e-7 * max(1.0, np.abs(fd).max())
+    dv = h * a.size * rng.normal(size=v.shape)
+    dV = np.zeros(system.n_dofs)
+    dV[a.node_dofs] = dv
+    fd = (gap(np.zeros(12), dv) - gap(np.zeros(12), -dv)) / 2.0
+    assert np.abs((geom.D @ dV)[rows] - fd).max() < 1e-7 * h * a.size
