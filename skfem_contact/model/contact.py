@@ -186,16 +186,16 @@ class Contact:
             raise ValueError("b must differ from a (self-contact is not supported)")
         #: the bodies' dimension: 3D contact is node-to-face (:mod:`.facets`)
         self.dim = a.kinematics.dim
-        passes = facets.check_dimension(a, b, None if self.passes_default else passes, friction) \
-            or passes
+        facets.check_dimension(a, b, None if self.passes_default else passes, friction)
         if geometry not in ("undeformed", "deformed"):
             raise ValueError(f"geometry must be 'undeformed' or 'deformed', got {geometry!r}")
         self.a, self.b, self.name, self.geometry = a, b, name, geometry
         self.facets_a = _off_axis(a, boundary_facets(a.mesh, surface_a, "surface_a"), surface_a,
                                   "surface_a")
-        if self.dim == 3:
+        if self.dim == 3:            # node-to-face, one pass (facets.check_dimension)
             self.passes, self.reverse = 1, None
-            return facets.init_surfaces(self, surface_b)
+            facets.init_surfaces(self, surface_b)
+            return
         # every surface node is a check point: the vertices and, on P2/Q2, the mid-nodes
         self.check_segments, self.check_segment_normals = surface_polyline(a, self.facets_a)
         self.check_vertices = np.unique(self.check_segments)

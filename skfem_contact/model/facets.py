@@ -34,10 +34,8 @@ DENSE_PAIRS = 4096
 
 
 def check_dimension(a, b, passes, friction):
-    """Refuse a contact whose two sides differ in dimension, and what 3D contact lacks.
-
-    ``passes`` is the user's (None: the default). Returns the passes to run.
-    """
+    """Refuse a contact whose two sides differ in dimension, and what 3D contact lacks
+    (friction, the second pass); ``passes`` is the user's (None: the default)."""
     dim = a.kinematics.dim
     kin = getattr(b, "kinematics", None)
     other = kin.dim if kin is not None else getattr(b, "dim", None)
@@ -46,7 +44,7 @@ def check_dimension(a, b, passes, friction):
         raise ValueError(f"b: a {other}D {what} cannot touch a {dim}D body (a); give "
                          f"{'a body' if kin is not None else 'an obstacle'} of {dim} components")
     if dim != 3:
-        return passes
+        return
     if friction:
         raise ValueError("friction: 3D contact is frictionless for now (friction=0); "
                          "Coulomb friction needs two tangent directions per row")
@@ -54,7 +52,6 @@ def check_dimension(a, b, passes, friction):
         raise ValueError("passes: 3D contact between elastic bodies runs one pass for now "
                          "(passes=1: a's nodes against b's surface triangles); the second "
                          "pass needs 3D rules for the rows it would duplicate")
-    return 1
 
 
 def triangles(mesh, facets):

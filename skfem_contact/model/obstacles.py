@@ -357,8 +357,8 @@ class RigidSphere(RigidDisk):
     >>> float(ball.g(np.array([[0.0], [0.6], [0.0]]))[0])
     0.4
     >>> bowl = RigidSphere(center=(0.0, 0.0, 0.0), radius=1.0, inside=True)
-    >>> float(bowl.g(np.array([[0.0], [0.0], [-1.1]]))[0])
-    0.1
+    >>> float(bowl.g(np.array([[0.0], [0.0], [-1.25]]))[0])
+    0.25
     """
 
     dims = 3
