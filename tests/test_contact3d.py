@@ -394,3 +394,32 @@ def test_node_to_face_rows_are_the_derivatives_of_the_exact_gap():
     dV[a.node_dofs] = dv
     fd = (gap(np.zeros(12), dv) - gap(np.zeros(12), -dv)) / 2.0
     assert np.abs((geom.D @ dV)[rows] - fd).max() < 1e-7 * h * a.size
+
+
+def test_a_plane_moving_up_lifts_a_rigid_cube_at_its_speed():
+    """A floor rising at u (constant, or prescribed as position(t) = u t) under a resting rigid
+    cube: the plastic jump gives the cube the floor's speed, and it rides along, no spin."""
+    u = 0.5
+    for floor in (dict(velocity=(0.0, 0.0, u)), dict(position=lambda t: (0.0, 0.0, u * t))):
+        body, _ = _cube(tilt=0.0, v0=0.0)
+        plane = sc.RigidPlane(point=(0.0, 0.0, body.mesh.p[2].min()), normal=(0.0, 0.0, 1.0), **floor)
+        res = sc.simulate(sc.Scene([body], contacts="auto", obstacles=[plane]), dt=1e-3, t_end=5e-3)
+        assert np.allclose(res.com_velocity[1:, 0], [0.0, 0.0, u], rtol=0.0, atol=1e-9 * u)
+        assert np.abs(res.angular_velocity[1:, 0]).max() < 1e-9
+        assert np.allclose(res.com_position[-1, 0, 2] - body.com[2], u * res.t[-1], rtol=1e-9)
+
+
+def test_the_kd_tree_pairs_give_the_rows_of_every_pair():
+    """A 12 x 12 face over a 10 x 10 one (169 check points x 480 triangles, above DENSE_PAIRS):
+    the rows through the KD-tree's pairs within reach are those of every pair."""
+    from skfem_contact.model import facets
+    a = sc.ElasticBody(box(0.3, 0.3, 0.1, n=(12, 12, 1), origin=(0.0, 0.0, 0.1001)), UNIT, name="a")
+    b = sc.ElasticBody(box(0.3, 0.3, 0.1, n=(10, 10, 1)), UNIT, name="b")
+    c = sc.Contact(a, b, surface_a="bottom")
+    assert c.check_vertices.size * c.surface.tri.shape[1] > facets.DENSE_PAIRS
+    poses = [(a.com, np.eye(3)), (b.com, np.eye(3))]
+    dense = facets.facet_rows(c, *poses)
+    tree = facets.facet_rows(c, *poses, reach=0.01)
+    near = dense[0] > -0.01                        # the points within reach of b's surface
+    assert near.sum() == 169 and np.array_equal(tree[3], dense[3][near])
+    assert np.allclose(tree[0], dense[0][near], rtol=0.0, atol=1e-15)
