@@ -46,7 +46,6 @@ Momentum
 import numpy as np
 import scipy.sparse as sp
 
-from ..model.contact import rotation_matrix
 from .system import body_diagnostics
 
 
@@ -96,9 +95,10 @@ class SupportForces:
                 yield k, i, (c, offset), held[c.check_vertices], None
             if side == "b" and held[c.segment_vertices].any():
                 seg = c.segments[:, held[c.segments].any(axis=0)]
-                e = body.mesh.p[:, seg[1]] - body.mesh.p[:, seg[0]]
+                # every side of each piece: a 2D segment's one, a 3D triangle's three
+                e = body.mesh.p[:, np.roll(seg, -1, axis=0)] - body.mesh.p[:, seg]
                 pts = body.mesh.p[:, np.intersect1d(seg, np.flatnonzero(held))]
-                yield k, i, (c, offset), None, (pts, float(np.hypot(*e).max()))
+                yield k, i, (c, offset), None, (pts, float(np.sqrt((e * e).sum(axis=0)).max()))
 
     def _pushed_on_supports(self, before, report):
         """Bodies whose supported nodes a contact may have pushed in this step."""
@@ -118,12 +118,12 @@ class SupportForces:
             elif near is not None:
                 ia = sysm.scene.index(c.a)
                 x = c.a.mesh.p[:, c.check_vertices[chk]] - c.a.com[:, None]
-                x = before.X[ia][:, None] + rotation_matrix(before.theta[ia]) @ x
+                x = before.X[ia][:, None] + sysm.frame_rotation(before.theta[ia]) @ x
                 pts, reach = near
                 # the deformation moves both sides: a margin of their largest displacement
                 grow = np.abs(before.V[sysm.vslice(ia)]).max(initial=0.0) + \
                     np.abs(before.V[sysm.vslice(i)]).max(initial=0.0)
-                d = np.hypot(*(x[:, :, None] - pts[:, None, :])).min()
+                d = np.sqrt(((x[:, :, None] - pts[:, None, :]) ** 2).sum(axis=0)).min()
                 if d <= 1.01 * reach + 2.0 * grow:
                     out.add(i)
         return out

@@ -54,19 +54,11 @@ def check_dimension(a, b, passes, friction):
                          "pass needs 3D rules for the rows it would duplicate")
 
 
-def triangles(mesh, facets):
-    """(3, 2 n or n) the surface triangles of boundary ``facets``, each ordered so that
-    ``(B - A) x (C - A)`` points out of the body; quads split along the diagonal 0-2."""
-    f = mesh.facets[:, np.asarray(facets, dtype=np.int64)]
-    tri = f if f.shape[0] == 3 else np.hstack([f[[0, 1, 2]], f[[0, 2, 3]]])
-    # the element on the inside of each triangle's facet: orient away from its centroid
-    owner = np.tile(mesh.f2t[0, np.asarray(facets, dtype=np.int64)], tri.shape[1] // f.shape[1])
-    p = mesh.p
-    A, B, C = p[:, tri[0]], p[:, tri[1]], p[:, tri[2]]
-    out = (A + B + C) / 3.0 - p[:, mesh.t[:, owner]].mean(axis=1)
-    flip = (np.cross(B - A, C - A, axis=0) * out).sum(axis=0) < 0.0
-    tri[1:, flip] = tri[2:0:-1, flip]
-    return tri
+def _outward(mesh, facets, normals, centres):
+    """Per facet: whether ``normals`` (3, n) at the facets' ``centres`` point out of the body
+    (away from the centroid of the element the facet bounds)."""
+    inner = mesh.p[:, mesh.t[:, mesh.f2t[0, facets]]].mean(axis=1)
+    return (normals * (centres - inner)).sum(axis=0) >= 0.0
 
 
 def _unit(x):
@@ -74,20 +66,56 @@ def _unit(x):
 
 
 class Surface:
-    """A body's surface triangles and what their pseudo-normals need, built once.
+    """A body's surface as triangles, and what their pseudo-normals need, built once.
+
+    A triangular facet is its own triangle. A quadrilateral facet is four
+    triangles about its centre, the mean of its four corners: the centre is
+    where the bilinear patch is at the mean of the corners too, so the fan
+    matches the patch there and at the corners and edges, and a check point
+    at the centre of a target quad (a node of a mesh offset by half an
+    element) meets the patch's centre instead of a fold along one diagonal.
 
     Attributes
     ----------
-    tri : (3, t) node numbers, outward ordered (:func:`triangles`).
-    nodes : (n,) the surface nodes.
-    edges : (3, t) per triangle corner-edge (AB, BC, CA) its edge number.
+    tri : (3, t) corners, outward ordered (``(B - A) x (C - A)`` points out), in
+        the numbering of :meth:`placed`: the mesh's nodes, then the quads' centres.
+    pieces : (r, t) the mesh nodes each triangle moves with (r = 3: its corners;
+        r = 4: its quad's corners).
+    corner : (t, r, 3) the weight of each triangle corner on each of ``pieces``.
+    nodes : (n,) the surface's mesh nodes.
+    edges : (3, t) per triangle side (AB, BC, CA) its edge number.
     open : bool, whether some edge has one triangle (a partial boundary).
-    rim_edges, rim_nodes : bool per edge and per node, on such an open edge.
+    rim_edges, rim_nodes : bool per edge and per node of :meth:`placed`, on such an edge.
     """
 
     def __init__(self, mesh, facets):
-        self.tri = triangles(mesh, facets)
-        self.nodes = np.unique(self.tri)
+        facets = np.asarray(facets, dtype=np.int64)
+        f = mesh.facets[:, facets].copy()
+        p = mesh.p
+        self.n_mesh = p.shape[1]
+        centres = p[:, f].mean(axis=1)
+        if f.shape[0] == 3:
+            normal = np.cross(p[:, f[1]] - p[:, f[0]], p[:, f[2]] - p[:, f[0]], axis=0)
+        else:
+            normal = np.cross(p[:, f[2]] - p[:, f[0]], p[:, f[3]] - p[:, f[1]], axis=0)
+        inward = ~_outward(mesh, facets, normal, centres)
+        f[1:, inward] = f[:0:-1, inward]            # reversed order: the normal turns outward
+        self.nodes = np.unique(f)
+        if f.shape[0] == 3:
+            self.quads = None
+            self.tri = self.pieces = f
+            self.corner = np.broadcast_to(np.eye(3), (f.shape[1], 3, 3))
+        else:
+            q = f.shape[1]
+            self.quads = f
+            centre = self.n_mesh + np.arange(q)
+            self.tri = np.hstack([np.vstack([f[i], f[(i + 1) % 4], centre]) for i in range(4)])
+            self.pieces = np.tile(f, 4)
+            corner = np.zeros((4, 4, 3))
+            for i in range(4):
+                corner[i, i, 0] = corner[i, (i + 1) % 4, 1] = 1.0
+            corner[:, :, 2] = 0.25
+            self.corner = np.repeat(corner, q, axis=0)
         t = self.tri.shape[1]
         pairs = np.hstack([self.tri[[0, 1]], self.tri[[1, 2]], self.tri[[2, 0]]])
         _, inv, count = np.unique(np.sort(pairs, axis=0), axis=1, return_inverse=True,
@@ -96,14 +124,28 @@ class Surface:
         self.n_edges = count.size
         self.rim_edges = count == 1
         self.open = bool(self.rim_edges.any())
-        self.rim_nodes = np.zeros(int(self.tri.max()) + 1, dtype=bool)
+        self.rim_nodes = np.zeros(self.n_mesh + (0 if self.quads is None else self.quads.shape[1]),
+                                  dtype=bool)
         for k in range(3):
-            self.rim_nodes[self.tri[k][self.rim_edges[self.edges[k]]]] = True
-            self.rim_nodes[self.tri[(k + 1) % 3][self.rim_edges[self.edges[k]]]] = True
+            rim = self.rim_edges[self.edges[k]]
+            self.rim_nodes[self.tri[k][rim]] = True
+            self.rim_nodes[self.tri[(k + 1) % 3][rim]] = True
+
+    def placed(self, x):
+        """The triangles' corner positions from the mesh nodes' ``x`` (3, n_nodes): the
+        nodes, then the quads' centres."""
+        if self.quads is None:
+            return x
+        return np.hstack([x, x[:, self.quads].mean(axis=1)])
+
+    def node_weights(self, k, w):
+        """(r, rows) the weights on ``pieces[:, k]`` of feet with corner weights ``w`` (3, rows)
+        on triangles ``k``."""
+        return np.einsum("krc,ck->rk", self.corner[k], w)
 
     def normals(self, x):
-        """``(face, edge, vertex)`` unit (pseudo-)normals of the surface placed at node
-        positions ``x`` (3, n_nodes): per triangle, per edge, per node."""
+        """``(face, edge, vertex)`` unit (pseudo-)normals of the triangles at corner positions
+        ``x`` (:meth:`placed`): per triangle, per edge, per corner (angle-weighted)."""
         A, B, C = (x[:, self.tri[k]] for k in range(3))
         cross = np.cross(B - A, C - A, axis=0)
         face = _unit(cross)
@@ -128,12 +170,13 @@ def init_surfaces(contact, surface_b):
     a, b = contact.a, contact.b
     own = Surface(a.mesh, contact.facets_a)
     contact.check_vertices = own.nodes
-    contact.check_normals = own.normals(a.mesh.p)[2][:, own.nodes]
+    contact.check_normals = own.normals(own.placed(a.mesh.p))[2][:, own.nodes]
     contact.elastic_target = isinstance(b, ElasticBody)
     if contact.elastic_target:
         contact.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
         contact.surface = Surface(b.mesh, contact.facets_b)
         contact.segment_vertices = contact.surface.nodes
+        contact.segments = contact.surface.pieces       # the target's pieces' nodes, as in 2D
         contact.__dict__["open_target"] = contact.surface.open     # the cached property's value
     elif not hasattr(b, "rows"):
         raise ValueError(f"b must be an ElasticBody or a rigid obstacle, got {type(b)}")
@@ -198,6 +241,7 @@ def closest_points(P, x, surface, check_normals, tol=1e-9, radius=None):
     (``check_normals``) is taken, then the first: one row per point.
     """
     tri = surface.tri
+    x = surface.placed(x)
     A, B, C = x[:, tri[0]], x[:, tri[1]], x[:, tri[2]]
     centroids = (A + B + C) / 3.0
     spread = np.sqrt(np.max([((V - centroids) ** 2).sum(axis=0) for V in (A, B, C)]))
@@ -265,11 +309,12 @@ def facet_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None
     radius = None if reach is None else float(reach)
     j, k, w, gap, n = closest_points(P, x_b, contact.surface, Ra @ contact.check_normals, tol,
                                      radius)
-    tri = contact.surface.tri[:, k]
-    foot = w[0] * x_b[:, tri[0]] + w[1] * x_b[:, tri[1]] + w[2] * x_b[:, tri[2]]
+    surface = contact.surface
+    nodes, weights = surface.pieces[:, k], surface.node_weights(k, w)
+    foot = sum(weights[c] * x_b[:, nodes[c]] for c in range(nodes.shape[0]))
     lever_b = (foot - Xb[:, None]).T
     n = n.T
     n_a, n_b = n @ Ra, n @ Rb                          # rows: R^T n, the body-frame normals
     entries = [(a, cv[j], -np.ones(j.size), n_a, lever_a[:, j].T)]
-    entries += [(b, tri[c], w[c], n_b, lever_b) for c in range(3)]
+    entries += [(b, nodes[c], weights[c], n_b, lever_b) for c in range(nodes.shape[0])]
     return gap, n, entries, j
