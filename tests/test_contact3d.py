@@ -423,3 +423,25 @@ def test_the_kd_tree_pairs_give_the_rows_of_every_pair():
     near = dense[0] > -0.01                        # the points within reach of b's surface
     assert near.sum() == 169 and np.array_equal(tree[3], dense[3][near])
     assert np.allclose(tree[0], dense[0][near], rtol=0.0, atol=1e-15)
+
+
+def test_a_cube_on_a_supported_slab_balances_momentum_with_the_support_reaction():
+    """An elastic cube dropped on a slab held at its bottom: ``sum dt reactions`` is the
+    change of the two bodies' momentum, step by step (the supports' impulse), and the
+    energy never rises."""
+    mesh = box(0.4, 0.4, 0.05, n=(4, 4, 1))
+    mesh = mesh.with_boundaries({**mesh.boundaries,
+                                 "top": mesh.facets_satisfying(lambda x: x[2] > 0.05 - 1e-9)})
+    mat = sc.Material(E=1e6, nu=0.3, rho=1000.0)
+    slab = sc.ElasticBody(mesh, mat, supports={"bottom": "xyz"})
+    cube = sc.ElasticBody(box(0.1, 0.1, 0.1, n=(2, 2, 2), origin=(0.15, 0.15, 0.0501)), mat,
+                          velocity=(0.0, 0.0, -1.0))
+    dt = 2e-4
+    res = sc.simulate(sc.Scene([cube, slab], [sc.Contact(cube, slab, surface_b="top")]), dt=dt,
+                      t_end=0.01)
+    p = res.momentum.sum(axis=1)
+    impulse = np.cumsum(res.reactions.sum(axis=1), axis=0) * dt
+    assert res.contact_force.max() > 0.0 and np.abs(impulse).max() > 1.0
+    assert np.abs(p - p[0] - impulse).max() < 1e-12 * np.abs(impulse).max()
+    E = res.energy["total"]
+    assert E.max() <= E[0] * (1.0 + 1e-12)
