@@ -294,8 +294,11 @@ def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
     peak force is 2.0 % below Hertz and the duration 1.5 % short; at the mesh's own mass
     (6 % short of the sphere's: the coarse top chords the sphere) +1.6 % and +0.9 %. The
     3D answer is not mesh-converged: refining the pole once more (radius 0.08, 9 nodes in
-    the contact radius) gave +7.1 % and -3.8 % at the mesh's mass. The energy never
-    rises and the penetration is round-off.
+    the contact radius) gave +7.1 % and -3.8 % at the mesh's mass. A finer ball
+    (init_ball(4), 6485 nodes, 13 in the contact radius, 240 s) gave +2.7 % and -3.8 %,
+    within 0.4 % (force) and 1.1 % (duration) of this library's axisymmetric answer on
+    a half disk of h_contact = 0.05 at the same dt. The energy never rises and the
+    penetration is round-off.
     """
     v0, R = 0.1, SPHERE["R"]
     mesh = _ball_graded_to_the_pole(R)

@@ -15,13 +15,16 @@ of the adjacent triangles' normals, angle-weighted at a vertex: Baerentzen
 and Aanaes 2005), which tells inside from outside at any convex or concave
 corner.
 
-A quadrilateral facet (``MeshHex1``) is split along one diagonal into two
-triangles: a planar quad is then exactly its two triangles, so flat faces
-pressed together keep exact gaps and normals; a warped one is approximated
-by a fold along the diagonal (the bilinear patch differs from it by
-``O(h^2 kappa)``, the curvature of the warp). The pairs (check point,
+A quadrilateral facet (``MeshHex1``) is four triangles about its centre, the
+mean of its corners (:class:`Surface`). A planar quad is exactly its four
+triangles, so flat faces pressed together keep exact gaps and normals (split
+along either diagonal or in four, the paper's bars gave the same forces to
+round-off); a warped one is approximated by the fan, which meets the bilinear
+patch at the corners, the edges and the centre. Split along one diagonal, a
+check point at the centre of a quad met a fold there (a cube pressed on a
+slab sank 2.3e-7 m into it, 7.7e-8 m with the fan). The pairs (check point,
 triangle) come from a KD-tree of the triangles' centroids when the surfaces
-are large (:data:`~skfem_contact.model.contact.DENSE_PAIRS`).
+are large (:data:`DENSE_PAIRS`).
 """
 import numpy as np
 from scipy.spatial import cKDTree
