@@ -152,10 +152,8 @@ def test_what_3d_contact_does_not_do_is_refused_naming_the_argument():
         sc.Contact(a, flat)
     with pytest.raises(ValueError, match="friction: 3D contact is frictionless"):
         sc.Contact(a, sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=(0.0, 0.0, 1.0)), friction=0.3)
-    with pytest.raises(ValueError, match="passes: 3D contact between elastic bodies runs one pass"):
-        sc.Contact(a, b, passes=2)
-    with pytest.raises(ValueError, match="contacts: contacts='auto' pairs 3D bodies with obstacles"):
-        sc.Scene([a, b], contacts="auto")
+    with pytest.raises(ValueError, match="passes=2 needs an elastic body b"):
+        sc.Contact(a, sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=(0.0, 0.0, 1.0)), passes=2)
     with pytest.raises(ValueError, match="center must be 2 finite numbers for a RigidDisk.*RigidSphere"):
         sc.RigidDisk(center=(0.0, 0.0, 0.0), radius=1.0)
     with pytest.raises(ValueError, match="normal must be three finite numbers"):
@@ -335,8 +333,8 @@ def test_an_off_centre_impact_keeps_momentum_and_angular_momentum_to_first_order
     The linear momentum is kept to round-off. Each force pair acts on one line (the
     check point and its foot on the target's normal), so the angular momentum moves
     only as the levers turn within a step: at most the contact impulse times the largest
-    lever times the turn per step, ``sum(P) dt r_max |omega|_max dt``; measured 30 times
-    below that bound, halving with dt (1.8e-5 and 6.6e-6 kg m^2/s, dt = 1 and 0.5 ms).
+    lever times the turn per step, ``sum(P) dt r_max |omega|_max dt``; measured 20 times
+    below that bound, first order in dt (2.5e-5 and 9.6e-6 kg m^2/s, dt = 1 and 0.5 ms).
     """
     errs = []
     for dt in (1e-3, 5e-4):
@@ -448,3 +446,49 @@ def test_a_cube_on_a_supported_slab_balances_momentum_with_the_support_reaction(
     assert np.abs(p - p[0] - impulse).max() < 1e-12 * np.abs(impulse).max()
     E = res.energy["total"]
     assert E.max() <= E[0] * (1.0 + 1e-12)
+
+
+# -- the second pass: b's nodes against a's faces ------------------------------------------------
+def _plate_and_spike():
+    """A coarse plate (one hex) falling flat onto the apex of a tetrahedron: the plate's nodes
+    are all far outside the tetrahedron; only the apex, a node of b, meets a's face."""
+    mat = sc.Material(E=1e6, nu=0.3, rho=1000.0)
+    tet = skfem.MeshTet1(np.array([[0.0, 0.1, 0.0, 0.03], [0.0, 0.0, 0.1, 0.03],
+                                   [0.0, 0.0, 0.0, 0.1]]) + 0.15 * np.array([[1.0], [1.0], [0.0]]),
+                         np.array([[0], [1], [2], [3]]))
+    plate = sc.ElasticBody(box(0.4, 0.4, 0.05, n=(1, 1, 1), origin=(0.0, 0.0, 0.1001)), mat,
+                           velocity=(0.0, 0.0, -1.0))
+    return plate, sc.ElasticBody(tet, mat)
+
+
+def test_the_second_pass_holds_a_vertex_of_b_against_a_face_of_a():
+    """One pass lets the apex through the plate unseen (no force at all); the default two
+    passes push the tetrahedron away, exactly as the reversed one-pass contact (the apex a
+    check point of its own) does, with momentum kept and no energy gained."""
+    plate, spike = _plate_and_spike()
+    run = dict(dt=1e-4, t_end=0.01)
+    blind = sc.simulate(sc.Scene([plate, spike], [sc.Contact(plate, spike, passes=1)]), **run)
+    assert blind.contact_force.max() == 0.0
+    both = sc.simulate(sc.Scene([plate, spike], [sc.Contact(plate, spike)]), **run)
+    mirror = sc.simulate(sc.Scene([plate, spike], [sc.Contact(spike, plate, passes=1)]), **run)
+    assert both.contact_force.max() > 10.0 and both.com_velocity[-1, 1, 2] < -1.0
+    assert np.abs(both.contact_force - mirror.contact_force).max() <= 1e-9 * both.contact_force.max()
+    p = both.momentum.sum(axis=1)
+    assert np.abs(p - p[0]).max() < 1e-12
+    E = both.energy["total"]
+    assert E.max() <= E[0] * (1.0 + 1e-12) and both.penetration.max() < 1e-9 * spike.h_min
+
+
+def test_auto_contacts_pair_3d_bodies_both_ways_and_with_the_floor():
+    plate, spike = _plate_and_spike()
+    floor = sc.RigidPlane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0))
+    scene = sc.Scene([plate, spike], contacts="auto", obstacles=[floor])
+    assert [c.passes for c in scene.contacts] == [2, 1, 1]
+    res = sc.simulate(scene, dt=1e-4, t_end=0.01)
+    # the plate presses the apex, the spike's base the floor; the plate never reaches it
+    assert (res.contact_force.max(axis=0) > 10.0).tolist() == [True, False, True]
+    E = res.energy["total"]
+    assert E.max() <= E[0] * (1.0 + 1e-12)
+    # squeezed between the plate and the floor, the spike's rows close to 1.2e-9 h (not
+    # round-off, as alone: the end-state rows' second-order change, measured)
+    assert res.penetration.max() < 1e-8 * spike.h_min

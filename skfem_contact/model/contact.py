@@ -192,9 +192,14 @@ class Contact:
         self.a, self.b, self.name, self.geometry = a, b, name, geometry
         self.facets_a = _off_axis(a, boundary_facets(a.mesh, surface_a, "surface_a"), surface_a,
                                   "surface_a")
-        if self.dim == 3:            # node-to-face, one pass (facets.check_dimension)
-            self.passes, self.reverse = 1, None
+        if self.dim == 3:            # node-to-face, both ways between elastic bodies
             facets.init_surfaces(self, surface_b)
+            if passes == 2 and not self.elastic_target:
+                raise ValueError("passes=2 needs an elastic body b (an obstacle has no check "
+                                 "points)")
+            self.passes = passes
+            self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
+                if self.passes == 2 else None
             return
         # every surface node is a check point: the vertices and, on P2/Q2, the mid-nodes
         self.check_segments, self.check_segment_normals = surface_polyline(a, self.facets_a)
@@ -534,8 +539,9 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
     """
     if contact.dim == 3:
-        G0, n, entries, check = facets.facet_rows(contact, pose_a, pose_b, v_a, v_b, tol, reach)
-        return Rows(G0=G0, normal=n, entries=entries, check=check)
+        G0, n, entries, check, ref = facets.facet_rows(contact, pose_a, pose_b, v_a, v_b, tol,
+                                                       reach)
+        return Rows(G0=G0, normal=n, entries=entries, check=check, **ref)
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
     Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)
@@ -689,6 +695,9 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     """
     if first.size == 0 or second.size == 0:
         return second
+    if first.normal.shape[1] == 3:          # node-to-face: the 3D rules
+        keep = facets.second_pass_keep(first, second, tol)
+        return second if keep.all() else select_rows(second, keep)
     # (a's vertex, b's vertex) of each row as one integer: the passes' pairs compared at once
     span = int(max(first.entries[1][1].max(initial=0), second.entries[0][1].max(initial=0),
                    first.entries[2][1].max(initial=0))) + 2

@@ -38,7 +38,7 @@ DENSE_PAIRS = 4096
 
 def check_dimension(a, b, passes, friction):
     """Refuse a contact whose two sides differ in dimension, and what 3D contact lacks
-    (friction, the second pass); ``passes`` is the user's (None: the default)."""
+    (friction); ``passes`` is the user's (None: the default)."""
     dim = a.kinematics.dim
     kin = getattr(b, "kinematics", None)
     other = kin.dim if kin is not None else getattr(b, "dim", None)
@@ -51,10 +51,6 @@ def check_dimension(a, b, passes, friction):
     if friction:
         raise ValueError("friction: 3D contact is frictionless for now (friction=0); "
                          "Coulomb friction needs two tangent directions per row")
-    if passes == 2:
-        raise ValueError("passes: 3D contact between elastic bodies runs one pass for now "
-                         "(passes=1: a's nodes against b's surface triangles); the second "
-                         "pass needs 3D rules for the rows it would duplicate")
 
 
 def _outward(mesh, facets, normals, centres):
@@ -173,7 +169,14 @@ def init_surfaces(contact, surface_b):
     a, b = contact.a, contact.b
     own = Surface(a.mesh, contact.facets_a)
     contact.check_vertices = own.nodes
-    contact.check_normals = own.normals(own.placed(a.mesh.p))[2][:, own.nodes]
+    face, _, vert = own.normals(own.placed(a.mesh.p))
+    contact.check_normals = vert[:, own.nodes]
+    #: per check point, as meshed: how far the adjacent faces' normals stray from its own
+    #: (1 - cos of the largest angle; 0 on a flat stretch of surface_a)
+    bend = np.zeros(vert.shape[1])
+    for c in range(3):
+        np.maximum.at(bend, own.tri[c], 1.0 - (face * vert[:, own.tri[c]]).sum(axis=0))
+    contact.check_bend = bend[own.nodes]
     contact.elastic_target = isinstance(b, ElasticBody)
     if contact.elastic_target:
         contact.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
@@ -320,4 +323,75 @@ def facet_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None
     n_a, n_b = n @ Ra, n @ Rb                          # rows: R^T n, the body-frame normals
     entries = [(a, cv[j], -np.ones(j.size), n_a, lever_a[:, j].T)]
     entries += [(b, nodes[c], weights[c], n_b, lever_b) for c in range(nodes.shape[0])]
-    return gap, n, entries, j
+    # the undeformed surfaces placed rigidly, for what a second pass leaves out
+    P0 = Xa[:, None] + Ra @ a.r0[:, cv[j]]
+    x0 = Xb[:, None] + Rb @ b.r0
+    foot0 = sum(weights[c] * x0[:, nodes[c]] for c in range(nodes.shape[0]))
+    # as meshed: the check point's bend (0 where surface_a is flat there), and 1 + cos of
+    # the angle between its normal and the faced triangle's (0 where they oppose)
+    pb = surface.placed(b.mesh.p)
+    tri = surface.tri[:, k]
+    n_tri = _unit(np.cross(pb[:, tri[1]] - pb[:, tri[0]], pb[:, tri[2]] - pb[:, tri[0]], axis=0))
+    skew = 1.0 + (n_tri * contact.check_normals[:, j]).sum(axis=0)
+    return gap, n, entries, j, dict(check_ref=P0.T, foot_ref=foot0.T, bulge=contact.check_bend[j],
+                                    skew=skew)
+
+
+#: A node of ``b`` standing out of the plane through the first pass's feet by at most this
+#: fraction of their spread, on the undeformed surfaces, is on a flat stretch (2D's FLAT).
+FLAT = 1e-9
+#: ``b``'s surface at a node and the triangle of ``a`` it faces conform where, as meshed,
+#: ``1 - cos`` of the angle between their normals is at most this (2D's CONFORM, squared
+#: and halved: 1e-3 rad).
+CONFORM = 0.5e-6
+
+
+def _foot_node(rows, tol):
+    """Per row: the target node its foot sits on (a weight of 1 to ``tol``), or -1."""
+    out = np.full(rows.size, -1)
+    for _, nodes, w, _, _ in rows.entries[1:]:
+        on = np.asarray(w) >= 1.0 - tol
+        out[on] = nodes[on]
+    return out
+
+
+def second_pass_keep(first, second, tol=1e-9, flat=FLAT, conform=CONFORM):
+    """Which rows of the second pass (``b``'s nodes against ``a``'s triangles) to keep.
+
+    The 3D form of :func:`skfem_contact.model.contact.second_pass`; two kinds are dropped:
+
+    - where a node of ``a`` and a node of ``b`` meet (each one's foot on the other
+      node), the two passes pose one constraint twice;
+    - ``b``'s node ``Q`` where the surfaces conform: ``b`` flat at ``Q`` as meshed
+      (``bulge``: its adjacent faces' normals within ``flat`` of its own), the
+      triangle of ``a`` it faces parallel to ``b`` there as meshed (``skew`` at
+      most ``conform``), and ``Q`` on the plane through the first pass's feet
+      of that triangle's first three nodes (to ``flat`` of their spread, on the
+      undeformed surfaces placed at ``t_i``): the first pass keeps those nodes
+      out of ``b``'s plane, so the triangle stays out of it.
+    """
+    keep = np.ones(second.size, dtype=bool)
+    if first.size == 0 or second.size == 0:
+        return keep
+    a_nodes = first.entries[0][1]
+    span = int(max(a_nodes.max(), second.entries[0][1].max(),
+                   max(e[1].max() for e in first.entries[1:]),
+                   max(e[1].max() for e in second.entries[1:]))) + 2
+    held = a_nodes * span + (_foot_node(first, tol) + 1)
+    keep &= ~np.isin(_foot_node(second, tol) * span + (second.entries[0][1] + 1), held)
+    # conforming flat faces
+    bent = second.bulge > flat
+    parallel = second.skew <= conform
+    # the first pass's feet of the faced triangle's nodes, and Q against their plane
+    # (a's nodes are the first pass's check points in order: one row each, sorted)
+    feet = []
+    for _, nodes, _, _, _ in second.entries[1:4]:
+        at = np.minimum(np.searchsorted(a_nodes, nodes), a_nodes.size - 1)
+        feet.append(np.where((a_nodes[at] == nodes)[:, None], first.foot_ref[at], np.nan))
+    F0, F1, F2 = feet
+    normal = np.cross(F1 - F0, F2 - F0)
+    size = np.linalg.norm(normal, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # NaN (a node without a row in the first pass, or collinear feet) is not on it
+        on_plane = np.abs(((second.check_ref - F0) * normal).sum(axis=1)) <= flat * size**1.5
+    return keep & ~(~bent & parallel & on_plane)

@@ -139,10 +139,6 @@ class Scene:
         if isinstance(contacts, str):
             if contacts != "auto":
                 raise ValueError(f"contacts must be a sequence of Contact or 'auto', got {contacts!r}")
-            if self.dim == 3 and len(self.bodies) > 1:
-                raise ValueError("contacts: contacts='auto' pairs 3D bodies with obstacles "
-                                 "only, not with each other yet (two 3D bodies need the second "
-                                 "pass, which 3D contact lacks): list Contact(a, b) explicitly")
             self.obstacles = list(obstacles or ())
             contacts = auto_contacts(self.bodies, self.obstacles,
                                      0.0 if friction is None else friction)
