@@ -6,13 +6,15 @@ References, each independent of the code under test:
   exact signed distance (a plane, a sphere outside and inside, a cylinder given
   as an ``ImplicitSurface``, a box's flat face) of the check points placed at
   the perturbed pose ``X + u``, ``R Q(Theta)``, ``V + dV``;
-- Hertz's quasi-static impact of an elastic ball on a rigid plane, and this
-  library's axisymmetric answer on a comparable mesh;
-- a rigid cube landing flat (its velocity reversed at e = 1, no spin) and on an
-  edge: the impulse about the edge keeps the angular momentum about it (the
-  classical rigid-body impact law);
+- Hertz's quasi-static impact of an elastic ball on a rigid plane;
+- a rigid cube landing flat (it stops, no spin: the jump is plastic) and on an
+  edge: the frictionless rigid-body impact law, which keeps the angular momentum
+  about the edge; a rising floor gives a cube its speed;
 - the paper's two bars in 3D (square section, nu = 0): the 1D plateau
-  ``rho c A v0 / 2``.
+  ``rho c A v0 / 2``, and node on node this library's 2D answer force for force;
+- conservation: momentum in an off-centre impact and against a support's
+  reaction, angular momentum within its first-order bound, energy never rising;
+- the second pass against the reversed one-pass contact (the same constraint).
 """
 import warnings
 

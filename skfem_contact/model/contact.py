@@ -296,7 +296,10 @@ class Rows:
     check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
     foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
     skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
-                                  # the check point's neighbours' chord (+inf at an open end)
+                                  # the check point's neighbours' chord (+inf at an open end);
+                                  # in 3D 1 + cos of the angle between the check point's and the
+                                  # target triangle's normals, and bulge the check point's bend
+                                  # (see facets.second_pass_keep)
 
     def __post_init__(self):
         if self.rate is None:
