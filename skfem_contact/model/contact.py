@@ -244,6 +244,11 @@ class Contact:
         return self.b.r0[:, self.segment_vertices]
 
     @cached_property
+    def _boxes(self):
+        """``((lo, hi), (lo, hi))``: the boxes of ``_check_r0`` and ``_target_r0``, m."""
+        return tuple((r.min(axis=1), r.max(axis=1)) for r in (self._check_r0, self._target_r0))
+
+    @cached_property
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
@@ -256,6 +261,60 @@ class Contact:
         in it; behind a closed surface it is inside ``b``.
         """
         return self.elastic_target and not bool(self._topology[2].all())
+
+    @cached_property
+    def _flat_pairing(self):
+        """What :func:`second_pass_void` reads of the two surfaces as meshed, or None where
+        some row of the second pass can survive whatever the pose.
+
+        None unless every node of ``b`` conforms with every segment of ``a`` (the
+        rule's own :func:`_skew`, on every pairing: flat faces pressed together).
+        Else ``(delta, aligned, diameter, chord, rmax, ends)``, in ``b``'s frame: how
+        far ``b``'s nodes lie off one line (m); whether they share one coordinate
+        exactly (a face along an axis: 0 off it, placed unturned, to the last bit);
+        the diameter of their box, the shortest chord of a node's two neighbours (inf
+        without one) and their largest coordinate, m; and the ends of ``a``'s segments
+        as positions in ``check_vertices``.
+        """
+        back = self.reverse
+        if back is None:
+            return None
+        nq, nk = back.check_vertices.size, back.segments.shape[1]
+        # in pieces of about 2^16 pairings: a large curved pair fails on its first piece
+        for piece in np.array_split(np.arange(nq), min(nq, max(1, nq * nk // 65536))):
+            if not (_skew(back, np.repeat(piece, nk), np.tile(back.segments, piece.size))
+                    <= CONFORM).all():
+                return None
+        r = self.b.r0[:, back.check_vertices]
+        diameter = float(np.sqrt(((r.max(axis=1) - r.min(axis=1)) ** 2).sum()))
+        aligned = bool((r[0] == r[0, 0]).all() or (r[1] == r[1, 0]).all())
+        delta = 0.0
+        if not aligned:     # the distance from the line of b's first segment, and its round-off
+            i0, i1 = np.searchsorted(back.check_vertices, back.check_segments[:, 0])
+            t = (r[:, i1] - r[:, i0]) / np.sqrt(((r[:, i1] - r[:, i0]) ** 2).sum())
+            w = r - r[:, [i0]]
+            delta = float(np.abs(w[0] * t[1] - w[1] * t[0]).max()) + 4.0 * _U * diameter
+        prev, nxt = back.check_neighbours
+        inner = (prev >= 0) & (nxt >= 0)
+        chord = float(np.sqrt(((r[:, nxt[inner]] - r[:, prev[inner]]) ** 2).sum(axis=0)).min()) \
+            if inner.any() else np.inf
+        ends = np.searchsorted(self.check_vertices, back.segments)
+        return delta, aligned, diameter, chord, float(np.abs(r).max()), ends
+
+    @cached_property
+    def _skew_table(self):
+        """:func:`_skew` of every (check point, segment) pairing, (m, s), where there are at
+        most ``DENSE_PAIRS`` of them (as meshed: it never changes); None above."""
+        m, s = self.check_vertices.size, self.segments.shape[1] if self.elastic_target else 0
+        if not s or m * s > DENSE_PAIRS:
+            return None
+        j, k = _all_pairs(m, s)
+        return _skew(self, j, self.segments[:, k]).reshape(m, s)
+
+    def _skew_of(self, rows, seg):
+        """:func:`_skew` of check points ``rows`` against segments ``seg``: the kept table's."""
+        table = self._skew_table
+        return _skew(self, rows, self.segments[:, seg]) if table is None else table[rows, seg]
 
     def mirrors(self, other):
         """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
@@ -443,11 +502,18 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     t = B - A
     L2 = (t**2).sum(axis=0)
     Lmax = np.sqrt(L2.max())
-    Pj, Ak, tk = P[:, j], A[:, k], t[:, k]
-    xi_raw = _dots(Pj - Ak, tk) / L2[k]
+    if s == 1 and (radius is None or P.shape[1] <= DENSE_PAIRS):
+        # every point against the one segment, in order (_candidate_pairs took all pairs): its
+        # columns broadcast (the same products as gathered), the normals copied (normalised
+        # in place below)
+        Pj, Ak, tk, L2k, chk_j = P, A, t, L2, check_normals
+        n = np.repeat(seg_normals, j.size, axis=1)
+    else:
+        Pj, Ak, tk, L2k, chk_j = P[:, j], A[:, k], t[:, k], L2[k], check_normals[:, j]
+        n = seg_normals[:, k]           # a copy (fancy indexing): normalised in place below
+    xi_raw = _dots(Pj - Ak, tk) / L2k
     xi = np.minimum(np.maximum(xi_raw, 0.0), 1.0)       # np.clip, at a third of its cost
     diff = Ak + xi * tk - Pj            # foot - P
-    n = seg_normals[:, k]               # a copy (fancy indexing): normalised in place below
     gap = _dots(diff, n)
     # beyond a segment's end: the foot is the vertex, the normal the direction to it;
     # beyond an open end of the surface (a vertex of one segment) the surface stops
@@ -464,7 +530,7 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         n[:, beyond] = nb
         gap[beyond] = _dots(diff[:, beyond], nb)
     dist = np.abs(gap)
-    facing = _dots(check_normals[:, j], n)
+    facing = _dots(chk_j, n)
     if s == 1:
         # one segment: each pair is its point's only candidate, so its best distance and
         # most opposing normal are its own (the tests below, without the scatters)
@@ -533,13 +599,18 @@ def _closest_segments(P, A, B, seg_normals, check_normals, tol, radius=None, end
     return seg, xis, gaps
 
 
-def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None):
+def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=None,
+                 measures=True):
     """Rows of a contact between two elastic bodies at the given poses.
 
     With the deformations ``v_a``, ``v_b`` the closest points, normals and
     levers are those of the deformed surfaces, and ``G0`` is their gap. With
     ``reach`` (m), large surfaces only pair check points with segments within
     twice the longest segment plus ``reach`` (see :func:`_closest_segments`).
+    ``measures``: what :func:`second_pass` reads of the rows beside them: True,
+    all (a second pass's ``bulge``, ``skew`` and ``check_ref``, and the feet
+    ``foot_ref``); ``"feet"``, the feet alone (the first of two passes); False,
+    none (a contact of one pass). They change no row.
     """
     if contact.dim == 3:
         G0, n, entries, check, ref = facets.facet_rows(contact, pose_a, pose_b, v_a, v_b, tol,
@@ -567,8 +638,6 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
             return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
-    # the second pass decides on the undeformed surfaces (see second_pass)
-    P0, A0, B0 = (P, A, B) if reference is None else reference()
     n = n.T
     n_a = n @ Ra                                     # rows: R_a^T n
     n_b = n @ Rb
@@ -580,13 +649,19 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
+    rows = Rows(G0=gap, normal=n, entries=entries, check=keep)
+    if not measures:
+        return rows
     # the undeformed surfaces, placed rigidly, decide what the second pass leaves out:
     # a property of the meshes and poses, which the strain does not switch on and off
-    foot_ref = A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])
-    return Rows(G0=gap, normal=n, entries=entries, check=keep,
-                bulge=_bulge(P0, contact.check_neighbours, keep, n),
-                check_ref=P0[:, keep].T, foot_ref=foot_ref.T,
-                skew=_skew(contact, keep, ends))
+    P0, A0, B0 = (P, A, B) if reference is None else reference()
+    rows.foot_ref = (A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])).T
+    if measures == "feet":
+        return rows
+    rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
+    rows.check_ref = P0[:, keep].T
+    rows.skew = contact._skew_of(keep, seg)
+    return rows
 
 
 def _skew(contact, rows, ends):
@@ -711,6 +786,54 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
     keep &= ~(straight & conforming)
     return second if keep.all() else select_rows(second, keep)
+
+
+#: unit round-off of a float
+_U = np.finfo(float).eps / 2
+#: :func:`second_pass_void` asks its round-off bound to be met this many times over
+SPARE = 100.0
+
+
+def second_pass_void(contact, first, pose_b, flat=FLAT):
+    """Whether :func:`second_pass` drops every row of ``contact``'s second pass, decided
+    from the first pass's rows ``first`` alone, without building the second's.
+
+    True only where the rule must drop each of them as conforming: every node of
+    ``b`` conforms with every segment of ``a`` and ``b``'s nodes lie on one line,
+    as meshed (:attr:`Contact._flat_pairing`), and every node of ``a`` has a row
+    in ``first``, so that any row of the second pass has its feet ``F1``, ``F2``
+    on ``b``'s line (:func:`_sink`) and its node ``Q`` on that line too
+    (:func:`_bulge`). Both measures are then round-off, and a bound on it must
+    hold :data:`SPARE` times below ``flat``. Points within ``eta`` of one line,
+    ``Q`` within the diameter ``D`` of ``b``'s nodes of ``F1``, over the
+    shortest ``L`` of ``|F1 F2|`` and the chords, measure at most ``(eta (3 +
+    2 D / L) + 8 u D) / L`` (``u`` the unit round-off): ``eta`` is the meshed
+    ``delta`` plus the placing's ``8 u (|x_b| + 2 max|r0|)``, and 0 for a face
+    along an axis placed unturned (every point's coordinate off it is then the
+    same float). Otherwise False: the rows are built and judged.
+
+    ``pose_b = (x_b, theta_b)``: ``b``'s position (m) and turn (rad) at ``first``'s pose.
+    """
+    if contact.dim == 3:            # the 3D second pass is built and judged (facets)
+        return False
+    kept = contact._flat_pairing
+    if kept is None or first.size == 0:
+        return False
+    delta, aligned, diameter, chord, rmax, ends = kept
+    n = contact.check_vertices.size
+    if first.size == n and first.check[-1] == n - 1 and (first.check[1:] > first.check[:-1]).all():
+        foot = first.foot_ref                        # one row per node of a, in order
+    else:
+        nodes, row = np.unique(first.check, return_index=True)
+        if nodes.size < n:                           # a node of a without a row: kept rows
+            return False
+        foot = first.foot_ref[row]                   # per node of a, its first row's (as _sink)
+    c = foot[ends[1]] - foot[ends[0]]
+    L = min(float(np.sqrt((c * c).sum(axis=1).min())), chord)
+    x_b, theta_b = pose_b
+    eta = 0.0 if aligned and theta_b == 0.0 else \
+        delta + 8.0 * _U * (float(np.abs(x_b).max()) + 2.0 * rmax)
+    return SPARE * (eta * (3.0 * L + 2.0 * diameter) + 8.0 * _U * diameter * L) <= flat * L * L
 
 
 def _sink(first, second):
