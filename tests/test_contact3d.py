@@ -335,7 +335,7 @@ def test_an_off_centre_impact_keeps_momentum_and_angular_momentum_to_first_order
     The linear momentum is kept to round-off. Each force pair acts on one line (the
     check point and its foot on the target's normal), so the angular momentum moves
     only as the levers turn within a step: at most the contact impulse times the largest
-    lever times the turn per step, ``sum(P) dt r_max |omega|_max dt``; measured 20 times
+    lever times the turn per step, ``sum(P) dt r_max |omega|_max dt``; measured 37 times
     below that bound, first order in dt (2.5e-5 and 9.6e-6 kg m^2/s, dt = 1 and 0.5 ms).
     """
     errs = []
