@@ -23,6 +23,7 @@ import numbers
 
 import numpy as np
 
+from . import facets
 from .bodies import ElasticBody, boundary_facets
 
 
@@ -40,7 +41,10 @@ def _rotation(theta):
 
 def rotation_of(theta):
     """:func:`rotation_matrix` of a scalar ``theta`` (rad), read-only and kept: a step's
-    broad phase and rows turn by the same angles, and a body that does not spin keeps one."""
+    broad phase and rows turn by the same angles, and a body that does not spin keeps one.
+    A 3D frame's orientation is its (3, 3) rotation matrix already: given back as it is."""
+    if isinstance(theta, np.ndarray) and theta.ndim == 2:
+        return theta
     return _rotation(float(theta))
 
 
@@ -164,9 +168,6 @@ class Contact:
 
     def __init__(self, a, b, surface_a=None, surface_b=None, name=None, geometry="deformed",
                  passes=None, friction=0.0):
-        if any(getattr(getattr(x, "kinematics", None), "dim", 2) == 3 for x in (a, b)):
-            raise ValueError("contacts: 3D contact is not supported yet (a Contact or an "
-                             "obstacle with a 3D body)")
         #: ``passes`` was left to its default (a scene that also lists ``Contact(b, a)`` on
         #: the same surfaces then runs one pass of each: see :class:`~skfem_contact.Scene`)
         self.passes_default = passes is None
@@ -183,11 +184,23 @@ class Contact:
             raise ValueError(f"a must be an ElasticBody (it carries the check points), got {type(a)}")
         if a is b:
             raise ValueError("b must differ from a (self-contact is not supported)")
+        #: the bodies' dimension: 3D contact is node-to-face (:mod:`.facets`)
+        self.dim = a.kinematics.dim
+        facets.check_dimension(a, b, None if self.passes_default else passes, friction)
         if geometry not in ("undeformed", "deformed"):
             raise ValueError(f"geometry must be 'undeformed' or 'deformed', got {geometry!r}")
         self.a, self.b, self.name, self.geometry = a, b, name, geometry
         self.facets_a = _off_axis(a, boundary_facets(a.mesh, surface_a, "surface_a"), surface_a,
                                   "surface_a")
+        if self.dim == 3:            # node-to-face, both ways between elastic bodies
+            facets.init_surfaces(self, surface_b)
+            if passes == 2 and not self.elastic_target:
+                raise ValueError("passes=2 needs an elastic body b (an obstacle has no check "
+                                 "points)")
+            self.passes = passes
+            self.reverse = Contact(b, a, surface_b, surface_a, geometry=geometry, passes=1) \
+                if self.passes == 2 else None
+            return
         # every surface node is a check point: the vertices and, on P2/Q2, the mid-nodes
         self.check_segments, self.check_segment_normals = surface_polyline(a, self.facets_a)
         self.check_vertices = np.unique(self.check_segments)
@@ -342,7 +355,10 @@ class Rows:
     check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
     foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
     skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
-                                  # the check point's neighbours' chord (+inf at an open end)
+                                  # the check point's neighbours' chord (+inf at an open end);
+                                  # in 3D 1 + cos of the angle between the check point's and the
+                                  # target triangle's normals, and bulge the check point's bend
+                                  # (see facets.second_pass_keep)
 
     def __post_init__(self):
         if self.rate is None:
@@ -596,6 +612,10 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     ``foot_ref``); ``"feet"``, the feet alone (the first of two passes); False,
     none (a contact of one pass). They change no row.
     """
+    if contact.dim == 3:
+        G0, n, entries, check, ref = facets.facet_rows(contact, pose_a, pose_b, v_a, v_b, tol,
+                                                       reach)
+        return Rows(G0=G0, normal=n, entries=entries, check=check, **ref)
     a, b = contact.a, contact.b
     (Xa, theta_a), (Xb, theta_b) = pose_a, pose_b
     Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)
@@ -753,6 +773,9 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     """
     if first.size == 0 or second.size == 0:
         return second
+    if first.normal.shape[1] == 3:          # node-to-face: the 3D rules
+        keep = facets.second_pass_keep(first, second, tol)
+        return second if keep.all() else select_rows(second, keep)
     # (a's vertex, b's vertex) of each row as one integer: the passes' pairs compared at once
     span = int(max(first.entries[1][1].max(initial=0), second.entries[0][1].max(initial=0),
                    first.entries[2][1].max(initial=0))) + 2
@@ -791,6 +814,8 @@ def second_pass_void(contact, first, pose_b, flat=FLAT):
 
     ``pose_b = (x_b, theta_b)``: ``b``'s position (m) and turn (rad) at ``first``'s pose.
     """
+    if contact.dim == 3:            # the 3D second pass is built and judged (facets)
+        return False
     kept = contact._flat_pairing
     if kept is None or first.size == 0:
         return False
