@@ -109,3 +109,30 @@ def test_a_tumbling_pair_on_partial_surfaces_gains_no_energy():
     assert np.all(e <= e[0] * (1.0 + ENERGY_RISE))
     assert res.info["behind_rows"] >= 1
     assert np.all(np.isfinite(res.com_velocity))
+
+
+# A second 10^4-profile scene: a triangle slides over a block supported in y on its left
+# face (free to slide along x), pushed back by a heavier triangle. A corner of the first
+# triangle came 0.055 m (2.2 h) behind the block's facing surface; the depth then held
+# the broad phase's deformation bound, and the block's 5 cm slide (its "deformation": a
+# supported body has no floating frame) let the corner keep its row: pushed out with
+# 1731 J in one step.
+SLIDING = SceneSpec(
+    bodies=(BodySpec(shape="polygon", corners=(0.0, 2.1785422008739848, 4.2797199474689585),
+                     angle=1.0, nu=0.0, velocity=(1.0, 0.0), body_force=(0.0, 0.0)),
+            BodySpec(shape="block", aspect=0.25, nu=0.0, traction=("top", (0.0, 0.0)),
+                     support=("left", "y")),
+            BodySpec(shape="polygon", corners=(0.0, 2.0943951023931953, 4.1887902047863905),
+                     nu=0.0, rho=3162.2776601683795, traction=("surface", (-1.0, 0.0)))),
+    obstacles=(), model="plane_stress", direction=0.0, length=0.05, mach=0.03162277660168379,
+    cfl=1.0, steps=25, gravity=(0.0, 0.0), two_way=False, whole=False, impact="jumps", passes=1)
+
+
+def test_the_depth_is_the_travel_not_the_accumulated_deformation():
+    built = build(SLIDING)
+    with pytest.warns(sc.SurfaceWarning):
+        res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt,
+                          impact=built.impact)
+    e = res.energy["total"]
+    assert np.all(e <= e[0] * (1.0 + ENERGY_RISE))
+    assert res.info["behind_rows"] >= 1

@@ -392,9 +392,13 @@ class _Depth:
     """Per contact, the deepest a check point that is in front of its target can be
     behind the target's surface at ``before``, measured along a row of the step's end
     state moved back to ``before``, m: the overlap ``before``'s rows left (their deepest
-    gap) plus one step's reach (three times the relative travel bound, the
-    deformation's bound), what the end state's normals, turned within the step, can
-    make a point in front seem (see :func:`_in_front`).
+    gap) plus three times the step's relative travel bound (:func:`travel_of`), what
+    the end state's normals, turned within the step, can make a point in front seem
+    (see :func:`_in_front`). The gaps are those of the deformed surfaces (``D V +
+    G0``), so the deformation's bound, which the broad phase's reach adds because it
+    places undeformed ones, does not enter: with it, a supported block that had slid
+    5 cm along its support let a point 2.2 h behind its face keep its row, pushed out
+    with 1731 J in one step (10^4 profile).
 
     ``floor`` is a lower bound at no cost (the overlap and the reach's own floor); the
     reach itself is computed on the first call, only where a row is deeper than that.
@@ -409,7 +413,7 @@ class _Depth:
 
     def __call__(self):
         if self._full is None:
-            self._full = reach_of(self.stepper.system, self.stepper.te.dt, self.before) + self.left
+            self._full = travel_of(self.stepper.system, self.stepper.te.dt, self.before) + self.left
         return self._full
 
 
@@ -531,18 +535,26 @@ def reach_of(sysm, dt, state):
     automatically has n (n - 1) / 2 contacts between bodies.
     """
     broad = sysm.broad
-    speed = speed_bounds(sysm, state)
     # the broad phase places the undeformed surfaces, so the deformation counts too
     deform = deformation_bounds(sysm, state.V)
+    d = deform[broad.a] + np.where(broad.elastic_mask, deform[broad.other], 0.0)
+    return travel_of(sysm, dt, state) + d
+
+
+def travel_of(sysm, dt, state):
+    """Per contact, three times how far a check point can travel relative to its target
+    in a step from ``state`` (its speed bounds, gravity, a moving obstacle's speed), plus
+    a floor of 1e-9 of the check body's size, m: the part of :func:`reach_of` that does
+    not place undeformed surfaces."""
+    broad = sysm.broad
+    speed = speed_bounds(sysm, state)
     g = sysm.gravity_norm
-    elastic, other = broad.elastic_mask, broad.other
-    v = speed[broad.a] + np.where(elastic, speed[other], 0.0)
-    d = deform[broad.a] + np.where(elastic, deform[other], 0.0)
+    v = speed[broad.a] + np.where(broad.elastic_mask, speed[broad.other], 0.0)
     for obstacle, ks, _ in broad.obstacles:
         # a prescribed motion: its speed over the step
         v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
             else np.linalg.norm(obstacle.velocity)
-    return 3.0 * (v * dt + g * dt**2) + d + 1e-9 * broad.size_a
+    return 3.0 * (v * dt + g * dt**2) + 1e-9 * broad.size_a
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,
