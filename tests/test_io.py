@@ -251,19 +251,21 @@ def test_tributary_areas_add_up_to_the_surface():
     assert io.tributary_areas(c).sum() == pytest.approx(2 * (2.0 + 0.5) * 0.3, rel=1e-12)
 
 
-def test_a_3d_result_is_refused_by_the_2d_drawing_and_export_tools(tmp_path):
-    """The field tools draw plane and axisymmetric bodies; a 3D result gets a ValueError
-    naming the tool, not a TypeError from deep inside (the 3D output is still to come)."""
+def test_a_3d_result_is_refused_by_the_2d_only_drawing_tools(tmp_path):
+    """The check-point gap tools and animate are plane and axisymmetric only; a 3D
+    result gets a ValueError naming the tool, not a TypeError from deep inside (the
+    exporters and plot_snapshot draw 3D results: tests/test_output3d.py)."""
     import skfem
-    from skfem_contact.apps import io, plots
+    from skfem_contact.apps import plots
     mesh = skfem.MeshHex.init_tensor(*(np.linspace(0.0, 0.1, 2),) * 3)
     body = sc.ElasticBody(mesh, sc.Material(E=1e7, nu=0.3, rho=1000.0), velocity=(0.0, 0.0, 1.0))
-    res = sc.simulate(sc.Scene([body]), dt=1e-5, t_end=2e-5, fields_every=1)
-    calls = {"deformation": lambda: io.deformation(res, 0, 0),
-             "nodal_stress": lambda: io.nodal_stress(res, 0, 0),
-             "export_vtk": lambda: io.export_vtk(res, tmp_path),
-             "export_xdmf": lambda: io.export_xdmf(res, tmp_path / "run.xdmf"),
-             "plot_snapshot": lambda: plots.plot_snapshot(res, 0)}
+    floor = sc.RigidPlane(point=(0.0, 0.0, -1.0), normal=(0.0, 0.0, 1.0))
+    res = sc.simulate(sc.Scene([body], contacts="auto", obstacles=[floor]), dt=1e-5, t_end=2e-5,
+                      fields_every=1)
+    calls = {"check_point_gaps": lambda: plots.check_point_gaps(res),
+             "plot_gaps": lambda: plots.plot_gaps(res),
+             "plot_check_points": lambda: plots.plot_check_points(res),
+             "animate": lambda: plots.animate(res, tmp_path / "run.gif")}
     for name, call in calls.items():
         with pytest.raises(ValueError, match="not yet 3D"):
             call()

@@ -26,6 +26,7 @@ import numpy as np
 from skfem import Basis, MeshQuad1, MeshTri1
 
 from ..model.contact import rotation_matrix
+from ..model.facets import Surface
 from ..model.materials import Material
 from ..dynamics.result import csv_columns, load, save
 
@@ -38,10 +39,6 @@ def _need_scene(result, what):
     if getattr(result, "scene", None) is None:
         raise ValueError(f"result: {what} needs result.scene (meshes and models), which only the "
                          "in-memory result of simulate() has; load() cannot restore it")
-    if result.scene.dim != 2:
-        raise ValueError(f"result: {what} draws and exports plane and axisymmetric bodies only, "
-                         "not yet 3D ones; a 3D result's histories (com_position, rotation, "
-                         "angular_velocity, energy) and field snapshots (result.fields) are there")
     return result.scene
 
 
@@ -67,9 +64,10 @@ def _labels(result, i):
 def deformation(result, k, i):
     """Rigid placement and deformation of body ``i`` at snapshot ``k``.
 
-    The frame carries the rigid motion: ``x = X + R(theta) r0 + R(theta) v``.
+    The frame carries the rigid motion: ``x = X + R r0 + R v``.
     ``X`` is the recorded COM on the frame's translational DOFs (the mean-axis
-    rows make them coincide), ``theta`` the recorded rotation.
+    rows make them coincide), ``R`` the recorded rotation: ``R(theta)`` in 2D,
+    the recorded 3x3 matrix ``result.rotation[step, i]`` in 3D.
 
     Parameters
     ----------
@@ -81,9 +79,9 @@ def deformation(result, k, i):
     Returns
     -------
     (rigid, deformed, theta)
-        ``rigid`` (2, n_vertices) the rigidly placed reference vertices, m;
-        ``deformed`` (2, n_vertices) the deformation ``R v``, global frame, m;
-        ``theta`` the frame rotation, rad.
+        ``rigid`` (dim, n_vertices) the rigidly placed reference vertices, m;
+        ``deformed`` (dim, n_vertices) the deformation ``R v``, global frame, m;
+        ``theta`` the frame rotation: an angle in 2D, rad; the (3, 3) matrix ``R`` in 3D.
 
     Examples
     --------
@@ -99,12 +97,17 @@ def deformation(result, k, i):
     scene = _need_scene(result, "deformation")
     snap = _snapshot(result, k, "deformation")
     body, labels = scene.bodies[i], _labels(result, i)
-    theta = float(result.rotation[snap["step"], i])
+    if scene.dim == 3:
+        theta = np.array(result.rotation[snap["step"], i], dtype=float)
+        R = theta
+    else:
+        theta = float(result.rotation[snap["step"], i])
+        R = rotation_matrix(theta)
     X = body.com.copy()
-    for c, lab in enumerate("xy"):
+    for c, lab in enumerate("xyz"[:scene.dim]):
         if lab in labels:
             X[c] = result.com_position[snap["step"], i, c]
-    rigid = X[:, None] + rotation_matrix(theta) @ body.r0
+    rigid = X[:, None] + R @ body.r0
     return rigid, body.mesh.p + snap["displacement"][i] - rigid, theta
 
 
@@ -166,6 +169,34 @@ def _von_mises(s):
     return np.sqrt(0.5 * ((sxx - syy) ** 2 + (syy - szz) ** 2 + (szz - sxx) ** 2) + 3 * sxy ** 2)
 
 
+def _solid_stress(result, i, basis, R, dv):
+    """Stress of a 3D body (the six components and von Mises), global frame, Pa.
+
+    ``sigma = lambda tr(e) I + 2 mu e`` of the body-frame deformation ``R^T dv``
+    at the quadrature points, L2-projected to the nodes like the plane case,
+    then turned to the global frame, ``R s R^T``: von Mises is invariant, so it
+    is the same in either frame.
+    """
+    body = result.scene.bodies[i]
+    lam, mu = body.kinematics.lame(body.material)
+    v = R.T @ dv
+    grad = np.array([basis.interpolate(v[c]).grad for c in range(3)])   # (3, 3, nel, nqp)
+    e = 0.5 * (grad + np.swapaxes(grad, 0, 1))
+    s = 2 * mu * e + lam * np.einsum("ii...->...", e)[None, None] * np.eye(3)[:, :, None, None]
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
+    nodal = {ab: basis.project(s[ab]) for ab in pairs}
+    S = np.empty((3, 3, basis.N))
+    for (a, b), val in nodal.items():
+        S[a, b] = S[b, a] = val
+    S = np.einsum("ab,bcn,dc->adn", R, S, R)
+    out = {"xx": S[0, 0], "yy": S[1, 1], "zz": S[2, 2], "xy": S[0, 1], "yz": S[1, 2],
+           "xz": S[0, 2]}
+    out["von_mises"] = np.sqrt(0.5 * ((S[0, 0] - S[1, 1]) ** 2 + (S[1, 1] - S[2, 2]) ** 2
+                                      + (S[2, 2] - S[0, 0]) ** 2)
+                               + 3 * (S[0, 1] ** 2 + S[1, 2] ** 2 + S[0, 2] ** 2))
+    return out
+
+
 def nodal_stress(result, k, i, basis=None):
     """Small-strain stress of body ``i`` at snapshot ``k``, projected to the vertices.
 
@@ -187,11 +218,15 @@ def nodal_stress(result, k, i, basis=None):
     k, i : int
         Snapshot and body index.
 
+    A 3D body's stress is the 3D isotropic law's (its material is a
+    :class:`~skfem_contact.Material`), with all six components.
+
     Returns
     -------
     dict of (n_vertices,) arrays, Pa
         ``xx``, ``yy``, ``xy`` (global frame; ``r``, ``z`` for axisymmetric),
-        ``zz`` (out of plane, the hoop stress for axisymmetric) and ``von_mises``.
+        ``zz`` (out of plane, the hoop stress for axisymmetric) and ``von_mises``;
+        in 3D also ``yz`` and ``xz`` (and ``zz`` is the 3D component).
 
     Examples
     --------
@@ -209,6 +244,8 @@ def nodal_stress(result, k, i, basis=None):
         raise ValueError(f"i: body {i} has the user's own stiffness (a form or matrices), no "
                          "constitutive matrix, so its stress is not known")
     basis = _scalar_basis(body) if basis is None else basis
+    if result.scene.dim == 3:
+        return _solid_stress(result, i, basis, theta, dv)
     R = rotation_matrix(theta)
     grad, value = _grad_and_value(basis, R.T @ dv)    # body-frame deformation v
     x = np.asarray(basis.global_coordinates())
@@ -278,6 +315,59 @@ def _patch_facets(body, n, ends, loaded):
     return take
 
 
+def _face_shares(contact):
+    """A 3D contact's check faces: their corner nodes (r, f), each corner's share
+    ``int phi dA`` (r, f), m^2, and their outward unit normals (3, f); reference geometry.
+
+    A triangle's corner takes a third of its area (exact for P1); a quad's
+    corner the bilinear patch's ``int phi dA`` (a quarter of a parallelogram),
+    by 2 x 2 Gauss points.
+    """
+    body = contact.a
+    f = Surface(body.mesh, contact.facets_a)
+    p = body.mesh.p
+    if f.quads is None:
+        A, B, C = (p[:, f.tri[k]] for k in range(3))
+        cross = np.cross(B - A, C - A, axis=0)
+        area = 0.5 * np.linalg.norm(cross, axis=0)
+        return f.tri, np.vstack([area / 3.0] * 3), cross / (2.0 * area)
+    x = p[:, f.quads]                                   # (3, 4, f), corners in cyclic order
+    g = 0.5 * (1.0 + np.array([-1.0, 1.0]) / np.sqrt(3.0))
+    share = np.zeros(f.quads.shape)
+    for s1 in g:
+        for s2 in g:
+            phi = np.array([(1 - s1) * (1 - s2), s1 * (1 - s2), s1 * s2, (1 - s1) * s2])
+            d1 = np.einsum("dkf,k->df", x, [-(1 - s2), 1 - s2, s2, -s2])
+            d2 = np.einsum("dkf,k->df", x, [-(1 - s1), -s1, s1, 1 - s1])
+            share += 0.25 * phi[:, None] * np.linalg.norm(np.cross(d1, d2, axis=0), axis=0)
+    normal = np.cross(x[:, 2] - x[:, 0], x[:, 3] - x[:, 1], axis=0)
+    return f.quads, share, normal / np.linalg.norm(normal, axis=0)
+
+
+def _tributary_3d(contact, loaded):
+    """:func:`tributary_areas` of a 3D contact: the faces' corner shares, and with
+    ``loaded`` the same patch rule as in 2D (``_patch_facets``) over faces."""
+    nodes, shares, n = _face_shares(contact)
+    n_nodes = contact.a.mesh.p.shape[1]
+    if loaded is not None:
+        mask = np.zeros(n_nodes, dtype=bool)
+        mask[contact.check_vertices[np.asarray(loaded, dtype=bool)]] = True
+        full = mask[nodes].all(axis=0)                 # faces with every corner loaded
+        patch_n = np.zeros((3, n_nodes))
+        for r in range(nodes.shape[0]):
+            np.add.at(patch_n, (slice(None), nodes[r, full]), n[:, full])
+        norm = np.linalg.norm(patch_n, axis=0)
+        unit = patch_n / np.maximum(norm, 1e-300)
+        for r in range(nodes.shape[0]):
+            j = nodes[r]
+            smooth = np.sum(n * unit[:, j], axis=0) > np.cos(np.pi / 4)
+            shares[r] *= mask[j] & (full | (norm[j] == 0) | smooth)
+    area = np.zeros(n_nodes)
+    for r in range(nodes.shape[0]):
+        np.add.at(area, nodes[r], shares[r])
+    return area[contact.check_vertices]
+
+
 def tributary_areas(contact, loaded=None):
     """Per check vertex of ``contact``, the area its nodal force acts on, m^2.
 
@@ -286,7 +376,9 @@ def tributary_areas(contact, loaded=None):
     for an axisymmetric body ``2 pi L (2 r_j + r_other) / 6`` per facet; on a
     quadratic mesh the quadratic shapes' integrals (``L/6`` at a vertex,
     ``2L/3`` at a mid-node of a straight plane facet), so that a uniform
-    pressure gives the same value at every node.
+    pressure gives the same value at every node. In 3D the facets are the
+    triangles (a third of the area per corner) or quads (the bilinear
+    shapes' integrals) of ``surface_a``.
 
     Parameters
     ----------
@@ -311,6 +403,8 @@ def tributary_areas(contact, loaded=None):
     >>> float(tributary_areas(c).sum()), tributary_areas(c, right)[right].tolist()
     (6.0, [0.5, 0.5])
     """
+    if contact.a.mesh.p.shape[0] == 3:
+        return _tributary_3d(contact, loaded)
     body = contact.a
     ends = contact.check_segments
     shares = _segment_shares(contact)
@@ -374,23 +468,34 @@ def _meshio():
 
 
 def _pad3(a):
-    """(2, n) -> (n, 3): VTK vectors have three components."""
-    return np.column_stack([a.T, np.zeros(a.shape[1])])
+    """(dim, n) -> (n, 3): VTK vectors have three components (z = 0 in 2D)."""
+    return np.column_stack([a.T] + [np.zeros(a.shape[1])] * (3 - a.shape[0]))
+
+
+def _stress_keys(dim):
+    return ("von_mises", "xx", "yy", "zz", "xy") + (("yz", "xz") if dim == 3 else ())
 
 
 def _point_data(result, k, i, basis):
     snap = result.fields[k]
+    keys = _stress_keys(result.scene.dim)
     if result.scene.bodies[i].voigt is None:    # the user's own K: no stress to show
-        s = dict.fromkeys(("von_mises", "xx", "yy", "xy", "zz"), np.full(basis.N, np.nan))
+        s = dict.fromkeys(keys, np.full(basis.N, np.nan))
     else:
         s = nodal_stress(result, k, i, basis)
-    return {"displacement": _pad3(snap["displacement"][i]), "velocity": _pad3(snap["velocity"][i]),
-            "von_mises": s["von_mises"], "stress_xx": s["xx"], "stress_yy": s["yy"],
-            "stress_xy": s["xy"], "stress_zz": s["zz"],
-            "contact_pressure": contact_pressure(result, k, i)}
+    data = {"displacement": _pad3(snap["displacement"][i]),
+            "velocity": _pad3(snap["velocity"][i]), "von_mises": s["von_mises"]}
+    data.update({f"stress_{c}": s[c] for c in keys[1:]})
+    data["contact_pressure"] = contact_pressure(result, k, i)
+    return data
 
 
 def _cells(mesh):
+    if mesh.p.shape[0] == 3:
+        if mesh.t.shape[0] == 4:
+            return [("tetra", mesh.t.T.astype(np.int64))]
+        from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
+        return [("hexahedron", mesh.t[HEX_MAPPING[:8]].T.astype(np.int64))]
     lin = _linear_mesh(mesh)
     return [("quad" if lin.t.shape[0] == 4 else "triangle", lin.t.T.astype(np.int64))]
 
@@ -419,10 +524,12 @@ def export_vtk(result, folder, basename="run"):
     ``snapshot`` zero-padded) and ``{basename}.pvd``, a collection listing
     every VTU with its time and with the body as its part, so ParaView opens
     the whole run as one time series with a block per body. The points are the
-    deformed vertices (z = 0). Point data: ``displacement`` and ``velocity``
-    (global, rigid motion included, 3 components, m and m/s), ``stress_xx``,
-    ``stress_yy``, ``stress_xy``, ``stress_zz`` and ``von_mises``
-    (:func:`nodal_stress`, Pa) and ``contact_pressure`` (:func:`contact_pressure`, Pa).
+    deformed vertices (z = 0 in 2D; in 3D ``X + R r0 + R v``). Cells: triangles
+    and quads, in 3D tetrahedra and hexahedra. Point data: ``displacement`` and
+    ``velocity`` (global, rigid motion included, 3 components, m and m/s),
+    ``stress_xx``, ``stress_yy``, ``stress_xy``, ``stress_zz`` (in 3D also
+    ``stress_yz``, ``stress_xz``) and ``von_mises`` (:func:`nodal_stress`, Pa)
+    and ``contact_pressure`` (:func:`contact_pressure`, Pa).
 
     Parameters
     ----------

@@ -23,6 +23,16 @@ __all__ = ["plot_contact_force", "plot_energy", "check_point_gaps", "plot_gaps",
            "plot_check_points", "plot_snapshot", "animate"]
 
 
+def _need_plane(result, what):
+    """The scene of a plane or axisymmetric result; a 3D one is refused, naming ``what``."""
+    scene = _need_scene(result, what)
+    if scene.dim != 2:
+        raise ValueError(f"result: {what} draws plane and axisymmetric bodies only, not yet 3D "
+                         "ones; a 3D result has plot_snapshot, plot_energy, plot_contact_force "
+                         "and the exporters")
+    return scene
+
+
 def _axes(ax):
     if ax is None:
         import matplotlib.pyplot as plt
@@ -260,7 +270,7 @@ def check_point_gaps(result, contact=0):
     >>> G.shape, bool(abs(G).max() < 1e-9)
     ((3, 2), True)
     """
-    scene = _need_scene(result, "check_point_gaps")
+    scene = _need_plane(result, "check_point_gaps")
     fields = _need_fields(result, "check_point_gaps")
     c = _contact(scene, contact)
     gaps = np.array([_gaps_at(result, k, c) for k in range(len(fields))])
@@ -349,7 +359,7 @@ def plot_check_points(result, contact=0, ax=None, time_unit=1.0):
     >>> len(plot_check_points(res).lines)
     2
     """
-    scene = _need_scene(result, "plot_check_points")
+    scene = _need_plane(result, "plot_check_points")
     fields = _need_fields(result, "plot_check_points")
     c = _contact(scene, contact)
     where = {v: j for j, v in enumerate(c.check_vertices.tolist())}
@@ -459,7 +469,8 @@ def _pressure_points(result, k, scale):
     return np.hstack(xy), np.concatenate(p)
 
 
-def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, colorbar=True):
+def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, colorbar=True,
+                  color="pressure"):
     """The deformed bodies at field snapshot ``k``, their contact pressure and the obstacles.
 
     Every body is drawn as its elements at ``X + R (r0 + scale v)``: ``scale``
@@ -469,6 +480,13 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     RigidDisk a circle, any other ImplicitSurface the contour ``g = 0``.
     With ``scale != 1`` a face pressed on an obstacle is drawn off it (a gap for
     ``scale > 1``, an overlap below 1): only ``scale = 1`` is the true geometry.
+
+    A 3D result is drawn on matplotlib's 3D axes (``ax`` must be one, made with
+    ``projection="3d"``; by default a new one): each body's boundary faces as a
+    ``Poly3DCollection`` coloured by the mean contact pressure of its corners
+    (``color="pressure"``) or by the mean magnitude of its deformation ``|v|``
+    (``color="deformation"``, m); a RigidPlane is a grey square under the
+    bodies, a RigidSphere a wireframe, other ImplicitSurfaces are not drawn.
 
     Parameters
     ----------
@@ -481,16 +499,21 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
         Deformation magnification, > 0.
     view : (xmin, xmax, ymin, ymax), optional
         Axis limits, m; default: around the bodies and nearby obstacles.
+        In 3D ``(xmin, xmax, ymin, ymax, zmin, zmax)``, default a cube around the bodies.
     pressure_max : float, optional
         Top of the pressure colour scale, Pa; default: this snapshot's maximum.
     colorbar : bool
         Add a colour bar when any vertex is under pressure.
+    color : {"pressure", "deformation"}
+        3D only: what colours the faces.
 
     Returns
     -------
     matplotlib Axes
         One PolyCollection per body, then one PathCollection of pressure
-        markers if any vertex is under pressure.
+        markers if any vertex is under pressure. In 3D the 3D axes, with one
+        Poly3DCollection per body (after the obstacles' artists), whose
+        ``get_array()`` is the faces' values (Pa or m).
 
     Examples
     --------
@@ -501,10 +524,14 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     >>> len(plot_snapshot(res, 1, scale=1e4).collections)   # two bars and the markers
     3
     """
-    _need_scene(result, "plot_snapshot")
+    scene = _need_scene(result, "plot_snapshot")
     snap = _snapshot(result, k, "plot_snapshot")
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"scale must be a finite number > 0, got {scale!r}")
+    if color not in ("pressure", "deformation"):
+        raise ValueError(f"color must be 'pressure' or 'deformation', got {color!r}")
+    if scene.dim == 3:
+        return _snapshot_3d(result, k, ax, scale, view, pressure_max, colorbar, color)
     ax = _axes(ax)
     view = view or _view(result, k, scale)
     _draw_obstacles(ax, result.scene, snap["t"], view)
@@ -520,6 +547,86 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     ax.set_xlim(view[0], view[1])
     ax.set_ylim(view[2], view[3])
     ax.set_aspect("equal")
+    ax.set_title(f"t = {snap['t']:.4g} s" + (f", deformation x{scale:g}" if scale != 1 else ""))
+    return ax
+
+
+def _faces_3d(body, x):
+    """(f, r, 3) corner positions of ``body``'s boundary faces at node positions ``x``, and
+    (r, f) their nodes (quads in cyclic order: the contact code's own surface)."""
+    from ..model.facets import Surface
+    surface = Surface(body.mesh, body.mesh.boundary_facets())
+    nodes = surface.tri if surface.quads is None else surface.quads
+    return np.transpose(x[:, nodes], (2, 1, 0)), nodes
+
+
+def _view_3d(result, k, scale):
+    """(lo, hi) (3,) corners of a cube around every body at snapshot ``k``."""
+    pts = np.hstack([_shape(result, k, i, scale) for i in range(len(result.scene.bodies))])
+    centre, half = 0.5 * (pts.min(axis=1) + pts.max(axis=1)), 0.6 * np.ptp(pts, axis=1).max()
+    return centre - half, centre + half
+
+
+def _draw_obstacles_3d(ax, scene, t, lo, hi):
+    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo).max()
+    for ob in _obstacles(scene):
+        if isinstance(ob, RigidPlane):
+            n = ob.normal
+            q = ob.point + ob.offset(t)
+            foot = centre - n * (n @ (centre - q))
+            e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+            e1 /= np.linalg.norm(e1)
+            e2 = np.cross(n, e1)
+            s, u = np.meshgrid([-half, half], [-half, half])
+            X = foot[:, None, None] + e1[:, None, None] * s + e2[:, None, None] * u
+            ax.plot_surface(*X, color="0.7", alpha=0.5, shade=False)
+        elif isinstance(ob, RigidDisk):
+            c = ob.center + ob.offset(t)
+            a, b = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
+            sph = np.array([np.cos(a) * np.sin(b), np.sin(a) * np.sin(b), np.cos(b)])
+            ax.plot_wireframe(*(c[:, None, None] + ob.radius * sph), color="0.5", lw=0.4)
+
+
+def _snapshot_3d(result, k, ax, scale, lims, pressure_max, colorbar, color):
+    """:func:`plot_snapshot` of a 3D result (see there)."""
+    import matplotlib
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    if ax is None:
+        import matplotlib.pyplot as plt
+        ax = plt.figure(figsize=(7, 6)).add_subplot(projection="3d")
+    if getattr(ax, "name", None) != "3d":
+        raise ValueError("ax: a 3D result needs matplotlib 3D axes (projection='3d')")
+    snap = result.fields[k]
+    lo, hi = (np.asarray(lims[0::2], float), np.asarray(lims[1::2], float)) if lims \
+        else _view_3d(result, k, scale)
+    _draw_obstacles_3d(ax, result.scene, snap["t"], lo, hi)
+    values, faces = [], []
+    for i, body in enumerate(result.scene.bodies):
+        rigid, dv, _ = deformation(result, k, i)
+        polys, nodes = _faces_3d(body, rigid + scale * dv)
+        node_value = (contact_pressure(result, k, i) if color == "pressure"
+                      else np.linalg.norm(dv, axis=0))
+        faces.append(polys)
+        values.append(node_value[nodes].mean(axis=0))
+    top = (pressure_max if color == "pressure" else None) or max(v.max() for v in values)
+    # a pressure of zero is near white: the faces out of contact stay light
+    cmap = matplotlib.colormaps["YlOrRd" if color == "pressure" else "viridis"]
+    norm = matplotlib.colors.Normalize(0.0, top or 1.0)
+    for polys, v in zip(faces, values):
+        coll = Poly3DCollection(polys, edgecolors="#30506e", linewidths=0.3, cmap=cmap, norm=norm)
+        coll.set_array(v)                     # the faces' values: get_array() gives them back
+        ax.add_collection3d(coll)
+    if colorbar and top > 0:
+        label = "contact pressure [Pa]" if color == "pressure" else "deformation |v| [m]"
+        ax.figure.colorbar(matplotlib.cm.ScalarMappable(norm, cmap), ax=ax, label=label,
+                           shrink=0.7)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(hi - lo)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
     ax.set_title(f"t = {snap['t']:.4g} s" + (f", deformation x{scale:g}" if scale != 1 else ""))
     return ax
 
@@ -573,7 +680,7 @@ def animate(result, path, fps=20, scale=1.0, dpi=100):
     import matplotlib.pyplot as plt
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
-    _need_scene(result, "animate")
+    _need_plane(result, "animate")
     fields = _need_fields(result, "animate")
     if not (np.isfinite(fps) and fps > 0):
         raise ValueError(f"fps must be a finite number > 0, got {fps!r}")
