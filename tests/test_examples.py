@@ -19,7 +19,8 @@ def _example(name):
 
 def test_every_example_is_tested():
     tested = {"bars", "sphere", "bar_on_wall", "three_bars", "bouncing_ball", "spinning_bar",
-              "disks", "skfem_user", "anisotropic_block", "hammer", "pile", "friction_spinning_bar"}
+              "disks", "skfem_user", "anisotropic_block", "hammer", "pile", "friction_spinning_bar",
+              "tumbling_cube", "ball_on_plate"}          # the 3D two: tests/test_output3d.py
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 

@@ -151,3 +151,50 @@ def test_history_plots_and_a_3d_snapshot_of_a_resting_cube(tmp_path):
     with pytest.raises(ValueError, match="color"):
         plots.plot_snapshot(res, -1, color="speed")
     plt.close("all")
+
+
+# -- the two 3D examples against their references ------------------------------------------------
+def _example(name):
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"examples_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _renders_a_png(ex, res, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ex.draw(res, path)
+    plt.close("all")
+    assert path.stat().st_size > 10_000
+
+
+def test_tumbling_cube_takes_the_jump_of_rigid_impact_theory(tmp_path):
+    """The corner impact of a spinning rigid cube: the velocities after the jump are the
+    plastic frictionless impact law's, and the angular momentum about the corner is kept."""
+    ex = _example("tumbling_cube")
+    res, s = ex.run()
+    assert np.abs(s["velocity"] - s["theory_velocity"]).max() < 1e-6 * np.abs(ex.V0).max()
+    assert np.abs(s["spin"] - s["theory_spin"]).max() < 1e-6 * np.abs(s["theory_spin"]).max()
+    assert np.abs(s["spin"] - ex.OMEGA0).max() > 1.0            # the impact did change the spin
+    before, after = s["corner_momentum"]
+    assert np.abs(after - before).max() < 1e-9 * np.abs(before).max()
+    assert s["max_energy_ratio"] <= 1.0 + 1e-12
+    assert res.penetration.max() < 1e-9 * ex.SIDE
+    _renders_a_png(ex, res, tmp_path / "cube.png")
+
+
+def test_ball_on_plate_balances_momentum_with_the_clamps_impulse(tmp_path):
+    """Momentum of ball and plate against the clamps' reactions and gravity, step by step;
+    the ball rebounds slower than it came (the plate keeps some of the energy ringing)."""
+    ex = _example("ball_on_plate")
+    res, s = ex.run()
+    assert s["support_impulse"] > 1.0                     # the clamps did take the rebound
+    assert s["balance"] < 1e-12 * s["support_impulse"]
+    assert 0.0 < s["rebound"] < 1.0
+    assert s["max_energy_ratio"] <= 1.0 + 1e-12
+    _renders_a_png(ex, res, tmp_path / "ball.png")

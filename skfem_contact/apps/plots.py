@@ -512,8 +512,8 @@ def plot_snapshot(result, k, ax=None, scale=1.0, view=None, pressure_max=None, c
     matplotlib Axes
         One PolyCollection per body, then one PathCollection of pressure
         markers if any vertex is under pressure. In 3D the 3D axes, with one
-        Poly3DCollection per body (after the obstacles' artists), whose
-        ``get_array()`` is the faces' values (Pa or m).
+        Poly3DCollection of every body's faces, body by body (after the
+        obstacles' artists), whose ``get_array()`` is the faces' values (Pa or m).
 
     Examples
     --------
@@ -579,12 +579,13 @@ def _draw_obstacles_3d(ax, scene, t, lo, hi):
             e2 = np.cross(n, e1)
             s, u = np.meshgrid([-half, half], [-half, half])
             X = foot[:, None, None] + e1[:, None, None] * s + e2[:, None, None] * u
-            ax.plot_surface(*X, color="0.7", alpha=0.5, shade=False)
+            ax.plot_surface(*X, color="0.8", alpha=0.6, shade=False, zorder=0)
         elif isinstance(ob, RigidDisk):
             c = ob.center + ob.offset(t)
             a, b = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
             sph = np.array([np.cos(a) * np.sin(b), np.sin(a) * np.sin(b), np.cos(b)])
-            ax.plot_wireframe(*(c[:, None, None] + ob.radius * sph), color="0.5", lw=0.4)
+            ax.plot_wireframe(*(c[:, None, None] + ob.radius * sph), color="0.5", lw=0.4,
+                              zorder=0)
 
 
 def _snapshot_3d(result, k, ax, scale, lims, pressure_max, colorbar, color):
@@ -596,6 +597,9 @@ def _snapshot_3d(result, k, ax, scale, lims, pressure_max, colorbar, color):
         ax = plt.figure(figsize=(7, 6)).add_subplot(projection="3d")
     if getattr(ax, "name", None) != "3d":
         raise ValueError("ax: a 3D result needs matplotlib 3D axes (projection='3d')")
+    # matplotlib sorts whole artists by their mean depth, which puts a large floor in front
+    # of the bodies standing on it; the obstacles are drawn first and behind instead
+    ax.computed_zorder = False
     snap = result.fields[k]
     lo, hi = (np.asarray(lims[0::2], float), np.asarray(lims[1::2], float)) if lims \
         else _view_3d(result, k, scale)
@@ -609,13 +613,16 @@ def _snapshot_3d(result, k, ax, scale, lims, pressure_max, colorbar, color):
         faces.append(polys)
         values.append(node_value[nodes].mean(axis=0))
     top = (pressure_max if color == "pressure" else None) or max(v.max() for v in values)
-    # a pressure of zero is near white: the faces out of contact stay light
-    cmap = matplotlib.colormaps["YlOrRd" if color == "pressure" else "viridis"]
+    # zero pressure is the 2D drawing's body colour: the faces out of contact look unloaded
+    cmap = (matplotlib.colors.LinearSegmentedColormap.from_list(
+        "pressure", ["#cfe0f3", "#fdae61", "#d7191c"]) if color == "pressure"
+        else matplotlib.colormaps["viridis"])
     norm = matplotlib.colors.Normalize(0.0, top or 1.0)
-    for polys, v in zip(faces, values):
-        coll = Poly3DCollection(polys, edgecolors="#30506e", linewidths=0.3, cmap=cmap, norm=norm)
-        coll.set_array(v)                     # the faces' values: get_array() gives them back
-        ax.add_collection3d(coll)
+    # one collection for all bodies: matplotlib sorts the faces by depth within a collection
+    coll = Poly3DCollection([f for polys in faces for f in polys], edgecolors="#30506e", linewidths=0.3,
+                            cmap=cmap, norm=norm, zorder=2)
+    coll.set_array(np.concatenate(values))    # the faces' values: get_array() gives them back
+    ax.add_collection3d(coll)
     if colorbar and top > 0:
         label = "contact pressure [Pa]" if color == "pressure" else "deformation |v| [m]"
         ax.figure.colorbar(matplotlib.cm.ScalarMappable(norm, cmap), ax=ax, label=label,
