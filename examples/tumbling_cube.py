@@ -117,7 +117,8 @@ if __name__ == "__main__":
     before, after = s["corner_momentum"]
     print(f"angular momentum about the corner: {np.round(before, 8)} -> {np.round(after, 8)}")
     print(f"largest energy / initial: {s['max_energy_ratio']:.6f}; "
-          f"{int((res.contact_force[:, 0] > 0).sum())} steps in contact")
+          f"{int((res.contact_force[1:, 0] > 0).sum())} later steps with a contact force "
+          "(the first impact is the velocity jump)")
     with tempfile.TemporaryDirectory() as folder:
         draw(res, Path(folder) / "tumbling_cube.png")
     plt.show()
