@@ -106,6 +106,18 @@ def test_a_resting_cube_carries_its_weight_as_a_uniform_pressure():
     assert np.all(p[~bottom] == 0.0)
 
 
+@pytest.mark.parametrize("kind", [skfem.MeshHex, skfem.MeshTet])
+def test_3d_tributary_areas_add_up_to_the_surface_and_the_pressed_face(kind):
+    a, b, c = 0.3, 0.2, 0.1
+    body = sc.ElasticBody(_box(a, b, c, n=(3, 2, 2), kind=kind), MAT)
+    contact = sc.Contact(body, sc.RigidPlane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0)))
+    area = io.tributary_areas(contact)
+    assert area.sum() == pytest.approx(2 * (a * b + b * c + c * a), rel=1e-12)
+    bottom = np.isclose(body.mesh.p[2, contact.check_vertices], 0.0)
+    # loaded: the bottom face only, not the sides that meet it at its rim
+    assert io.tributary_areas(contact, bottom)[bottom].sum() == pytest.approx(a * b, rel=1e-12)
+
+
 def test_export_xdmf_merges_3d_bodies(tmp_path):
     pytest.importorskip("h5py")
     body, res = _spinning(skfem.MeshHex)
