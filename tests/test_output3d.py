@@ -160,6 +160,8 @@ def test_history_plots_and_a_3d_snapshot_of_a_resting_cube(tmp_path):
     assert (tmp_path / "cube.png").stat().st_size > 1000
     with pytest.raises(ValueError, match="ax"):
         plots.plot_snapshot(res, -1, ax=plt.subplots()[1])
+    with pytest.raises(ValueError, match="view"):
+        plots.plot_snapshot(res, -1, view=(0.0, 1.0, 0.0, 1.0))
     with pytest.raises(ValueError, match="color"):
         plots.plot_snapshot(res, -1, color="speed")
     plt.close("all")

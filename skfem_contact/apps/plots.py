@@ -595,6 +595,9 @@ def _snapshot_3d(result, k, ax, scale, lims, pressure_max, colorbar, color):
     if ax is None:
         import matplotlib.pyplot as plt
         ax = plt.figure(figsize=(7, 6)).add_subplot(projection="3d")
+    if lims is not None and np.shape(lims) != (6,):
+        raise ValueError(f"view: a 3D result's view is (xmin, xmax, ymin, ymax, zmin, zmax), "
+                         f"got {lims!r}")
     if getattr(ax, "name", None) != "3d":
         raise ValueError("ax: a 3D result needs matplotlib 3D axes (projection='3d')")
     # matplotlib sorts whole artists by their mean depth, which puts a large floor in front
