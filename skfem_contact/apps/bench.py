@@ -408,12 +408,22 @@ def capture_lcps(m):
     captured problem of size ``m`` is the force LCP ``(-Q11, -G3p)``. Falls
     back to a random PSD matrix (and says so) if nothing of size ``m`` came by.
     """
+    ny = max(2, min(m - 1, 20))
+    return _capture(block_scene(m - 1, ny=ny), m)
+
+
+def capture_solid_lcps(m):
+    """The force LCP of one contact step of a 3D slab whose bottom face has about ``m``
+    nodes (``k`` x ``k`` x 2 hexahedra, (k + 1)^2 rows): see :func:`capture_lcps`."""
+    k = max(2, int(round(m ** 0.5)) - 1)
+    return _capture(solid_scene(k, nz=2), (k + 1) ** 2)
+
+
+def _capture(scene, m):
     import numpy as np
 
     import skfem_contact as sc
     from ..dynamics import step as step_mod
-    ny = max(2, min(m - 1, 20))
-    scene = block_scene(m - 1, ny=ny)
     stepper, state, geom = sc.prepare(scene, block_dt())
     seen = []
     orig = step_mod.solve_lcp
@@ -456,16 +466,18 @@ def lcp_solvers():
     return out
 
 
-def bench_lcp(sizes=LCP_SIZES, repeats=None):
-    """Rows of median ``solve_lcp`` call times and residuals per (size, problem, solver)."""
+def bench_lcp(sizes=LCP_SIZES, repeats=None, capture=capture_lcps):
+    """Rows of median ``solve_lcp`` call times and residuals per (size, problem, solver), on
+    the LCPs of ``capture(size)`` (:func:`capture_lcps`, :func:`capture_solid_lcps`)."""
     import time
 
     from ..errors import SkfemContactError
     from ..lcp import lcp_residual, solve_lcp
     rows = []
     for m in sizes:
-        M, q_step, source = capture_lcps(m)
-        reps = repeats or (15 if m <= 50 else 5)
+        M, q_step, source = capture(m)
+        m = q_step.size
+        reps = repeats or (15 if m <= 50 else 5 if m <= 300 else 3)
         for prob, q in (("as captured", q_step), ("planted half-active", planted(M))):
             for solver, opts in lcp_solvers():
                 name = solver if opts is None else f"{solver} eps={opts['eps_abs']:g}"
@@ -749,6 +761,8 @@ def cmd_bench(args):
               f"{ROLLERS} rigid rollers; rolling: a spinning, sliding disk; cfl7: the block at "
               f"Courant number 7); median of {args.steps} steps, the contact and plain models "
               f"alternating in blocks of {BLOCK_STEPS}\n" + shapes_table(res["shapes"]))
+    elif args.solid:
+        res = cmd_solid(args)
     elif args.friction:
         res = cmd_friction(args)
     elif args.effects:
@@ -796,6 +810,14 @@ def register(subparsers):
                    help="with --shapes: approximate DOF counts (default 1e3,1e4; add 1e5 for the big runs)")
     p.add_argument("--effects", action="store_true",
                    help="instead: one line per effect, the time its switch saves")
+    p.add_argument("--solid", action="store_true",
+                   help="instead: the 3D block (unit cube of hexahedra) on a plane, contact against "
+                        "plain step, with the bare K* solve; with --lcp the 3D LCPs")
+    p.add_argument("--solid-sizes", default=",".join(f"{x:g}" for x in SOLID_SIZES),
+                   help="with --solid: approximate DOF counts (default 1e4,1e5; '' for none)")
+    p.add_argument("--factorisations", default="", metavar="SIZES",
+                   help="with --solid: also factorise the block's K* every way on offer at these "
+                        "DOF counts (splu orderings, pypardiso, CHOLMOD, pyamg-CG, as installed)")
     add_friction_option(p)
     p.set_defaults(func=cmd_bench)
 
@@ -856,4 +878,220 @@ def add_friction_option(p):
 def cmd_friction(args):
     res = {"friction": bench_friction(steps=args.steps, warmup=args.warmup)}
     print(friction_line(res["friction"]))
+    return res
+
+
+# ------------------------------------------------------------------- 3D block
+#: The DOF counts of ``bench --solid`` (``--solid-sizes``; 3e5 only where the factorisation fits).
+SOLID_SIZES = (1e4, 1e5)
+
+
+def solid_n(dofs):
+    """Hexahedra per edge of the unit cube with about ``dofs`` DOFs: 3 (n + 1)^3."""
+    return max(2, int(round((dofs / 3.0) ** (1.0 / 3.0))) - 1)
+
+
+def solid_scene(n, contact=True, nz=None):
+    """The bench block in 3D: a unit cube of ``n``^3 trilinear hexahedra (:data:`BLOCK`'s
+    material, 3D elasticity, floating frame) on the plane z = 0 under gravity, every node of
+    its bottom face a check point in contact from t = 0; no Contact if not ``contact``.
+    ``nz``: layers of cubic elements (a slab ``nz / n`` high), default ``n``."""
+    import numpy as np
+    import skfem
+
+    import skfem_contact as sc
+    x = np.linspace(0.0, BLOCK["side"], n + 1)
+    tol = 1e-9 * BLOCK["side"]
+    z = x if nz is None else np.linspace(0.0, BLOCK["side"] * nz / n, nz + 1)
+    mesh = skfem.MeshHex.init_tensor(x, x, z).with_boundaries({"bottom": lambda p: p[2] < tol})
+    body = sc.ElasticBody(mesh, sc.Material(E=BLOCK["E"], nu=BLOCK["nu"], rho=BLOCK["rho"]),
+                          name="block")
+    plane = sc.RigidPlane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0))
+    contacts = [sc.Contact(body, plane, surface_a="bottom")] if contact else []
+    return sc.Scene([body], contacts=contacts, gravity=(0.0, 0.0, -BLOCK["gravity"]))
+
+
+def bench_solid_size(target, steps=20, warmup=3):
+    """Contact and plain step timings of the 3D block with about ``target`` DOFs, with the
+    bare back-substitution of the same factorised ``K*``."""
+    n = solid_n(target)
+    dt = block_dt()
+    cc, pc = time_pair([solid_scene(n), solid_scene(n, contact=False)], dt, steps, warmup)
+    return dict(target_dofs=int(float(target)), n=n, dofs=int(pc.stepper.Kstar.shape[0]),
+                contact_rows=(n + 1) ** 2, dt=dt, steps=steps, warmup=warmup,
+                kstar_nnz=int(cc.stepper.Kstar.nnz), **_pair_result(cc, pc),
+                **time_solves(cc.stepper))
+
+
+def solid_table(rows):
+    """The 3D block's table: setup, contact and plain ms/step (wall and CPU), the K* solve."""
+    heads = [("DOFs", 7), ("rows", 5), ("setup s (contact/plain)", 23), ("contact ms/step (CPU)", 21),
+             ("plain ms/step (CPU)", 19), ("ratio (CPU)", 12), ("K* solve ms", 11),
+             ("constr. solve ms", 16), ("LCP steps", 9), ("min active", 10)]
+    lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
+    lines.append("-" * len(lines[0]))
+    for r in rows:
+        c, p, n = r["contact"], r["plain"], r["steps"]
+        cells = [f"{r['dofs']}", f"{r['contact_rows']}", f"{c['setup_s']:.1f} / {p['setup_s']:.1f}",
+                 f"{1e3 * c['median_step_s']:.2f} ({1e3 * c['median_step_cpu_s']:.2f})",
+                 f"{1e3 * p['median_step_s']:.2f} ({1e3 * p['median_step_cpu_s']:.2f})",
+                 f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})", f"{1e3 * r['kstar_solve_s']:.2f}",
+                 f"{1e3 * r['constrained_solve_s']:.2f}", f"{c['lcp_steps']}/{n}",
+                 f"{c['active_rows_min']}"]
+        lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
+    return "\n".join(lines)
+
+
+def solid_kstar(n):
+    """``(K*, System)`` of the 3D block at ``n`` elements per edge and the bench step,
+    assembled without factorising anything."""
+    from ..dynamics.system import System
+    from ..dynamics.timestep import TimeElement
+    scene = solid_scene(n)
+    system = System(scene, dt=block_dt())
+    return TimeElement(dt=block_dt()).kstar(system.K, system.M), system
+
+
+def _factorisers(n_dofs):
+    """``(name, factorise)`` of every K* factorisation on offer: ``factorise(A)`` returns
+    ``(solve, bytes kept)``. NATURAL (no reordering) only below 2e4 DOFs: its 3D fill is
+    dense."""
+    import scipy.sparse.linalg as spla
+
+    def lu(spec, **kw):
+        def f(A):
+            F = spla.splu(A, permc_spec=spec, **kw)
+            return F.solve, 12 * (F.L.nnz + F.U.nnz)
+        return f
+    out = [("splu MMD_AT_PLUS_A", lu("MMD_AT_PLUS_A")), ("splu COLAMD", lu("COLAMD"))]
+    if n_dofs < 2e4:
+        out.append(("splu NATURAL", lu("NATURAL")))
+    out.append(("splu MMD sym. (dpt=0)", lu("MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                               options=dict(SymmetricMode=True))))
+    try:
+        import numpy as np
+        import pypardiso
+
+        def pardiso(A):
+            s = pypardiso.PyPardisoSolver()
+            s.set_matrix_type(2)            # real SPD: Cholesky, nested-dissection ordering
+            A = A.tocsr()
+            from scipy.sparse import triu
+            U = triu(A, format="csr")
+            s.factorize(U)
+            peak = max(s.get_iparm(15), s.get_iparm(16) + s.get_iparm(17)) * 1024
+
+            def solve(b):               # phase 33 alone: PyPardisoSolver.solve compares U first
+                s.set_phase(33)
+                return s._call_pardiso(U, np.asfortranarray(b))
+            return solve, peak
+        out.append(("pypardiso (MKL, SPD)", pardiso))
+    except ImportError:
+        pass
+    try:
+        from sksparse.cholmod import cholesky
+
+        def cholmod(A):
+            F = cholesky(A.tocsc())
+            return F, 8 * F.L().nnz
+        out.append(("CHOLMOD", cholmod))
+    except ImportError:
+        pass
+    try:
+        import pyamg
+
+        def amg(rtol):
+            def f(A):
+                ml = pyamg.smoothed_aggregation_solver(A.tocsr(), symmetry="symmetric")
+                kept = sum(12 * lv.A.nnz for lv in ml.levels)
+                return (lambda b: ml.solve(b, tol=rtol, accel="cg", maxiter=500)), kept
+            return f
+        out += [(f"pyamg SA-CG rtol {r:g}", amg(r)) for r in (1e-8, 1e-12)]
+    except ImportError:
+        pass
+    return out
+
+
+def bench_factorisations(n, repeats=5, methods=None):
+    """Factorise the 3D block's ``K*`` (``n`` hexahedra per edge) every way on offer.
+
+    Each row: factorisation s, median solve ms, bytes kept, the relative residual
+    ``|K* x - b| / |b|`` and the relative change of ``x`` from ``splu MMD_AT_PLUS_A`` (the
+    library's factorisation; else the first method run) on one random right-hand side.
+    ``methods``: names to run (substrings), default all.
+    """
+    import time
+
+    import numpy as np
+    A, _ = solid_kstar(n)
+    A = A.tocsc()
+    b = np.random.default_rng(0).standard_normal(A.shape[0])
+    rows, ref = [], None
+    for name, factorise in _factorisers(A.shape[0]):
+        if methods and not any(m in name for m in methods):
+            continue
+        t0 = time.perf_counter()
+        try:
+            solve, kept = factorise(A)
+        except (RuntimeError, MemoryError) as err:
+            rows.append(dict(dofs=A.shape[0], method=name, status=f"failed: {err}"))
+            continue
+        tf = time.perf_counter() - t0
+        x = solve(b)
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            x = solve(b)
+            ts.append(time.perf_counter() - t0)
+        if name == "splu MMD_AT_PLUS_A" or ref is None:
+            ref = x
+        rows.append(dict(dofs=A.shape[0], nnz=int(A.nnz), method=name, status="ok", factor_s=tf,
+                         solve_s=_median(ts), kept_bytes=int(kept),
+                         residual=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
+                         change=float(np.linalg.norm(x - ref) / np.linalg.norm(ref))
+                         if ref is not None else float("nan")))
+        del solve
+    return rows
+
+
+def factorisation_table(rows):
+    head = (f"{'DOFs':>7} | {'method':24} | {'factor s':>8} | {'solve ms':>9} | {'MB kept':>8} | "
+            f"{'rel. residual':>13} | change vs MMD")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r["status"] != "ok":
+            lines.append(f"{r['dofs']:7d} | {r['method']:24} | {r['status']}")
+            continue
+        lines.append(f"{r['dofs']:7d} | {r['method']:24} | {r['factor_s']:8.2f} | "
+                     f"{1e3 * r['solve_s']:9.2f} | {r['kept_bytes'] / 2**20:8.1f} | "
+                     f"{r['residual']:13.1e} | {r['change']:.1e}")
+    return "\n".join(lines)
+
+
+#: The 3D LCPs of ``bench --solid --lcp``: bottom-face rows of a k x k x 2 slab.
+SOLID_LCP_SIZES = (100, 400, 1089)
+
+
+def cmd_solid(args):
+    """``bench --solid``: the 3D block's step table, then the factorisations and LCPs asked for."""
+    thread_warning()
+    res = dict(solid=[], factorisations=[], lcp=[])
+    sizes = _numbers(args.solid_sizes, float, "--solid-sizes", 8, "DOF counts") \
+        if args.solid_sizes.strip() else []
+    for target in sizes:
+        r = bench_solid_size(target, steps=args.steps, warmup=args.warmup)
+        res["solid"].append(r)
+        print(f"bench: 3D block at {r['dofs']} DOFs: ratio {r['ratio']:.2f}", flush=True)
+    if res["solid"]:
+        print(f"\n3D block (unit cube of hexahedra) on a rigid plane under gravity, the bottom "
+              f"face in contact; median of {args.steps} steps after {args.warmup} warm-up steps, "
+              f"the two models alternating in blocks of {BLOCK_STEPS}\n" + solid_table(res["solid"]))
+    if args.factorisations.strip():
+        for target in _numbers(args.factorisations, float, "--factorisations", 8, "DOF counts"):
+            res["factorisations"] += bench_factorisations(solid_n(target))
+        print("\nK* of the 3D block, factorised every way on offer (one random right-hand side)\n"
+              + factorisation_table(res["factorisations"]))
+    if args.lcp or args.lcp_only:
+        res["lcp"] = bench_lcp(SOLID_LCP_SIZES, capture=capture_solid_lcps)
+        print("\nsolve_lcp full-call time on the 3D slab's force LCPs\n" + lcp_table(res["lcp"]))
     return res
