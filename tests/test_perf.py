@@ -552,3 +552,68 @@ def test_void_holds_wherever_it_is_claimed_at_random_poses(seed):
         assert not void or np.unique(first.check).size == c.check_vertices.size
         claimed += void
     assert claimed >= 10
+
+
+# -- the 3D factorisation (issue 15: bench --solid --factorisations) ------------------
+def _solid_kstar(n=5):
+    return bench.solid_kstar(n)[0]
+
+
+def _splu_x(A, b):
+    import scipy.sparse.linalg as spla
+    return spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A").solve(b)
+
+
+@pytest.mark.parametrize("backend, module", [("pardiso", "pypardiso"), ("cholmod", "sksparse")])
+def test_3d_backend_is_splu_to_roundoff(backend, module):
+    """Each optional 3D factorisation solves K* as SuperLU does, to round-off, for one and
+    several right-hand sides; the relative residual is round-off too (independent of splu)."""
+    pytest.importorskip(module)
+    from skfem_contact.dynamics import factor
+    A = _solid_kstar()
+    solve = factor._FACTORISERS[backend](sp.csc_matrix(A))
+    assert solve is not None
+    b = np.random.default_rng(1).standard_normal((A.shape[0], 3))
+    for rhs in (b[:, 0], b):
+        x, ref = solve(rhs), _splu_x(A, rhs)
+        assert x.shape == rhs.shape
+        assert np.linalg.norm(x - ref) <= 1e-12 * np.linalg.norm(ref)
+        assert np.linalg.norm(A @ x - rhs) <= 1e-13 * np.linalg.norm(rhs)
+
+
+def test_3d_run_agrees_with_splu(monkeypatch):
+    """A 3D block resting on a plane: the contact forces and velocities of a run with the
+    preferred 3D factorisation (whichever is installed) equal those of a run with SuperLU
+    to round-off."""
+    from skfem_contact.dynamics import factor
+
+    def run():
+        return sc.simulate(bench.solid_scene(3), dt=bench.block_dt(), t_end=6 * bench.block_dt())
+    with_default = run()
+    monkeypatch.setattr(factor, "BACKENDS_3D", ("splu",))
+    with_splu = run()
+    P, Q = with_default.contact_force, with_splu.contact_force
+    assert np.abs(Q).max() > 0                       # the block presses on the plane
+    assert np.abs(P - Q).max() <= 1e-10 * np.abs(Q).max()
+    # velocities against the free fall's over the run (the block barely moves, resting)
+    V, W = with_default.com_velocity, with_splu.com_velocity
+    assert np.abs(V - W).max() <= 1e-9 * bench.BLOCK["gravity"] * with_splu.t[-1]
+
+
+def test_3d_falls_back_when_refused():
+    """A symmetric indefinite matrix, which no Cholesky takes: the 3D path falls through to
+    SuperLU and still solves it (residual), as does a 2D system, always by SuperLU."""
+    from skfem_contact.dynamics.factor import spd_solve
+    A = sp.diags([np.r_[np.ones(5), -np.ones(5)] * 3.0, np.ones(9), np.ones(9)], [0, 1, -1],
+                 format="csc")
+    b = np.arange(1.0, 11.0)
+    for dim in (2, 3):
+        x = spd_solve(A, dim)(b)
+        assert np.linalg.norm(A @ x - b) <= 1e-13 * np.linalg.norm(b)
+    assert np.array_equal(spd_solve(A, 2)(b), _splu_x(A, b))      # 2D: bitwise SuperLU
+
+
+def test_spd_solve_refuses_unknown_backend():
+    from skfem_contact.dynamics.factor import spd_solve
+    with pytest.raises(ValueError, match="backends"):
+        spd_solve(sp.identity(3, format="csc"), 3, backends=("umfpack",))

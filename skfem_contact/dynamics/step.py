@@ -217,10 +217,10 @@ class Stepper:
         self.solver, self.tol, self.crosscheck, self.jumps = solver, tol, crosscheck, jumps
         self.Kstar = te.kstar(system.K, system.M)
         effective = self.Kstar if system.C is None else self.Kstar + te.damping_coef * system.C
-        self.kss = ConstrainedSolver(effective, system.M1T)
+        self.kss = ConstrainedSolver(effective, system.M1T, system.dim)
         self.kmob = Mobility(self.kss, system.n_dofs)
         # Mc^{-1} of the jumps: absent without jumps (massless contact nodes make M singular)
-        self.mss = ConstrainedSolver(system.M, system.M1T) if jumps else None
+        self.mss = ConstrainedSolver(system.M, system.M1T, system.dim) if jumps else None
         self.mmob = Mobility(self.mss, system.n_dofs) if jumps else None
         self._ops = None
         self.operator_builds = 0

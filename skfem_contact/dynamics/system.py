@@ -16,12 +16,12 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
 
 from ..model.contact import (elastic_rows, rotation_matrix, rotation_of, second_pass,
                               second_pass_void)
 from ..model.obstacles import RigidDisk, RigidPlane, RigidSphere
+from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
 
@@ -54,11 +54,12 @@ def _dense(a):
 class ConstrainedSolver:
     """``x = A^{-1} b`` restricted to ``M1 x = 0`` (eq. 94), for one SPD ``A``.
 
-    ``raw_solve`` is ``A^{-1}`` alone; ``Z = A^{-1} M1^T`` and the Cholesky
+    ``raw_solve`` is ``A^{-1}`` alone (:func:`~skfem_contact.dynamics.factor.spd_solve`
+    for a ``dim``-dimensional system); ``Z = A^{-1} M1^T`` and the Cholesky
     factor ``S`` of ``M1 Z`` are the constraint's correction.
     """
 
-    def __init__(self, A, M1T):
+    def __init__(self, A, M1T, dim=2):
         A = A.tocsc()
         if A.shape[0] == 0:
             self.raw_solve = lambda b: b
@@ -66,8 +67,7 @@ class ConstrainedSolver:
             d = A.diagonal()
             self.raw_solve = lambda b: b / (d if b.ndim == 1 else d[:, None])
         else:
-            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")
-            self.raw_solve = lu.solve
+            self.raw_solve = spd_solve(A, dim)
         self.M1T = M1T
         self.Z = self.raw_solve(M1T) if M1T.shape[1] else M1T
         if M1T.shape[1] > SPARSE_FRAMES:

@@ -1,0 +1,105 @@
+"""Which sparse factorisation solves with an SPD matrix (``K*``, ``M``): by dimension.
+
+2D and axisymmetric systems are factorised by SuperLU with the MMD ordering on
+``A^T + A`` and threshold pivoting, as they always were: their answers stay
+bitwise the same. A 3D body's fill-in makes that dear (``bench --solid
+--factorisations``: at 1e4 DOFs 3.9 s and 22 ms a solve, against 0.4 s and 8 ms
+for MKL's PARDISO), so a 3D system takes, in this order:
+
+1. PARDISO's Cholesky (``pypardiso``, the optional extra ``pardiso``), when installed;
+2. CHOLMOD (``scikit-sparse``, the optional extra ``cholmod``), when installed;
+3. SuperLU as in 2D.
+
+Each is a direct factorisation of the same SPD matrix, so the answers agree to
+round-off (tests/test_perf.py). A backend that refuses the matrix (not SPD, say)
+falls through to the next; SuperLU takes anything non-singular.
+"""
+import weakref
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+#: The 3D backends, in order of preference (:func:`spd_solve`).
+BACKENDS_3D = ("pardiso", "cholmod", "splu")
+
+
+def splu_solve(A):
+    """SuperLU's solve with ``A`` (CSC), MMD ordering on ``A^T + A``: the 2D factorisation."""
+    return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve
+
+
+def _pardiso_solve(A):
+    """PARDISO's Cholesky of the SPD ``A``; ``None`` if pypardiso is absent or refuses ``A``."""
+    try:
+        import pypardiso
+    except ImportError:
+        return None
+    solver = pypardiso.PyPardisoSolver(mtype=2)        # real SPD: Cholesky
+    U = sp.triu(A, format="csr")                       # PARDISO reads the upper triangle
+    U.sort_indices()
+    try:
+        solver.factorize(U)
+    except pypardiso.pardiso_wrapper.PyPardisoError:
+        solver.free_memory(everything=True)
+        return None
+    # the solver object keeps MKL's factor outside Python's heap: free it with the solve
+    weakref.finalize(solver, solver.free_memory, True)
+
+    def solve(b):
+        b = np.asarray(b, dtype=float)
+        solver.set_phase(33)                           # back-substitution only
+        # (solver.solve would first compare U with the factorised matrix, every call)
+        return solver._call_pardiso(U, np.asfortranarray(b))
+    return solve
+
+
+def _cholmod_solve(A):
+    """CHOLMOD's Cholesky of the SPD ``A``; ``None`` if scikit-sparse is absent or refuses ``A``."""
+    try:
+        from sksparse.cholmod import CholmodNotPositiveDefiniteError, cholesky
+    except ImportError:
+        return None
+    try:
+        factor = cholesky(A)
+    except CholmodNotPositiveDefiniteError:
+        return None
+
+    def solve(b):
+        return factor(np.asarray(b, dtype=float))
+    return solve
+
+
+_FACTORISERS = {"pardiso": _pardiso_solve, "cholmod": _cholmod_solve, "splu": splu_solve}
+
+
+def spd_solve(A, dim=2, backends=None):
+    """``solve(b) = A^{-1} b`` for a sparse SPD ``A`` of a ``dim``-dimensional system.
+
+    Parameters
+    ----------
+    A : scipy.sparse matrix, (n, n)
+        Symmetric positive definite (``K*``, ``K* + c C`` or a mass matrix), in any units.
+    dim : int
+        2 (plane and axisymmetric models: SuperLU, bitwise as before) or 3.
+    backends : sequence of str, optional
+        For ``dim == 3``: the order to try (default :data:`BACKENDS_3D`); ``"splu"``
+        is always the last resort.
+
+    Returns
+    -------
+    solve : callable
+        ``solve(b)`` for ``b`` of shape (n,) or (n, k), in ``b``'s units over ``A``'s.
+    """
+    A = sp.csc_matrix(A)
+    if dim != 3:
+        return splu_solve(A)
+    order = BACKENDS_3D if backends is None else tuple(backends)
+    for name in order:
+        if name not in _FACTORISERS:
+            raise ValueError(f"backends must name some of {sorted(_FACTORISERS)}, got {name!r}")
+    for name in order:
+        solve = _FACTORISERS[name](A)
+        if solve is not None:
+            return solve
+    return splu_solve(A)
