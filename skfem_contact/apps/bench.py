@@ -1018,7 +1018,7 @@ def bench_factorisations(n, repeats=5, methods=None):
     Each row: factorisation s, median solve ms, bytes kept, the relative residual
     ``|K* x - b| / |b|`` and the relative change of ``x`` from ``splu MMD_AT_PLUS_A`` (the
     library's factorisation; else the first method run) on one random right-hand side.
-    ``methods``: names to run (substrings), default all.
+    ``methods``: names to run (substrings), in that order, default all.
     """
     import time
 
@@ -1027,9 +1027,10 @@ def bench_factorisations(n, repeats=5, methods=None):
     A = A.tocsc()
     b = np.random.default_rng(0).standard_normal(A.shape[0])
     rows, ref = [], None
-    for name, factorise in _factorisers(A.shape[0]):
-        if methods and not any(m in name for m in methods):
-            continue
+    offer = _factorisers(A.shape[0])
+    if methods:                 # in the order asked for: the first is the reference
+        offer = [(name, f) for m in methods for name, f in offer if m in name]
+    for name, factorise in offer:
         t0 = time.perf_counter()
         try:
             solve, kept = factorise(A)
