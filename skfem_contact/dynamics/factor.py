@@ -14,6 +14,7 @@ Each is a direct factorisation of the same SPD matrix, so the answers agree to
 round-off (tests/test_perf.py). A backend that refuses the matrix (not SPD, say)
 falls through to the next; SuperLU takes anything non-singular.
 """
+import os
 import weakref
 
 import numpy as np
@@ -35,7 +36,7 @@ def _pardiso_solve(A):
         import pypardiso
     except ImportError:
         return None
-    solver = pypardiso.PyPardisoSolver(mtype=2)        # real SPD: Cholesky
+    solver = _pardiso_solver(pypardiso)                # real SPD: Cholesky
     U = sp.triu(A, format="csr")                       # PARDISO reads the upper triangle
     U.sort_indices()
     try:
@@ -68,6 +69,25 @@ def _cholmod_solve(A):
     def solve(b):
         return factor(np.asarray(b, dtype=float))
     return solve
+
+
+#: The path of MKL's runtime once pypardiso has found it (:func:`_pardiso_solver`).
+_MKL_RT = []
+
+
+def _pardiso_solver(pypardiso):
+    """A new SPD ``PyPardisoSolver``. Each one searches the whole environment for MKL's
+    runtime (0.4 s on a virtualenv with scipy and MKL) unless ``PYPARDISO_MKL_RT`` names it:
+    the first one's path is kept and lent to the others for the call."""
+    if not _MKL_RT or "PYPARDISO_MKL_RT" in os.environ:
+        solver = pypardiso.PyPardisoSolver(mtype=2)
+        _MKL_RT[:] = [solver.libmkl._name]
+        return solver
+    os.environ["PYPARDISO_MKL_RT"] = _MKL_RT[0]
+    try:
+        return pypardiso.PyPardisoSolver(mtype=2)
+    finally:
+        del os.environ["PYPARDISO_MKL_RT"]
 
 
 _FACTORISERS = {"pardiso": _pardiso_solve, "cholmod": _cholmod_solve, "splu": splu_solve}
