@@ -1012,13 +1012,15 @@ def _factorisers(n_dofs):
     return out
 
 
-def bench_factorisations(n, repeats=5, methods=None):
+def bench_factorisations(n, repeats=5, methods=None, stream=None):
     """Factorise the 3D block's ``K*`` (``n`` hexahedra per edge) every way on offer.
 
     Each row: factorisation s, median solve ms, bytes kept, the relative residual
-    ``|K* x - b| / |b|`` and the relative change of ``x`` from ``splu MMD_AT_PLUS_A`` (the
-    library's factorisation; else the first method run) on one random right-hand side.
-    ``methods``: names to run (substrings), in that order, default all.
+    ``|K* x - b| / |b|`` and the relative change of ``x`` from the reference, ``splu
+    MMD_AT_PLUS_A`` (SuperLU as in 2D; else the first method run), on one random right-hand
+    side. Wall and CPU times (CPU above wall: more than one thread).
+    ``methods``: names to run (substrings), in that order, default all. Each row is printed
+    to ``stream`` (if given) as it is measured.
     """
     import time
 
@@ -1031,40 +1033,47 @@ def bench_factorisations(n, repeats=5, methods=None):
     if methods:                 # in the order asked for: the first is the reference
         offer = [(name, f) for m in methods for name, f in offer if m in name]
     for name, factorise in offer:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             solve, kept = factorise(A)
         except (RuntimeError, MemoryError) as err:
             rows.append(dict(dofs=A.shape[0], method=name, status=f"failed: {err}"))
+            if stream is not None:
+                print(f"{name}: failed: {err}", file=stream, flush=True)
             continue
-        tf = time.perf_counter() - t0
+        tf, cf = time.perf_counter() - t0, time.process_time() - c0
         x = solve(b)
-        ts = []
+        ts, cs = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             x = solve(b)
             ts.append(time.perf_counter() - t0)
+            cs.append(time.process_time() - c0)
         if name == "splu MMD_AT_PLUS_A" or ref is None:
             ref = x
         rows.append(dict(dofs=A.shape[0], nnz=int(A.nnz), method=name, status="ok", factor_s=tf,
-                         solve_s=_median(ts), kept_bytes=int(kept),
+                         factor_cpu_s=cf, solve_s=_median(ts), solve_cpu_s=_median(cs), kept_bytes=int(kept),
                          residual=float(np.linalg.norm(A @ x - b) / np.linalg.norm(b)),
                          change=float(np.linalg.norm(x - ref) / np.linalg.norm(ref))
                          if ref is not None else float("nan")))
+        if stream is not None:
+            print(factorisation_table(rows[-1:]).splitlines()[-1], file=stream, flush=True)
         del solve
     return rows
 
 
 def factorisation_table(rows):
-    head = (f"{'DOFs':>7} | {'method':24} | {'factor s':>8} | {'solve ms':>9} | {'MB kept':>8} | "
-            f"{'rel. residual':>13} | change vs MMD")
+    head = (f"{'DOFs':>7} | {'method':24} | {'factor s (CPU)':>15} | {'solve ms (CPU)':>17} | "
+            f"{'MB kept':>8} | {'rel. residual':>13} | change vs ref.")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["status"] != "ok":
             lines.append(f"{r['dofs']:7d} | {r['method']:24} | {r['status']}")
             continue
-        lines.append(f"{r['dofs']:7d} | {r['method']:24} | {r['factor_s']:8.2f} | "
-                     f"{1e3 * r['solve_s']:9.2f} | {r['kept_bytes'] / 2**20:8.1f} | "
+        lines.append(f"{r['dofs']:7d} | {r['method']:24} | "
+                     f"{r['factor_s']:6.2f} ({r['factor_cpu_s']:6.2f}) | "
+                     f"{1e3 * r['solve_s']:7.2f} ({1e3 * r['solve_cpu_s']:7.2f}) | "
+                     f"{r['kept_bytes'] / 2**20:8.1f} | "
                      f"{r['residual']:13.1e} | {r['change']:.1e}")
     return "\n".join(lines)
 
