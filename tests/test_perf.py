@@ -581,17 +581,19 @@ def test_3d_backend_is_splu_to_roundoff(backend, module):
         assert np.linalg.norm(A @ x - rhs) <= 1e-13 * np.linalg.norm(rhs)
 
 
-def test_3d_run_agrees_with_splu(monkeypatch):
-    """A 3D block resting on a plane: the contact forces and velocities of a run with the
-    preferred 3D factorisation (whichever is installed) equal those of a run with SuperLU
-    to round-off."""
+@pytest.mark.parametrize("backend, module", [("pardiso", "pypardiso"), ("cholmod", "sksparse")])
+def test_3d_run_agrees_with_splu(monkeypatch, backend, module):
+    """A 3D block resting on a plane: the contact forces and velocities of a run with each
+    optional 3D factorisation equal those of a run with SuperLU to round-off."""
+    pytest.importorskip(module)
     from skfem_contact.dynamics import factor
 
-    def run():
+    def run(order):
+        monkeypatch.setattr(factor, "BACKENDS_3D", order)
         return sc.simulate(bench.solid_scene(3), dt=bench.block_dt(), t_end=6 * bench.block_dt())
-    with_default = run()
-    monkeypatch.setattr(factor, "BACKENDS_3D", ("splu",))
-    with_splu = run()
+    monkeypatch.setattr(factor, "PARDISO_MIN_DOFS", 0)      # this block is small
+    with_default = run((backend,))
+    with_splu = run(("splu",))
     P, Q = with_default.contact_force, with_splu.contact_force
     assert np.abs(Q).max() > 0                       # the block presses on the plane
     assert np.abs(P - Q).max() <= 1e-10 * np.abs(Q).max()

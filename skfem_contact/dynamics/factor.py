@@ -4,9 +4,10 @@
 ``A^T + A`` and threshold pivoting, as they always were: their answers stay
 bitwise the same. A 3D body's fill-in makes that dear (``bench --solid
 --factorisations``: at 1e4 DOFs 3.9 s and 22 ms a solve, against 0.4 s and 8 ms
-for MKL's PARDISO), so a 3D system takes, in this order:
+for MKL's PARDISO, and at 1e5 DOFs 9 s against 55 s for CHOLMOD), so a 3D system takes, in this order:
 
-1. PARDISO's Cholesky (``pypardiso``, the optional extra ``pardiso``), when installed;
+1. PARDISO's Cholesky (``pypardiso``, the optional extra ``pardiso``), when installed,
+   from :data:`PARDISO_MIN_DOFS` up;
 2. CHOLMOD (``scikit-sparse``, the optional extra ``cholmod``), when installed;
 3. SuperLU as in 2D.
 
@@ -23,6 +24,9 @@ import scipy.sparse.linalg as spla
 
 #: The 3D backends, in order of preference (:func:`spd_solve`).
 BACKENDS_3D = ("pardiso", "cholmod", "splu")
+#: Below this many DOFs PARDISO is passed over: its fixed cost per solve (0.3 ms) is more
+#: than a solve costs SuperLU or CHOLMOD there (0.2 ms at 1e3 DOFs, 3D).
+PARDISO_MIN_DOFS = 5000
 
 
 def splu_solve(A):
@@ -119,6 +123,8 @@ def spd_solve(A, dim=2, backends=None):
         if name not in _FACTORISERS:
             raise ValueError(f"backends must name some of {sorted(_FACTORISERS)}, got {name!r}")
     for name in order:
+        if name == "pardiso" and A.shape[0] < PARDISO_MIN_DOFS:
+            continue
         solve = _FACTORISERS[name](A)
         if solve is not None:
             return solve
