@@ -619,3 +619,24 @@ def test_spd_solve_refuses_unknown_backend():
     from skfem_contact.dynamics.factor import spd_solve
     with pytest.raises(ValueError, match="backends"):
         spd_solve(sp.identity(3, format="csc"), 3, backends=("umfpack",))
+
+
+def test_bench_solid_block_rests_on_its_whole_bottom_face():
+    """``bench --solid``'s cube: every node of its bottom face, (n + 1)^2, is an active row
+    on every timed step (the model the figures are for), and the K* solve is timed."""
+    r = bench.bench_solid_size(200, steps=2, warmup=1)
+    n = r["n"]
+    assert r["dofs"] == 3 * (n + 1) ** 3
+    assert r["contact"]["active_rows_min"] == r["contact_rows"] == (n + 1) ** 2
+    assert r["contact"]["lcp_steps"] == 2 and r["kstar_solve_s"] > 0
+
+
+def test_bench_factorisations_agree():
+    """Every direct factorisation on offer solves the cube's K* to round-off, and agrees with
+    SuperLU's answer; the iterative one meets its own tolerance."""
+    rows = bench.bench_factorisations(3, repeats=1)
+    assert rows[0]["method"] == "splu MMD_AT_PLUS_A"
+    for r in rows:
+        assert r["status"] == "ok", r
+        bound = 1e-7 if "rtol 1e-08" in r["method"] else 1e-11
+        assert r["residual"] <= bound and r["change"] <= bound, r
