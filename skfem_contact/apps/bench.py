@@ -32,6 +32,15 @@ free flight's: it reports the median ms/step against the number of bodies,
 how many contacts were linearised per step, and the exponent ``p`` of
 ``time ~ bodies^p``.
 
+``--solid`` instead times the block in 3D: a unit cube of ``n``^3 trilinear
+hexahedra (3D elasticity, floating frame) on the plane z = 0, every bottom node
+in contact, against the cube without the contact (``--solid-sizes``, default
+1e4,1e5), with CPU and wall medians and the bare ``K*`` back-substitution.
+``--factorisations SIZES`` adds ``K*`` factorised every way on offer (SuperLU
+orderings, PARDISO, CHOLMOD, pyamg-preconditioned CG: factor s, solve ms, memory,
+residual, change of the answer), and ``--lcp`` the LCP backends on the force
+LCPs of a k x k x 2 slab (100, 400, 1089 rows).
+
 ``--friction`` instead times a frictional step against a frictionless one on
 the same block sliding at 2 m/s with mu = 0.3 (every bottom node slips).
 
