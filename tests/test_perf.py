@@ -552,3 +552,91 @@ def test_void_holds_wherever_it_is_claimed_at_random_poses(seed):
         assert not void or np.unique(first.check).size == c.check_vertices.size
         claimed += void
     assert claimed >= 10
+
+
+# -- the 3D factorisation (issue 15: bench --solid --factorisations) ------------------
+def _solid_kstar(n=5):
+    return bench.solid_kstar(n)[0]
+
+
+def _splu_x(A, b):
+    import scipy.sparse.linalg as spla
+    return spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A").solve(b)
+
+
+@pytest.mark.parametrize("backend, module", [("pardiso", "pypardiso"), ("cholmod", "sksparse")])
+def test_3d_backend_is_splu_to_roundoff(backend, module):
+    """Each optional 3D factorisation solves K* as SuperLU does, to round-off, for one and
+    several right-hand sides; the relative residual is round-off too (independent of splu)."""
+    pytest.importorskip(module)
+    from skfem_contact.dynamics import factor
+    A = _solid_kstar()
+    solve = factor._FACTORISERS[backend](sp.csc_matrix(A))
+    assert solve is not None
+    b = np.random.default_rng(1).standard_normal((A.shape[0], 3))
+    for rhs in (b[:, 0], b):
+        x, ref = solve(rhs), _splu_x(A, rhs)
+        assert x.shape == rhs.shape
+        assert np.linalg.norm(x - ref) <= 1e-12 * np.linalg.norm(ref)
+        assert np.linalg.norm(A @ x - rhs) <= 1e-13 * np.linalg.norm(rhs)
+
+
+@pytest.mark.parametrize("backend, module", [("pardiso", "pypardiso"), ("cholmod", "sksparse")])
+def test_3d_run_agrees_with_splu(monkeypatch, backend, module):
+    """A 3D block resting on a plane: the contact forces and velocities of a run with each
+    optional 3D factorisation equal those of a run with SuperLU to round-off."""
+    pytest.importorskip(module)
+    from skfem_contact.dynamics import factor
+
+    def run(order):
+        monkeypatch.setattr(factor, "BACKENDS_3D", order)
+        return sc.simulate(bench.solid_scene(3), dt=bench.block_dt(), t_end=6 * bench.block_dt())
+    monkeypatch.setattr(factor, "PARDISO_MIN_DOFS", 0)      # this block is small
+    with_default = run((backend,))
+    with_splu = run(("splu",))
+    P, Q = with_default.contact_force, with_splu.contact_force
+    assert np.abs(Q).max() > 0                       # the block presses on the plane
+    assert np.abs(P - Q).max() <= 1e-10 * np.abs(Q).max()
+    # velocities against the free fall's over the run (the block barely moves, resting)
+    V, W = with_default.com_velocity, with_splu.com_velocity
+    assert np.abs(V - W).max() <= 1e-9 * bench.BLOCK["gravity"] * with_splu.t[-1]
+
+
+def test_3d_falls_back_when_refused():
+    """A symmetric indefinite matrix, which no Cholesky takes: the 3D path falls through to
+    SuperLU and still solves it (residual), as does a 2D system, always by SuperLU."""
+    from skfem_contact.dynamics.factor import spd_solve
+    A = sp.diags([np.r_[np.ones(5), -np.ones(5)] * 3.0, np.ones(9), np.ones(9)], [0, 1, -1],
+                 format="csc")
+    b = np.arange(1.0, 11.0)
+    for dim in (2, 3):
+        x = spd_solve(A, dim)(b)
+        assert np.linalg.norm(A @ x - b) <= 1e-13 * np.linalg.norm(b)
+    assert np.array_equal(spd_solve(A, 2)(b), _splu_x(A, b))      # 2D: bitwise SuperLU
+
+
+def test_spd_solve_refuses_unknown_backend():
+    from skfem_contact.dynamics.factor import spd_solve
+    with pytest.raises(ValueError, match="backends"):
+        spd_solve(sp.identity(3, format="csc"), 3, backends=("umfpack",))
+
+
+def test_bench_solid_block_rests_on_its_whole_bottom_face():
+    """``bench --solid``'s cube: every node of its bottom face, (n + 1)^2, is an active row
+    on every timed step (the model the figures are for), and the K* solve is timed."""
+    r = bench.bench_solid_size(200, steps=2, warmup=1)
+    n = r["n"]
+    assert r["dofs"] == 3 * (n + 1) ** 3
+    assert r["contact"]["active_rows_min"] == r["contact_rows"] == (n + 1) ** 2
+    assert r["contact"]["lcp_steps"] == 2 and r["kstar_solve_s"] > 0
+
+
+def test_bench_factorisations_agree():
+    """Every direct factorisation on offer solves the cube's K* to round-off, and agrees with
+    SuperLU's answer; the iterative one meets its own tolerance."""
+    rows = bench.bench_factorisations(3, repeats=1)
+    assert rows[0]["method"] == "splu MMD_AT_PLUS_A"
+    for r in rows:
+        assert r["status"] == "ok", r
+        bound = 1e-7 if "rtol 1e-08" in r["method"] else 1e-11
+        assert r["residual"] <= bound and r["change"] <= bound, r
