@@ -80,3 +80,12 @@ def test_a_closed_row_at_zero_force_keeps_zero_force():
     out = least_norm_split(M, q, sol, 1e-10)
     assert out.found and out.polished
     assert np.allclose(out.z, [0.5, 0.5, 0.0], rtol=0, atol=1e-12)
+
+
+def test_nonsense_is_refused_naming_the_argument():
+    M, q, _, _ = duplicated(0)
+    sol = solve_lcp(M, q, solver="lemke", tol=1e-10)
+    with pytest.raises(ValueError, match="tol"):
+        least_norm_split(M, q, sol, 2.0)
+    with pytest.raises(ValueError, match="sol"):
+        least_norm_split(M[:-1, :-1], q[:-1], sol, 1e-10)

@@ -100,8 +100,10 @@ TUMBLING = SceneSpec(
     steps=21, gravity=None, two_way=False, whole=False, impact="jumps", passes=1)
 
 
-def test_a_tumbling_pair_on_partial_surfaces_gains_no_energy():
-    built = build(TUMBLING)
+def run_leaving_points_behind(spec):
+    """The run of ``spec``: it must warn that points were left out behind a surface, and
+    its energy must never rise (it grew by a factor of 80 or 2000 in one step before)."""
+    built = build(spec)
     with pytest.warns(sc.SurfaceWarning):
         res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt,
                           impact=built.impact)
@@ -109,6 +111,10 @@ def test_a_tumbling_pair_on_partial_surfaces_gains_no_energy():
     assert np.all(e <= e[0] * (1.0 + ENERGY_RISE))
     assert res.info["behind_rows"] >= 1
     assert np.all(np.isfinite(res.com_velocity))
+
+
+def test_a_tumbling_pair_on_partial_surfaces_gains_no_energy():
+    run_leaving_points_behind(TUMBLING)
 
 
 # A second 10^4-profile scene: a triangle slides over a block supported in y on its left
@@ -129,10 +135,41 @@ SLIDING = SceneSpec(
 
 
 def test_the_depth_is_the_travel_not_the_accumulated_deformation():
-    built = build(SLIDING)
-    with pytest.warns(sc.SurfaceWarning):
-        res = sc.simulate(built.scene, dt=built.dt, t_end=built.steps * built.dt,
-                          impact=built.impact)
-    e = res.energy["total"]
-    assert np.all(e <= e[0] * (1.0 + ENERGY_RISE))
-    assert res.info["behind_rows"] >= 1
+    run_leaving_points_behind(SLIDING)
+
+
+def _disks_on_half_surfaces():
+    """Two disks meeting off-centre, one spinning, each checked on its facing half only."""
+    from skfem import MeshTri
+    mat = sc.Material(E=1e7, nu=0.3, rho=1000.0)
+    m = MeshTri.init_circle(3).scaled(0.05)
+    a = sc.ElasticBody(m.translated((-0.0505, 0.02)), mat, model="plane_stress",
+                       velocity=(1.0, 0.0), angular_velocity=20.0)
+    b = sc.ElasticBody(m.translated((0.0505, 0.0)), mat, model="plane_stress")
+
+    def half(body, sign):
+        f = body.mesh.boundary_facets()
+        mid = body.mesh.p[:, body.mesh.facets[:, f]].mean(axis=1)
+        return f[sign * (mid[0] - body.com[0]) > 0]
+    c = sc.Contact(a, b, surface_a=half(a, 1), surface_b=half(b, -1))
+    return sc.Scene([a, b], contacts=[c]), 2e-5, 4e-3
+
+
+@pytest.mark.parametrize("scene_of", ["bars", "disks"])
+def test_the_rule_changes_nothing_where_no_point_is_behind(scene_of, monkeypatch):
+    """Open surfaces where no point comes from behind: the run with the rule switched off
+    (every row kept) is the run with it, bit for bit."""
+    from skfem_contact.apps.paper import bar_scene, cfl_dt
+    from skfem_contact.dynamics import simulate as driver
+    scene, dt, t_end = (bar_scene(8), cfl_dt(8), 80 * cfl_dt(8)) if scene_of == "bars" \
+        else _disks_on_half_surfaces()
+    assert all(c.open_target for c in scene.contacts)
+    runs = []
+    for rule in (True, False):
+        if not rule:
+            monkeypatch.setattr(driver, "_in_front", lambda stepper, rows, gap, depth: rows)
+        runs.append(sc.simulate(scene, dt=dt, t_end=t_end))
+    on, off = runs
+    assert on.info["behind_rows"] == 0 and on.contact_force.max() > 0.0
+    for name in ("contact_force", "impulse", "com_velocity", "angular_velocity"):
+        assert np.array_equal(getattr(on, name), getattr(off, name)), name

@@ -24,7 +24,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .core import make_solution, residual_scales
+from .core import check_tol, make_solution, residual_scales
 
 #: Smallest squared Cholesky pivot of the closed block (unit diagonal) at which its
 #: rows count as independent: above it every solver's answer is unique to
@@ -46,6 +46,11 @@ def least_norm_split(M, q, sol, tol):
         The residual tolerance the answer met; also the relative eigenvalue
         below which a direction of the closed block is treated as null.
 
+    Raises
+    ------
+    ValueError
+        ``tol`` outside (0, 1), or ``sol`` not an answer of this problem's size.
+
     Returns
     -------
     LCPSolution
@@ -64,6 +69,9 @@ def least_norm_split(M, q, sol, tol):
     >>> least_norm_split(M, q, make_solution(M, q, [1.0, 0.0], 1e-8, "lemke"), 1e-8).z
     array([0.5, 0.5])
     """
+    check_tol(tol)
+    if sol.z.shape != q.shape or M.shape != (q.size, q.size):
+        raise ValueError(f"sol: an answer of {sol.z.shape} for q of {q.shape} and M of {M.shape}")
     ws, _ = residual_scales(M, q, sol.z)
     closed = np.flatnonzero(sol.active | (sol.w <= tol * ws))
     if closed.size < 2:

@@ -171,6 +171,25 @@ class KinematicModel:
         return [self.axes[t] for t in self.translations]
 
     # -- checks of the body's arguments --------------------------------------
+    def check_mesh(self, mesh):
+        """The mesh's element order (1 or 2), or a ValueError naming ``mesh``: a scikit-fem
+        mesh of this model's dimension, of a supported element, its nodes as the element
+        needs them (:meth:`check_nodes`), finite."""
+        if getattr(mesh, "dim", lambda: None)() != self.dim or not hasattr(mesh, "elem"):
+            raise ValueError(f"mesh must be a {self.dim}D scikit-fem mesh for model={self.name!r}")
+        order = self.order_of(mesh)
+        if order is None:
+            raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
+                             f"supported in {self.dim}D; supported are {self.supported_meshes}")
+        self.check_nodes(mesh, order)
+        if not np.all(np.isfinite(mesh.p)):
+            raise ValueError("mesh: the node coordinates must be finite")
+        return order
+
+    def check_nodes(self, mesh, order):
+        """Refuse a mesh whose nodes are not those its element needs (ValueError naming ``mesh``)."""
+        raise NotImplementedError
+
     def vector(self, name, value):
         """``value`` as a finite (dim,) array, or ValueError naming ``name``."""
         return finite_vector(name, value, self.dim)
@@ -259,13 +278,7 @@ class Planar(KinematicModel):
     translations = ("x", "y")
     rotations = ("theta",)
 
-    def check_mesh(self, mesh):
-        if getattr(mesh, "dim", lambda: None)() != 2 or not hasattr(mesh, "elem"):
-            raise ValueError("mesh must be a 2D scikit-fem mesh")
-        order = self.order_of(mesh)
-        if order is None:
-            raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
-                             f"supported; supported are {self.supported_meshes}")
+    def check_nodes(self, mesh, order):
         need = mesh.nvertices + (mesh.facets.shape[1] if order == 2 else 0) \
             + (mesh.t.shape[1] if mesh.elem is ElementQuad2 else 0)
         if mesh.p.shape[1] != need:
@@ -274,9 +287,6 @@ class Planar(KinematicModel):
                              f"{need} nodes, it has {mesh.p.shape[1]}; build it from a linear mesh "
                              f"with skfem_contact.model.meshes.quadratic(mesh), which keeps "
                              f"the boundary names")
-        if not np.all(np.isfinite(mesh.p)):
-            raise ValueError("mesh: the node coordinates must be finite")
-        return order
 
     def strain(self, u, x):
         return sym_grad(u), None
@@ -423,19 +433,10 @@ class Solid(KinematicModel):
             raise ValueError("thickness: a 3D body has no thickness (its forms integrate over "
                              "its volume); leave it out")
 
-    def check_mesh(self, mesh):
-        if getattr(mesh, "dim", lambda: None)() != 3 or not hasattr(mesh, "elem"):
-            raise ValueError("mesh must be a 3D scikit-fem mesh for model='solid'")
-        order = self.order_of(mesh)
-        if order is None:
-            raise ValueError(f"mesh: {type(mesh).__name__} (element {mesh.elem.__name__}) is not "
-                             f"supported in 3D; supported are {self.supported_meshes}")
+    def check_nodes(self, mesh, order):
         if mesh.p.shape[1] != mesh.nvertices:
             raise ValueError(f"mesh: a {type(mesh).__name__} needs one node per vertex "
                              f"({mesh.nvertices}), it has {mesh.p.shape[1]}")
-        if not np.all(np.isfinite(mesh.p)):
-            raise ValueError("mesh: the node coordinates must be finite")
-        return order
 
     def weight(self, x):
         return 1.0          # a number, not a field of ones: it multiplies every form's kernel
