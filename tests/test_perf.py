@@ -552,3 +552,71 @@ def test_void_holds_wherever_it_is_claimed_at_random_poses(seed):
         assert not void or np.unique(first.check).size == c.check_vertices.size
         claimed += void
     assert claimed >= 10
+# -- impulse steps without a second solve (impulse1) -----------------------------------------
+
+def _jump_scenes():
+    """Scenes with impulses: a turning floating disk (mean-axis rows), two floating disks with
+    different Rayleigh damping (per-body coefficients), a rigid hammer on a damped supported
+    bar (a body without deformation DOFs), and a lumped bar pair (diagonal mass)."""
+    from skfem import MeshTri
+    from skfem_contact.apps import paper
+    m = MeshTri.init_circle(2).scaled(0.05)
+    a = sc.ElasticBody(m, MAT, model="plane_stress", velocity=(0.5, 0.0), damping=(200.0, 1e-5))
+    b = sc.ElasticBody(m.translated((0.1, 0.0)), MAT, model="plane_stress", velocity=(-0.5, 0.0),
+                       damping=(0.0, 3e-5))
+    hammer = sc.RigidBody(bar(0.1, 0.1, 1, 1, origin=(-0.1, 0.0)), density=500.0, velocity=(1.0, 0.0))
+    beam = sc.ElasticBody(bar(0.3, 0.1, 6, 2), MAT, supports={"right": "xy"}, damping=(10.0, 1e-5))
+    return [(bench.disk_scene(2), 2e-3, {}), (sc.Scene([a, b], [sc.Contact(a, b)]), 2e-5, {}),
+            (sc.Scene([hammer, beam], [sc.Contact(hammer, beam)]), 2e-5, {}),
+            (paper.bar_scene(8, mass="lumped"), paper.cfl_dt(8), dict(beta=0.3, gamma=0.6))]
+
+
+@pytest.mark.parametrize("case", range(4))
+def test_jump_displacement_without_a_solve_is_the_solve(case):
+    """``dt M* B Y S`` from the kept responses (``a Y S + b W S``) equals the solve with
+    ``K*`` it replaced (``B = K* - c_v K - (1 - 2 theta1)/dt C``, written out here), and
+    ``Q12 S`` its rows, on every impulse step of each scene."""
+    scene, dt, kw = _jump_scenes()[case]
+    stepper, state, geom = sc.prepare(scene, dt, **kw)
+    te, sysm = stepper.te, stepper.system
+    seen = []
+    gen = sc.evolve(stepper, state, geom)
+    for _ in range(60):
+        _, report, _ = next(gen)
+        ops = stepper._ops
+        if not report.jumped or ops._jump is None:
+            continue
+        S = ops._jump[0]
+        y = ops.Y @ S
+        load = stepper.Kstar @ y - te.velocity_coef * (sysm.K @ y)
+        if sysm.C is not None:
+            load -= (1.0 - 2.0 * te.theta1) / dt * (sysm.C @ y)
+        ref = dt * stepper.kss.solve(load)
+        scale = np.abs(ref).max()
+        seen.append(np.abs(ops.jump_displacement(S) - ref).max() / scale)
+        q_ref = -dt * (ops.A0 @ S) - ops.D @ ref
+        assert np.abs(ops.q12(S) - q_ref).max() <= 1e-12 * np.abs(q_ref).max()
+    assert seen, "no impulse step: the scene tests nothing"
+    assert max(seen) <= 1e-12          # measured <= 3e-14 (the turning disk at a large dt)
+
+
+def test_an_impulse_step_solves_with_kstar_once():
+    """Issue 11: one back-substitution with ``K*`` per step, impulse steps included (the
+    predictor's); the only others are the unit-load responses of DOFs touched for the
+    first time (a 2-D right-hand side, each DOF once). On the original main an impulse
+    step solved twice, the jump's ``M* B Y S`` being a second solve."""
+    stepper, state, geom = sc.prepare(bench.disk_scene(3), 2e-3)
+    kss, calls = stepper.kss, []
+    raw = kss.raw_solve
+    kss.raw_solve = lambda b: (calls.append(np.ndim(b)), raw(b))[1]
+    gen = sc.evolve(stepper, state, geom)
+    per_step = []
+    for _ in range(40):
+        calls.clear()
+        solved = stepper.kmob.solves
+        _, report, _ = next(gen)
+        per_step.append((report.jumped, calls.count(1), calls.count(2), stepper.kmob.solves - solved))
+    jumps = [s for s in per_step if s[0]]
+    assert len(jumps) >= 5
+    assert all(s[1] == 1 for s in per_step)                 # one solve of a vector a step
+    assert all((s[2] > 0) == (s[3] > 0) for s in per_step)  # matrices only for new responses

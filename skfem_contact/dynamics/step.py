@@ -85,7 +85,8 @@ class Operators:
     (a solve only for a DOF touched for the first time). The jump operators
     ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C`` are built on the first
     impact only; ``Q12`` is applied to vectors, never formed:
-    ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
+    ``Q12 S = -dt A0 S - D (dt M* B Y S)`` with ``B = K* - (2 gamma + 1)/4 K``,
+    and ``M* B Y S`` costs no solve (:func:`jump_coefficients`).
     """
 
     def __init__(self, stepper, D, DG):
@@ -100,6 +101,7 @@ class Operators:
         self._scale = max(np.abs(D.data).max(initial=0.0), np.abs(DG).max(initial=0.0), 1e-300)
         self._Y = None
         self._jump_block = None
+        self._jump = None          # (S, Y S, dt M* B Y S) of the last impulses asked for
         # the warm start's state, these rows' own: the force LCP's active set a backend
         # found last, and (its key, the Cholesky factor of -Q11 on it)
         self._last_active = None
@@ -158,21 +160,32 @@ class Operators:
         self._build_jump()
         return self._C
 
-    def B(self, x):
-        st = self.stepper
-        out = st.Kstar @ x - st.te.velocity_coef * (st.system.K @ x)
-        if st.system.C is not None:
-            out -= (1.0 - 2.0 * st.te.theta1) / st.te.dt * (st.system.C @ x)
-        return out
+    def jump(self, S):
+        """``(Y S, dt M* B Y S)``: the velocity jump of the impulses ``S`` (m/s) and the
+        deformation change it causes over the step (m), kept for the last ``S``.
+
+        ``M* B Y S = a Y S + b W S`` (:func:`jump_coefficients`): two combinations of
+        kept responses, no solve. The closed-set iteration asks for ``Q12 S`` with the
+        ``S`` it ends on; the end state and the velocity jump then reuse it.
+        """
+        last = self._jump
+        if last is not None and np.array_equal(last[0], S):
+            return last[1], last[2]
+        a, b = self.stepper.jump_coefficients
+        YS = self.Y @ S
+        disp = self.stepper.te.dt * (a * YS + b * (self.W @ S))
+        self._jump = (S.copy(), YS, disp)
+        return YS, disp
 
     def q12(self, S):
-        """``Q12 S``: the end-gap change the impulses ``S`` cause."""
-        dt = self.stepper.te.dt
-        return -dt * (self.A0 @ S) - dt * self.W.rmatvec(self.B(self.Y @ S))
+        """``Q12 S``: the end-gap change the impulses ``S`` cause (m).
+
+        ``-dt A0 S - dt W^T B Y S``, and ``W^T = D M*``."""
+        return -self.stepper.te.dt * (self.A0 @ S) - self.D @ self.jump(S)[1]
 
     def jump_displacement(self, S):
-        """``dt M* B Y S``: the deformation change of the impulses over the step."""
-        return self.stepper.te.dt * self.stepper.kss.solve(self.B(self.Y @ S))
+        """``dt M* B Y S``: the deformation change of the impulses over the step (m)."""
+        return self.jump(S)[1]
 
     def matches(self, D, DG):
         if D is self.D and DG is self.DG:
@@ -238,6 +251,11 @@ class Stepper:
         self.jump_floor = min(1e-10, 1e-2 * tol)
 
     # -- operators ---------------------------------------------------------
+    @cached_property
+    def jump_coefficients(self):
+        """``(a, b)`` with ``M* B Y S = a Y S + b W S`` (see :func:`jump_coefficients`)."""
+        return jump_coefficients(self.system, self.te)
+
     def operators(self, D, DG):
         if self._ops is None or not self._ops.matches(D, DG):
             self._ops = Operators(self, D, DG)
@@ -703,7 +721,7 @@ class Stepper:
                 Sall = S if T is None else np.concatenate([S, report.St[rows]])
                 if Sall.any():
                     report.jumped = True
-                    Vdot_p = state.Vdot - ops.Y @ Sall
+                    Vdot_p = state.Vdot - ops.jump(Sall)[0]
                     Udot_p = state.Udot - ops.M0iDGt @ Sall
                     if T is not None:
                         report.friction_work += _impulse_friction_work(
@@ -746,6 +764,34 @@ class Stepper:
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                      Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
                      step=state.step + 1, scene_key=state.scene_key)
+
+
+def jump_coefficients(system, te):
+    """``(a, b)``, per deformation DOF (1/s^2 for ``b``): ``M* B y = a y + b M* M y``
+    for every ``y`` that meets the mean-axis rows (``M1^T y = 0``), such as a velocity
+    jump ``y = Y S``; so the jump's deformation change is ``dt (a Y S + b W S)``.
+
+    Per body the effective matrix ``A = K* + d C`` and ``B = K* - c_v K - e C``
+    (``d = 2 theta1 / dt``, ``e = (1 - 2 theta1) / dt``) are both combinations of
+    the body's ``M`` and ``K``, the Rayleigh damping ``C = alpha M + beta K``
+    included: ``A = alpha_A M + beta_A K``, ``B = p M + q K``. Hence ``B = (q /
+    beta_A) A + (p - q alpha_A / beta_A) M``, and ``M*``, the constrained inverse of
+    ``A``, gives ``M* A y = y`` (``M1^T y = 0``) and ``M* M Y S = M* D^T S = W S``
+    (``M Mc^{-1} x`` differs from ``x`` only along ``M1``, which ``M*`` maps to
+    zero). The jump then costs no solve with ``K*``, where ``M* (B Y S)`` took one
+    per impulse step. ``M*`` and ``Mc^{-1}`` are block-diagonal by body, so the
+    coefficients are per body (a damped body's differ).
+    """
+    a, b = np.zeros(system.n_dofs), np.zeros(system.n_dofs)
+    for i, body in enumerate(system.bodies):
+        alpha, beta = body.damping if system.C is not None else (0.0, 0.0)
+        alpha_A = te.mass_coef + te.damping_coef * alpha
+        beta_A = te.theta2 + te.damping_coef * beta           # > 0: theta2 >= 1/8
+        e = (1.0 - 2.0 * te.theta1) / te.dt
+        p, q = te.mass_coef - e * alpha, te.theta2 - te.velocity_coef - e * beta
+        a[system.vslice(i)] = q / beta_A
+        b[system.vslice(i)] = p - q * alpha_A / beta_A
+    return a, b
 
 
 def _impulse_friction_work(T, rows, St, state, Vdot_p, Udot_p):
