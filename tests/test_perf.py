@@ -620,3 +620,36 @@ def test_an_impulse_step_solves_with_kstar_once():
     assert len(jumps) >= 5
     assert all(s[1] == 1 for s in per_step)                 # one solve of a vector a step
     assert all((s[2] > 0) == (s[3] > 0) for s in per_step)  # matrices only for new responses
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_take_rows_is_scipys_row_indexing(seed):
+    """The candidate rows gathered from the CSR arrays are scipy's ``A[rows]``, entry for
+    entry (repeated, unsorted and empty rows included)."""
+    from skfem_contact.dynamics.step import take_rows
+    rng = np.random.default_rng(seed)
+    A = sp.random(40, 300, density=0.02, format="lil", random_state=seed)
+    A[7] = 0.0                                   # an empty row
+    A = A.tocsr()
+    for rows in (np.arange(40), rng.integers(0, 40, 12), np.array([7, 3, 7]), np.zeros(0, dtype=int)):
+        got, ref = take_rows(A, rows), A[rows]
+        assert got.shape == ref.shape
+        assert all(np.array_equal(getattr(got, k), getattr(ref, k)) for k in ("indptr", "indices", "data"))
+
+
+def test_sparse_responses_combine_as_scipy_does():
+    """A few sparse stored responses combined from the CSC arrays give scipy's product
+    bitwise (the same terms summed in the same order); all of them, the full pass."""
+    from skfem_contact.dynamics.step import take_rows
+    stepper, state, geom = sc.prepare(bench.disk_scene(5), 2e-3)
+    mob = stepper.mmob                       # the mass's responses decay: kept sparse
+    n = stepper.system.n_dofs
+    mob.apply(take_rows(sp.identity(n, format="csr"), np.arange(0, n, n // 24)))
+    assert mob._sparse and mob.k >= 16
+    rng = np.random.default_rng(0)
+    for cols in (np.array([0]), np.array([5, 1]), rng.choice(mob.k, mob.k // 4, replace=False)):
+        u = rng.standard_normal(cols.size)
+        assert mob._few(cols.size)
+        assert np.array_equal(mob.combine(cols, u), mob.R[:, cols] @ u)
+    u = rng.standard_normal(mob.k)
+    assert np.allclose(mob.combine(np.arange(mob.k), u), mob.R @ u, rtol=0, atol=1e-14 * np.abs(mob.R @ u).max())

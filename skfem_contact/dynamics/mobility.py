@@ -26,8 +26,9 @@ are round-off and are dropped; where ``R`` stays dense (small meshes, large
 ``dt``) it is kept dense.
 """
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
+
+from .system import _cho_solve
 
 #: Entries of a unit-load response below this fraction of its largest are dropped.
 DROP = 1e-16
@@ -120,17 +121,28 @@ class Mobility:
         return self._Rs if self._sparse else self._Rt[:self.k].T
 
     def apply(self, D):
-        """The :class:`Response` ``A*^{-1} D^T`` of the rows ``D`` (solving only new DOFs)."""
-        D = D.tocoo()
-        missing = np.unique(D.col[self.slot[D.col] < 0])
-        for start in range(0, missing.size, CHUNK):
-            self._append(missing[start:start + CHUNK])
-        slots, local = np.unique(self.slot[D.col], return_inverse=True)
-        T = np.zeros((slots.size, D.shape[0]))
-        np.add.at(T, (local, D.row), D.data)
-        c = np.zeros((0, D.shape[0]))
+        """The :class:`Response` ``A*^{-1} D^T`` of the rows ``D`` (solving only new DOFs).
+
+        A turning body's rows are new every step: the entries are read from the CSR
+        arrays as they are (``tocoo`` and ``unique`` over the missing DOFs cost a third
+        of a 70 us call, for nothing once the DOFs are stored).
+        """
+        D = D.tocsr()
+        m = D.shape[0]
+        cols, data = D.indices[:D.indptr[-1]], D.data[:D.indptr[-1]]
+        row = np.repeat(np.arange(m), np.diff(D.indptr))
+        slot = self.slot[cols]
+        if (slot < 0).any():
+            missing = np.unique(cols[slot < 0])
+            for start in range(0, missing.size, CHUNK):
+                self._append(missing[start:start + CHUNK])
+            slot = self.slot[cols]
+        slots, local = np.unique(slot, return_inverse=True)
+        T = np.zeros((slots.size, m))
+        np.add.at(T, (local, row), data)
+        c = np.zeros((0, m))
         if self._M1R.shape[0]:
-            c = sla.cho_solve(self.solver.S, self._M1R[:, slots] @ T, check_finite=False)
+            c = _cho_solve(self.solver.S, self._M1R[:, slots] @ T)
         return Response(self, slots, T, c)
 
     # -- the stored responses ------------------------------------------------
@@ -141,10 +153,21 @@ class Mobility:
             return np.zeros(self.n)
         cols, u = slots[nz], u[nz]
         if self._few(cols.size):
-            return self._Rs[:, cols] @ u if self._sparse else u @ self._Rt[cols]
+            return self._sparse_combine(cols, u) if self._sparse else u @ self._Rt[cols]
         full = np.zeros(self.k)          # most of them: one pass, no copy of the storage
         full[cols] = u
         return self._Rs @ full if self._sparse else full @ self._Rt[:self.k]
+
+    def _sparse_combine(self, cols, u):
+        """``R[:, cols] u`` for sparse storage, read from the CSC arrays: the sums are
+        scipy's, term by term in the same order, without a copy of the columns (the
+        copy cost 40 us of a 45 us product, every impulse step of a turning body)."""
+        R = self._Rs
+        starts, counts = R.indptr[cols], np.diff(R.indptr)[cols]
+        ends = np.cumsum(counts)
+        take = np.repeat(starts - (ends - counts), counts) + np.arange(ends[-1])
+        return np.bincount(R.indices[take], weights=R.data[take] * np.repeat(u, counts),
+                           minlength=self.n)
 
     def project(self, y, slots):
         """``R[:, slots]^T y``, (slots.size,)."""

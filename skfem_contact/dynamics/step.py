@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
@@ -451,12 +452,12 @@ class Stepper:
             rows = np.flatnonzero(cand)
             every = rows.size == cand.size      # the same objects: the operators are found at once
             sub = slice(None) if every else rows
-            D, DG = (geom.D, geom.DG) if every else (geom.D[rows], geom.DG[rows])
+            D, DG = (geom.D, geom.DG) if every else (take_rows(geom.D, rows), geom.DG[rows])
             if slip is None:
                 ops = self.operators(D, DG)
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
-                Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
+                Dt, DGt = (T.D, T.DG) if every else (take_rows(T.D, rows), T.DG[rows])
                 ops = self.operators(vstack_csr([D, Dt]), np.vstack([DG, DGt]))
                 P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
                                                  slip[1][sub], T.mu[sub], report,
@@ -764,6 +765,17 @@ class Stepper:
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                      Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
                      step=state.step + 1, scene_key=state.scene_key)
+
+
+def take_rows(A, rows):
+    """``A[rows]`` for a CSR matrix ``A`` and an index array ``rows``: the same matrix as
+    scipy's, gathered from its arrays (scipy's row indexing took 36 us, every step of a
+    turning body, whose candidate rows are new each step)."""
+    starts, counts = A.indptr[rows], np.diff(A.indptr)[rows]
+    indptr = np.zeros(rows.size + 1, dtype=A.indptr.dtype)
+    np.cumsum(counts, out=indptr[1:])
+    take = np.repeat(starts - indptr[:-1], counts) + np.arange(indptr[-1])
+    return sp.csr_matrix((A.data[take], A.indices[take], indptr), shape=(rows.size, A.shape[1]))
 
 
 def jump_coefficients(system, te):
