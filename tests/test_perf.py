@@ -653,3 +653,17 @@ def test_sparse_responses_combine_as_scipy_does():
         assert np.array_equal(mob.combine(cols, u), mob.R[:, cols] @ u)
     u = rng.standard_normal(mob.k)
     assert np.allclose(mob.combine(np.arange(mob.k), u), mob.R @ u, rtol=0, atol=1e-14 * np.abs(mob.R @ u).max())
+
+
+def test_turning_rows_on_the_same_points_warm_start():
+    """A turning disk's rows are new every step (its operators are rebuilt), while the same
+    check points touch: the force LCP's last active set carries over to them, and the warm
+    start answers most steps, as a cold Lemke solve would (the cross-check). On the original
+    main it answered 6 of 40 steps (only an impulse step's second force problem)."""
+    stepper, state, geom = sc.prepare(bench.disk_scene(3), 2e-3, crosscheck=True)
+    gen = sc.evolve(stepper, state, geom)
+    reports = [next(gen)[1] for _ in range(40)]
+    assert stepper.operator_builds >= 40 and all(r.lcp_solved for r in reports)
+    warm = sum("warm" in r.solver.split("+") for r in reports)
+    assert warm >= 30                                      # 37 measured
+    assert max(r.crosscheck for r in reports) <= 1e-12     # 5e-16 measured

@@ -103,6 +103,7 @@ class Operators:
         self._Y = None
         self._jump_block = None
         self._jump = None          # (S, Y S, dt M* B Y S) of the last impulses asked for
+        self.points = None         # the rows' check points, if the stepper named them
         # the warm start's state, these rows' own: the force LCP's active set a backend
         # found last, and (its key, the Cholesky factor of -Q11 on it)
         self._last_active = None
@@ -257,10 +258,22 @@ class Stepper:
         """``(a, b)`` with ``M* B Y S = a Y S + b W S`` (see :func:`jump_coefficients`)."""
         return jump_coefficients(self.system, self.te)
 
-    def operators(self, D, DG):
-        if self._ops is None or not self._ops.matches(D, DG):
+    def operators(self, D, DG, points=None):
+        """The :class:`Operators` of the rows ``(D, DG)``, kept while they match.
+
+        ``points`` names the rows' check points (bytes). A turning body's rows are
+        new every step while the same points touch: new operators on the same points
+        start from the force LCP's last active set (the warm start checks it, as any
+        guess), so that such a step need not set up a QP.
+        """
+        old = self._ops
+        if old is None or not old.matches(D, DG):
             self._ops = Operators(self, D, DG)
             self.operator_builds += 1
+            if old is not None and points is not None and old.points == points \
+                    and old._last_active is not None:
+                self._ops.remember_active(old._last_active)
+            self._ops.points = points
         return self._ops
 
     # -- LCPs ----------------------------------------------------------------
@@ -391,7 +404,8 @@ class Stepper:
         at most ``tol``) and keeps the active set; "warm" then joins the step's
         ``solver``. Otherwise the backend runs. While ``-Q11`` and the active set
         hold, no QP is set up at all. The guess and its factor are the operators'
-        (:meth:`Operators.warm_guess`): new rows start without one.
+        (:meth:`Operators.warm_guess`): new rows start without one, unless they are on
+        the same check points (:meth:`Stepper.operators`).
         """
         guess = ops.warm_guess()
         if guess is None:
@@ -454,7 +468,8 @@ class Stepper:
             sub = slice(None) if every else rows
             D, DG = (geom.D, geom.DG) if every else (take_rows(geom.D, rows), geom.DG[rows])
             if slip is None:
-                ops = self.operators(D, DG)
+                points = np.concatenate([geom.contact_of_row[rows], geom.check[rows]]).tobytes()
+                ops = self.operators(D, DG, points)
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
                 Dt, DGt = (T.D, T.DG) if every else (take_rows(T.D, rows), T.DG[rows])
