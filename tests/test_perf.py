@@ -667,3 +667,37 @@ def test_turning_rows_on_the_same_points_warm_start():
     warm = sum("warm" in r.solver.split("+") for r in reports)
     assert warm >= 30                                      # 37 measured
     assert max(r.crosscheck for r in reports) <= 1e-12     # 5e-16 measured
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_impulses_on_the_approaching_rows_are_lemkes(seed):
+    """The impulse LCP's shortcut (every approaching row takes an impulse, one Cholesky
+    solve, checked as a backend's answer is) returns Lemke's answer or nothing: on random
+    Delassus matrices, where approaching rows may also have to be left alone."""
+    from skfem_contact.dynamics.step import StepReport
+    from skfem_contact.lcp import solve_lcp
+    rng = np.random.default_rng(seed)
+    stepper = sc.prepare(bench.disk_scene(2), 2e-3)[0]
+    answered = 0
+    for m in (1, 2, 5, 9):
+        for _ in range(10):
+            L = rng.standard_normal((m, m + 2))
+            C, r = L @ L.T, rng.standard_normal(m)
+            sol = stepper._approaching_impulses(C, r, StepReport())
+            ref = solve_lcp(C, r, solver="lemke", tol=1e-10).z
+            if sol is not None:
+                answered += 1
+                assert np.abs(sol.z - ref).max() <= 1e-9 * np.abs(ref).max(initial=1.0)
+    assert answered >= 10
+
+
+def test_impulse_steps_of_the_bars_answer_warm_as_lemke_does():
+    """On the paper's bars every impulse step's impulses are the shortcut's ("warm"), and
+    the step's outcome is the Lemke cross-check's."""
+    from skfem_contact.apps import paper
+    stepper, state, geom = sc.prepare(paper.bar_scene(8), paper.cfl_dt(8), crosscheck=True)
+    gen = sc.evolve(stepper, state, geom)
+    reports = [next(gen)[1] for _ in range(40)]
+    jumps = [r for r in reports if r.jumped]
+    assert jumps and all("warm" in r.solver.split("+") for r in jumps)
+    assert max(r.crosscheck for r in reports) <= 1e-12

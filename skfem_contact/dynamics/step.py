@@ -442,10 +442,37 @@ class Stepper:
         scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= self.jump_floor * scale:      # nothing approaches: S = 0 solves the LCP
             return S
-        S[closed] = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale).z
+        sol = self._approaching_impulses(C, r[idx], report) if solver is None else None
+        if sol is None:
+            sol = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale)
+        S[closed] = sol.z
         if np.abs(C @ S[closed]).max() <= self.jump_floor * scale:
             S[:] = 0.0
         return S
+
+    def _approaching_impulses(self, C, r, report):
+        """The impulse LCP's answer if every approaching row takes an impulse, else None.
+
+        An impact is mostly that: the rows that approach (``r < 0``) are stopped, the
+        others left alone. One Cholesky solve on them, accepted only if it passes the
+        check every backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`)
+        with that active set; "warm" then joins the step's ``solver``. A backend's QP
+        cost 0.2 ms on every impulse step of a turning disk.
+        """
+        A = r < 0.0
+        if not A.any():
+            return None
+        c, info = sla.lapack.dpotrf(C[np.ix_(A, A)], lower=False, clean=False)
+        if info != 0:                 # dependent rows: the backend and the split decide
+            return None
+        z = np.zeros(r.size)
+        z[A] = _cho_solve((c, False), -r[A])
+        sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
+        if not sol.found or not np.array_equal(sol.active, A):
+            return None
+        _answered(report, sol.solver)
+        report.residual = max(report.residual, sol.residual)
+        return sol
 
     def _contact(self, geom, V3, U3, G3p, r, G_start, report, slip=None):
         """Solve on the rows that can touch; add any that the answer makes penetrate.
