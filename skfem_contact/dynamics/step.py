@@ -128,9 +128,8 @@ class Operators:
             return None
         key = A.tobytes()
         if self._warm is None or self._warm[0] != key:
-            try:
-                factor = sla.cho_factor(self.force_matrix[np.ix_(A, A)])
-            except np.linalg.LinAlgError:
+            factor = _cho_factor(self.force_matrix[np.ix_(A, A)])
+            if factor is None:
                 return None
             self._warm = (key, factor)
             self.warm_factorisations += 1
@@ -462,11 +461,11 @@ class Stepper:
         A = r < 0.0
         if not A.any():
             return None
-        c, info = sla.lapack.dpotrf(C[np.ix_(A, A)], lower=False, clean=False)
-        if info != 0:                 # dependent rows: the backend and the split decide
+        factor = _cho_factor(C[np.ix_(A, A)])
+        if factor is None:            # dependent rows: the backend and the split decide
             return None
         z = np.zeros(r.size)
-        z[A] = _cho_solve((c, False), -r[A])
+        z[A] = _cho_solve(factor, -r[A])
         sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not np.array_equal(sol.active, A):
             return None
@@ -938,6 +937,13 @@ def describe_row(system, geom, row):
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
             f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
+
+
+def _cho_factor(a):
+    """``sla.cho_factor(a)`` (the same LAPACK call, so the same factor) without its checks
+    and dispatch, 45 us on a 4 x 4 block; None where ``a`` is not positive definite."""
+    c, info = sla.lapack.dpotrf(a, lower=False, clean=False)
+    return (c, False) if info == 0 else None
 
 
 def _sym(A):
