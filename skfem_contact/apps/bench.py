@@ -18,8 +18,8 @@ exponent ``p`` of ``time ~ DOFs^p`` fitted on log-log.
 ``--turning`` adds a model whose contact rows turn every step: a spinning,
 sliding elastic disk on the plane with every boundary vertex a check point
 (4226 DOFs). Its operators are rebuilt every step from the kept unit-load
-responses (no new solve unless a new DOF is touched), and its impulse steps
-each cost a second solve.
+responses (no new solve unless a new DOF is touched); an impulse step costs no
+second solve (the jump's deformation comes from the same responses).
 
 ``--many`` instead times scenes of many bodies: 10, 30 and 100 coarse elastic
 disks (16-sided, radius 5 cm, E = 1 MPa) on a square grid in a box open at
@@ -280,7 +280,7 @@ def turning_line(r):
             f"{r['steps']} steps of {r['dt'] * 1e3:g} ms): contact {1e3 * c['median_step_s']:.3f} "
             f"ms/step, plain {1e3 * p['median_step_s']:.3f} ms/step, ratio {r['ratio']:.2f}; "
             f"operators rebuilt {c['operator_builds']} times with {r['solves']} solves in all; "
-            f"impulses on {c['impulse_steps']}/{r['steps']} steps (each costs a second solve)")
+            f"impulses on {c['impulse_steps']}/{r['steps']} steps; CPU ratio {r['cpu_ratio']:.2f}")
 
 
 def fit_exponent(x, y):
