@@ -471,7 +471,8 @@ class Stepper:
             return None
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
-        return sol
+        # a row left at zero may still be a closed twin of one in A: its split is the split's
+        return least_norm_split(C, r, sol, self.tol)
 
     def _contact(self, geom, V3, U3, G3p, r, G_start, report, slip=None):
         """Solve on the rows that can touch; add any that the answer makes penetrate.
