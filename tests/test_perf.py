@@ -552,6 +552,8 @@ def test_void_holds_wherever_it_is_claimed_at_random_poses(seed):
         assert not void or np.unique(first.check).size == c.check_vertices.size
         claimed += void
     assert claimed >= 10
+
+
 # -- impulse steps without a second solve (impulse1) -----------------------------------------
 
 def _jump_scenes():
