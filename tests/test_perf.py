@@ -694,12 +694,18 @@ def test_impulses_on_the_approaching_rows_are_lemkes(seed):
 
 
 def test_impulse_steps_of_the_bars_answer_warm_as_lemke_does():
-    """On the paper's bars every impulse step's impulses are the shortcut's ("warm"), and
-    the step's outcome is the Lemke cross-check's."""
+    """On the paper's bars no impulse LCP goes to the backend (the shortcut answers every
+    one; on the original main each impulse step set up a QP for it), and the step's
+    outcome is the Lemke cross-check's."""
     from skfem_contact.apps import paper
     stepper, state, geom = sc.prepare(paper.bar_scene(8), paper.cfl_dt(8), crosscheck=True)
+    lcp, backend = stepper._lcp, []
+    def counted(M, q, report, solver=None, slack=0.0):
+        # the force LCPs are relaxed by the gap round-off, the impulse LCPs by a speed's
+        backend.append(solver is None and slack != stepper.penetration_tol)
+        return lcp(M, q, report, solver, slack)
+    stepper._lcp = counted
     gen = sc.evolve(stepper, state, geom)
     reports = [next(gen)[1] for _ in range(40)]
-    jumps = [r for r in reports if r.jumped]
-    assert jumps and all("warm" in r.solver.split("+") for r in jumps)
+    assert sum(r.jumped for r in reports) >= 3 and not any(backend)
     assert max(r.crosscheck for r in reports) <= 1e-12
