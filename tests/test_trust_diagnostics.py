@@ -219,8 +219,12 @@ def test_effects_report_a_rigid_body_as_rigid():
     assert elastic["deformation"] and elastic["mean_axis"]
 
 
-def test_report_solver_names_every_solver_that_answered(monkeypatch):
-    """Spy on the solvers: each step's record holds exactly those that returned an answer."""
+@pytest.mark.parametrize("shortcut", [True, False])
+def test_report_solver_names_every_solver_that_answered(monkeypatch, shortcut):
+    """Spy on the solvers: each step's record holds exactly those that returned an answer.
+
+    With the impulse LCP's shortcut the bars' impulse steps set up no QP, so only the
+    first step mixes solvers; without it each impulse step is "warm+daqp"."""
     answered = []
     solve_lcp, warm = step_module.solve_lcp, step_module.Stepper._warm_start
 
@@ -229,14 +233,20 @@ def test_report_solver_names_every_solver_that_answered(monkeypatch):
         answered.append(sol.solver)
         return sol
 
-    def spy_warm(self, *args):
-        sol = warm(self, *args)
-        if sol is not None:
-            answered.append("warm")
-        return sol
+    def spy(method):
+        def spied(self, *args):
+            sol = method(self, *args)
+            if sol is not None:
+                answered.append("warm")
+            return sol
+        return spied
 
     monkeypatch.setattr(step_module, "solve_lcp", spy_solve)
-    monkeypatch.setattr(step_module.Stepper, "_warm_start", spy_warm)
+    monkeypatch.setattr(step_module.Stepper, "_warm_start", spy(warm))
+    # the impulse LCP's shortcut answers as "warm" too (every approaching row active)
+    monkeypatch.setattr(step_module.Stepper, "_approaching_impulses",
+                        spy(step_module.Stepper._approaching_impulses) if shortcut
+                        else lambda self, *args: None)
     stepper, state, geom = sc.prepare(paper.bar_scene(8), dt=paper.cfl_dt(8))
     several = 0
     for state, report, geom in sc.evolve(stepper, state, geom):
@@ -245,7 +255,7 @@ def test_report_solver_names_every_solver_that_answered(monkeypatch):
         answered.clear()
         if state.step == 40:
             break
-    assert several >= 3                         # "warm+daqp" steps: main recorded "warm"
+    assert several >= (1 if shortcut else 3)    # "warm+daqp" steps: main recorded "warm"
 
 
 def test_residual_scale_exposes_a_small_force_error_behind_far_open_rows():
