@@ -640,3 +640,160 @@ def test_bench_factorisations_agree():
         assert r["status"] == "ok", r
         bound = 1e-7 if "rtol 1e-08" in r["method"] else 1e-11
         assert r["residual"] <= bound and r["change"] <= bound, r
+
+
+# -- impulse steps without a second solve (impulse1) -----------------------------------------
+
+def _jump_scenes():
+    """Scenes with impulses: a turning floating disk (mean-axis rows), two floating disks with
+    different Rayleigh damping (per-body coefficients), a rigid hammer on a damped supported
+    bar (a body without deformation DOFs), and a lumped bar pair (diagonal mass)."""
+    from skfem import MeshTri
+    from skfem_contact.apps import paper
+    m = MeshTri.init_circle(2).scaled(0.05)
+    a = sc.ElasticBody(m, MAT, model="plane_stress", velocity=(0.5, 0.0), damping=(200.0, 1e-5))
+    b = sc.ElasticBody(m.translated((0.1, 0.0)), MAT, model="plane_stress", velocity=(-0.5, 0.0),
+                       damping=(0.0, 3e-5))
+    hammer = sc.RigidBody(bar(0.1, 0.1, 1, 1, origin=(-0.1, 0.0)), density=500.0, velocity=(1.0, 0.0))
+    beam = sc.ElasticBody(bar(0.3, 0.1, 6, 2), MAT, supports={"right": "xy"}, damping=(10.0, 1e-5))
+    return [(bench.disk_scene(2), 2e-3, {}), (sc.Scene([a, b], [sc.Contact(a, b)]), 2e-5, {}),
+            (sc.Scene([hammer, beam], [sc.Contact(hammer, beam)]), 2e-5, {}),
+            (paper.bar_scene(8, mass="lumped"), paper.cfl_dt(8), dict(beta=0.3, gamma=0.6))]
+
+
+@pytest.mark.parametrize("case", range(4))
+def test_jump_displacement_without_a_solve_is_the_solve(case):
+    """``dt M* B Y S`` from the kept responses (``a Y S + b W S``) equals the solve with
+    ``K*`` it replaced (``B = K* - c_v K - (1 - 2 theta1)/dt C``, written out here), and
+    ``Q12 S`` its rows, on every impulse step of each scene."""
+    scene, dt, kw = _jump_scenes()[case]
+    stepper, state, geom = sc.prepare(scene, dt, **kw)
+    te, sysm = stepper.te, stepper.system
+    seen = []
+    gen = sc.evolve(stepper, state, geom)
+    for _ in range(60):
+        _, report, _ = next(gen)
+        ops = stepper._ops
+        if not report.jumped or ops._jump is None:
+            continue
+        S = ops._jump[0]
+        y = ops.Y @ S
+        load = stepper.Kstar @ y - te.velocity_coef * (sysm.K @ y)
+        if sysm.C is not None:
+            load -= (1.0 - 2.0 * te.theta1) / dt * (sysm.C @ y)
+        ref = dt * stepper.kss.solve(load)
+        scale = np.abs(ref).max()
+        seen.append(np.abs(ops.jump_displacement(S) - ref).max() / scale)
+        q_ref = -dt * (ops.A0 @ S) - ops.D @ ref
+        assert np.abs(ops.q12(S) - q_ref).max() <= 1e-12 * np.abs(q_ref).max()
+    assert seen, "no impulse step: the scene tests nothing"
+    assert max(seen) <= 1e-12          # measured <= 3e-14 (the turning disk at a large dt)
+
+
+def test_an_impulse_step_solves_with_kstar_once():
+    """Issue 11: one back-substitution with ``K*`` per step, impulse steps included (the
+    predictor's); the only others are the unit-load responses of DOFs touched for the
+    first time (a 2-D right-hand side, each DOF once). On the original main an impulse
+    step solved twice, the jump's ``M* B Y S`` being a second solve."""
+    stepper, state, geom = sc.prepare(bench.disk_scene(3), 2e-3)
+    kss, calls = stepper.kss, []
+    raw = kss.raw_solve
+    kss.raw_solve = lambda b: (calls.append(np.ndim(b)), raw(b))[1]
+    gen = sc.evolve(stepper, state, geom)
+    per_step = []
+    for _ in range(40):
+        calls.clear()
+        solved = stepper.kmob.solves
+        _, report, _ = next(gen)
+        per_step.append((report.jumped, calls.count(1), calls.count(2), stepper.kmob.solves - solved))
+    jumps = [s for s in per_step if s[0]]
+    assert len(jumps) >= 5
+    assert all(s[1] == 1 for s in per_step)                 # one solve of a vector a step
+    assert all((s[2] > 0) == (s[3] > 0) for s in per_step)  # matrices only for new responses
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_take_rows_is_scipys_row_indexing(seed):
+    """The candidate rows gathered from the CSR arrays are scipy's ``A[rows]``, entry for
+    entry (repeated, unsorted and empty rows included)."""
+    from skfem_contact.dynamics.step import take_rows
+    rng = np.random.default_rng(seed)
+    A = sp.random(40, 300, density=0.02, format="lil", random_state=seed)
+    A[7] = 0.0                                   # an empty row
+    A = A.tocsr()
+    for rows in (np.arange(40), rng.integers(0, 40, 12), np.array([7, 3, 7]), np.zeros(0, dtype=int)):
+        got, ref = take_rows(A, rows), A[rows]
+        assert got.shape == ref.shape
+        assert all(np.array_equal(getattr(got, k), getattr(ref, k)) for k in ("indptr", "indices", "data"))
+
+
+def test_sparse_responses_combine_as_scipy_does():
+    """A few sparse stored responses combined from the CSC arrays give scipy's product
+    bitwise (the same terms summed in the same order); all of them, the full pass."""
+    from skfem_contact.dynamics.step import take_rows
+    stepper, state, geom = sc.prepare(bench.disk_scene(5), 2e-3)
+    mob = stepper.mmob                       # the mass's responses decay: kept sparse
+    n = stepper.system.n_dofs
+    mob.apply(take_rows(sp.identity(n, format="csr"), np.arange(0, n, n // 24)))
+    assert mob._sparse and mob.k >= 16
+    rng = np.random.default_rng(0)
+    for cols in (np.array([0]), np.array([5, 1]), rng.choice(mob.k, mob.k // 4, replace=False)):
+        u = rng.standard_normal(cols.size)
+        assert mob._few(cols.size)
+        assert np.array_equal(mob.combine(cols, u), mob.R[:, cols] @ u)
+    u = rng.standard_normal(mob.k)
+    assert np.allclose(mob.combine(np.arange(mob.k), u), mob.R @ u, rtol=0, atol=1e-14 * np.abs(mob.R @ u).max())
+
+
+def test_turning_rows_on_the_same_points_warm_start():
+    """A turning disk's rows are new every step (its operators are rebuilt), while the same
+    check points touch: the force LCP's last active set carries over to them, and the warm
+    start answers most steps, as a cold Lemke solve would (the cross-check). On the original
+    main it answered 6 of 40 steps (only an impulse step's second force problem)."""
+    stepper, state, geom = sc.prepare(bench.disk_scene(3), 2e-3, crosscheck=True)
+    gen = sc.evolve(stepper, state, geom)
+    reports = [next(gen)[1] for _ in range(40)]
+    assert stepper.operator_builds >= 40 and all(r.lcp_solved for r in reports)
+    warm = sum("warm" in r.solver.split("+") for r in reports)
+    assert warm >= 30                                      # 37 measured
+    assert max(r.crosscheck for r in reports) <= 1e-12     # 5e-16 measured
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_impulses_on_the_approaching_rows_are_lemkes(seed):
+    """The impulse LCP's shortcut (every approaching row takes an impulse, one Cholesky
+    solve, checked as a backend's answer is) returns Lemke's answer or nothing: on random
+    Delassus matrices, where approaching rows may also have to be left alone."""
+    from skfem_contact.dynamics.step import StepReport
+    from skfem_contact.lcp import solve_lcp
+    rng = np.random.default_rng(seed)
+    stepper = sc.prepare(bench.disk_scene(2), 2e-3)[0]
+    answered = 0
+    for m in (1, 2, 5, 9):
+        for _ in range(10):
+            L = rng.standard_normal((m, m + 2))
+            C, r = L @ L.T, rng.standard_normal(m)
+            sol = stepper._approaching_impulses(C, r, StepReport())
+            ref = solve_lcp(C, r, solver="lemke", tol=1e-10).z
+            if sol is not None:
+                answered += 1
+                assert np.abs(sol.z - ref).max() <= 1e-9 * np.abs(ref).max(initial=1.0)
+    assert answered >= 10
+
+
+def test_impulse_steps_of_the_bars_answer_warm_as_lemke_does():
+    """On the paper's bars no impulse LCP goes to the backend (the shortcut answers every
+    one; on the original main each impulse step set up a QP for it), and the step's
+    outcome is the Lemke cross-check's."""
+    from skfem_contact.apps import paper
+    stepper, state, geom = sc.prepare(paper.bar_scene(8), paper.cfl_dt(8), crosscheck=True)
+    lcp, backend = stepper._lcp, []
+    def counted(M, q, report, solver=None, slack=0.0):
+        # the force LCPs are relaxed by the gap round-off, the impulse LCPs by a speed's
+        backend.append(solver is None and slack != stepper.penetration_tol)
+        return lcp(M, q, report, solver, slack)
+    stepper._lcp = counted
+    gen = sc.evolve(stepper, state, geom)
+    reports = [next(gen)[1] for _ in range(40)]
+    assert sum(r.jumped for r in reports) >= 3 and not any(backend)
+    assert max(r.crosscheck for r in reports) <= 1e-12

@@ -18,6 +18,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
@@ -85,7 +86,8 @@ class Operators:
     (a solve only for a DOF touched for the first time). The jump operators
     ``Y = Mc^{-1} D^T`` and the Delassus matrix ``C`` are built on the first
     impact only; ``Q12`` is applied to vectors, never formed:
-    ``Q12 S = -dt A0 S - dt W^T B Y S`` with ``B = K* - (2 gamma + 1)/4 K``.
+    ``Q12 S = -dt A0 S - D (dt M* B Y S)`` with ``B = K* - (2 gamma + 1)/4 K``,
+    and ``M* B Y S`` costs no solve (:func:`jump_coefficients`).
     """
 
     def __init__(self, stepper, D, DG):
@@ -100,6 +102,8 @@ class Operators:
         self._scale = max(np.abs(D.data).max(initial=0.0), np.abs(DG).max(initial=0.0), 1e-300)
         self._Y = None
         self._jump_block = None
+        self._jump = None          # (S, Y S, dt M* B Y S) of the last impulses asked for
+        self.points = None         # the rows' check points, if the stepper named them
         # the warm start's state, these rows' own: the force LCP's active set a backend
         # found last, and (its key, the Cholesky factor of -Q11 on it)
         self._last_active = None
@@ -124,9 +128,8 @@ class Operators:
             return None
         key = A.tobytes()
         if self._warm is None or self._warm[0] != key:
-            try:
-                factor = sla.cho_factor(self.force_matrix[np.ix_(A, A)])
-            except np.linalg.LinAlgError:
+            factor = _cho_factor(self.force_matrix[np.ix_(A, A)])
+            if factor is None:
                 return None
             self._warm = (key, factor)
             self.warm_factorisations += 1
@@ -158,21 +161,32 @@ class Operators:
         self._build_jump()
         return self._C
 
-    def B(self, x):
-        st = self.stepper
-        out = st.Kstar @ x - st.te.velocity_coef * (st.system.K @ x)
-        if st.system.C is not None:
-            out -= (1.0 - 2.0 * st.te.theta1) / st.te.dt * (st.system.C @ x)
-        return out
+    def jump(self, S):
+        """``(Y S, dt M* B Y S)``: the velocity jump of the impulses ``S`` (m/s) and the
+        deformation change it causes over the step (m), kept for the last ``S``.
+
+        ``M* B Y S = a Y S + b W S`` (:func:`jump_coefficients`): two combinations of
+        kept responses, no solve. The closed-set iteration asks for ``Q12 S`` with the
+        ``S`` it ends on; the end state and the velocity jump then reuse it.
+        """
+        last = self._jump
+        if last is not None and np.array_equal(last[0], S):
+            return last[1], last[2]
+        a, b = self.stepper.jump_coefficients
+        YS = self.Y @ S
+        disp = self.stepper.te.dt * (a * YS + b * (self.W @ S))
+        self._jump = (S.copy(), YS, disp)
+        return YS, disp
 
     def q12(self, S):
-        """``Q12 S``: the end-gap change the impulses ``S`` cause."""
-        dt = self.stepper.te.dt
-        return -dt * (self.A0 @ S) - dt * self.W.rmatvec(self.B(self.Y @ S))
+        """``Q12 S``: the end-gap change the impulses ``S`` cause (m).
+
+        ``-dt A0 S - dt W^T B Y S``, and ``W^T = D M*``."""
+        return -self.stepper.te.dt * (self.A0 @ S) - self.D @ self.jump(S)[1]
 
     def jump_displacement(self, S):
-        """``dt M* B Y S``: the deformation change of the impulses over the step."""
-        return self.stepper.te.dt * self.stepper.kss.solve(self.B(self.Y @ S))
+        """``dt M* B Y S``: the deformation change of the impulses over the step (m)."""
+        return self.jump(S)[1]
 
     def matches(self, D, DG):
         if D is self.D and DG is self.DG:
@@ -238,10 +252,27 @@ class Stepper:
         self.jump_floor = min(1e-10, 1e-2 * tol)
 
     # -- operators ---------------------------------------------------------
-    def operators(self, D, DG):
-        if self._ops is None or not self._ops.matches(D, DG):
+    @cached_property
+    def jump_coefficients(self):
+        """``(a, b)`` with ``M* B Y S = a Y S + b W S`` (see :func:`jump_coefficients`)."""
+        return jump_coefficients(self.system, self.te)
+
+    def operators(self, D, DG, points=None):
+        """The :class:`Operators` of the rows ``(D, DG)``, kept while they match.
+
+        ``points`` names the rows' check points (bytes). A turning body's rows are
+        new every step while the same points touch: new operators on the same points
+        start from the force LCP's last active set (the warm start checks it, as any
+        guess), so that such a step need not set up a QP.
+        """
+        old = self._ops
+        if old is None or not old.matches(D, DG):
             self._ops = Operators(self, D, DG)
             self.operator_builds += 1
+            if old is not None and points is not None and old.points == points \
+                    and old._last_active is not None:
+                self._ops.remember_active(old._last_active)
+            self._ops.points = points
         return self._ops
 
     # -- LCPs ----------------------------------------------------------------
@@ -372,7 +403,8 @@ class Stepper:
         at most ``tol``) and keeps the active set; "warm" then joins the step's
         ``solver``. Otherwise the backend runs. While ``-Q11`` and the active set
         hold, no QP is set up at all. The guess and its factor are the operators'
-        (:meth:`Operators.warm_guess`): new rows start without one.
+        (:meth:`Operators.warm_guess`): new rows start without one, unless they are on
+        the same check points (:meth:`Stepper.operators`).
         """
         guess = ops.warm_guess()
         if guess is None:
@@ -409,10 +441,38 @@ class Stepper:
         scale = max(r_max, self.te.dt * np.abs(C @ P[closed]).max(initial=0.0))
         if -r[idx].min() <= self.jump_floor * scale:      # nothing approaches: S = 0 solves the LCP
             return S
-        S[closed] = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale).z
+        sol = self._approaching_impulses(C, r[idx], report) if solver is None else None
+        if sol is None:
+            sol = self._lcp(C, r[idx], report, solver, slack=self.jump_floor * scale)
+        S[closed] = sol.z
         if np.abs(C @ S[closed]).max() <= self.jump_floor * scale:
             S[:] = 0.0
         return S
+
+    def _approaching_impulses(self, C, r, report):
+        """The impulse LCP's answer if every approaching row takes an impulse, else None.
+
+        An impact is mostly that: the rows that approach (``r < 0``) are stopped, the
+        others left alone. One Cholesky solve on them, accepted only if it passes the
+        check every backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`)
+        with that active set; "warm" then joins the step's ``solver``. A backend's QP
+        cost 0.2 ms on every impulse step of a turning disk.
+        """
+        A = r < 0.0
+        if not A.any():
+            return None
+        factor = _cho_factor(C[np.ix_(A, A)])
+        if factor is None:            # dependent rows: the backend and the split decide
+            return None
+        z = np.zeros(r.size)
+        z[A] = _cho_solve(factor, -r[A])
+        sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
+        if not sol.found or not np.array_equal(sol.active, A):
+            return None
+        _answered(report, sol.solver)
+        report.residual = max(report.residual, sol.residual)
+        # a row left at zero may still be a closed twin of one in A: its split is the split's
+        return least_norm_split(C, r, sol, self.tol)
 
     def _contact(self, geom, V3, U3, G3p, r, G_start, report, slip=None):
         """Solve on the rows that can touch; add any that the answer makes penetrate.
@@ -433,12 +493,13 @@ class Stepper:
             rows = np.flatnonzero(cand)
             every = rows.size == cand.size      # the same objects: the operators are found at once
             sub = slice(None) if every else rows
-            D, DG = (geom.D, geom.DG) if every else (geom.D[rows], geom.DG[rows])
+            D, DG = (geom.D, geom.DG) if every else (take_rows(geom.D, rows), geom.DG[rows])
             if slip is None:
-                ops = self.operators(D, DG)
+                points = np.concatenate([geom.contact_of_row[rows], geom.check[rows]]).tobytes()
+                ops = self.operators(D, DG, points)
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
-                Dt, DGt = (T.D, T.DG) if every else (T.D[rows], T.DG[rows])
+                Dt, DGt = (T.D, T.DG) if every else (take_rows(T.D, rows), T.DG[rows])
                 ops = self.operators(vstack_csr([D, Dt]), np.vstack([DG, DGt]))
                 P, S = self._closed_set_friction(ops, G3p[sub], slip[0][sub], r[sub],
                                                  slip[1][sub], T.mu[sub], report,
@@ -703,7 +764,7 @@ class Stepper:
                 Sall = S if T is None else np.concatenate([S, report.St[rows]])
                 if Sall.any():
                     report.jumped = True
-                    Vdot_p = state.Vdot - ops.Y @ Sall
+                    Vdot_p = state.Vdot - ops.jump(Sall)[0]
                     Udot_p = state.Udot - ops.M0iDGt @ Sall
                     if T is not None:
                         report.friction_work += _impulse_friction_work(
@@ -746,6 +807,45 @@ class Stepper:
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                      Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
                      step=state.step + 1, scene_key=state.scene_key)
+
+
+def take_rows(A, rows):
+    """``A[rows]`` for a CSR matrix ``A`` and an index array ``rows``: the same matrix as
+    scipy's, gathered from its arrays (scipy's row indexing took 36 us, every step of a
+    turning body, whose candidate rows are new each step)."""
+    starts, counts = A.indptr[rows], np.diff(A.indptr)[rows]
+    indptr = np.zeros(rows.size + 1, dtype=A.indptr.dtype)
+    np.cumsum(counts, out=indptr[1:])
+    take = np.repeat(starts - indptr[:-1], counts) + np.arange(indptr[-1])
+    return sp.csr_matrix((A.data[take], A.indices[take], indptr), shape=(rows.size, A.shape[1]))
+
+
+def jump_coefficients(system, te):
+    """``(a, b)``, per deformation DOF (1/s^2 for ``b``): ``M* B y = a y + b M* M y``
+    for every ``y`` that meets the mean-axis rows (``M1^T y = 0``), such as a velocity
+    jump ``y = Y S``; so the jump's deformation change is ``dt (a Y S + b W S)``.
+
+    Per body the effective matrix ``A = K* + d C`` and ``B = K* - c_v K - e C``
+    (``d = 2 theta1 / dt``, ``e = (1 - 2 theta1) / dt``) are both combinations of
+    the body's ``M`` and ``K``, the Rayleigh damping ``C = alpha M + beta K``
+    included: ``A = alpha_A M + beta_A K``, ``B = p M + q K``. Hence ``B = (q /
+    beta_A) A + (p - q alpha_A / beta_A) M``, and ``M*``, the constrained inverse of
+    ``A``, gives ``M* A y = y`` (``M1^T y = 0``) and ``M* M Y S = M* D^T S = W S``
+    (``M Mc^{-1} x`` differs from ``x`` only along ``M1``, which ``M*`` maps to
+    zero). The jump then costs no solve with ``K*``, where ``M* (B Y S)`` took one
+    per impulse step. ``M*`` and ``Mc^{-1}`` are block-diagonal by body, so the
+    coefficients are per body (a damped body's differ).
+    """
+    a, b = np.zeros(system.n_dofs), np.zeros(system.n_dofs)
+    for i, body in enumerate(system.bodies):
+        alpha, beta = body.damping if system.C is not None else (0.0, 0.0)
+        alpha_A = te.mass_coef + te.damping_coef * alpha
+        beta_A = te.theta2 + te.damping_coef * beta           # > 0: theta2 >= 1/8
+        e = (1.0 - 2.0 * te.theta1) / te.dt
+        p, q = te.mass_coef - e * alpha, te.theta2 - te.velocity_coef - e * beta
+        a[system.vslice(i)] = q / beta_A
+        b[system.vslice(i)] = p - q * alpha_A / beta_A
+    return a, b
 
 
 def _impulse_friction_work(T, rows, St, state, Vdot_p, Udot_p):
@@ -838,6 +938,13 @@ def describe_row(system, geom, row):
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
             f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
+
+
+def _cho_factor(a):
+    """``sla.cho_factor(a)`` (the same LAPACK call, so the same factor) without its checks
+    and dispatch, 45 us on a 4 x 4 block; None where ``a`` is not positive definite."""
+    c, info = sla.lapack.dpotrf(a, lower=False, clean=False)
+    return (c, False) if info == 0 else None
 
 
 def _sym(A):
