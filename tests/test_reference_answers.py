@@ -26,6 +26,14 @@ from skfem_contact.model import meshes
 
 DATA = pathlib.Path(__file__).with_name("data") / "reference_answers.json"
 RTOL = 1e-12
+# The sphere's contact-force history is sensitive to round-off beyond 1e-12: its gap rows
+# open and close on one step or the next at the edge of the contact patch, and a 1-ulp
+# change of the impact velocity moves the history by several 1e-12 of its peak on code that
+# is otherwise the same. Such an array is held to its own measured twin spread (the run
+# with v0 one ulp up), times TWIN_FACTOR, instead of 1e-12 (a finding, reported in the
+# CHANGELOG: 1e-12 there would test the summation order, not the answer).
+TWIN_SENSITIVE = ("sphere paper 0.1: contact_force",)
+TWIN_FACTOR = 10.0
 
 
 def _study_specs():
@@ -55,6 +63,14 @@ def _histories(res):
                 com_velocity=res.com_velocity)
 
 
+def _sphere(v0=0.1):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res, _ = paper.run_sphere(meshes.half_disk_paper(paper.SPHERE["R"]), v0, "paper mesh",
+                                  crosscheck=False)
+    return {f"sphere paper 0.1: {k}": np.asarray(v, dtype=float) for k, v in _histories(res).items()}
+
+
 def compute():
     """``{name: array}``: the paper's bars (Fig. 4 meshes, both impact laws), the
     sphere on the paper mesh (Table 1, v0 = 0.1), and the study's error columns."""
@@ -62,11 +78,7 @@ def compute():
     for n1, impact in ((10, "jumps"), (40, "jumps"), (40, "redistribution")):
         res, _ = paper.run_bars(n1, crosscheck=False, impact=impact)
         out.update({f"bars {n1} {impact}: {k}": v for k, v in _histories(res).items()})
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res, row = paper.run_sphere(meshes.half_disk_paper(paper.SPHERE["R"]), 0.1, "paper mesh",
-                                    crosscheck=False)
-    out.update({f"sphere paper 0.1: {k}": v for k, v in _histories(res).items()})
+    out.update(_sphere())
     rows = study.run_study(_study_specs(), workers=1, progress=None)
     for r in sorted(rows, key=lambda r: r["id"]):
         out[f"study {r['id']} {r['case']} {r['family']} {r['point']} {r.get('impact', '')}"] = \
@@ -109,17 +121,35 @@ def today():
     return compute()
 
 
+@pytest.fixture(scope="module")
+def twin_spread(today):
+    """The relative change of each twin-sensitive array when v0 moves by one ulp."""
+    twin = _sphere(np.nextafter(0.1, 1.0))
+    return {k: _relative(twin[k], today[k]) for k in TWIN_SENSITIVE}
+
+
+def test_the_twin_sensitive_arrays_are_and_the_others_are_not(today, twin_spread):
+    """The loosened bound is earned: a one-ulp twin moves the sensitive array beyond 1e-12
+    (else it would be held to 1e-12 like the rest), while the sphere's energy and velocity
+    histories from the same twin move by round-off only."""
+    assert all(v > RTOL for v in twin_spread.values()), twin_spread
+    twin = _sphere(np.nextafter(0.1, 1.0))
+    calm = [k for k in twin if k not in TWIN_SENSITIVE]
+    assert calm and all(_relative(twin[k], today[k]) < RTOL for k in calm)
+
+
 def test_same_runs_as_stored(stored, today):
     assert sorted(today) == sorted(stored)
 
 
-def test_answers_agree_with_stored_to_1e12(stored, today):
+def test_answers_agree_with_stored_to_1e12(stored, today, twin_spread):
     # NaN columns (a row without a duration, say) must stay NaN
     worst = {k: _relative(np.nan_to_num(today[k], nan=0.0), np.nan_to_num(stored[k], nan=0.0))
              for k in stored if today[k].shape == stored[k].shape}
     assert all(today[k].shape == stored[k].shape for k in stored)
     assert all(np.array_equal(np.isnan(today[k]), np.isnan(stored[k])) for k in stored)
-    bad = {k: v for k, v in worst.items() if v > RTOL}
+    bound = {k: max(RTOL, TWIN_FACTOR * twin_spread.get(k, 0.0)) for k in worst}
+    bad = {k: (v, bound[k]) for k, v in worst.items() if v > bound[k]}
     assert not bad, bad
 
 
