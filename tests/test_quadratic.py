@@ -186,8 +186,8 @@ def test_unsupported_meshes_are_refused_up_front():
     # MeshQuad2.init_tensor makes the vertices only: refused, not an IndexError deep inside
     with pytest.raises(ValueError, match="mesh: a MeshQuad2 .* needs 15 nodes"):
         sc.ElasticBody(skfem.MeshQuad2.init_tensor([0, 1, 2], [0, 1]), STEEL)
-    with pytest.raises(ValueError, match="mesh"):
-        sc.ElasticBody(skfem.MeshTet2(), STEEL)       # quadratic 3D: not yet
+    with pytest.raises(ValueError, match="mesh: a MeshTet2 .* needs 125 nodes"):   # 3D alike
+        sc.ElasticBody(skfem.MeshTet2.init_tensor(*[np.linspace(0, 1, 3)] * 3), STEEL)
 
 
 def test_bar_on_wall_pressure_and_fields_on_quadratic_mesh():

@@ -327,9 +327,17 @@ def test_solid_on_a_2d_mesh_is_refused():
         sc.ElasticBody(TRI, STEEL, model="solid")
 
 
-@pytest.mark.parametrize("mesh", [skfem.MeshTet2(), skfem.MeshHex2()])
-def test_quadratic_3d_meshes_are_refused(mesh):
-    with pytest.raises(ValueError, match="mesh: MeshTet2|mesh: MeshHex2"):
+@pytest.mark.parametrize("mesh, match", [
+    # quadratic meshes are carried (tests/test_quadratic3d.py); still refused: a
+    # quadratic mesh of its vertices only, and an element the solid model does not carry
+    (skfem.MeshTet2.init_tensor(*[np.linspace(0.0, 1.0, 3)] * 3), "mesh: a MeshTet2 of 48 "
+     "elements needs 125 nodes, it has 27"),
+    (skfem.MeshHex2.init_tensor(*[np.linspace(0.0, 1.0, 3)] * 3), "mesh: a MeshHex2 of 8 "
+     "elements needs 125 nodes, it has 27"),
+    (skfem.MeshWedge1(), "mesh: MeshWedge1"),
+])
+def test_3d_meshes_the_solid_cannot_carry_are_refused(mesh, match):
+    with pytest.raises(ValueError, match=match):
         sc.ElasticBody(mesh, STEEL)
 
 

@@ -23,11 +23,12 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from skfem import Basis, MeshQuad1, MeshTri1
+from skfem import Basis, ElementHex2, ElementTetP2, MeshQuad1, MeshTri1
 
 from ..model.contact import rotation_matrix
 from ..model.facets import Surface
 from ..model.materials import Material
+from ..model.models import edge_index
 from ..dynamics.result import csv_columns, load, save
 
 __all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
@@ -324,7 +325,7 @@ def _face_shares(contact):
     by 2 x 2 Gauss points.
     """
     body = contact.a
-    f = Surface(body.mesh, contact.facets_a)
+    f = Surface(body.mesh, contact.facets_a, body.kinematics)
     p = body.mesh.p
     if f.quads is None:
         A, B, C = (p[:, f.tri[k]] for k in range(3))
@@ -378,7 +379,9 @@ def tributary_areas(contact, loaded=None):
     ``2L/3`` at a mid-node of a straight plane facet), so that a uniform
     pressure gives the same value at every node. In 3D the facets are the
     triangles (a third of the area per corner) or quads (the bilinear
-    shapes' integrals) of ``surface_a``.
+    shapes' integrals) of ``surface_a``; on ``MeshTet2`` / ``MeshHex2`` those of its
+    linear pieces through the nodes (four per face, as the contact sees the
+    surface), since a P2 triangle's own vertex shape integrates to zero.
 
     Parameters
     ----------
@@ -490,12 +493,47 @@ def _point_data(result, k, i, basis):
     return data
 
 
+#: VTK's (and meshio's) corner pairs of the mid-nodes of a ``tetra10`` and a
+#: ``hexahedron27`` cell, in its node order after the corners (VTK_QUADRATIC_TETRA,
+#: VTK_TRIQUADRATIC_HEXAHEDRON), and the hexahedron's faces of its nodes 20-25.
+VTK_EDGES = {4: ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)),
+             8: ((0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4),
+                 (0, 4), (1, 5), (2, 6), (3, 7))}
+VTK_HEX_FACES = ((0, 3, 7, 4), (1, 2, 6, 5), (0, 1, 5, 4), (3, 2, 6, 7), (0, 1, 2, 3),
+                 (4, 5, 6, 7))
+
+
+def _facet_of(mesh, corners, face):
+    """Per element, the facet (of ``mesh.t2f``) whose vertices are ``corners[face]``."""
+    want = np.sort(corners[list(face)], axis=0)
+    out = np.full(corners.shape[1], -1)
+    for f in mesh.t2f:
+        hit = (np.sort(mesh.facets[:, f], axis=0) == want).all(axis=0)
+        out[hit] = f[hit]
+    return out
+
+
 def _cells(mesh):
+    """meshio's cells of ``mesh``: in 3D ``tetra``, ``hexahedron`` and the quadratic
+    ``tetra10``, ``hexahedron27`` in VTK's node order (each mid-node found by its
+    edge's corners, each face node by its face's: not by scikit-fem's local order)."""
     if mesh.p.shape[0] == 3:
-        if mesh.t.shape[0] == 4:
-            return [("tetra", mesh.t.T.astype(np.int64))]
-        from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
-        return [("hexahedron", mesh.t[HEX_MAPPING[:8]].T.astype(np.int64))]
+        hexa = mesh.t.shape[0] == 8
+        if hexa:
+            from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
+            corners = mesh.t[HEX_MAPPING[:8]]
+        else:
+            corners = mesh.t
+        if mesh.elem not in (ElementTetP2, ElementHex2):
+            return [("hexahedron" if hexa else "tetra", corners.T.astype(np.int64))]
+        nv, ne = mesh.nvertices, mesh.edges.shape[1]
+        mids = [nv + edge_index(mesh, corners[a], corners[b]) for a, b in VTK_EDGES[len(corners)]]
+        if not hexa:
+            return [("tetra10", np.vstack([corners] + mids).T.astype(np.int64))]
+        faces = [nv + ne + _facet_of(mesh, corners, f) for f in VTK_HEX_FACES]
+        centre = nv + ne + mesh.facets.shape[1] + np.arange(mesh.t.shape[1])
+        return [("hexahedron27",
+                 np.vstack([corners] + mids + faces + [centre]).T.astype(np.int64))]
     lin = _linear_mesh(mesh)
     return [("quad" if lin.t.shape[0] == 4 else "triangle", lin.t.T.astype(np.int64))]
 
@@ -524,8 +562,10 @@ def export_vtk(result, folder, basename="run"):
     ``snapshot`` zero-padded) and ``{basename}.pvd``, a collection listing
     every VTU with its time and with the body as its part, so ParaView opens
     the whole run as one time series with a block per body. The points are the
-    deformed vertices (z = 0 in 2D; in 3D ``X + R r0 + R v``). Cells: triangles
-    and quads, in 3D tetrahedra and hexahedra. Point data: ``displacement`` and
+    deformed nodes (z = 0 in 2D; in 3D ``X + R r0 + R v``). Cells: triangles
+    and quads (a quadratic 2D mesh's mid-nodes are points, its cells drawn straight),
+    in 3D tetrahedra and hexahedra, linear or quadratic (``tetra10``,
+    ``hexahedron27``, VTK's node order). Point data: ``displacement`` and
     ``velocity`` (global, rigid motion included, 3 components, m and m/s),
     ``stress_xx``, ``stress_yy``, ``stress_xy``, ``stress_zz`` (in 3D also
     ``stress_yz``, ``stress_xz``) and ``von_mises`` (:func:`nodal_stress`, Pa)

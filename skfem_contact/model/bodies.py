@@ -157,7 +157,8 @@ class ElasticBody(Frozen):
         ``MeshTri2.from_mesh(mesh)``, which drops them). The body's element is the
         mesh's own (P1, Q1, P2, Q2). Every surface node, vertex or mid-node,
         is a check point. For ``model="axisymmetric"`` the coordinates are
-        (r, z) with r >= 0.
+        (r, z) with r >= 0. A 3D mesh: ``MeshTet1``, ``MeshHex1``, ``MeshTet2``,
+        ``MeshHex2`` (``meshes.quadratic`` keeps the names here too).
     material : Material, AnisotropicMaterial or skfem.BilinearForm
         The constitutive model: an isotropic :class:`Material`, an
         :class:`~skfem_contact.model.materials.AnisotropicMaterial` (a Voigt
@@ -568,12 +569,12 @@ class ElasticBody(Frozen):
     def node_dofs(self):
         """(dim, n_nodes) global DOF numbers of each node (column of ``mesh.p``).
 
-        Vertices, then facet mid-nodes, then quad centres: scikit-fem numbers a
-        vector Lagrange basis node by node in this order, which is checked here
+        Vertices, then edge mid-nodes (3D), facet mid-nodes or centres, element centres:
+        scikit-fem numbers a vector Lagrange basis node by node in this order, which is checked here
         against the DOF locations so that a change there cannot mis-index.
         """
         b, dim = self.basis, self.mesh.p.shape[0]
-        dofs = np.hstack([d for d in (b.nodal_dofs, b.facet_dofs, b.edge_dofs, b.interior_dofs)
+        dofs = np.hstack([d for d in (b.nodal_dofs, b.edge_dofs, b.facet_dofs, b.interior_dofs)
                           if d is not None and d.size])
         if dofs.shape != (dim, self.mesh.p.shape[1]) or dofs.max() >= b.N or not all(
                 np.allclose(b.doflocs[:, dofs[c]], self.mesh.p, rtol=0.0, atol=1e-12 * self.size)

@@ -25,11 +25,17 @@ check point at the centre of a quad met a fold there (a cube pressed on a
 slab sank 2.3e-7 m into it, 7.7e-8 m with the fan). The pairs (check point,
 triangle) come from a KD-tree of the triangles' centroids when the surfaces
 are large (:data:`DENSE_PAIRS`).
+
+A quadratic body (``MeshTet2``, ``MeshHex2``) has every surface node as a
+check point (vertices, edge mid-nodes, ``MeshHex2``'s face centres), and its
+target faces are the linear faces through those nodes: a 6-node triangle is
+four triangles, a 9-node quad four quads, each then split as above.
 """
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .bodies import ElasticBody, boundary_facets
+from .models import Solid
 
 #: Above this many (check point, triangle) pairs the closest points are searched through
 #: a KD-tree (the 2D value, :data:`skfem_contact.model.contact.DENSE_PAIRS`).
@@ -67,7 +73,11 @@ def _unit(x):
 class Surface:
     """A body's surface as triangles, and what their pseudo-normals need, built once.
 
-    A triangular facet is its own triangle. A quadrilateral facet is four
+    Its faces are the model's linear pieces of the facets
+    (:meth:`~skfem_contact.model.models.Solid.surface_segments`): each facet on
+    P1 / Q1; on P2 a facet's four triangles through its mid-nodes, on Q2 its
+    four quads through its mid-nodes and centre. A triangular face is its own
+    triangle. A quadrilateral face is four
     triangles about its centre, the mean of its four corners: the centre is
     where the bilinear patch is at the mean of the corners too, so the fan
     matches the patch there and at the corners and edges, and a check point
@@ -87,18 +97,25 @@ class Surface:
     rim_edges, rim_nodes : bool per edge and per node of :meth:`placed`, on such an edge.
     """
 
-    def __init__(self, mesh, facets):
+    def __init__(self, mesh, facets, kinematics=None):
         facets = np.asarray(facets, dtype=np.int64)
-        f = mesh.facets[:, facets].copy()
+        model = Solid() if kinematics is None else kinematics
+        # the linear faces through every node of the facets (each facet itself on P1 / Q1),
+        # a facet's pieces consecutive and in its cyclic order
+        f = model.surface_segments(mesh, model.order_of(mesh), facets).copy()
         p = mesh.p
         self.n_mesh = p.shape[1]
-        centres = p[:, f].mean(axis=1)
-        if f.shape[0] == 3:
-            normal = np.cross(p[:, f[1]] - p[:, f[0]], p[:, f[2]] - p[:, f[0]], axis=0)
+        corners = mesh.facets[:, facets]
+        centres = p[:, corners].mean(axis=1)
+        if corners.shape[0] == 3:
+            normal = np.cross(p[:, corners[1]] - p[:, corners[0]],
+                              p[:, corners[2]] - p[:, corners[0]], axis=0)
         else:
-            normal = np.cross(p[:, f[2]] - p[:, f[0]], p[:, f[3]] - p[:, f[1]], axis=0)
-        inward = ~_outward(mesh, facets, normal, centres)
-        f[1:, inward] = f[:0:-1, inward]            # reversed order: the normal turns outward
+            normal = np.cross(p[:, corners[2]] - p[:, corners[0]],
+                              p[:, corners[3]] - p[:, corners[1]], axis=0)
+        # a facet's pieces turn with it: reversed order, the normal turns outward
+        inward = np.repeat(~_outward(mesh, facets, normal, centres), f.shape[1] // facets.size)
+        f[1:, inward] = f[:0:-1, inward]
         self.nodes = np.unique(f)
         if f.shape[0] == 3:
             self.quads = None
@@ -167,7 +184,7 @@ def init_surfaces(contact, surface_b):
     ``b``) or the obstacle itself.
     """
     a, b = contact.a, contact.b
-    own = Surface(a.mesh, contact.facets_a)
+    own = Surface(a.mesh, contact.facets_a, a.kinematics)
     contact.check_vertices = own.nodes
     face, _, vert = own.normals(own.placed(a.mesh.p))
     contact.check_normals = vert[:, own.nodes]
@@ -180,7 +197,7 @@ def init_surfaces(contact, surface_b):
     contact.elastic_target = isinstance(b, ElasticBody)
     if contact.elastic_target:
         contact.facets_b = boundary_facets(b.mesh, surface_b, "surface_b")
-        contact.surface = Surface(b.mesh, contact.facets_b)
+        contact.surface = Surface(b.mesh, contact.facets_b, b.kinematics)
         contact.segment_vertices = contact.surface.nodes
         contact.segments = contact.surface.pieces       # the target's pieces' nodes, as in 2D
         contact.__dict__["open_target"] = contact.surface.open     # the cached property's value

@@ -17,7 +17,7 @@ half_disk
     Half disk graded towards a contact point, all quads (or all triangles),
     made with scikit-fem's own refinement and smoothing.
 quadratic
-    The quadratic (P2 / 9-node Q2) mesh of a linear one, boundaries kept,
+    The quadratic (P2 / 9-node Q2, 10-node tet / 27-node hex) mesh of a linear one, boundaries kept,
     mid-nodes of a curved boundary optionally moved onto its circle.
 node_count_within
     Number of nodes of a named boundary within a distance of a point.
@@ -586,23 +586,24 @@ def half_disk(radius=5.0, h_contact=0.03, h_far=None, contact_point=None, center
 
 
 def quadratic(mesh, circle=None):
-    """The quadratic mesh of a linear one: ``MeshTri1 -> MeshTri2``, ``MeshQuad1 -> MeshQuad2``.
+    """The quadratic mesh of a linear one: ``MeshTri1 -> MeshTri2``, ``MeshQuad1 -> MeshQuad2``,
+    ``MeshTet1 -> MeshTet2`` (10-node), ``MeshHex1 -> MeshHex2`` (27-node).
 
-    scikit-fem's ``from_mesh`` adds a node at each facet midpoint (and, for
-    quads, at each centre) but drops the named boundaries; they are kept here
-    (the facets are the same).
+    scikit-fem's ``from_mesh`` adds a node at each edge midpoint (and, for
+    quads and hexahedra, at each face and element centre) but drops the named
+    boundaries; they are kept here (the facets are the same).
 
     Parameters
     ----------
-    mesh : skfem.MeshTri1 or skfem.MeshQuad1
+    mesh : skfem.MeshTri1, MeshQuad1, MeshTet1 or MeshHex1
     circle : (boundary, center, radius), optional
-        Move the mid-nodes of that named boundary's facets radially onto the
+        2D only: move the mid-nodes of that named boundary's facets radially onto the
         circle, so those facets become curved (isoparametric); a quad's centre
         node follows by transfinite interpolation of its edges.
 
     Returns
     -------
-    skfem.MeshTri2 or skfem.MeshQuad2
+    skfem.MeshTri2, MeshQuad2, MeshTet2 or MeshHex2
 
     Examples
     --------
@@ -611,9 +612,13 @@ def quadratic(mesh, circle=None):
     >>> type(q).__name__, q.p.shape[1], sorted(q.boundaries)     # 10 vertices, 13 mid-nodes, 4 centres
     ('MeshQuad2', 27, ['bottom', 'left', 'right', 'top'])
     """
-    kinds = {skfem.MeshTri1: skfem.MeshTri2, skfem.MeshQuad1: skfem.MeshQuad2}
+    kinds = {skfem.MeshTri1: skfem.MeshTri2, skfem.MeshQuad1: skfem.MeshQuad2,
+             skfem.MeshTet1: skfem.MeshTet2, skfem.MeshHex1: skfem.MeshHex2}
     if type(mesh) not in kinds:
-        raise ValueError(f"mesh must be a MeshTri1 or MeshQuad1, got {type(mesh).__name__}")
+        raise ValueError(f"mesh must be a MeshTri1, MeshQuad1, MeshTet1 or MeshHex1, got "
+                         f"{type(mesh).__name__}")
+    if circle is not None and mesh.dim() != 2:
+        raise ValueError("circle: only a 2D mesh's boundary can be moved onto a circle")
     out = kinds[type(mesh)].from_mesh(mesh)
     if mesh.boundaries:
         out = out.with_boundaries(dict(mesh.boundaries))

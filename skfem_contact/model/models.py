@@ -26,8 +26,8 @@ them into modes on its DOFs, and its mass properties (mass, centre of mass,
 in any dimension.
 """
 import numpy as np
-from skfem import (Basis, ElementHex1, ElementQuad1, ElementQuad2, ElementTetP1, ElementTriP1,
-                   ElementTriP2, ElementVector)
+from skfem import (Basis, ElementHex1, ElementHex2, ElementQuad1, ElementQuad2, ElementTetP1,
+                   ElementTetP2, ElementTriP1, ElementTriP2, ElementVector)
 from skfem.helpers import sym_grad
 
 from . import forms
@@ -416,14 +416,19 @@ class Solid(KinematicModel):
     Its floating frame has six rigid DOFs: the translations ``"x"``, ``"y"``,
     ``"z"`` and the rotations ``"rx"``, ``"ry"``, ``"rz"``, whose rigid fields
     are the infinitesimal rotations ``e_k x r`` about the centre of mass.
-    Linear tetrahedra and hexahedra only: the node layout of the quadratic
-    3D meshes (edge and face nodes) is not yet mapped to check points.
+    Linear and quadratic tetrahedra and hexahedra: every surface node (vertex,
+    edge mid-node, face centre) is a check point, and a target face is the
+    linear faces through its nodes (:meth:`surface_segments`).
     """
 
     name = "solid"
     dim = 3
-    elements = {ElementTetP1: 1, ElementHex1: 1}
-    supported_meshes = "MeshTet1 and MeshHex1 (linear)"
+    #: The Lagrange elements a 3D body may carry and their order. Nodes are numbered like
+    #: ``mesh.p``: vertices, then one mid-node per edge (order 2), then (``MeshHex2``) one
+    #: centre per facet and one per element.
+    elements = {ElementTetP1: 1, ElementHex1: 1, ElementTetP2: 2, ElementHex2: 2}
+    supported_meshes = ("MeshTet1, MeshHex1 (linear) and MeshTet2, MeshHex2 (quadratic, "
+                        "10- and 27-node)")
     axes = {"x": 0, "y": 1, "z": 2}
     translations = ("x", "y", "z")
     rotations = ("rx", "ry", "rz")
@@ -434,9 +439,18 @@ class Solid(KinematicModel):
                              "its volume); leave it out")
 
     def check_nodes(self, mesh, order):
-        if mesh.p.shape[1] != mesh.nvertices:
-            raise ValueError(f"mesh: a {type(mesh).__name__} needs one node per vertex "
-                             f"({mesh.nvertices}), it has {mesh.p.shape[1]}")
+        need = mesh.nvertices
+        if order == 2:
+            need += mesh.edges.shape[1]
+            if mesh.elem is ElementHex2:
+                need += mesh.facets.shape[1] + mesh.t.shape[1]
+        if mesh.p.shape[1] != need:
+            # e.g. MeshTet2.init_tensor, which makes the vertices only
+            raise ValueError(f"mesh: a {type(mesh).__name__} of {mesh.t.shape[1]} elements needs "
+                             f"{need} nodes, it has {mesh.p.shape[1]}"
+                             + ("; build it from a linear mesh with "
+                                "skfem_contact.model.meshes.quadratic(mesh), which keeps the "
+                                "boundary names" if order == 2 else ""))
 
     def weight(self, x):
         return 1.0          # a number, not a field of ones: it multiplies every form's kernel
@@ -469,15 +483,50 @@ class Solid(KinematicModel):
         return super().locking_message(material, mesh) if isinstance(material, Material) else None
 
     def facet_nodes(self, mesh, order, facets):
-        """(3 or 4, n) the vertices of each triangular or quadrilateral facet."""
-        return mesh.facets[:, np.asarray(facets, dtype=np.int64)]
+        """(nodes per facet, n) every node of each facet: its 3 or 4 vertices in cyclic order,
+        then (order 2) the mid-node of each side ``v_i v_(i+1)``, then (``MeshHex2``) its centre.
+
+        A mid-node is ``mesh.p`` column ``nvertices + edge``, a facet centre
+        ``nvertices + n_edges + facet`` (scikit-fem's numbering, checked by the
+        body's ``node_dofs``); each side's edge is looked up by its two vertices.
+        """
+        facets = np.asarray(facets, dtype=np.int64)
+        corners = mesh.facets[:, facets]
+        if order == 1:
+            return corners
+        mids = mesh.nvertices + edge_index(mesh, corners, np.roll(corners, -1, axis=0))
+        if mesh.elem is not ElementHex2:
+            return np.vstack([corners, mids])
+        return np.vstack([corners, mids, mesh.nvertices + mesh.edges.shape[1] + facets[None]])
 
     def surface_segments(self, mesh, order, facets):
-        raise ValueError("contacts: 3D contact is not supported yet (a 3D body has no contact "
-                         "surface segments)")
+        """(3 or 4, n_pieces) the linear faces through the nodes of ``facets``, in the cyclic
+        order of their facet's corners (so oriented like it), a facet's pieces consecutive.
+
+        P1 / Q1: each facet itself. P2: a 6-node triangle is four triangles
+        (one at each corner, one through the mid-nodes); Q2: a 9-node quad is
+        four quads (corner, mid-node, centre, mid-node). Where a quadratic face
+        is curved they are its facets through its nodes (a chordal error
+        ``O(h^2 kappa)``, as the 2D polyline's).
+        """
+        nodes = self.facet_nodes(mesh, order, facets)
+        if order == 1:
+            return nodes
+        k = mesh.facets.shape[0]
+        c, m = nodes[:k], nodes[k:2 * k]            # corners; m[i] between c[i] and c[i + 1]
+        if k == 3:
+            pieces = [(c[0], m[0], m[2]), (m[0], c[1], m[1]), (m[2], m[1], c[2]), (m[0], m[1], m[2])]
+        else:
+            z = nodes[2 * k]
+            pieces = [(c[i], m[i], z, m[i - 1]) for i in range(4)]
+        return np.stack([np.vstack(p) for p in pieces], axis=-1).reshape(k, -1)
 
     def edge_nodes(self, mesh, order):
-        return mesh.edges
+        """(2, n) neighbouring node pairs: the edges, halved through their mid-nodes (order 2)."""
+        if order == 1:
+            return mesh.edges
+        mid = mesh.nvertices + np.arange(mesh.edges.shape[1])
+        return np.hstack([np.vstack([mesh.edges[0], mid]), np.vstack([mid, mesh.edges[1]])])
 
     def rigid_field(self, label, x):
         k = {"rx": 0, "ry": 1, "rz": 2}.get(label)
@@ -493,6 +542,19 @@ class Solid(KinematicModel):
     def rigid_velocities(self, velocity, angular_velocity):
         return {**dict(zip(self.translations, velocity)),
                 **dict(zip(self.rotations, angular_velocity))}
+
+
+def edge_index(mesh, u, v):
+    """The edge numbers of the vertex pairs ``(u, v)`` (arrays of one shape) in ``mesh.edges``."""
+    n = mesh.nvertices
+    keys = np.sort(mesh.edges, axis=0)
+    keys = keys[0] * n + keys[1]
+    order = np.argsort(keys)
+    want = np.minimum(u, v) * n + np.maximum(u, v)
+    at = order[np.searchsorted(keys, want, sorter=order)]
+    if not np.array_equal(keys[at], want):
+        raise ValueError("mesh: a facet side is not an edge of the mesh")
+    return at
 
 
 #: The models a body can name, by ``model=``.
