@@ -516,14 +516,21 @@ def _facet_of(mesh, corners, face):
 def _cells(mesh):
     """meshio's cells of ``mesh``: in 3D ``tetra``, ``hexahedron`` and the quadratic
     ``tetra10``, ``hexahedron27`` in VTK's node order (each mid-node found by its
-    edge's corners, each face node by its face's: not by scikit-fem's local order)."""
+    edge's corners, each face node by its face's: not by scikit-fem's local order),
+    every tetrahedron positively oriented as VTK defines it."""
     if mesh.p.shape[0] == 3:
         hexa = mesh.t.shape[0] == 8
         if hexa:
             from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
             corners = mesh.t[HEX_MAPPING[:8]]
         else:
-            corners = mesh.t
+            # VTK's tetrahedron has 0-1-2 counter-clockwise seen from 3 (scikit-fem's may turn
+            # either way): swap 1 and 2 of the others, their mid-nodes follow below
+            corners = mesh.t.copy()
+            x = mesh.p[:, corners]
+            turned = np.einsum("in,in->n", np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], axis=0),
+                               x[:, 3] - x[:, 0]) < 0.0
+            corners[1:3, turned] = corners[2:0:-1, turned]
         if mesh.elem not in (ElementTetP2, ElementHex2):
             return [("hexahedron" if hexa else "tetra", corners.T.astype(np.int64))]
         nv, ne = mesh.nvertices, mesh.edges.shape[1]
