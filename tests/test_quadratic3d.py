@@ -335,6 +335,18 @@ def test_quadratic_cells_are_written_in_vtks_node_order(kind):
         assert np.array_equal(np.sort(cells, axis=1), np.sort(ref, axis=1))
 
 
+def test_linear_tetrahedra_are_written_positively_oriented():
+    """VTK's tetrahedron has 0-1-2 counter-clockwise seen from 3; scikit-fem's
+    init_tensor turns half of its tetrahedra the other way (negative volume in ParaView)."""
+    mesh = skfem.MeshTet.init_tensor(*[np.linspace(0.0, 1.0, 3)] * 3)
+    (cell_type, cells), = io._cells(mesh)
+    x = mesh.p[:, cells.T]
+    vol = np.einsum("in,in->n", np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], axis=0),
+                    x[:, 3] - x[:, 0]) / 6.0
+    assert cell_type == "tetra" and np.all(vol > 0.0) and vol.sum() == pytest.approx(1.0)
+    assert np.array_equal(np.sort(cells, axis=1), np.sort(mesh.t.T, axis=1))
+
+
 def _strained(kind):
     """A free quadratic box at rest with the displacement ``s (x'^2 - <x'^2>, 0, 0)`` about its
     centre (no rigid part: its mean and its moments vanish), one snapshot."""
@@ -391,7 +403,7 @@ def test_plot_snapshot_draws_a_quadratic_body_by_its_pieces():
     coll, = [c for c in ax.collections if isinstance(c, Poly3DCollection)]
     assert coll.get_array().size == 4 * body.mesh.boundary_facets().size     # 4 quads a face
     # |v| of each piece: the field is s (x^2 - <x^2>), largest at the box's faces x = +-0.1
-    assert coll.get_array().max() == pytest.approx(s * (0.01 - 0.01 / 3.0), rel=0.5)
+    assert coll.get_array().max() == pytest.approx(s * (0.01 - 0.01 / 3.0), rel=1e-9)
 
 
 def test_refusals():
