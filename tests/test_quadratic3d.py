@@ -393,6 +393,31 @@ def test_a_quadratic_run_exports_its_quadratic_cells_and_every_nodes_fields(kind
     assert cells[0].type == back.cells[0].type and np.array_equal(cells[0].data, back.cells[0].data)
 
 
+@pytest.mark.parametrize("kind", ["Hex2", "Tet2"])
+def test_a_quadratic_bar_on_a_wall_has_the_exact_pressure_at_every_end_node(kind):
+    """The unit bar (nu = 0, 0.05 x 0.05 section) on a wall, as test_quadratic's 2D one: the
+    pressure ``rho c v0 = 0.01 Pa``. The areas are the quadratic shapes' ``int phi dA``, so
+    on Hex2 (forces 1 : 4 : 16 at corners, mid-nodes, centre) it is uniform to round-off;
+    on Tet2 the vertices, which a uniform pressure leaves unloaded, show their mid-nodes'
+    mean. P2's dispersion ripples as in 2D; the mean is exact."""
+    mesh = quadratic(KINDS[kind].init_tensor(np.linspace(0.0, 1.0, 17), *[np.linspace(0, 0.05, 2)] * 2))
+    body = sc.ElasticBody(mesh, sc.Material(E=1.0, nu=0.0, rho=1.0), velocity=(0.01, 0.0, 0.0))
+    wall = sc.RigidPlane(point=(1.0, 0.0, 0.0), normal=(-1.0, 0.0, 0.0))
+    c = sc.Contact(body, wall)
+    res = sc.simulate(sc.Scene([body], contacts=[c]), dt=1 / 32, t_end=2.5, fields_every=8)
+    right = np.nonzero(np.isclose(body.mesh.p[0], 1.0))[0]
+    assert right.size == 9
+    mid = [k for k, f in enumerate(res.fields) if 0.2 < f["t"] < 1.8]
+    p = np.array([io.contact_pressure(res, k, 0)[right] for k in mid])
+    if kind == "Hex2":
+        assert np.ptp(p, axis=1).max() <= 1e-9 * 0.01
+    else:                               # measured 6.3 %: the tetrahedra are not symmetric
+        assert np.ptp(p, axis=1).max() <= 0.08 * 0.01
+    assert np.abs(p - 0.01).max() <= 0.08 * 0.01      # measured 6.4 % (Hex2), 7.0 % (Tet2)
+    assert p.mean() == pytest.approx(0.01, rel=0.01)
+    assert io.tributary_areas(c).sum() == pytest.approx(4 * 0.05 + 2 * 0.05**2, rel=1e-12)
+
+
 def test_plot_snapshot_draws_a_quadratic_body_by_its_pieces():
     matplotlib = pytest.importorskip("matplotlib")
     matplotlib.use("Agg")

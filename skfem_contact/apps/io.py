@@ -23,7 +23,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from skfem import Basis, ElementHex2, ElementTetP2, MeshQuad1, MeshTri1
+from skfem import Basis, ElementHex2, ElementTetP2, FacetBasis, MeshQuad1, MeshTri1
 
 from ..model.contact import rotation_matrix
 from ..model.facets import Surface
@@ -325,7 +325,9 @@ def _face_shares(contact):
     by 2 x 2 Gauss points.
     """
     body = contact.a
-    f = Surface(body.mesh, contact.facets_a, body.kinematics)
+    if body.order == 2:
+        return _quadratic_face_shares(body, contact.facets_a)
+    f = Surface(body.mesh, contact.facets_a)
     p = body.mesh.p
     if f.quads is None:
         A, B, C = (p[:, f.tri[k]] for k in range(3))
@@ -345,6 +347,17 @@ def _face_shares(contact):
     return f.quads, share, normal / np.linalg.norm(normal, axis=0)
 
 
+def _quadratic_face_shares(body, facets):
+    """:func:`_face_shares` of a quadratic body: per facet its element's nodes (r, f), their
+    quadratic shapes' ``int phi dA`` over the facet (zero off it; on a flat face P2's
+    vertices 0 and mid-nodes A/3, Q2's 1/36, 1/9, 4/9 of A) and the outward normal."""
+    fb = FacetBasis(body.mesh, body.mesh.elem(), facets=facets)
+    # the scalar basis's DOF k is node k (see _scalar_basis)
+    share = np.array([np.sum(np.asarray(phi[0]) * fb.dx, axis=1) for phi in fb.basis])
+    normal = fb.normals.mean(axis=2)
+    return fb.element_dofs, share, normal / np.linalg.norm(normal, axis=0)
+
+
 def _tributary_3d(contact, loaded):
     """:func:`tributary_areas` of a 3D contact: the faces' corner shares, and with
     ``loaded`` the same patch rule as in 2D (``_patch_facets``) over faces."""
@@ -353,7 +366,10 @@ def _tributary_3d(contact, loaded):
     if loaded is not None:
         mask = np.zeros(n_nodes, dtype=bool)
         mask[contact.check_vertices[np.asarray(loaded, dtype=bool)]] = True
-        full = mask[nodes].all(axis=0)                 # faces with every corner loaded
+        # faces with every node loaded that a uniform pressure loads (a flat P2 face's
+        # vertices take none of it: they need not be loaded)
+        carries = shares > 1e-9 * shares.sum(axis=0)
+        full = (mask[nodes] | ~carries).all(axis=0)
         patch_n = np.zeros((3, n_nodes))
         for r in range(nodes.shape[0]):
             np.add.at(patch_n, (slice(None), nodes[r, full]), n[:, full])
@@ -379,9 +395,9 @@ def tributary_areas(contact, loaded=None):
     ``2L/3`` at a mid-node of a straight plane facet), so that a uniform
     pressure gives the same value at every node. In 3D the facets are the
     triangles (a third of the area per corner) or quads (the bilinear
-    shapes' integrals) of ``surface_a``; on ``MeshTet2`` / ``MeshHex2`` those of its
-    linear pieces through the nodes (four per face, as the contact sees the
-    surface), since a P2 triangle's own vertex shape integrates to zero.
+    shapes' integrals) of ``surface_a``; on ``MeshTet2`` / ``MeshHex2`` the quadratic
+    shapes' (zero at a flat P2 face's vertices; 1/36, 1/9, 4/9 of a flat Q2 face's area
+    at its corners, mid-nodes and centre).
 
     Parameters
     ----------
@@ -428,6 +444,9 @@ def contact_pressure(result, k, i):
     body ``i``, divided by the vertex's tributary area on the contact patch
     (:func:`tributary_areas` with the loaded vertices); zero at every other
     vertex. ``P`` is the W-weighted force of the step that ends at the snapshot.
+    On a quadratic 3D body the areas are the quadratic shapes' (a uniform pressure
+    comes out uniform), and a ``MeshTet2`` face's vertices, to which a uniform
+    pressure gives no force, show the mean of the loaded mid-nodes beside them.
 
     Returns
     -------
@@ -456,9 +475,34 @@ def contact_pressure(result, k, i):
         np.add.at(force, np.asarray(rows["vertices"], dtype=np.int64), np.asarray(rows["P"]))
         f = force[c.check_vertices]
         area = tributary_areas(c, loaded=f > 0.0)
-        on = f > 0.0
-        pressure[c.check_vertices[on]] += f[on] / area[on]
+        on = (f > 0.0) & (area > 0.0)
+        p = np.zeros(f.size)
+        p[on] = f[on] / area[on]
+        pressure[c.check_vertices] += _zero_share_vertices(c, p)
     return pressure
+
+
+def _zero_share_vertices(contact, p):
+    """``p`` (per check vertex) with a P2 face's vertices given the mean pressure of the
+    loaded mid-nodes beside them along the surface's edges: a uniform pressure puts no
+    force on them (their ``int phi dA`` is zero on a flat face), so none is theirs to
+    divide; elsewhere ``p`` as it is."""
+    body = contact.a
+    if body.order != 2 or body.mesh.elem is not ElementTetP2:
+        return p
+    nodes = body.facet_nodes(contact.facets_a)                  # corners, then side mid-nodes
+    pairs = np.hstack([np.vstack([nodes[i], nodes[3 + i]]) for i in range(3)]
+                      + [np.vstack([nodes[(i + 1) % 3], nodes[3 + i]]) for i in range(3)])
+    pairs = np.unique(pairs, axis=1)                            # (vertex, mid-node), once each
+    at = np.searchsorted(contact.check_vertices, pairs)
+    value = p[at[1]]
+    total, count = np.zeros(p.size), np.zeros(p.size)
+    np.add.at(total, at[0], value)
+    np.add.at(count, at[0], value > 0.0)
+    out = p.copy()
+    vertex = contact.check_vertices < body.mesh.nvertices
+    out[vertex] = np.where(count[vertex] > 0, total[vertex] / np.maximum(count[vertex], 1), 0.0)
+    return out
 
 
 # ------------------------------------------------------------------- export
