@@ -93,8 +93,8 @@ def test_the_stiffness_has_six_rigid_modes_and_is_exact_on_quadratic_fields(kind
 @pytest.mark.parametrize("kind", ["Tet2", "Hex2"])
 def test_the_hrz_lumped_mass_is_positive_where_row_sums_are_not(kind):
     """HRZ scales the consistent diagonal to each component's total mass: positive on P2
-    and Q2, where row sums give the P2 vertices negative mass (and Q2's none negative but
-    uneven); the total and the centre of mass stay exact."""
+    and Q2, where row sums give the P2 vertices negative mass; the total and the centre
+    of mass stay exact."""
     body = sc.ElasticBody(sheared(kind), MAT, mass="lumped")
     consistent = sc.ElasticBody(sheared(kind), MAT)
     d = body.M_full.diagonal()
@@ -117,7 +117,7 @@ def test_a_free_quadratic_body_pushed_off_centre_keeps_newton_and_its_energy_led
                           tractions={"right": (0.0, 0.0, 1e3)})
     res = sc.simulate(sc.Scene([body]), dt=2e-4, t_end=0.04)
     F = np.array([0.0, 0.0, 1e3 * 0.1 * 0.1])
-    assert np.abs(res.momentum[:, 0] - F * res.t[:, None]).max() <= 1e-12 * 1e1 * res.t[-1]
+    assert np.abs(res.momentum[:, 0] - F * res.t[:, None]).max() <= 1e-12 * np.linalg.norm(F) * res.t[-1]
     assert res.energy["strain"].max() > 1e-3 * res.energy["kinetic"].max()
     assert np.abs(res.rotation[-1, 0] - np.eye(3)).max() > 1e-3
     assert np.abs(res.energy_drift).max() <= 1e-10
@@ -220,19 +220,29 @@ def test_node_to_face_rows_between_quadratic_bodies_are_the_derivatives_of_the_e
 
 def test_an_off_centre_impact_of_two_quadratic_bodies_keeps_momentum():
     """A Hex2 box striking a Tet2 box on a quarter of their faces (offset in y and z), the
-    default two passes: momentum to round-off, the energy never rising, no penetration
-    beyond the first-order slip of turning faces."""
+    default two passes: momentum to round-off, the energy never rising; the angular
+    momentum within test_contact3d's first-order bound ``sum(P) dt r_max |omega|_max dt``
+    (measured 35 and 40 times below it, 2.7e-5 and 1.2e-5 kg m^2/s at dt = 1 and 0.5 ms),
+    the penetration within the slip of turning faces (conftest's ROT)."""
+    from conftest import ROT
     mat = sc.Material(E=1e6, nu=0.3, rho=1000.0)
-    a = sc.ElasticBody(qbox("Hex2", 0.2, 0.1, 0.1, n=(2, 1, 1)), mat, velocity=(1.0, 0.0, 0.0))
-    b = sc.ElasticBody(qbox("Tet2", 0.2, 0.1, 0.1, n=(2, 1, 1), origin=(0.2, 0.05, 0.03)), mat)
-    scene = sc.Scene([a, b], contacts=[sc.Contact(a, b, surface_a="right", surface_b="left")])
-    res = sc.simulate(scene, dt=1e-3, t_end=0.03)
-    p = res.momentum.sum(axis=1)
-    assert np.abs(p - p[0]).max() < 1e-8 * np.abs(p[0]).max()
-    assert res.com_velocity[-1, 1, 0] > 0.5                  # b was struck and moves on
-    assert np.linalg.norm(res.angular_velocity, axis=2).max() > 1.0
-    E = res.energy["total"]
-    assert E.max() <= E[0] * (1.0 + 1e-12)
+    errs = []
+    for dt in (1e-3, 5e-4):
+        a = sc.ElasticBody(qbox("Hex2", 0.2, 0.1, 0.1, n=(2, 1, 1)), mat, velocity=(1.0, 0.0, 0.0))
+        b = sc.ElasticBody(qbox("Tet2", 0.2, 0.1, 0.1, n=(2, 1, 1), origin=(0.2, 0.05, 0.03)), mat)
+        scene = sc.Scene([a, b], contacts=[sc.Contact(a, b, surface_a="right", surface_b="left")])
+        res = sc.simulate(scene, dt=dt, t_end=0.03)
+        p, L = res.momentum.sum(axis=1), res.angular_momentum.sum(axis=1)
+        assert np.abs(p - p[0]).max() < 1e-8 * np.abs(p[0]).max()
+        assert res.com_velocity[-1, 1, 0] > 0.5                  # b was struck and moves on
+        spin = np.linalg.norm(res.angular_velocity, axis=2).max()
+        bound = res.contact_force.sum() * dt * max(a.radius, b.radius) * spin * dt
+        errs.append(np.linalg.norm(L - L[0], axis=1).max())
+        assert spin > 3.0 and errs[-1] < bound
+        E = res.energy["total"]
+        assert E.max() <= E[0] * (1.0 + 1e-12)
+        assert res.penetration.max() <= ROT * 1.0 * dt
+    assert 1.5 < errs[0] / errs[1] < 4.5            # first order (or better) in dt
 
 
 # -- the paper's bars in 3D on quadratic elements ----------------------------------------------

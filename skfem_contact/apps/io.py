@@ -351,7 +351,8 @@ def _quadratic_face_shares(body, facets):
     """:func:`_face_shares` of a quadratic body: per facet its element's nodes (r, f), their
     quadratic shapes' ``int phi dA`` over the facet (zero off it; on a flat face P2's
     vertices 0 and mid-nodes A/3, Q2's 1/36, 1/9, 4/9 of A) and the outward normal."""
-    fb = FacetBasis(body.mesh, body.mesh.elem(), facets=facets)
+    # order 6: exact for the quadratic shapes on a flat (affine) face, ample on a curved one
+    fb = FacetBasis(body.mesh, body.mesh.elem(), facets=facets, intorder=6)
     # the scalar basis's DOF k is node k (see _scalar_basis)
     share = np.array([np.sum(np.asarray(phi[0]) * fb.dx, axis=1) for phi in fb.basis])
     normal = fb.normals.mean(axis=2)
