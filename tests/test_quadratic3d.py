@@ -165,8 +165,13 @@ def test_a_quadratic_ball_dropped_on_a_plane_does_not_sink_or_gain_energy():
     mesh = quadratic(skfem.MeshTet.init_ball(1))
     ball = sc.ElasticBody(mesh, sc.Material(E=1e3, nu=0.3, rho=1.0), velocity=(0.0, 0.0, -0.1))
     floor = sc.RigidPlane(point=(0.0, 0.0, mesh.p[2].min()), normal=(0.0, 0.0, 1.0))
-    res = sc.simulate(sc.Scene([ball], [sc.Contact(ball, floor)]), dt=0.01, t_end=1.5)
+    res = sc.simulate(sc.Scene([ball], [sc.Contact(ball, floor)]), dt=0.01, t_end=1.5,
+                      fields_every=10)
     assert res.contact_force.max() > 0.0 and res.com_velocity[-1, 0, 2] > 0.05
+    for k, snap in enumerate(res.fields):       # a node carrying force shows a pressure
+        rows = snap["contact"][0]
+        loaded = np.asarray(rows["vertices"], dtype=np.int64)[np.asarray(rows["P"]) > 0.0]
+        assert np.all(io.contact_pressure(res, k, 0)[loaded] > 0.0)
     E = res.energy["total"]
     assert (E - E[0]).max() <= 1e-12 * E[0]
     assert res.penetration.max() < 1e-9 * ball.h_min

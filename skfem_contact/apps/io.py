@@ -479,30 +479,39 @@ def contact_pressure(result, k, i):
         on = (f > 0.0) & (area > 0.0)
         p = np.zeros(f.size)
         p[on] = f[on] / area[on]
-        pressure[c.check_vertices] += _zero_share_vertices(c, p)
+        pressure[c.check_vertices] += _zero_share_vertices(c, p, f)
     return pressure
 
 
-def _zero_share_vertices(contact, p):
+def _zero_share_vertices(contact, p, f):
     """``p`` (per check vertex) with a P2 face's vertices given the mean pressure of the
     loaded mid-nodes beside them along the surface's edges: a uniform pressure puts no
     force on them (their ``int phi dA`` is zero on a flat face), so none is theirs to
-    divide; elsewhere ``p`` as it is."""
+    divide. A vertex that carries force ``f`` with no loaded mid-node beside it (a point
+    contact) takes it over its share of the face's four linear triangles (A / 12 a face).
+    Elsewhere ``p`` as it is."""
     body = contact.a
     if body.order != 2 or body.mesh.elem is not ElementTetP2:
         return p
+    cv = contact.check_vertices
     nodes = body.facet_nodes(contact.facets_a)                  # corners, then side mid-nodes
     pairs = np.hstack([np.vstack([nodes[i], nodes[3 + i]]) for i in range(3)]
                       + [np.vstack([nodes[(i + 1) % 3], nodes[3 + i]]) for i in range(3)])
-    pairs = np.unique(pairs, axis=1)                            # (vertex, mid-node), once each
-    at = np.searchsorted(contact.check_vertices, pairs)
+    at = np.searchsorted(cv, np.unique(pairs, axis=1))          # (vertex, mid-node), once each
     value = p[at[1]]
     total, count = np.zeros(p.size), np.zeros(p.size)
     np.add.at(total, at[0], value)
     np.add.at(count, at[0], value > 0.0)
     out = p.copy()
-    vertex = contact.check_vertices < body.mesh.nvertices
+    vertex = cv < body.mesh.nvertices
     out[vertex] = np.where(count[vertex] > 0, total[vertex] / np.maximum(count[vertex], 1), 0.0)
+    lone = vertex & (count == 0) & (f > 0.0)
+    if lone.any():
+        area = _quadratic_face_shares(body, contact.facets_a)[1].sum(axis=0)
+        corner = np.zeros(body.mesh.p.shape[1])
+        for i in range(3):
+            np.add.at(corner, nodes[i], area / 12.0)
+        out[lone] = f[lone] / corner[cv[lone]]
     return out
 
 
