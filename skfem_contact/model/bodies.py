@@ -135,8 +135,9 @@ def _check_positive_definite(name, M):
 def hrz_lumped(M, node_dofs):
     """HRZ-lumped (diagonal) ``M``: each component keeps its total mass.
 
-    It stays positive for any element (row sums would give P2 vertices zero
-    mass, Q2 vertices negative mass).
+    It stays positive for any element (row sums would give P2 triangles' vertices
+    zero mass and P2 tetrahedra's vertices negative mass; the 9- and 27-node Q2
+    elements' row sums happen to be positive).
     """
     d = M.diagonal().copy()
     for idx in node_dofs:
