@@ -14,13 +14,13 @@ from .errors import (CourantWarning, LCPError, LockingWarning, NonFiniteStep, Ra
                      SimulationError, SkfemContactError, SkfemContactWarning, SolverNotFound,
                      StabilityError, SurfaceWarning, TimeGridWarning)
 from .model.materials import AnisotropicMaterial, Material
-from .model.obstacles import ImplicitSurface, RigidDisk, RigidPlane, RigidSphere
+from .model.obstacles import ImplicitSurface, RigidCylinder, RigidDisk, RigidPlane, RigidSphere
 from .dynamics.result import Result, load
 from .model.scene import Scene
 from .dynamics.simulate import evolve, prepare, simulate
 from .dynamics.timestep import TimeElement
 
-__all__ = ["Material", "AnisotropicMaterial", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "RigidSphere", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
+__all__ = ["Material", "AnisotropicMaterial", "ElasticBody", "RigidBody", "Contact", "RigidPlane", "RigidDisk", "RigidSphere", "RigidCylinder", "ImplicitSurface", "Scene", "simulate", "evolve", "prepare",
            "Result", "load", "TimeElement", "lcp", "LCPError", "NonFiniteStep", "RayTermination", "SimulationError",
            "SkfemContactError", "SolverNotFound", "StabilityError", "SkfemContactWarning", "TimeGridWarning",
            "CourantWarning", "LockingWarning", "SurfaceWarning"]

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from ..model.contact import (elastic_rows, rotation_matrix, rotation_of, second_pass,
                               second_pass_void)
-from ..model.obstacles import RigidDisk, RigidPlane, RigidSphere
+from ..model.obstacles import RigidCylinder, RigidDisk, RigidPlane, RigidSphere
 from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
@@ -733,9 +733,9 @@ class BroadPhase:
         return k[~far]
 
     def obstacle_candidates(self, X, t, reach, deform):
-        """Obstacle contacts that can close: all, but those a plane or disk keeps far.
+        """Obstacle contacts that can close: all, but those a plane, disk or cylinder keeps far.
 
-        The gap of a plane or a disk is a signed distance, so it changes by at
+        The gap of a plane, a disk or a cylinder is a signed distance, so it changes by at
         most the distance moved: every point of body ``i`` lies within its
         radius plus ``deform[i]`` of the COM, and a contact whose COM gap is
         below ``-(radius + deform + reach)`` cannot have a row within reach.
@@ -744,7 +744,7 @@ class BroadPhase:
         """
         out = []
         for o, ks, ia in self.obstacles:
-            if type(o) not in (RigidPlane, RigidDisk, RigidSphere):
+            if type(o) not in (RigidPlane, RigidDisk, RigidSphere, RigidCylinder):
                 out.append(ks)
                 continue
             G, _ = o._at(X[ia].T, t)

@@ -362,3 +362,86 @@ class RigidSphere(RigidDisk):
     """
 
     dims = 3
+
+
+class RigidCylinder(ImplicitSurface):
+    """A rigid circular cylinder of infinite length in 3D; the body stays outside it, or
+    inside it (a pipe) with ``inside=True``.
+
+    Parameters
+    ----------
+    point : (3,) float
+        A point on the cylinder's axis, m.
+    axis : (3,) float
+        The axis direction (any nonzero length; it is normalised).
+    radius : float
+        The radius, m, > 0.
+    inside : bool
+        True: the body is inside the cylinder and its wall holds it in.
+    velocity, position, name
+        Those of :class:`ImplicitSurface`: a constant velocity, m/s, or a
+        prescribed translation ``position(t)``, m (the cylinder does not turn).
+
+    Notes
+    -----
+    The gap is the signed distance to the curved wall,
+    ``g = radius - |P (x - point)|`` with ``P = I - a a^T`` the projection across the
+    axis ``a`` (``inside``: its negative), so every row is in length units. The
+    cylinder has no ends: a body beyond where a real one would stop still meets
+    the wall (cap it with a :class:`RigidPlane` if the ends matter). A cylinder is
+    a 3D obstacle; in 2D its section is a :class:`RigidDisk`.
+
+    Examples
+    --------
+    >>> roller = RigidCylinder(point=(0.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), radius=0.5)
+    >>> float(roller.g(np.array([[0.3], [7.0], [0.0]]))[0])       # 0.2 into it, anywhere along y
+    0.2
+    >>> pipe = RigidCylinder(point=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 2.0), radius=1.0, inside=True)
+    >>> float(pipe.g(np.array([[0.0], [1.25], [-3.0]]))[0])
+    0.25
+    """
+
+    def __init__(self, point=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), radius=1.0, inside=False,
+                 velocity=None, name=None, position=None):
+        if np.size(point) != 3:
+            hint = "; a 2D cylinder's section is a RigidDisk" if np.size(point) == 2 else ""
+            raise ValueError(f"point must be three finite numbers for a RigidCylinder (a 3D "
+                             f"obstacle), got {point!r}{hint}")
+        self.point = finite_vector("point", point, 3)
+        a = finite_vector("axis", axis, 3)
+        length = np.linalg.norm(a)
+        if not length > 0.0 or not np.all(np.isfinite(a / length)):
+            raise ValueError(f"axis must be a nonzero direction, got {axis!r}")
+        self.axis = a / length
+        self.radius = float(radius)
+        if not np.isfinite(self.radius) or self.radius <= 0.0:
+            raise ValueError(f"radius must be a finite number > 0, got {radius!r}")
+        self.inside = bool(inside)
+        self._sign = -1.0 if inside else 1.0
+        #: where the direction across the axis is undefined (a point on the axis): a fixed
+        #: unit vector normal to the axis, as RigidDisk takes x at its centre
+        e = np.eye(3)[np.argmin(np.abs(self.axis))]
+        e = e - (e @ self.axis) * self.axis
+        self._across = (e / np.linalg.norm(e))[:, None]
+        super().__init__(lambda x: self._gap_grad(x)[0], lambda x: self._gap_grad(x)[1],
+                         velocity, name, position, dim=3)
+
+    def _gap_grad(self, x):
+        """``(g, grad g)`` at points ``x`` (3, n) in the cylinder's own coordinates."""
+        d = x - self.point[:, None]
+        d = d - self.axis[:, None] * (self.axis @ d)          # the part across the axis
+        r = _norms(d)
+        g = self._sign * (self.radius - r)
+        # on the axis the gap is the radius in every direction across it: pick one, not 0/0
+        d = np.where(r > 0.0, d, self._across)
+        return g, -self._sign * d / np.where(r > 0.0, r, 1.0)
+
+    def _at(self, x, t):
+        # g is a signed distance and |grad g| = 1: no normalisation (the generic path
+        # would evaluate the projection twice through g and grad)
+        g, grad = self._gap_grad(x - self.offset(t)[:, None])
+        return g, -grad
+
+    def __repr__(self):
+        return (f"RigidCylinder(point={tuple(self.point)}, axis={tuple(self.axis)}, "
+                f"radius={self.radius}, inside={self.inside})")
