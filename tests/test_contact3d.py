@@ -16,6 +16,7 @@ References, each independent of the code under test:
   reaction, angular momentum within its first-order bound, energy never rising;
 - the second pass against the reversed one-pass contact (the same constraint).
 """
+import os
 import warnings
 
 import numpy as np
@@ -258,16 +259,16 @@ def test_the_paper_bars_in_3d_give_the_1d_plateau_and_the_2d_answer(m2):
 
 
 # -- a ball dropped on a rigid plane against Hertz ----------------------------------------------
-def _ball_graded_to_the_pole(R, shift=0.5, radii=(0.3, 0.15)):
+def _ball_graded_to_the_pole(R, shift=0.5, radii=(0.3, 0.15), base=3):
     """A tetrahedral ball of radius ``R``, graded toward its south pole.
 
-    ``MeshTet1.init_ball(3)``'s nodes are pulled toward the pole by the ball's
+    ``MeshTet1.init_ball(base)``'s nodes are pulled toward the pole by the ball's
     Moebius automorphism of parameter ``shift`` (it maps the ball and its sphere
     onto themselves and keeps angles, so elements keep their shape), then the
     elements within ``radii`` (unit ball) of the pole are refined, the new
     boundary nodes put back on the sphere.
     """
-    mesh = skfem.MeshTet1.init_ball(3)
+    mesh = skfem.MeshTet1.init_ball(base)
     a = np.array([[0.0], [0.0], [shift]])
     x = mesh.p
     d = x - a
@@ -287,6 +288,42 @@ def _ball_graded_to_the_pole(R, shift=0.5, radii=(0.3, 0.15)):
     return skfem.MeshTet1(R * mesh.p, mesh.t)
 
 
+def _ball_on_the_plane(mesh, v0=0.1):
+    """The paper's sphere data on a 3D ``mesh`` dropped on a rigid plane at twice the
+    paper's dt: ``(metrics, Hertz (F, T) at the mesh's own mass, result, body)``."""
+    ball = sc.ElasticBody(mesh, sc.Material(E=SPHERE["E"], nu=SPHERE["nu"], rho=SPHERE["rho"]),
+                          velocity=(0.0, 0.0, -v0))
+    floor = sc.RigidPlane(point=(0.0, 0.0, mesh.p[2].min()), normal=(0.0, 0.0, 1.0))
+    F_h, T_h, _ = hertz(v0, mass=ball.mass_total)
+    dt = 2.0 * SPHERE["dt"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sc.CourantWarning)   # quasi-static, as in 2D
+        res = sc.simulate(sc.Scene([ball], [sc.Contact(ball, floor)]), dt=dt,
+                          t_end=round(1.3 * T_h / dt) * dt)
+    return sphere_metrics(res, v0), (F_h, T_h), res, ball
+
+
+def _axisymmetric_on_the_plane(h_contact, v0=0.1):
+    """The same impact, this library's axisymmetric model on ``half_disk(R, h_contact)``,
+    at the same dt: ``(metrics, Hertz (F, T) at the mesh's own mass)``."""
+    from skfem_contact.apps.paper import sphere_scene
+    from skfem_contact.model.meshes import half_disk
+    scene = sphere_scene(half_disk(SPHERE["R"], h_contact=h_contact), v0)
+    F_h, T_h, _ = hertz(v0, mass=scene.bodies[0].mass_total)
+    dt = 2.0 * SPHERE["dt"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sc.CourantWarning)
+        res = sc.simulate(scene, dt=dt, t_end=round(1.3 * T_h / dt) * dt)
+    return sphere_metrics(res, v0), (F_h, T_h)
+
+
+def _check_the_run(got, res, ball):
+    assert got["complete"]
+    E = res.energy["total"]
+    assert (E - E[0]).max() <= 1e-12 * E[0]
+    assert res.penetration.max() < 1e-9 * ball.h_min
+
+
 def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
     """The paper's sphere (E = 1000, nu = 0.3, R = 5, v0 = 0.1: a/R = 0.051) in full 3D.
 
@@ -300,24 +337,37 @@ def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
     a half disk of h_contact = 0.05 at the same dt. The energy never rises and the
     penetration is round-off.
     """
-    v0, R = 0.1, SPHERE["R"]
-    mesh = _ball_graded_to_the_pole(R)
-    ball = sc.ElasticBody(mesh, sc.Material(E=SPHERE["E"], nu=SPHERE["nu"], rho=SPHERE["rho"]),
-                          velocity=(0.0, 0.0, -v0))
-    floor = sc.RigidPlane(point=(0.0, 0.0, mesh.p[2].min()), normal=(0.0, 0.0, 1.0))
-    F_h, T_h, _ = hertz(v0, mass=ball.mass_total)
-    dt = 2.0 * SPHERE["dt"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", sc.CourantWarning)   # quasi-static, as in 2D
-        res = sc.simulate(sc.Scene([ball], [sc.Contact(ball, floor)]), dt=dt,
-                          t_end=round(1.3 * T_h / dt) * dt)
-    got = sphere_metrics(res, v0)
-    assert got["complete"]
+    got, (F_h, T_h), res, ball = _ball_on_the_plane(_ball_graded_to_the_pole(SPHERE["R"]))
     assert abs(got["max_force"] / F_h - 1.0) < 0.03
     assert abs(got["duration"] / T_h - 1.0) < 0.04
-    E = res.energy["total"]
-    assert (E - E[0]).max() <= 1e-12 * E[0]
-    assert res.penetration.max() < 1e-9 * ball.h_min
+    _check_the_run(got, res, ball)
+
+
+LONG = os.environ.get("SKFEM_CONTACT_PROFILE", "ci") == "long"
+
+
+@pytest.mark.skipif(not LONG, reason="long profile only (SKFEM_CONTACT_PROFILE=long): an "
+                                     "11034-node tetrahedral ball, 40 s alone")
+def test_a_finer_tetrahedral_ball_against_hertz_and_the_axisymmetric_answer():
+    """The issue's test: init_ball(4) graded toward the pole (shift 0.5, refined within
+    0.3 and 0.15: 11034 nodes, 21 surface nodes within the contact radius, 1.8 % of the
+    mass lost to the faceted top). Each answer is measured against Hertz at its own
+    mesh's mass, so the 3D and axisymmetric ones are compared on the same footing.
+
+    Measured: +2.26 % (force) and -2.34 % (duration) from Hertz; the axisymmetric
+    answer on half_disk(h_contact=0.05) at the same dt is +2.50 % and -2.66 %: they
+    agree to 0.3 %. Neither converges to Hertz (quasi-static; the FE answer has waves):
+    the axisymmetric one settles at +2.2 % / -2.1 % (h_contact = 0.025).
+    """
+    mesh = _ball_graded_to_the_pole(SPHERE["R"], base=4)
+    got, (F_h, T_h), res, ball = _ball_on_the_plane(mesh)
+    _check_the_run(got, res, ball)
+    force, duration = got["max_force"] / F_h, got["duration"] / T_h
+    assert abs(force - 1.0) < 0.03
+    assert abs(duration - 1.0) < 0.04
+    axi, (Fa_h, Ta_h) = _axisymmetric_on_the_plane(0.05)
+    assert abs(force / (axi["max_force"] / Fa_h) - 1.0) < 0.02
+    assert abs(duration / (axi["duration"] / Ta_h) - 1.0) < 0.02
 
 
 # -- an off-centre impact of two free elastic bodies ------------------------------------------
