@@ -329,18 +329,47 @@ def test_a_tetrahedral_ball_on_a_rigid_plane_against_hertz():
 
     On this mesh (1902 nodes, 5 surface nodes within the contact radius) the smoothed
     peak force is 2.0 % below Hertz and the duration 1.5 % short; at the mesh's own mass
-    (6 % short of the sphere's: the coarse top chords the sphere) +1.6 % and +0.9 %. The
-    3D answer is not mesh-converged: refining the pole once more (radius 0.08, 9 nodes in
-    the contact radius) gave +7.1 % and -3.8 % at the mesh's mass. A finer ball
-    (init_ball(4), 6485 nodes, 13 in the contact radius, 240 s) gave +2.7 % and -3.8 %,
-    within 0.4 % (force) and 1.1 % (duration) of this library's axisymmetric answer on
-    a half disk of h_contact = 0.05 at the same dt. The energy never rises and the
-    penetration is round-off.
+    (6 % short of the sphere's: the coarse top chords the sphere) +1.6 % and +0.9 %.
+    That is partly luck: the mesh is not converged, and its duration is 3.6 % longer
+    than this library's axisymmetric answer (which is 2-3 % short of Hertz on every
+    half disk). The mesh-convergence picture, each against Hertz at its mesh's mass
+    (init_ball(b), Moebius shift s, pole refinements; nodes in the contact radius):
+
+    ==============================  ======  ====  ======  ======  =====
+    ball                            nodes   in a  force   durat.  CPU s
+    ==============================  ======  ====  ======  ======  =====
+    b3, s 0.5, (0.3, 0.15): here    1902    5     +1.6 %  +0.9 %  5
+    b3, s 0.5, (0.3, 0.15, 0.08)    1980    9     +7.1 %  -3.8 %  6
+    b3, s 0.7, (0.3, 0.15)          3333    21    +3.1 %  -3.6 %  10
+    b4, s 0.5, ()                   6017    9     +5.7 %  -3.6 %  24
+    b4, s 0.6, ()                   6017    13    +2.9 %  -2.7 %  25
+    b4, s 0.5, (0.3, 0.15): long    11034   21    +2.3 %  -2.3 %  40
+    axisymmetric, h_contact 0.05    1661          +2.5 %  -2.7 %  1
+    axisymmetric, h_contact 0.025   3711          +2.2 %  -2.1 %  3
+    ==============================  ======  ====  ======  ======  =====
+
+    Nine nodes in the contact radius overshoot the force (a ring of nodes enters at
+    once); from 13 on with a fine bulk the 3D answer is the axisymmetric one. The
+    energy never rises and the penetration is round-off.
     """
     got, (F_h, T_h), res, ball = _ball_on_the_plane(_ball_graded_to_the_pole(SPHERE["R"]))
     assert abs(got["max_force"] / F_h - 1.0) < 0.03
     assert abs(got["duration"] / T_h - 1.0) < 0.04
     _check_the_run(got, res, ball)
+
+
+def test_a_tetrahedral_ball_graded_harder_agrees_with_the_axisymmetric_answer():
+    """The CI version of the long test: init_ball(3) pulled harder toward the pole (shift
+    0.7: 3333 nodes, 21 in the contact radius, 10 s). Against Hertz at its mass it is
+    +3.1 % and -3.6 % (the force just outside the issue's 3 %: 7 % of the mass is lost to
+    the coarse top); against the axisymmetric answer on half_disk(h_contact=0.05), each
+    at its own mesh's mass, +0.6 % and -1.0 %. Asserted: 2 %, the issue's."""
+    mesh = _ball_graded_to_the_pole(SPHERE["R"], shift=0.7)
+    got, (F_h, T_h), res, ball = _ball_on_the_plane(mesh)
+    _check_the_run(got, res, ball)
+    axi, (Fa_h, Ta_h) = _axisymmetric_on_the_plane(0.05)
+    assert abs((got["max_force"] / F_h) / (axi["max_force"] / Fa_h) - 1.0) < 0.02
+    assert abs((got["duration"] / T_h) / (axi["duration"] / Ta_h) - 1.0) < 0.02
 
 
 LONG = os.environ.get("SKFEM_CONTACT_PROFILE", "ci") == "long"
