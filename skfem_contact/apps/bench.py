@@ -467,15 +467,12 @@ def planted(M, seed=0):
 
 
 def lcp_solvers():
-    """Lemke, each installed qpsolvers backend, and OSQP at looser tolerances; then
-    ``"default"``, what ``simulate`` calls (daqp, or :data:`~skfem_contact.lcp.LARGE_SOLVER`
-    from :data:`~skfem_contact.lcp.LARGE_ROWS` rows). daqp's own row passes ``options={}``:
-    daqp at every size."""
-    from ..lcp import DEFAULT_SOLVER, available_solvers
-    out = [(s, {} if s == DEFAULT_SOLVER else None) for s in available_solvers()]
+    """Lemke, each installed qpsolvers backend, and OSQP at looser tolerances."""
+    from ..lcp import available_solvers
+    out = [(s, None) for s in available_solvers()]
     if "osqp" in available_solvers():
         out += [("osqp", {"eps_abs": e, "eps_rel": e}) for e in (1e-4, 1e-6)]
-    return out + [("default", None)]
+    return out
 
 
 def bench_lcp(sizes=LCP_SIZES, repeats=None, capture=capture_lcps):
@@ -492,7 +489,7 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None, capture=capture_lcps):
         reps = repeats or (15 if m <= 50 else 5 if m <= 300 else 3)
         for prob, q in (("as captured", q_step), ("planted half-active", planted(M))):
             for solver, opts in lcp_solvers():
-                name = solver if not opts else f"{solver} eps={opts['eps_abs']:g}"
+                name = solver if opts is None else f"{solver} eps={opts['eps_abs']:g}"
                 row = dict(n=m, problem=prob, source=source, solver=name)
                 if solver == "lemke" and m > LEMKE_MAX_ROWS:
                     rows.append(dict(row, status=f"skipped (> {LEMKE_MAX_ROWS} rows)",
@@ -502,8 +499,7 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None, capture=capture_lcps):
                     ts = []
                     for _ in range(reps):
                         t0 = time.perf_counter()
-                        sol = (solve_lcp(M, q) if solver == "default" else
-                               solve_lcp(M, q, solver=solver, options=opts))
+                        sol = solve_lcp(M, q, solver=solver, options=opts)
                         ts.append(time.perf_counter() - t0)
                 except (SkfemContactError, ValueError) as err:
                     row.update(status=f"failed: {err}", median_s=float("nan"))

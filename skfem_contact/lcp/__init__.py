@@ -10,10 +10,9 @@ then :mod:`.dispatch` (the registry, the default solver, ``solve_lcp``).
 """
 
 from .core import LCPSolution, check_tol, lcp_residual
-from .dispatch import (DEFAULT_SOLVER, LARGE_ROWS, LARGE_SOLVER, available_solvers, backend_for,
+from .dispatch import (DEFAULT_SOLVER, LARGE_RESCUE, LARGE_ROWS, available_solvers,
                        check_options, check_solver, solve_lcp)
 from .lemke import lemke
 
-__all__ = ["DEFAULT_SOLVER", "LARGE_ROWS", "LARGE_SOLVER", "LCPSolution", "available_solvers",
-           "backend_for", "check_options", "check_solver",
-           "check_tol", "lcp_residual", "lemke", "solve_lcp"]
+__all__ = ["DEFAULT_SOLVER", "LARGE_RESCUE", "LARGE_ROWS", "LCPSolution", "available_solvers",
+           "check_options", "check_solver", "check_tol", "lcp_residual", "lemke", "solve_lcp"]

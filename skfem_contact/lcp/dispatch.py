@@ -23,14 +23,14 @@ from .lemke import lemke
 #: A QP backend needs a symmetric ``M``: pass ``solver="lemke"`` for any other.
 DEFAULT_SOLVER = "daqp"
 
-#: From this many rows the default backend hands an LCP to :data:`LARGE_SOLVER`, where that
-#: is installed and no daqp settings were given (:func:`backend_for`; ``solver_options={}``
-#: keeps daqp). Chosen by measurement
-#: (``bench --solid --lcp``, CPU medians, OMP_NUM_THREADS=1; README's 3D section): on 3D
-#: contact LCPs of LARGE_ROWS_MEASURED rows.
+#: From this many rows an LCP that the requested QP backend misses goes to
+#: :data:`LARGE_RESCUE` before the fallback. Measured on the force LCPs of a 3D slab
+#: settling on a rigid cylinder (1052-1492 rows, 65-88 % active; CPU, OMP_NUM_THREADS=1):
+#: daqp missed tol on one in six, and Lemke then took 4.2 s where osqp took 0.54 s;
+#: osqp answered all twelve such LCPs measured, to 1e-13. Below it Lemke is quick.
 LARGE_ROWS = 1000
-#: The backend of large LCPs (in the ``test`` extra; daqp answers where it is missing).
-LARGE_SOLVER = "piqp"
+#: The rescue of a large LCP (a core dependency, so always there).
+LARGE_RESCUE = "osqp"
 
 
 def available_solvers():
@@ -47,26 +47,6 @@ def available_solvers():
 #: qpsolvers' backends by name (for "did you mean" on a misspelt one)
 _QP_NAMES = ("clarabel", "cvxopt", "daqp", "ecos", "gurobi", "highs", "hpipm", "kvxopt", "mosek",
              "osqp", "piqp", "proxqp", "qpalm", "qpoases", "qpswift", "quadprog", "scs", "sip")
-
-
-def backend_for(solver, rows, options=None):
-    """The backend that solves an LCP of ``rows`` rows asked of ``solver``.
-
-    The default, daqp, is the fastest on small LCPs, but its dense active-set
-    iterations grow as rows^3 with every row that turns: from :data:`LARGE_ROWS`
-    rows it passes the LCP to :data:`LARGE_SOLVER` (an interior-point method)
-    where that is installed. Any other solver is kept, and so is daqp given
-    settings of its own (``options`` not None; ``{}`` asks for daqp at any size).
-
-    Examples
-    --------
-    >>> backend_for("daqp", 10), backend_for("lemke", 5000)
-    ('daqp', 'lemke')
-    """
-    if (solver == DEFAULT_SOLVER and rows >= LARGE_ROWS and options is None
-            and LARGE_SOLVER in qp.qp_backends()):
-        return LARGE_SOLVER
-    return solver
 
 
 def check_solver(name, what="solver"):
@@ -130,14 +110,14 @@ def solve_lcp(M, q, solver=DEFAULT_SOLVER, tol=1e-8, fallback="lemke", options=N
     solver : str
         ``"lemke"`` (own complementary pivoting) or a qpsolvers backend name
         such as ``"osqp"``, ``"daqp"``, ``"quadprog"``, ``"piqp"``; default
-        :data:`DEFAULT_SOLVER`, as in ``simulate``, which hands LCPs of
-        :data:`LARGE_ROWS` rows and more to :data:`LARGE_SOLVER` where it is
-        installed (:func:`backend_for`; ``sol.solver`` says who answered).
+        :data:`DEFAULT_SOLVER`, as in ``simulate``.
     tol : float
         Acceptance threshold on the relative residual (:func:`~skfem_contact.lcp.core.lcp_residual`),
         in ``(0, 1)`` (:func:`~skfem_contact.lcp.core.check_tol`).
     fallback : str or None
-        Solver tried when ``solver`` fails or is inaccurate; None to raise.
+        Solver tried when ``solver`` fails or is inaccurate; None to raise. From
+        :data:`LARGE_ROWS` rows :data:`LARGE_RESCUE` is tried first (a failed QP
+        backend's Lemke fallback takes seconds there).
     options : dict, optional
         Passed to the backend (qpsolvers keyword settings, or ``lemke``'s
         ``max_pivots``); they override this module's defaults.
@@ -175,27 +155,8 @@ def solve_lcp(M, q, solver=DEFAULT_SOLVER, tol=1e-8, fallback="lemke", options=N
     if np.all(q >= 0):
         sol = trivial_solution(M, q, solver)
     else:
-        sol = _solve_large(M, q, solver, tol, options) or \
-            _solve_with_fallback(M, q, solver, tol, fallback, options)
+        sol = _solve_with_fallback(M, q, solver, tol, fallback, options)
     sol.time = time.perf_counter() - t0
-    return sol
-
-
-def _solve_large(M, q, solver, tol, options):
-    """The answer of :func:`backend_for`'s backend when it is not ``solver``, else None.
-
-    None too when that backend misses ``tol``: ``solver`` and its fallback chain
-    then answer as they would have (daqp before Lemke, whose pivots on a
-    thousand rows take minutes).
-    """
-    backend = backend_for(solver, q.size, options)
-    if backend == solver:
-        return None
-    try:
-        sol = _run(M, q, backend, tol, None)
-    except LCPError:
-        return None
-    sol.requested = solver
     return sol
 
 
@@ -209,6 +170,12 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options, rescue=True):
     else:
         sol.requested = solver
         return sol
+    rescued = _rescue_large(M, q, solver, tol, fallback)
+    if rescued is not None:
+        rescued.requested, rescued.fell_back, rescued.first_residual = solver, True, first_res
+        rescued.message = (f"{solver} failed ({first_err}); {rescued.solver} answered. "
+                           f"{rescued.message}")
+        return rescued
     # the requested solver's options rarely make sense for another solver
     try:
         sol = _run(M, q, fallback, tol, None)
@@ -226,6 +193,19 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options, rescue=True):
     sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
     sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
     return sol
+
+
+def _rescue_large(M, q, solver, tol, fallback):
+    """:data:`LARGE_RESCUE`'s answer to an LCP of :data:`LARGE_ROWS` rows or more that
+    ``solver`` missed, or None (a smaller LCP, the rescue is ``solver`` or ``fallback``
+    already, or it misses ``tol`` too: the fallback then answers as before)."""
+    if q.size < LARGE_ROWS or LARGE_RESCUE in (solver, fallback) \
+            or LARGE_RESCUE not in available_solvers():
+        return None
+    try:
+        return _run(M, q, LARGE_RESCUE, tol, None)
+    except LCPError:
+        return None
 
 
 def duplicate_groups(M, q, rtol=1e-10):
