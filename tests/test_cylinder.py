@@ -137,6 +137,25 @@ def test_a_rigid_box_resting_across_a_cylinder_carries_its_weight():
     assert res.penetration.max() < 1e-9 * 0.1
 
 
+def test_a_rigid_box_dropped_on_a_cylinder_lands_on_it():
+    """Dropped from 0.02 m at 1 m/s (twenty steps away; the broad phase may leave a
+    cylinder out while its signed distance keeps it far): the box must land, stop (a
+    rigid body's impact is plastic) and balance its momentum with the contact's impulse."""
+    mesh = box(0.3, 0.2, 0.1, n=(2, 2, 1), origin=(-0.15, -0.1, 0.02))
+    body = sc.RigidBody(mesh, density=1000.0, velocity=(0.0, 0.0, -1.0))
+    cyl = sc.RigidCylinder(point=(0.0, 0.0, -0.5), axis=(0.0, 1.0, 0.0), radius=0.5)
+    dt = 1e-3
+    res = sc.simulate(sc.Scene([body], [sc.Contact(body, cyl)], gravity=(0.0, 0.0, -G)),
+                      dt=dt, t_end=0.1)
+    m = body.mass_total
+    pulse = float(res.contact_force[1:, 0].sum() * dt + res.impulse[:, 0].sum())
+    gained = m * (res.com_velocity[-1, 0, 2] - res.com_velocity[0, 0, 2])
+    assert pulse > m * 1.0                                   # it landed: more than m v0
+    assert abs(pulse - (m * G * res.t[-1] + gained)) < 1e-10 * m * 1.0
+    assert abs(res.com_velocity[-1, 0, 2]) < 1e-9            # and rests
+    assert res.penetration.max() < 1e-9 * 0.1
+
+
 # -- a ball in a pipe: a pendulum ------------------------------------------------------------------
 def test_a_rigid_ball_in_a_pipe_swings_as_a_pendulum_and_keeps_to_the_wall():
     """A rigid ball (radius 0.2, ``init_ball(3)``, translating only) let go on the wall of
