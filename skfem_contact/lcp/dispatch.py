@@ -26,8 +26,9 @@ DEFAULT_SOLVER = "daqp"
 #: From this many rows an LCP that the requested QP backend misses goes to
 #: :data:`LARGE_RESCUE` before the fallback. Measured on the force LCPs of a 3D slab
 #: settling on a rigid cylinder (1052-1492 rows, 65-88 % active; CPU, OMP_NUM_THREADS=1):
-#: daqp missed tol on one in six, and Lemke then took 4.2 s where osqp took 0.54 s;
-#: osqp answered all twelve such LCPs measured, to 1e-13. Below it Lemke is quick.
+#: daqp missed tol on one in six, and Lemke then took about 4.2 s where osqp takes 0.54 s;
+#: osqp answered all twelve such step LCPs measured (644-1492 rows) to 1e-13. Below
+#: 1000 rows Lemke's fallback costs well under a second (0.6 s at 644 rows).
 LARGE_ROWS = 1000
 #: The rescue of a large LCP (a core dependency, so always there).
 LARGE_RESCUE = "osqp"
