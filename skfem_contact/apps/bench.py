@@ -39,7 +39,7 @@ in contact, against the cube without the contact (``--solid-sizes``, default
 ``--factorisations SIZES`` adds ``K*`` factorised every way on offer (SuperLU
 orderings, PARDISO, CHOLMOD, pyamg-preconditioned CG: factor s, solve ms, memory,
 residual, change of the answer), and ``--lcp`` the LCP backends on the force
-LCPs of a k x k x 2 slab (100, 400, 1089 rows).
+LCPs of a k x k x 2 slab (100, 400, 1024, 2025 rows; Lemke to 1100).
 
 ``--friction`` instead times a frictional step against a frictionless one on
 the same block sliding at 2 m/s with mu = 0.3 (every bottom node slips).
@@ -491,6 +491,10 @@ def bench_lcp(sizes=LCP_SIZES, repeats=None, capture=capture_lcps):
             for solver, opts in lcp_solvers():
                 name = solver if opts is None else f"{solver} eps={opts['eps_abs']:g}"
                 row = dict(n=m, problem=prob, source=source, solver=name)
+                if solver == "lemke" and m > LEMKE_MAX_ROWS:
+                    rows.append(dict(row, status=f"skipped (> {LEMKE_MAX_ROWS} rows)",
+                                     median_s=float("nan")))
+                    continue
                 try:
                     ts = []
                     for _ in range(reps):
@@ -1088,7 +1092,9 @@ def factorisation_table(rows):
 
 
 #: The 3D LCPs of ``bench --solid --lcp``: bottom-face rows of a k x k x 2 slab.
-SOLID_LCP_SIZES = (100, 400, 1089)
+SOLID_LCP_SIZES = (100, 400, 1024, 2025)
+#: Lemke is timed up to this many rows (27 s a call at 1089 rows, growing as rows^3).
+LEMKE_MAX_ROWS = 1100
 
 
 def cmd_solid(args):

@@ -23,6 +23,16 @@ from .lemke import lemke
 #: A QP backend needs a symmetric ``M``: pass ``solver="lemke"`` for any other.
 DEFAULT_SOLVER = "daqp"
 
+#: From this many rows an LCP that the requested QP backend misses goes to
+#: :data:`LARGE_RESCUE` before the fallback. Measured on the force LCPs of a 3D slab
+#: settling on a rigid cylinder (1052-1492 rows, 65-88 % active; CPU, OMP_NUM_THREADS=1):
+#: daqp missed tol on one in six, and Lemke then took about 4.2 s where osqp takes 0.54 s;
+#: osqp answered all twelve such step LCPs measured (644-1492 rows) to 1e-13. Below
+#: 1000 rows Lemke's fallback costs well under a second (0.6 s at 644 rows).
+LARGE_ROWS = 1000
+#: The rescue of a large LCP (a core dependency, so always there).
+LARGE_RESCUE = "osqp"
+
 
 def available_solvers():
     """Return ``"lemke"`` followed by the installed qpsolvers backends.
@@ -106,7 +116,9 @@ def solve_lcp(M, q, solver=DEFAULT_SOLVER, tol=1e-8, fallback="lemke", options=N
         Acceptance threshold on the relative residual (:func:`~skfem_contact.lcp.core.lcp_residual`),
         in ``(0, 1)`` (:func:`~skfem_contact.lcp.core.check_tol`).
     fallback : str or None
-        Solver tried when ``solver`` fails or is inaccurate; None to raise.
+        Solver tried when ``solver`` fails or is inaccurate; None to raise. From
+        :data:`LARGE_ROWS` rows :data:`LARGE_RESCUE` is tried first (a failed QP
+        backend's Lemke fallback takes seconds there).
     options : dict, optional
         Passed to the backend (qpsolvers keyword settings, or ``lemke``'s
         ``max_pivots``); they override this module's defaults.
@@ -159,6 +171,12 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options, rescue=True):
     else:
         sol.requested = solver
         return sol
+    rescued = _rescue_large(M, q, solver, tol, fallback)
+    if rescued is not None:
+        rescued.requested, rescued.fell_back, rescued.first_residual = solver, True, first_res
+        rescued.message = (f"{solver} failed ({first_err}); {rescued.solver} answered. "
+                           f"{rescued.message}")
+        return rescued
     # the requested solver's options rarely make sense for another solver
     try:
         sol = _run(M, q, fallback, tol, None)
@@ -176,6 +194,19 @@ def _solve_with_fallback(M, q, solver, tol, fallback, options, rescue=True):
     sol.requested, sol.fell_back, sol.first_residual = solver, True, first_res
     sol.message = f"{solver} failed ({first_err}); {fallback} answered. {sol.message}"
     return sol
+
+
+def _rescue_large(M, q, solver, tol, fallback):
+    """:data:`LARGE_RESCUE`'s answer to an LCP of :data:`LARGE_ROWS` rows or more that
+    ``solver`` missed, or None (a smaller LCP, the rescue is ``solver`` or ``fallback``
+    already, or it misses ``tol`` too: the fallback then answers as before)."""
+    if q.size < LARGE_ROWS or LARGE_RESCUE in (solver, fallback) \
+            or LARGE_RESCUE not in available_solvers():
+        return None
+    try:
+        return _run(M, q, LARGE_RESCUE, tol, None)
+    except LCPError:
+        return None
 
 
 def duplicate_groups(M, q, rtol=1e-10):
