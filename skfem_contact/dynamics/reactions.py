@@ -208,6 +208,12 @@ class Momenta:
         self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
+        # a recorded row's four products (the sums of V and Vdot, M Vdot, K V) in one, on
+        # [V, Vdot]: each of its rows is the row of its block, entries in the same order, so
+        # every sum is the one of its own product, bit for bit, at one call's cost, not four
+        n = system.n_dofs
+        self._fused = _stacked_blocks([(self.stacked, 0), (self.stacked, n), (system.M, n),
+                                       (system.K, 0)], 2 * n)
 
     def _init_3d(self, system):
         """Per 3D body: the rows ``sum_M ()`` and ``sum_M r0 x ()`` on its free DOFs (3 each),
@@ -240,23 +246,28 @@ class Momenta:
         _, _, p, L = self.bodies(state)
         return p, L
 
-    def bodies(self, state):
+    def bodies(self, state, sums=None):
         """``(com, vcom, p, L)`` of every body at ``state``, in one pass: (n_bodies, 2) m,
         m/s, N s and (n_bodies,) kg m^2/s. ``com`` and ``vcom`` are those of
         :func:`~skfem_contact.dynamics.system.body_diagnostics` (the field's own centre
-        of mass; a body with moving supports is left to it, see :meth:`diagnostics`)."""
+        of mass; a body with moving supports is left to it, see :meth:`diagnostics`).
+        ``sums``, (2, n_bodies, 3): ``stacked @ V`` and ``stacked @ Vdot`` if known."""
         sysm = self.system
         if sysm.dim == 3:
             return self._bodies_3d(state)
         u = sysm.rigid_parts(state.Udot)
         c, s = np.cos(state.theta), np.sin(state.theta)
-        w = (self.stacked @ state.V).reshape(-1, 3)       # sum_M v, per body
-        wd = (self.stacked @ state.Vdot).reshape(-1, 3)   # sum_M vdot and sum_M r0 x vdot
-        Rw = np.column_stack([c * w[:, 0] - s * w[:, 1], s * w[:, 0] + c * w[:, 1]])
-        Rwd = np.column_stack([c * wd[:, 0] - s * wd[:, 1], s * wd[:, 0] + c * wd[:, 1]])
-        com = state.X + Rw / self.mass[:, None]
-        vcom = u[:, :2] + Rwd / self.mass[:, None]
+        if sums is None:
+            sums = np.stack([self.stacked @ state.V, self.stacked @ state.Vdot]).reshape(2, -1, 3)
+        # sum_M v, then sum_M vdot and sum_M r0 x vdot, per body; turned into the global frame
+        x, y = sums[:, :, 0], sums[:, :, 1]
+        turned = np.stack([c * x - s * y, s * x + c * y], axis=-1)      # (2, n_bodies, 2)
+        Rwd = turned[1]
+        shifts = turned / self.mass[:, None]
+        com = state.X + shifts[0]
+        vcom = u[:, :2] + shifts[1]
         p = self.mass[:, None] * u[:, :2] + Rwd
+        wd = sums[1]
         X = state.X
         L = X[:, 0] * p[:, 1] - X[:, 1] * p[:, 0] + self.polar_array * u[:, 2] + wd[:, 2]
         # the r "translation" of a body of revolution is a uniform radial expansion
@@ -270,13 +281,32 @@ class Momenta:
         """``(com, vcom, kinetic, strain, p, L)``: :meth:`bodies` and the total kinetic and
         strain energies (J) of all bodies, each a single product over the stacked system."""
         sysm = self.system
-        com, vcom, p, L = self.bodies(state)
         moving = self.moving
+        if moving or sysm.dim == 3:
+            com, vcom, p, L = self.bodies(state)
         if moving:          # energies on all DOFs, the prescribed ones included: body by body
             diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
             for i in moving:
                 com[i], vcom[i] = diag[i][0], diag[i][1]
             return com, vcom, sum(d[2] for d in diag), sum(d[3] for d in diag), p, L
         Ud, Vd, V = state.Udot, state.Vdot, state.V
-        kinetic = 0.5 * (Vd @ (sysm.M @ Vd)) + 0.5 * (Ud @ (sysm.M0 @ Ud))
-        return com, vcom, float(kinetic), float(0.5 * (V @ (sysm.K @ V))), p, L
+        if sysm.dim == 3:
+            MVd, KV = sysm.M @ Vd, sysm.K @ V
+        else:
+            y = self._fused @ np.concatenate([V, Vd])
+            k, n = 6 * len(sysm.bodies), sysm.n_dofs
+            com, vcom, p, L = self.bodies(state, y[:k].reshape(2, -1, 3))
+            MVd, KV = y[k:k + n], y[k + n:]
+        kinetic = 0.5 * (Vd @ MVd) + 0.5 * (Ud @ (sysm.M0 @ Ud))
+        return com, vcom, float(kinetic), float(0.5 * (V @ KV)), p, L
+
+
+def _stacked_blocks(blocks, n_cols):
+    """The CSR blocks ``[(A, column offset)]`` stacked, each shifted right by its offset:
+    the entries of every row in their own order (so each row's product is its block's)."""
+    mats = [sp.csr_matrix(A) for A, _ in blocks]
+    starts = np.cumsum([0] + [A.indptr[-1] for A in mats[:-1]])
+    indptr = np.concatenate([[0]] + [A.indptr[1:] + s for A, s in zip(mats, starts)])
+    indices = np.concatenate([A.indices[:A.indptr[-1]] + off for A, (_, off) in zip(mats, blocks)])
+    data = np.concatenate([A.data[:A.indptr[-1]] for A in mats])
+    return sp.csr_matrix((data, indices, indptr), shape=(int(sum(A.shape[0] for A in mats)), n_cols))

@@ -250,6 +250,13 @@ class Stepper:
         #: approaches of O(tol) behind; a floor above ``tol`` would treat those
         #: differently from a solver that resolves them, by more than ``tol``.
         self.jump_floor = min(1e-10, 1e-2 * tol)
+        #: ``(F_V, F_G)`` of a scene without loads (no gravity either), the same every
+        #: step: kept once, read-only, instead of assembled each step (None otherwise)
+        self._no_loads = None
+        if not system.time_varying and all(F is None for F in system._global_loads):
+            self._no_loads = (np.zeros(system.n_dofs), np.zeros(system.n_rigid))
+            for F in self._no_loads:
+                F.flags.writeable = False
 
     # -- operators ---------------------------------------------------------
     @cached_property
@@ -701,7 +708,15 @@ class Stepper:
         again on them closes the gaps the end state measures (which segment or
         vertex is closest, and its normal, as the step itself changed them).
         """
-        return replace(end, G0=end.G0 - end.DG @ report.U3 - end.rate * self.te.dt)
+        return replace(end, G0=self._shifted_G0(end, report))
+
+    def shifted_gap(self, end, report, V):
+        """``shifted(end, report).gap(V)``, m, without building the moved rows (the same
+        sum, bit for bit: ``D V`` plus the moved ``G0``)."""
+        return end.D @ V + self._shifted_G0(end, report)
+
+    def _shifted_G0(self, end, report):
+        return end.G0 - end.DG @ report.U3 - end.rate * self.te.dt
 
     def step(self, state, geom):
         """Return ``(new_state, report)`` for the step from ``state`` with rows ``geom``."""
@@ -795,6 +810,8 @@ class Stepper:
         energy balance for ``beta = gamma = 1/2``.
         """
         sysm, te = self.system, self.te
+        if self._no_loads is not None:
+            return self._no_loads
         if not sysm.time_varying:
             return sysm.loads(state.theta)
         return sysm.loads(state.theta, [(w, state.t + c * te.dt) for w, c in te.load_weights])

@@ -843,6 +843,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
+    DV = []         # each part's D V where it is taken: the rows' gap at V, known at once
     friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
     reach = reach_array(reach, len(scene.contacts))
@@ -876,8 +877,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 second = second_pass(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
-                if V is not None and vb2 is not None:
-                    second.G0 = second.G0 - D2 @ V
+                DV.append(D2 @ V if V is not None and vb2 is not None else None)
+                if DV[-1] is not None:
+                    second.G0 = second.G0 - DV[-1]
                 G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
                 cid.append(np.full(second.size, k))
                 chk.append(second.check + c.check_vertices.size)
@@ -896,8 +898,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
         D, DG = system.gap_matrices(rows, key=k, theta=theta)
-        if V is not None and (va is not None or not c.elastic_target):
-            rows.G0 = rows.G0 - D @ V
+        DV.append(D @ V if V is not None and (va is not None or not c.elastic_target) else None)
+        if DV[-1] is not None:
+            rows.G0 = rows.G0 - DV[-1]
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
@@ -912,7 +915,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    return Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+    geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+    if all(d is not None for d in DV):      # gap(V) = D V + G0: the same rows' sums, kept
+        geom.__dict__["_gap_at"] = (V, _joined(DV) + geom.G0)
+    return geom
 
 
 def _joined(parts):

@@ -548,10 +548,14 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
     at_vertex = beyond | (xi_raw <= tol) | (xi_raw >= 1.0 - tol)
     xi = np.where(at_vertex, np.where(xi_raw < 0.5, 0.0, 1.0), xi)
     idx = np.flatnonzero(keep)
+    whole = False
     if s == 1 or (j[idx[1:]] > j[idx[:-1]]).all():
         # one kept candidate per point, in order (the common case): each its own group
-        sel = idx
-        n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
+        sel, whole = idx, idx.size == j.size
+        if whole:           # every pair kept: the same quotients and sums, without gathers
+            n /= np.maximum(_norms(n), 1e-300)
+        else:
+            n[:, sel] /= np.maximum(_norms(n[:, sel]), 1e-300)
     else:
         if vert is None:
             vert = np.where(xi_raw < 0.5, ends[0, k], ends[1, k])
@@ -567,7 +571,10 @@ def _closest_pairs(P, A, B, seg_normals, check_normals, tol, radius=None, ends=N
         order = np.argsort(first)
         sel = idx[first[order]]
         n[:, sel] = mean[:, order]
-    gap[sel] = _dots(diff[:, sel], n[:, sel])
+    if whole:
+        gap = _dots(diff, n)
+    else:
+        gap[sel] = _dots(diff[:, sel], n[:, sel])
     if not any_beyond:              # every foot on its segment: no open end to decide
         if sel.size == j.size:      # every pair kept (one segment, say): no gather
             return j[sel], k[sel], xi, gap, n
