@@ -46,6 +46,7 @@ Momentum
 import numpy as np
 import scipy.sparse as sp
 
+from .step import stacked_blocks
 from .system import body_diagnostics
 
 
@@ -212,7 +213,7 @@ class Momenta:
         # [V, Vdot]: each of its rows is the row of its block, entries in the same order, so
         # every sum is the one of its own product, bit for bit, at one call's cost, not four
         n = system.n_dofs
-        self._fused = _stacked_blocks([(self.stacked, 0), (self.stacked, n), (system.M, n),
+        self._fused = stacked_blocks([(self.stacked, 0), (self.stacked, n), (system.M, n),
                                        (system.K, 0)], 2 * n)
 
     def _init_3d(self, system):
@@ -300,13 +301,3 @@ class Momenta:
         kinetic = 0.5 * (Vd @ MVd) + 0.5 * (Ud @ (sysm.M0 @ Ud))
         return com, vcom, float(kinetic), float(0.5 * (V @ KV)), p, L
 
-
-def _stacked_blocks(blocks, n_cols):
-    """The CSR blocks ``[(A, column offset)]`` stacked, each shifted right by its offset:
-    the entries of every row in their own order (so each row's product is its block's)."""
-    mats = [sp.csr_matrix(A) for A, _ in blocks]
-    starts = np.cumsum([0] + [A.indptr[-1] for A in mats[:-1]])
-    indptr = np.concatenate([[0]] + [A.indptr[1:] + s for A, s in zip(mats, starts)])
-    indices = np.concatenate([A.indices[:A.indptr[-1]] + off for A, (_, off) in zip(mats, blocks)])
-    data = np.concatenate([A.data[:A.indptr[-1]] for A in mats])
-    return sp.csr_matrix((data, indices, indptr), shape=(int(sum(A.shape[0] for A in mats)), n_cols))

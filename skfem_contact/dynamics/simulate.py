@@ -1,4 +1,5 @@
 """The driver: ``evolve`` (a generator of steps) and ``simulate`` (to ``t_end``)."""
+import math
 import os
 import sys
 import time
@@ -359,9 +360,9 @@ def _safe_step(stepper, before, geom, reach, search):
         # a user's g or grad that goes bad mid-run is a failed step too
         nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
                         dt=stepper.te.dt)
-        nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V), depth)
+        nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V, geom), depth)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
-        if not np.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
+        if not math.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
         gap = nxt.gap(state.V)
         if gap.max(initial=0.0) <= stepper.penetration_tol:

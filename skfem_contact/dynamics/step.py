@@ -14,6 +14,7 @@ the closed set ``A = {G3 = 0}``; the closed set is iterated to consistency,
 taking it from the solver's answer rather than from a gap tolerance.
 """
 from dataclasses import dataclass, field, replace
+import math
 from functools import cached_property
 
 import numpy as np
@@ -138,7 +139,7 @@ class Operators:
     def jump_block(self, rows):
         """``C`` on ``rows``, kept while ``rows`` repeat."""
         last = self._jump_block
-        if last is not None and np.array_equal(last[0], rows):
+        if last is not None and _equal(last[0], rows):
             return last[1]
         sub = self.C if rows.size == self.C.shape[0] else self.C[np.ix_(rows, rows)]
         self._jump_block = (rows.copy(), sub)
@@ -170,7 +171,7 @@ class Operators:
         ``S`` it ends on; the end state and the velocity jump then reuse it.
         """
         last = self._jump
-        if last is not None and np.array_equal(last[0], S):
+        if last is not None and _equal(last[0], S):
             return last[1], last[2]
         a, b = self.stepper.jump_coefficients
         YS = self.Y @ S
@@ -193,7 +194,7 @@ class Operators:
             return True
         if D.shape != self.D.shape or DG.shape != self.DG.shape:
             return False
-        if not (np.array_equal(D.indptr, self.D.indptr) and np.array_equal(D.indices, self.D.indices)):
+        if not (_equal(D.indptr, self.D.indptr) and _equal(D.indices, self.D.indices)):
             return False
         return (np.abs(D.data - self.D.data).max(initial=0.0) <= 1e-13 * self._scale
                 and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
@@ -257,6 +258,10 @@ class Stepper:
             self._no_loads = (np.zeros(system.n_dofs), np.zeros(system.n_rigid))
             for F in self._no_loads:
                 F.flags.writeable = False
+        self._no_loads_V = None if self._no_loads is None else self._no_loads[0]
+        n = system.n_dofs
+        self._rhs_pair = None if system.C is not None else \
+            stacked_blocks([(self.Kstar, 0), (system.K, n)], 2 * n)
 
     # -- operators ---------------------------------------------------------
     @cached_property
@@ -381,7 +386,7 @@ class Stepper:
             # rows (max |q|) made the answer depend on which far-open rows were in the
             # LCP (a touching rigid pair bounced instead of stopping; property suite)
             now = active | (np.abs(w) <= self.penetration_tol)
-            if not self.jumps or np.array_equal(now & keep, closed):
+            if not self.jumps or _equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
             closed, keep = _next_closed_set(now, keep, closed, seen, report)
@@ -420,7 +425,7 @@ class Stepper:
         z = np.zeros(q.size)
         z[A] = _cho_solve(factor, -q[A])
         sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not np.array_equal(sol.active, A):
+        if not sol.found or not _equal(sol.active, A):
             return None
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
@@ -474,7 +479,7 @@ class Stepper:
         z = np.zeros(r.size)
         z[A] = _cho_solve(factor, -r[A])
         sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not np.array_equal(sol.active, A):
+        if not sol.found or not _equal(sol.active, A):
             return None
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
@@ -596,7 +601,7 @@ class Stepper:
             P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver,
                                           memo=memo if it == 0 else None)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
-            if not self.jumps or np.array_equal(now & keep, closed):
+            if not self.jumps or _equal(now & keep, closed):
                 break
             closed, keep = _next_closed_set(now, keep, closed, seen, report)
             S_before, S = S, self._solve_S_friction(ops, r, rt, closed, P, mu, report, solver)
@@ -694,8 +699,17 @@ class Stepper:
     # -- the step --------------------------------------------------------------
     def predictor(self, state, FV, FG):
         te, sysm = self.te, self.system
-        f0 = te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
-        return self.kss.solve(f0), sysm.rigid_predictor(state, FG, te.dt)
+        return self.kss.solve(self._rhs(state, FV)), sysm.rigid_predictor(state, FG, te.dt)
+
+    def _rhs(self, state, FV):
+        """``te.rhs`` (eq. 102) with its two sparse products in one, ``[K* 0; 0 K]`` on the
+        two vectors stacked: each row's sum is its own product's, bit for bit."""
+        te, sysm = self.te, self.system
+        if self._rhs_pair is None:          # damped: te.rhs with its C term
+            return te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
+        dt, V1, Vd1 = te.dt, state.V, state.Vdot
+        y = self._rhs_pair @ np.concatenate([V1 + dt * Vd1, V1 + dt * te.velocity_coef * Vd1])
+        return FV + y[:V1.size] - y[V1.size:]
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
     #: :func:`skfem_contact.dynamics.simulate.evolve`).
@@ -710,10 +724,14 @@ class Stepper:
         """
         return replace(end, G0=self._shifted_G0(end, report))
 
-    def shifted_gap(self, end, report, V):
+    def shifted_gap(self, end, report, V, start=None):
         """``shifted(end, report).gap(V)``, m, without building the moved rows (the same
-        sum, bit for bit: ``D V`` plus the moved ``G0``)."""
-        return end.D @ V + self._shifted_G0(end, report)
+        sum, bit for bit: ``D V`` plus the moved ``G0``). ``start``, the rows the step was
+        solved on: where ``end`` has the same ``D`` (rows that held: the same object) and
+        ``start`` was built at this ``V`` (linearize keeps its ``D V``), that product is read."""
+        known = None if start is None or start.D is not end.D else start.__dict__.get("_DV_at")
+        DV = known[1] if known is not None and known[0] is V else end.D @ V
+        return DV + self._shifted_G0(end, report)
 
     def _shifted_G0(self, end, report):
         return end.G0 - end.DG @ report.U3 - end.rate * self.te.dt
@@ -736,7 +754,7 @@ class Stepper:
         if G0.size:
             G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt
             # NaN > 0 is False: one NaN row would switch the whole step's contact off
-            if not np.isfinite(G3p.sum()):
+            if not math.isfinite(G3p.sum()):
                 raise NonFiniteStep(_non_finite(sysm, geom, G3p, "the gap without contact "
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
@@ -745,7 +763,7 @@ class Stepper:
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
                 # LCP was infeasible. Rows that can move have it removed by P.
-                touching = np.clip(G_start, 0.0, self.penetration_tol)
+                touching = np.minimum(np.maximum(G_start, 0.0), self.penetration_tol)  # np.clip's
                 if touching.any():
                     touching[(np.diff(D.indptr) > 0) | DG.any(axis=1)] = 0.0
                     G3p, G_start = G3p - touching, G_start - touching
@@ -768,7 +786,7 @@ class Stepper:
                         report.obstacle_work += float((dt * P[k:] + S[k:]) @ T.rate[rows])
                     P, S = P[:k], S[:k]
                 report.P[rows], report.S[rows], report.lcp_solved = P, S, True
-                if not np.isfinite(P.sum() + S.sum()):
+                if not math.isfinite(P.sum() + S.sum()):
                     raise NonFiniteStep(_non_finite(sysm, geom, report.P + report.S,
                                                     "the contact force or impulse"))
                 # a moving obstacle's work on the bodies: its force's, P dt . rate (exact where
@@ -789,7 +807,7 @@ class Stepper:
                     report.impact_work = _jump_work(normal, S, Gdot_minus[rows], Vdot_p, Udot_p)
                 report.closing_work = _closing_work(normal, P, state, V3, U3, dt)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
-        if not np.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
+        if not math.isfinite(V3.sum() + U3.sum() + Vdot_p.sum() + Udot_p.sum()):
             raise NonFiniteStep("the step produced NaN or inf in the deformation or the rigid "
                                 "motion; check the loads and the obstacles' g and grad")
         report.U3 = U3
@@ -819,11 +837,26 @@ class Stepper:
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system
         X, theta = sysm.advance_poses(state, U3)
-        work = state.work + FG @ U3 + FV @ (V3 - state.V)
+        # the loads' work; none without loads (their zero products would add only zeros)
+        work = state.work if FV is self._no_loads_V else state.work + FG @ U3 + FV @ (V3 - state.V)
         # State(...) rather than replace(): the same fields, without replace's introspection
         return State(t=state.t + te.dt, V=V3, Vdot=te.end_velocity(V3, state.V, Vdot_p),
                      Udot=2.0 * U3 / te.dt - Udot_p, X=X, theta=theta, work=work,
                      step=state.step + 1, scene_key=state.scene_key)
+
+
+def stacked_blocks(blocks, n_cols):
+    """The sparse blocks ``[(A, column offset)]`` stacked, each shifted right by its offset,
+    as one CSR matrix whose every row holds its block row's entries in their order: a row's
+    product sums what its own block's does, in the same order, bit for bit (a CSR block's
+    own order; a CSC block's product adds by ascending column, the order of its CSR), and
+    several products cost one call."""
+    mats = [sp.csr_matrix(A.tocsr()) for A, _ in blocks]
+    starts = np.cumsum([0] + [A.indptr[-1] for A in mats[:-1]])
+    indptr = np.concatenate([[0]] + [A.indptr[1:] + s for A, s in zip(mats, starts)])
+    indices = np.concatenate([A.indices[:A.indptr[-1]] + off for A, (_, off) in zip(mats, blocks)])
+    data = np.concatenate([A.data[:A.indptr[-1]] for A in mats])
+    return sp.csr_matrix((data, indices, indptr), shape=(int(sum(A.shape[0] for A in mats)), n_cols))
 
 
 def take_rows(A, rows):
@@ -915,6 +948,11 @@ def _closing_work(normal, P, state, V3, U3, dt):
     """
     D, DG, rate = normal
     return float(P @ (DG @ U3 + D @ (V3 - state.V) + rate * dt))
+
+
+def _equal(a, b):
+    """``np.array_equal`` of two arrays, without its conversions (a few us, several times a step)."""
+    return a.shape == b.shape and bool((a == b).all())
 
 
 def _answered(report, solver):

@@ -917,7 +917,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                           np.concatenate(mus))
     geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
     if all(d is not None for d in DV):      # gap(V) = D V + G0: the same rows' sums, kept
-        geom.__dict__["_gap_at"] = (V, _joined(DV) + geom.G0)
+        DV = _joined(DV)
+        geom.__dict__["_gap_at"] = (V, DV + geom.G0)
+        geom.__dict__["_DV_at"] = (V, DV)
     return geom
 
 
