@@ -63,7 +63,7 @@ class _Recorder:
         reaction = np.zeros((len(sysm.bodies), sysm.dim)) if self.last is None or report is None \
             else self.reactions(self.last, state, report)
         self.last = state
-        pen = max(0.0, float(geom.gap(state.V).max(initial=0.0)))
+        pen = max(0.0, _largest_gap(geom, state.V))
         if report is not None and report.P.size:
             # per contact, the rows' sum in row order (as np.add.at, a tenth of its cost)
             k = report.contact_of_row
@@ -365,7 +365,7 @@ def _safe_step(stepper, before, geom, reach, search):
         if not math.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
         gap = nxt.gap(state.V)
-        if gap.max(initial=0.0) <= stepper.penetration_tol:
+        if _largest_gap(nxt, state.V) <= stepper.penetration_tol:
             return state, report, nxt, nxt_reach
         missed = _missed(nxt, gap, start, reach, stepper.penetration_tol)
         if missed:
@@ -407,15 +407,26 @@ class _Depth:
 
     def __init__(self, stepper, before, rows):
         self.stepper, self.before = stepper, before
-        left = float(rows.gap(before.V).max(initial=0.0)) if rows.size else 0.0
+        left = _largest_gap(rows, before.V) if rows.size else 0.0
         self.left = max(left, 0.0)
-        self.floor = self.left + 1e-9 * stepper.system.broad.size_a
+        self.floor = self.left + stepper.system.broad.floor_a
         self._full = None
 
     def __call__(self):
         if self._full is None:
             self._full = travel_of(self.stepper.system, self.stepper.te.dt, self.before) + self.left
         return self._full
+
+
+def _largest_gap(rows, V):
+    """``max(rows.gap(V), initial=0)``, m, kept on ``rows`` for the last ``V`` (the same array
+    object): the step's end check, the recorder's penetration and the next step's depth ask."""
+    last = rows.__dict__.get("_largest_at")
+    if last is not None and last[0] is V:
+        return last[1]
+    out = float(rows.gap(V).max(initial=0.0))
+    rows.__dict__["_largest_at"] = (V, out)
+    return out
 
 
 def _in_front(stepper, rows, start_gap, depth):
@@ -555,7 +566,7 @@ def travel_of(sysm, dt, state):
         # a prescribed motion: its speed over the step
         v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
             else np.linalg.norm(obstacle.velocity)
-    return 3.0 * (v * dt + g * dt**2) + 1e-9 * broad.size_a
+    return 3.0 * (v * dt + g * dt**2) + broad.floor_a
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,

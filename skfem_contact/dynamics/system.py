@@ -192,7 +192,14 @@ class System:
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one.
 
         In 3D (n_bodies, 6): x, y, z and the body-frame rotation vector (:data:`FRAME_COLUMNS`)."""
-        return np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
+        # kept for the last U (the same array object): the speed bound, the momenta and the
+        # spins all ask at one state; the array returned is shared, do not write it
+        last = self.__dict__.get("_rigid_at")
+        if last is not None and last[0] is U:
+            return last[1]
+        out = np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
+        self.__dict__["_rigid_at"] = (U, out)
+        return out
 
     @property
     def n_dofs(self):
@@ -550,6 +557,8 @@ class Geometry:
         recorder's penetration and the next step's start gap all ask for it at one state.
         The array returned is shared: read it, do not write it.
         """
+        if not self.G0.size:            # no rows (the empty geometry, shared): no product
+            return self.G0
         last = self.__dict__.get("_gap_at")
         if last is not None and last[0] is V:
             return last[1]
@@ -692,6 +701,8 @@ class BroadPhase:
         self.b = np.array([scene.index(c.b) if c.elastic_target else -1 for c in contacts],
                           dtype=np.int64)
         self.size_a = np.array([c.a.size for c in contacts], dtype=float)
+        #: the reach's floor, 1e-9 of each check body's size, m (computed once)
+        self.floor_a = 1e-9 * self.size_a
         self.radius = np.array([b.radius for b in scene.bodies])
         self.elastic = np.flatnonzero(self.b >= 0)
         #: per contact: is the target elastic, and its body (0 for an obstacle: read masked)
