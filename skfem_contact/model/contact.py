@@ -638,11 +638,14 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     # the radius only matters where the pairs are not all taken (see _candidate_pairs)
     radius = None if reach is None or P.shape[1] * s <= DENSE_PAIRS else \
         reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
-    reference = None
+    reference = target_ref = None
     if v_a is not None or v_b is not None:
-        def reference():        # placed only if a foot passes an open end
+        def target_ref():       # b's undeformed segment ends, placed rigidly
             AB0 = Xb[:, None] + Rb @ r_b
-            return Xa[:, None] + Ra @ r_a, AB0[:, :s], AB0[:, s:]
+            return AB0[:, :s], AB0[:, s:]
+
+        def reference():        # placed only if a foot passes an open end
+            return (Xa[:, None] + Ra @ r_a,) + target_ref()
     keep, seg, xi, gap, n = _closest_pairs(P, A, B, seg_n, chk_n, tol, radius, contact.segments,
                                            reference, contact._topology)
     n = n.T
@@ -653,7 +656,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     foot = As + xi * (B[:, seg] - As)
     lever_b = foot - Xb[:, None]
     m = keep.size
-    entries = [(a, contact.check_vertices[keep], -np.ones(m), n_a, lever_a[:, keep].T),
+    entries = [(a, contact.check_vertices[keep], np.full(m, -1.0), n_a, lever_a[:, keep].T),
                (b, ends[0], 1.0 - xi, n_b, lever_b.T),
                (b, ends[1], xi, n_b, lever_b.T)]
     rows = Rows(G0=gap, normal=n, entries=entries, check=keep)
@@ -661,10 +664,12 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
         return rows
     # the undeformed surfaces, placed rigidly, decide what the second pass leaves out:
     # a property of the meshes and poses, which the strain does not switch on and off
-    P0, A0, B0 = (P, A, B) if reference is None else reference()
-    rows.foot_ref = (A0[:, seg] + xi * (B0[:, seg] - A0[:, seg])).T
+    A0, B0 = (A, B) if target_ref is None else target_ref()
+    A0s = A0[:, seg]
+    rows.foot_ref = (A0s + xi * (B0[:, seg] - A0s)).T
     if measures == "feet":
         return rows
+    P0 = P if reference is None else Xa[:, None] + Ra @ r_a
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
     rows.skew = contact._skew_of(keep, seg)
