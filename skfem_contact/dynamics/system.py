@@ -400,7 +400,7 @@ class System:
         parts = [np.asarray(x) for e in rows.entries
                  for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
         return (tuple(e[0] for e in rows.entries), tuple(x.shape for x in parts),
-                np.concatenate([x.ravel() for x in parts]) if parts else np.zeros(0))
+                np.concatenate(parts, axis=None) if parts else np.zeros(0))   # each flattened
 
     def _gap_matrices(self, rows, key=None, theta=None):
         """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
