@@ -209,6 +209,8 @@ class Momenta:
         self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
+        self._mass_column = self.mass[:, None]
+        self._any_axisymmetric = bool(self.axisymmetric.any())
         # a recorded row's four products (the sums of V and Vdot, M Vdot, K V) in one, on
         # [V, Vdot]: each of its rows is the row of its block, entries in the same order, so
         # every sum is the one of its own product, bit for bit, at one call's cost, not four
@@ -262,18 +264,20 @@ class Momenta:
             sums = np.stack([self.stacked @ state.V, self.stacked @ state.Vdot]).reshape(2, -1, 3)
         # sum_M v, then sum_M vdot and sum_M r0 x vdot, per body; turned into the global frame
         x, y = sums[:, :, 0], sums[:, :, 1]
-        turned = np.stack([c * x - s * y, s * x + c * y], axis=-1)      # (2, n_bodies, 2)
+        turned = np.empty(sums.shape[:2] + (2,))                         # (2, n_bodies, 2)
+        np.subtract(c * x, s * y, out=turned[:, :, 0])
+        np.add(s * x, c * y, out=turned[:, :, 1])
         Rwd = turned[1]
-        shifts = turned / self.mass[:, None]
+        shifts = turned / self._mass_column
         com = state.X + shifts[0]
         vcom = u[:, :2] + shifts[1]
-        p = self.mass[:, None] * u[:, :2] + Rwd
+        p = self._mass_column * u[:, :2] + Rwd
         wd = sums[1]
         X = state.X
         L = X[:, 0] * p[:, 1] - X[:, 1] * p[:, 0] + self.polar_array * u[:, 2] + wd[:, 2]
         # the r "translation" of a body of revolution is a uniform radial expansion
         axi = self.axisymmetric
-        if axi.any():
+        if self._any_axisymmetric:
             com[axi, 0] = vcom[axi, 0] = p[axi, 0] = 0.0
             L[axi] = 0.0
         return com, vcom, p, L

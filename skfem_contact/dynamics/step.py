@@ -272,13 +272,15 @@ class Stepper:
     def operators(self, D, DG, points=None):
         """The :class:`Operators` of the rows ``(D, DG)``, kept while they match.
 
-        ``points`` names the rows' check points (bytes). A turning body's rows are
+        ``points`` names the rows' check points (bytes, or a function that gives them,
+        called only where new operators are built). A turning body's rows are
         new every step while the same points touch: new operators on the same points
         start from the force LCP's last active set (the warm start checks it, as any
         guess), so that such a step need not set up a QP.
         """
         old = self._ops
         if old is None or not old.matches(D, DG):
+            points = points() if callable(points) else points
             self._ops = Operators(self, D, DG)
             self.operator_builds += 1
             if old is not None and points is not None and old.points == points \
@@ -507,8 +509,8 @@ class Stepper:
             sub = slice(None) if every else rows
             D, DG = (geom.D, geom.DG) if every else (take_rows(geom.D, rows), geom.DG[rows])
             if slip is None:
-                points = np.concatenate([geom.contact_of_row[rows], geom.check[rows]]).tobytes()
-                ops = self.operators(D, DG, points)
+                ops = self.operators(D, DG, lambda: np.concatenate([geom.contact_of_row[rows],
+                                                                    geom.check[rows]]).tobytes())
                 P, S = self._closed_set(ops, G3p[sub], r[sub], report)
             else:
                 Dt, DGt = (T.D, T.DG) if every else (take_rows(T.D, rows), T.DG[rows])
