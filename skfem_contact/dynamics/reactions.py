@@ -198,18 +198,18 @@ class Momenta:
             self.polar.append(float(lever @ (M @ lever)))
         nb = len(system.bodies)
         # the three rows of every body (sum_M x, sum_M y, sum_M r0 x) over the stacked
-        # DOFs: a state's sums for all bodies are two sparse products, not 3 per body
+        # DOFs: a state's sums for all bodies are two sparse products, not 3 per body.
+        # Row r nb + i is body i's r-th sum: each sum of all bodies is one contiguous run
         I, J, X = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)], [np.zeros(0)]
         for i, (com, lev) in enumerate(zip(system.com_rows, self.rows)):
             blk = np.vstack([com, lev[None, :]])
             r, c = np.nonzero(blk)
-            I.append(3 * i + r); J.append(system.voff[i] + c); X.append(blk[r, c])
+            I.append(r * nb + i); J.append(system.voff[i] + c); X.append(blk[r, c])
         self.stacked = sp.csr_matrix((np.concatenate(X), (np.concatenate(I), np.concatenate(J))),
                                      shape=(3 * nb, system.n_dofs))
         self.mass = np.array([b.mass_total for b in system.bodies], dtype=float)
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
-        self._mass_column = self.mass[:, None]
         self._any_axisymmetric = bool(self.axisymmetric.any())
         # a recorded row's four products (the sums of V and Vdot, M Vdot, K V) in one, on
         # [V, Vdot]: each of its rows is the row of its block, entries in the same order, so
@@ -254,27 +254,28 @@ class Momenta:
         m/s, N s and (n_bodies,) kg m^2/s. ``com`` and ``vcom`` are those of
         :func:`~skfem_contact.dynamics.system.body_diagnostics` (the field's own centre
         of mass; a body with moving supports is left to it, see :meth:`diagnostics`).
-        ``sums``, (2, n_bodies, 3): ``stacked @ V`` and ``stacked @ Vdot`` if known."""
+        ``sums``, (2, 3, n_bodies): ``stacked @ V`` and ``stacked @ Vdot`` if known."""
         sysm = self.system
         if sysm.dim == 3:
             return self._bodies_3d(state)
         u = sysm.rigid_parts(state.Udot)
         c, s = np.cos(state.theta), np.sin(state.theta)
         if sums is None:
-            sums = np.stack([self.stacked @ state.V, self.stacked @ state.Vdot]).reshape(2, -1, 3)
-        # sum_M v, then sum_M vdot and sum_M r0 x vdot, per body; turned into the global frame
-        x, y = sums[:, :, 0], sums[:, :, 1]
-        turned = np.empty(sums.shape[:2] + (2,))                         # (2, n_bodies, 2)
-        np.subtract(c * x, s * y, out=turned[:, :, 0])
-        np.add(s * x, c * y, out=turned[:, :, 1])
-        Rwd = turned[1]
-        shifts = turned / self._mass_column
-        com = state.X + shifts[0]
-        vcom = u[:, :2] + shifts[1]
-        p = self._mass_column * u[:, :2] + Rwd
-        wd = sums[1]
+            sums = np.concatenate([self.stacked @ state.V, self.stacked @ state.Vdot])
+            sums = sums.reshape(2, 3, -1)
+        # sum_M v, then sum_M vdot and sum_M r0 x vdot, turned into the global frame: (2, 2,
+        # n_bodies) of x and y per body, each run contiguous (the products' own layout)
+        x, y = sums[:, 0], sums[:, 1]
+        turned = np.empty((2, 2, c.size))
+        np.subtract(c * x, s * y, out=turned[:, 0])
+        np.add(s * x, c * y, out=turned[:, 1])
+        shifts = turned / self.mass
+        com = state.X + shifts[0].T
+        vcom = u[:, :2] + shifts[1].T
+        pT = self.mass * u[:, :2].T + turned[1]          # (2, n_bodies)
+        p = pT.T
         X = state.X
-        L = X[:, 0] * p[:, 1] - X[:, 1] * p[:, 0] + self.polar_array * u[:, 2] + wd[:, 2]
+        L = X[:, 0] * pT[1] - X[:, 1] * pT[0] + self.polar_array * u[:, 2] + sums[1, 2]
         # the r "translation" of a body of revolution is a uniform radial expansion
         axi = self.axisymmetric
         if self._any_axisymmetric:
@@ -300,7 +301,7 @@ class Momenta:
         else:
             y = self._fused @ np.concatenate([V, Vd])
             k, n = 6 * len(sysm.bodies), sysm.n_dofs
-            com, vcom, p, L = self.bodies(state, y[:k].reshape(2, -1, 3))
+            com, vcom, p, L = self.bodies(state, y[:k].reshape(2, 3, -1))
             MVd, KV = y[k:k + n], y[k + n:]
         kinetic = 0.5 * (Vd @ MVd) + 0.5 * (Ud @ (sysm.M0 @ Ud))
         return com, vcom, float(kinetic), float(0.5 * (V @ KV)), p, L
