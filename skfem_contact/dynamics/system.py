@@ -192,7 +192,14 @@ class System:
         """``U`` (rigid DOFs) as (n_bodies, 3) columns x, y, theta; 0 where a body lacks one.
 
         In 3D (n_bodies, 6): x, y, z and the body-frame rotation vector (:data:`FRAME_COLUMNS`)."""
-        return np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
+        # kept for the last U (the same array object): the speed bound, the momenta and the
+        # spins all ask at one state; the array returned is shared, do not write it
+        last = self.__dict__.get("_rigid_at")
+        if last is not None and last[0] is U:
+            return last[1]
+        out = np.concatenate((U, _ZERO))[self.rigid_index]   # index -1 reads the appended 0
+        self.__dict__["_rigid_at"] = (U, out)
+        return out
 
     @property
     def n_dofs(self):
@@ -393,7 +400,7 @@ class System:
         parts = [np.asarray(x) for e in rows.entries
                  for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
         return (tuple(e[0] for e in rows.entries), tuple(x.shape for x in parts),
-                np.concatenate([x.ravel() for x in parts]) if parts else np.zeros(0))
+                np.concatenate(parts, axis=None) if parts else np.zeros(0))   # each flattened
 
     def _gap_matrices(self, rows, key=None, theta=None):
         """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
@@ -550,6 +557,8 @@ class Geometry:
         recorder's penetration and the next step's start gap all ask for it at one state.
         The array returned is shared: read it, do not write it.
         """
+        if not self.G0.size:            # no rows (the empty geometry, shared): no product
+            return self.G0
         last = self.__dict__.get("_gap_at")
         if last is not None and last[0] is V:
             return last[1]
@@ -692,6 +701,8 @@ class BroadPhase:
         self.b = np.array([scene.index(c.b) if c.elastic_target else -1 for c in contacts],
                           dtype=np.int64)
         self.size_a = np.array([c.a.size for c in contacts], dtype=float)
+        #: the reach's floor, 1e-9 of each check body's size, m (computed once)
+        self.floor_a = 1e-9 * self.size_a
         self.radius = np.array([b.radius for b in scene.bodies])
         self.elastic = np.flatnonzero(self.b >= 0)
         #: per contact: is the target elastic, and its body (0 for an obstacle: read masked)
@@ -843,6 +854,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     """
     scene = system.scene
     G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
+    DV = []         # each part's D V where it is taken: the rows' gap at V, known at once
     friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
     reach = reach_array(reach, len(scene.contacts))
@@ -876,8 +888,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 second = second_pass(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
-                if V is not None and vb2 is not None:
-                    second.G0 = second.G0 - D2 @ V
+                DV.append(D2 @ V if V is not None and vb2 is not None else None)
+                if DV[-1] is not None:
+                    second.G0 = second.G0 - DV[-1]
                 G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
                 cid.append(np.full(second.size, k))
                 chk.append(second.check + c.check_vertices.size)
@@ -896,8 +909,9 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
         D, DG = system.gap_matrices(rows, key=k, theta=theta)
-        if V is not None and (va is not None or not c.elastic_target):
-            rows.G0 = rows.G0 - D @ V
+        DV.append(D @ V if V is not None and (va is not None or not c.elastic_target) else None)
+        if DV[-1] is not None:
+            rows.G0 = rows.G0 - DV[-1]
         G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
@@ -912,7 +926,12 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    return Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+    geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+    if all(d is not None for d in DV):      # gap(V) = D V + G0: the same rows' sums, kept
+        DV = _joined(DV)
+        geom.__dict__["_gap_at"] = (V, DV + geom.G0)
+        geom.__dict__["_DV_at"] = (V, DV)
+    return geom
 
 
 def _joined(parts):
