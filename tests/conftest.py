@@ -79,5 +79,7 @@ def motion_dt(res):
     """``v_max dt``, m: the largest distance a point travels in one step of the run
     ``res`` (the fastest COM speed plus the largest spin x body size)."""
     sizes = np.array([b.size for b in res.scene.bodies])
-    v = np.linalg.norm(res.com_velocity, axis=2).max() + (np.abs(res.angular_velocity) * sizes).max()
+    w = res.angular_velocity          # (n+1, n_bodies) in 2D, spin vectors (n+1, n_bodies, 3) in 3D
+    spin = np.abs(w) if w.ndim == 2 else np.linalg.norm(w, axis=2)
+    v = np.linalg.norm(res.com_velocity, axis=2).max() + (spin * sizes).max()
     return v * res.info["dt"]

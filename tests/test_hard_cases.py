@@ -22,6 +22,8 @@ Ten of these cases first failed with "the closed set did not settle": a late
 closing point's impulse reopened its own gap and the cycle guard dropped the
 wrong impulses. They are kept as regressions of that fix.
 """
+import warnings
+
 import numpy as np
 import pytest
 import skfem
@@ -563,3 +565,299 @@ def test_rescaled_units_scale_exactly(name, kind, scale):
     same(res.penetration, xsc * base.penetration, 1e-12 * h * xsc)
     esc = fsc * xsc
     same(res.energy["total"], esc * base.energy["total"])
+
+
+# ======================================================================= 3D
+# The same invariants (``check``) on 3D scenes (issue 15), each with its own reference:
+# the momentum balance with the plane's impulse, rigid-body impact theory, a mirror
+# symmetry, the angular momentum about the contact within a first-order bound, and the
+# rescaled run. Frictionless: a plane normal to z takes no x or y momentum.
+FLOOR3 = sc.RigidPlane(point=(0.0, 0.0, 0.0), normal=(0.0, 0.0, 1.0))
+EZ = np.array([0.0, 0.0, 1.0])
+
+
+def box3(side, n, origin=(0.0, 0.0, 0.0), kind=skfem.MeshHex):
+    """A cube ``origin + [0, side]^3`` with ``n`` elements per side (hex or tet), face
+    ``bottom`` named."""
+    mesh = kind.init_tensor(*(o + np.linspace(0.0, side, n + 1) for o in origin))
+    return mesh.with_boundaries({"bottom": lambda x: x[2] < origin[2] + 1e-9 * side})
+
+
+def turned3(mesh, theta, gap=0.0):
+    """``mesh`` turned by the rotation vector ``theta`` about its centroid, then lifted so
+    that its lowest node sits at ``z = gap`` (boundaries are dropped: contact on all)."""
+    from skfem_contact.dynamics.rotation import expm_so3
+    c = mesh.p.mean(axis=1, keepdims=True)
+    p = c + expm_so3(np.asarray(theta, float)) @ (mesh.p - c)
+    p[2] += gap - p[2].min()
+    return type(mesh)(p, mesh.t)
+
+
+def ball3(radius, centre, refine=1, mirror=False):
+    """``MeshTet.init_ball(refine)`` scaled to ``radius`` at ``centre``; ``mirror``: reflected
+    through the plane z = centre_z (the element orientation kept)."""
+    m = skfem.MeshTet.init_ball(refine)
+    p, t = radius * m.p, m.t
+    if mirror:
+        p, t = p * np.array([[1.0], [1.0], [-1.0]]), t[[1, 0, 2, 3]]
+    return skfem.MeshTet(p + np.asarray(centre, float)[:, None], np.ascontiguousarray(t))
+
+
+def plane_impulse(res):
+    """(n+1, n_contacts) N s: each contact's impulse over each step, ``dt sum P + sum S``."""
+    return res.info["dt"] * res.contact_force + res.impulse
+
+
+def check_momentum_against_the_plane(res, normal=EZ):
+    """A free scene whose only external force is a frictionless plane's: the momentum
+    changes by the plane's impulse along its normal, step by step, and not at all across."""
+    p = res.momentum.sum(axis=1)
+    expected = p[0] + np.outer(np.cumsum(plane_impulse(res).sum(axis=1)), normal)
+    scale = np.abs(p).max()
+    err = np.abs(p - expected).max()
+    assert err <= 1e-10 * scale, err / scale
+    return err / scale
+
+
+def contact_drift(res, contact=0):
+    """m: the farthest any check point that carried a force of ``contact`` has moved from
+    where it was at t = 0 (from the node positions in ``res.fields``, every step)."""
+    c = res.scene.contacts[contact]
+    body = res.scene.index(c.a)
+    drift = 0.0
+    for f in res.fields:
+        rows = f["contact"][contact]
+        loaded = np.asarray(rows["vertices"])[np.asarray(rows["P"]) > 0.0]
+        if loaded.size:
+            drift = max(drift, float(np.linalg.norm(f["displacement"][body][:, loaded], axis=0).max()))
+    return drift
+
+
+def angular_momentum_about(res, point):
+    """(n+1, 3) kg m^2/s: the scene's angular momentum about a fixed ``point``."""
+    L = res.angular_momentum.sum(axis=1)
+    return L - np.cross(point, res.momentum.sum(axis=1))
+
+
+# ------------------------------------------------------- a cube landing flat
+@pytest.mark.parametrize("kind,n", [(skfem.MeshHex, 2), (skfem.MeshHex, 3), (skfem.MeshTet, 2)],
+                         ids=["hex2", "hex3", "tet2"])
+def test_3d_cube_lands_flat_on_a_plane(kind, n):
+    """Every bottom node ((n + 1)^2, redundant rows) closes in one step, the cube sliding
+    sideways: the momentum balance with the plane's impulse to round-off.
+
+    The hex cube, symmetric about its COM, does not turn. The tet cube does (measured
+    ``|omega| size`` 3.6 % of the impact speed): ``MeshTet.init_tensor`` splits every hex
+    the same way, so the mesh has no mirror symmetry and the bottom nodes' impulses do
+    not act through the COM; a discretisation effect, 6.6, 5.3 and 3.0 % at 3, 4 and 6
+    elements per side (about first order in h), not asserted here."""
+    side = 0.1
+    cube = sc.ElasticBody(box3(side, n, (0.0, 0.0, 1e-3), kind), SOFT, velocity=(0.3, -0.2, -1.0))
+    scene = sc.Scene([cube], [sc.Contact(cube, FLOOR3, surface_a="bottom")])
+    h = side / n
+    res = run(scene, h, PEN_EXACT * h, label=f"3D flat {kind.__name__} n={n}", dt=1e-3, t_end=0.1)
+    check_momentum_against_the_plane(res)
+    assert res.com_velocity[-1, 0, 2] > 0.5                    # bounced
+    assert np.abs(res.com_velocity[:, 0, :2] - [0.3, -0.2]).max() <= 1e-12   # frictionless
+    if kind is skfem.MeshHex:
+        assert np.abs(res.angular_velocity).max() <= 1e-9       # no torque from a flat landing
+
+
+def test_3d_flat_cube_whole_run_with_lemke():
+    cube = sc.ElasticBody(box3(0.1, 2, (0.0, 0.0, 1e-3)), SOFT, velocity=(0.3, -0.2, -1.0))
+    scene = sc.Scene([cube], [sc.Contact(cube, FLOOR3, surface_a="bottom")])
+    qp = sc.simulate(scene, dt=1e-3, t_end=0.1)
+    lk = run(scene, 0.05, PEN_EXACT * 0.05, label="3D flat lemke", dt=1e-3, t_end=0.1, solver="lemke")
+    assert_same_run(qp, lk)
+
+
+# --------------------------------------------------- on an edge, on a vertex
+TILTS = {"edge": (0.0, np.radians(25.0), 0.0), "vertex": (np.radians(20.0), np.radians(30.0), 0.0)}
+
+
+def test_3d_rigid_cube_landing_on_a_vertex_jumps_as_impact_theory_says():
+    """Frictionless plastic impact at one point: ``(v + J n / m + omega' x r) . n = 0``,
+    ``omega' = I^-1 (r x J n)``; then the vertex lifts off (the jump's velocities stay)."""
+    mesh = turned3(box3(1.0, 1), TILTS["vertex"])
+    low = int(np.argmin(mesh.p[2]))
+    assert np.sum(np.isclose(mesh.p[2], mesh.p[2, low])) == 1
+    v0 = np.array([0.2, -0.1, -1.0])
+    body = sc.RigidBody(mesh, density=1000.0, velocity=tuple(v0))
+    res = run(sc.Scene([body], [sc.Contact(body, FLOOR3)]), 1.0, None, label="3D rigid vertex",
+              dt=1e-4, t_end=5e-4)
+    m, Iinv, r = body.mass_total, np.linalg.inv(body.inertia), mesh.p[:, low] - body.com
+    J = -v0[2] / (1.0 / m + np.cross(Iinv @ np.cross(r, EZ), r)[2])
+    v, w = v0 + J * EZ / m, Iinv @ np.cross(r, J * EZ)
+    assert np.allclose(res.com_velocity[1:, 0], v, rtol=0.0, atol=1e-9)
+    assert np.allclose(res.angular_velocity[1:, 0], w, rtol=0.0, atol=1e-9 * np.abs(w).max())
+    assert np.abs(res.impulse.sum() - J) <= 1e-9 * J
+    check_momentum_against_the_plane(res)
+
+
+@pytest.mark.parametrize("where", ["edge", "vertex"])
+@pytest.mark.parametrize("kind", [skfem.MeshHex, skfem.MeshTet], ids=["hex", "tet"])
+def test_3d_elastic_cube_lands_on_an_edge_or_a_vertex(where, kind):
+    """The elastic cube (2 elements per side) dropped on an edge or a vertex spins up.
+
+    The plane pushes along z at the loaded check points only, which start on the edge (a
+    line ``Q + s e``) or at the vertex ``Q``: the angular momentum about ``Q`` (about the
+    edge's axis, ``e``-component) moves only by the lever those points gain as they move,
+    ``|dL| <= I * drift`` (``I`` the plane's total impulse, ``drift`` the farthest a loaded
+    check point moved, both measured). The momentum balance with the plane's impulse holds
+    to round-off."""
+    side, n = 0.1, 2
+    mesh = turned3(box3(side, n, kind=kind), TILTS[where], gap=1e-4)
+    low = np.flatnonzero(mesh.p[2] < mesh.p[2].min() + 1e-9 * side)
+    assert low.size == (n + 1 if where == "edge" else 1)
+    cube = sc.ElasticBody(mesh, SOFT, velocity=(0.0, 0.0, -1.0))
+    scene = sc.Scene([cube], [sc.Contact(cube, FLOOR3)])
+    dt = 1e-3
+    res = run(scene, side / n, None, label=f"3D {where} {kind.__name__}", rot=ROT, dt=dt, t_end=0.03,
+              fields_every=1)
+    check_momentum_against_the_plane(res)
+    spin = np.linalg.norm(res.angular_velocity[-1, 0])
+    assert spin > 1.0                                            # the impact spins it
+    Q = mesh.p[:, low].mean(axis=1)
+    dL = angular_momentum_about(res, Q) - angular_momentum_about(res, Q)[0]
+    if where == "edge":
+        e = mesh.p[:, low[-1]] - mesh.p[:, low[0]]
+        dL = dL @ (e / np.linalg.norm(e))
+    bound = plane_impulse(res).sum() * contact_drift(res)
+    err = np.abs(dL).max()
+    print(f"[3D {where}] |dL| = {err:.3g}, bound I * drift = {bound:.3g} ({err / bound:.3g}), spin {spin:.3g}")
+    assert err <= bound
+
+
+# ---------------------------------------------------------- a ball on a ball
+def _balls(offset=0.0, refine=1, v=1.0, R=0.05):
+    """Two elastic tetrahedral balls of radius ``R`` meeting head-on at ``v`` each, ``b`` the
+    mirror of ``a`` through z = 0; ``offset`` (of R) shifts ``b`` along x."""
+    gap = 1e-4 * R
+    a = sc.ElasticBody(ball3(R, (0.0, 0.0, R + gap), refine), SOFT, velocity=(0.0, 0.0, -v), name="a")
+    b = sc.ElasticBody(ball3(R, (offset * R, 0.0, -R - gap), refine, mirror=True), SOFT,
+                       velocity=(0.0, 0.0, v), name="b")
+    return sc.Scene([a, b], [sc.Contact(a, b)]), a, b
+
+
+BALL_DT = 1e-3
+
+
+def test_3d_ball_on_a_ball_head_on_is_symmetric():
+    """Mirror images (through z = 0) meeting head-on, pole node on pole node: the motion is
+    the mirror's, so with the momentum kept nothing moves sideways or turns (the mirror
+    keeps x and y, the momentum flips them) and neither spins about z, and the energy
+    never rises.
+
+    Found here: the default two-pass contact dropped the second pass's pole row as a
+    node-on-node duplicate of the first's; pressed in, each row faces one triangle of the
+    other pole's (asymmetric) fan, so one row alone pushed sideways: the balls slid apart
+    at 0.17 of their speed (0.33 at dt / 4) and rebounded at 0.52 (-0.02). Both rows are
+    now kept at a bent node (``facets.second_pass_keep``): the explicit pair's answer."""
+    scene, a, b = _balls()
+    h = min(a.h_min, b.h_min)
+    res = run(scene, h, None, label="3D balls head-on", rot=ROT, dt=BALL_DT, t_end=0.06)
+    assert res.stats["lcp_solves"] > 0
+    v = res.com_velocity
+    p = res.momentum.sum(axis=1)
+    assert np.abs(p).max() <= 1e-12 * a.mass_total
+    mirror = np.abs(v[:, 0, 2] + v[:, 1, 2]).max()
+    side = np.abs(v[:, :, :2]).max()
+    print(f"[3D balls head-on] mirror {mirror:.3g}, sideways {side:.3g}, rebound {v[-1, 0, 2]:.3g}")
+    assert mirror <= 1e-12 and side <= 1e-9
+    # a spin vector mirrors to (-wx, -wy, wz): with the angular momentum kept, wz = 0, and
+    # the coarse poles' fans may turn the balls about opposite horizontal axes
+    w = res.angular_velocity
+    assert np.abs(w[:, 1] - w[:, 0] * [-1.0, -1.0, 1.0]).max() * a.radius <= 1e-9
+    assert np.abs(w[:, :, 2]).max() * a.radius <= 1e-9
+    assert v[-1, 0, 2] > 0.9                                       # they bounced apart
+
+
+@pytest.mark.parametrize("dt", [BALL_DT, BALL_DT / 4])
+def test_3d_ball_on_a_ball_two_passes_are_the_explicit_pair(dt):
+    """The default ``Contact(a, b)`` (two passes) against ``Contact(a, b, passes=1)`` plus
+    ``Contact(b, a, passes=1)``: one constraint set, one motion (the regression of the
+    head-on finding above, which failed by 0.17 of the speed)."""
+    scene, a, b = _balls()
+    pair = sc.Scene([a, b], [sc.Contact(a, b, passes=1), sc.Contact(b, a, passes=1)])
+    one = sc.simulate(scene, dt=dt, t_end=0.03)
+    two = sc.simulate(pair, dt=dt, t_end=0.03)
+    err = np.abs(one.com_velocity - two.com_velocity).max()
+    assert err <= 1e-9, err
+
+
+def test_3d_ball_on_a_ball_off_centre_keeps_angular_momentum_to_first_order():
+    """Off-centre by R / 2: the linear momentum to round-off; each force pair acts on one
+    line (a check point and its foot), so the angular momentum moves only as the levers
+    turn within a step, ``|dL| <= I r_max |omega|_max dt`` (as in test_contact3d)."""
+    scene, a, b = _balls(offset=0.5)
+    h = min(a.h_min, b.h_min)
+    res = run(scene, h, None, label="3D balls off-centre", rot=ROT, dt=BALL_DT, t_end=0.06)
+    p, L = res.momentum.sum(axis=1), res.angular_momentum.sum(axis=1)
+    assert np.abs(p - p[0]).max() <= 1e-10 * a.mass_total
+    spin = np.linalg.norm(res.angular_velocity, axis=2).max()
+    bound = plane_impulse(res).sum() * a.radius * spin * BALL_DT
+    err = np.linalg.norm(L - L[0], axis=1).max()
+    print(f"[3D balls off-centre] |dL| = {err:.3g}, bound {bound:.3g} ({err / bound:.3g}), spin {spin:.3g}")
+    assert spin > 1.0 and err <= bound
+
+
+# ------------------------------------------------------------ a tumbling body
+@pytest.mark.parametrize("kind", [skfem.MeshHex, skfem.MeshTet], ids=["hex", "tet"])
+def test_3d_tumbling_cube_hits_a_plane(kind):
+    """An elastic cube spinning fast about a tilted axis (its corners at 2x the COM speed)
+    flying down onto the plane: contacts open and close at every corner that comes round."""
+    side = 0.1
+    mesh = turned3(box3(side, 2, kind=kind), (0.5, 0.3, 0.1), gap=2e-3)
+    w = 40.0 * np.array([1.0, -2.0, 1.0]) / np.sqrt(6.0)
+    cube = sc.ElasticBody(mesh, SOFT, velocity=(0.5, 0.2, -1.0), angular_velocity=tuple(w))
+    scene = sc.Scene([cube], [sc.Contact(cube, FLOOR3)])
+    res = run(scene, side / 2, None, label=f"3D tumbling {kind.__name__}", rot=ROT, dt=5e-4, t_end=0.05)
+    check_momentum_against_the_plane(res)
+    assert closings(res) >= 1 and res.stats["lcp_solves"] > 5
+
+
+# ------------------------------------------------------- a step past the CFL
+def test_3d_cube_lands_at_cfl_above_5():
+    """The flat tet landing at CFL 8 (dt = 8 h / c): stable, the balance exact."""
+    side, n = 0.1, 2
+    cube = sc.ElasticBody(box3(side, n, (0.0, 0.0, 1e-3), skfem.MeshTet), SOFT,
+                          velocity=(0.3, -0.2, -1.0))
+    scene = sc.Scene([cube], [sc.Contact(cube, FLOOR3, surface_a="bottom")])
+    dt = 8.0 * cube.h_min / SOFT.wave_speed
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", sc.CourantWarning)
+        res = run(scene, cube.h_min, PEN_EXACT * cube.h_min, label="3D flat cfl 8", dt=dt, t_end=40 * dt)
+    check_momentum_against_the_plane(res)
+    assert res.com_velocity[-1, 0, 2] > 0.0
+
+
+# --------------------------------------------------------------------- units
+def _scene_tilted_cube(L=1.0):
+    """The tumbling tet cube, lengths x L (speeds kept: times x L)."""
+    mesh = turned3(box3(0.1 * L, 2, kind=skfem.MeshTet), (0.5, 0.3, 0.1), gap=2e-3 * L)
+    cube = sc.ElasticBody(mesh, SOFT, velocity=(0.5, 0.2, -1.0),
+                          angular_velocity=tuple(np.array([10.0, -20.0, 10.0]) / L))
+    return sc.Scene([cube], [sc.Contact(cube, FLOOR3)])
+
+
+def test_3d_rescaled_by_1e6_in_length_scales_exactly():
+    """Lengths and times x 1e6 (speeds kept, forces x 1e12, energies x 1e18): the same run."""
+    s, rtol, dt, t_end = 1e6, 1e-8, 5e-4, 0.03
+    base = sc.simulate(_scene_tilted_cube(), dt=dt, t_end=t_end, crosscheck=True)
+    res = sc.simulate(_scene_tilted_cube(s), dt=dt * s, t_end=t_end * s, crosscheck=True)
+    check(base, 0.05, label="3D units base", rot=ROT)
+    check(res, 0.05 * s, label="3D units x1e6", rot=ROT)
+    assert base.stats["lcp_solves"] > 5
+    assert res.stats["lcp_solves"] == base.stats["lcp_solves"]
+    np.testing.assert_array_equal(res.contact_force > 0, base.contact_force > 0)
+
+    def same(a, b, floor=0.0):
+        err = np.abs(a - b).max()
+        assert err <= rtol * np.abs(b).max() + floor, err / max(np.abs(b).max(), 1e-300)
+    same(res.contact_force, s**2 * base.contact_force)
+    same(res.com_position, s * base.com_position)
+    same(res.com_velocity, base.com_velocity)
+    same(res.angular_velocity * s, base.angular_velocity)
+    same(res.rotation, base.rotation, 1e-12)
+    same(res.penetration, s * base.penetration, 1e-12 * 0.05 * s)
+    same(res.energy["total"], s**3 * base.energy["total"])
