@@ -729,40 +729,53 @@ def test_3d_elastic_cube_lands_on_an_edge_or_a_vertex(where, kind):
 
 
 # ---------------------------------------------------------- a ball on a ball
-def _balls(offset=0.0, refine=1, v=1.0, R=0.05):
+def _balls(offset=0.0, refine=1, v=1.0, R=0.05, pairing="default"):
     """Two elastic tetrahedral balls of radius ``R`` meeting head-on at ``v`` each, ``b`` the
-    mirror of ``a`` through z = 0; ``offset`` (of R) shifts ``b`` along x."""
+    mirror of ``a`` through z = 0; ``offset`` (of R) shifts ``b`` along x. ``pairing``:
+    the default ``Contact(a, b)`` (two passes) or the explicit pair of one-pass contacts."""
     gap = 1e-4 * R
     a = sc.ElasticBody(ball3(R, (0.0, 0.0, R + gap), refine), SOFT, velocity=(0.0, 0.0, -v), name="a")
     b = sc.ElasticBody(ball3(R, (offset * R, 0.0, -R - gap), refine, mirror=True), SOFT,
                        velocity=(0.0, 0.0, v), name="b")
-    return sc.Scene([a, b], [sc.Contact(a, b)]), a, b
+    contacts = [sc.Contact(a, b)] if pairing == "default" else \
+        [sc.Contact(a, b, passes=1), sc.Contact(b, a, passes=1)]
+    return sc.Scene([a, b], contacts), a, b
 
 
 BALL_DT = 1e-3
+#: found by the head-on case (reported, not fixed here): see its docstring
+ONE_SIDED = ("the default two-pass contact drops the second pass's node-on-node row: one row "
+             "faces one triangle of the other pole's fan, and the mirror balls slide apart")
 
 
-def test_3d_ball_on_a_ball_head_on_is_symmetric():
+@pytest.mark.parametrize("pairing", [
+    "pair", pytest.param("default", marks=pytest.mark.xfail(strict=True, reason=ONE_SIDED))])
+def test_3d_ball_on_a_ball_head_on_is_symmetric(pairing):
     """Mirror images (through z = 0) meeting head-on, pole node on pole node: the motion is
-    the mirror's, so with the momentum kept nothing moves sideways or turns (the mirror
-    keeps x and y, the momentum flips them) and neither spins about z, and the energy
-    never rises.
+    the mirror's, so with the momentum kept nothing moves sideways (the mirror keeps x and
+    y, the momentum flips them) and neither spins about z; the energy never rises.
 
-    Found here: the default two-pass contact dropped the second pass's pole row as a
-    node-on-node duplicate of the first's; pressed in, each row faces one triangle of the
-    other pole's (asymmetric) fan, so one row alone pushed sideways: the balls slid apart
-    at 0.17 of their speed (0.33 at dt / 4) and rebounded at 0.52 (-0.02). Both rows are
-    now kept at a bent node (``facets.second_pass_keep``): the explicit pair's answer."""
-    scene, a, b = _balls()
+    Found here, and left open (a rule of the second pass, ``facets.second_pass_keep``):
+    the default two-pass ``Contact(a, b)`` drops the second pass's pole row as a
+    node-on-node duplicate of the first's. Pressed in, each pole's row faces one triangle
+    of the other pole's fan (``init_ball``'s fans are not symmetric), so the one row left
+    pushes sideways: the balls slide apart at 0.17 of their speed (0.33 at dt / 4) and
+    rebound at 0.52 (-0.02 at dt / 4) instead of 0.97. The explicit pair (both one-pass
+    contacts, each pole's row kept, split evenly) is the mirror's to round-off. Keeping
+    both rows at a bent node fixed the balls but let a 1-element box's corners held
+    node on node on a 2x2x2 box's corners sink 0.01 h (and another pair gain 1.3x its
+    energy) in the 3D property suite, so it is not done here."""
+    scene, a, b = _balls(pairing=pairing)
     h = min(a.h_min, b.h_min)
-    res = run(scene, h, None, label="3D balls head-on", rot=ROT, dt=BALL_DT, t_end=0.06)
+    res = run(scene, h, None, label=f"3D balls head-on {pairing}", rot=ROT, dt=BALL_DT, t_end=0.06)
     assert res.stats["lcp_solves"] > 0
     v = res.com_velocity
     p = res.momentum.sum(axis=1)
     assert np.abs(p).max() <= 1e-12 * a.mass_total
     mirror = np.abs(v[:, 0, 2] + v[:, 1, 2]).max()
     side = np.abs(v[:, :, :2]).max()
-    print(f"[3D balls head-on] mirror {mirror:.3g}, sideways {side:.3g}, rebound {v[-1, 0, 2]:.3g}")
+    print(f"[3D balls head-on {pairing}] mirror {mirror:.3g}, sideways {side:.3g}, "
+          f"rebound {v[-1, 0, 2]:.3g}")
     assert mirror <= 1e-12 and side <= 1e-9
     # a spin vector mirrors to (-wx, -wy, wz): with the angular momentum kept, wz = 0, and
     # the coarse poles' fans may turn the balls about opposite horizontal axes
@@ -770,19 +783,6 @@ def test_3d_ball_on_a_ball_head_on_is_symmetric():
     assert np.abs(w[:, 1] - w[:, 0] * [-1.0, -1.0, 1.0]).max() * a.radius <= 1e-9
     assert np.abs(w[:, :, 2]).max() * a.radius <= 1e-9
     assert v[-1, 0, 2] > 0.9                                       # they bounced apart
-
-
-@pytest.mark.parametrize("dt", [BALL_DT, BALL_DT / 4])
-def test_3d_ball_on_a_ball_two_passes_are_the_explicit_pair(dt):
-    """The default ``Contact(a, b)`` (two passes) against ``Contact(a, b, passes=1)`` plus
-    ``Contact(b, a, passes=1)``: one constraint set, one motion (the regression of the
-    head-on finding above, which failed by 0.17 of the speed)."""
-    scene, a, b = _balls()
-    pair = sc.Scene([a, b], [sc.Contact(a, b, passes=1), sc.Contact(b, a, passes=1)])
-    one = sc.simulate(scene, dt=dt, t_end=0.03)
-    two = sc.simulate(pair, dt=dt, t_end=0.03)
-    err = np.abs(one.com_velocity - two.com_velocity).max()
-    assert err <= 1e-9, err
 
 
 def test_3d_ball_on_a_ball_off_centre_keeps_angular_momentum_to_first_order():

@@ -378,11 +378,9 @@ def second_pass_keep(first, second, tol=1e-9, flat=FLAT, conform=CONFORM):
                    max(e[1].max() for e in first.entries[1:]),
                    max(e[1].max() for e in second.entries[1:]))) + 2
     held = a_nodes * span + (_foot_node(first, tol) + 1)
-    bent = second.bulge > flat
-    # node on node at a bent node of b: once pressed in, each pass's row faces one triangle
-    # of the other's fan, and only the pair of them is symmetric: both are kept
-    keep &= ~(np.isin(_foot_node(second, tol) * span + (second.entries[0][1] + 1), held) & ~bent)
+    keep &= ~np.isin(_foot_node(second, tol) * span + (second.entries[0][1] + 1), held)
     # conforming flat faces
+    bent = second.bulge > flat
     parallel = second.skew <= conform
     # the first pass's feet of the faced triangle's nodes, and Q against their plane
     # (a's nodes are the first pass's check points in order: one row each, sorted)
