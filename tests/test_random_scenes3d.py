@@ -25,12 +25,14 @@ same helpers, imported from there), each its own test:
 * **no NaN** on harsher scenes (CFL up to 4, speeds up to 5e-2 c).
 
 Profiles, as in ``test_random_scenes`` (``SKFEM_CONTACT_PROFILE``, derandomized):
-``ci`` 8 examples per test (64 in all), ``long`` 100 per test (800);
+``ci`` 10 examples per test (90 in all), ``long`` 120 per test (1080);
 ``SKFEM_CONTACT_EXAMPLES=N`` sets N per test::
 
     SKFEM_CONTACT_PROFILE=long OMP_NUM_THREADS=1 python -m pytest -q tests/test_random_scenes3d.py
 """
 import os
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -40,11 +42,11 @@ from skfem_contact.dynamics.system import body_fields
 from skfem_contact.model.facets import Surface
 
 from conftest import ENERGY_RISE
-from scene_strategies3d import build, scenes3
+from scene_strategies3d import BodySpec3, ObstacleSpec3, SceneSpec3, build, scenes3
 from test_random_scenes import (MOMENTUM, NoImpulseSkip, NoLcpSkip, contact_impulses, energy_scale,
                                 pen_bound, reference, run, same, skip_differences, v_max)
 
-_PER_TEST = {"ci": 8, "long": 100}
+_PER_TEST = {"ci": 10, "long": 120}
 _PROFILE = os.environ.get("SKFEM_CONTACT_PROFILE", "ci")
 if _PROFILE not in _PER_TEST:
     raise ValueError(f"SKFEM_CONTACT_PROFILE must be one of {sorted(_PER_TEST)}, got {_PROFILE!r}")
@@ -195,3 +197,24 @@ def test_3d_no_nan(spec):
               *res.energy.values()]
     assert all(np.all(np.isfinite(a)) for a in arrays)
     assert all(np.all(np.isfinite(s.V)) and np.all(np.isfinite(s.Udot)) for s in r.states)
+
+
+# ------------------------------------------------------------------ the measure itself
+@pytest.mark.parametrize("target", ["plane", "box"])
+def test_3d_the_penetration_measure_sees_a_body_pass_through(target):
+    """The independent measure is not blind: a tet box falling through a plane, or into a
+    turned hex box, run without its contacts, is found deep inside (and with them, not)."""
+    falling = BodySpec3(shape="box", kind="tet", n=2, turn=(0.2, 0.1, 0.0), velocity=(0.0, 0.0, -1.0))
+    if target == "plane":
+        spec = SceneSpec3(bodies=(falling,), obstacles=(ObstacleSpec3(kind="plane", ahead=False),),
+                          mach=1e-2, steps=60)
+    else:
+        spec = SceneSpec3(bodies=(BodySpec3(shape="box", turn=(0.0, 0.3, 0.0)), falling),
+                          mach=1e-2, steps=60)
+    held = run(build(spec))
+    ghost = run(build(replace(spec, obstacles=()) if target == "plane" else
+                      replace(spec, isolated=True)))
+    ghost.built = held.built          # the ghost's motion, judged against the held scene's contacts
+    assert held.res.stats["lcp_solves"] > 0
+    assert geometric_penetration(held) <= pen_bound(held)
+    assert geometric_penetration(ghost) > 100.0 * pen_bound(held)
