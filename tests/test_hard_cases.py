@@ -646,8 +646,8 @@ def test_3d_cube_lands_flat_on_a_plane(kind, n):
     """Every bottom node ((n + 1)^2, redundant rows) closes in one step, the cube sliding
     sideways: the momentum balance with the plane's impulse to round-off.
 
-    The hex cube, symmetric about its COM, does not turn. The tet cube does (measured
-    ``|omega| size`` 3.6 % of the impact speed): ``MeshTet.init_tensor`` splits every hex
+    The hex cube, symmetric about its COM, does not turn. The tet cube does (dropped
+    straight, ``|omega| size`` came to 3.6 % of the impact speed at 2 elements per side): ``MeshTet.init_tensor`` splits every hex
     the same way, so the mesh has no mirror symmetry and the bottom nodes' impulses do
     not act through the COM; a discretisation effect, 6.6, 5.3 and 3.0 % at 3, 4 and 6
     elements per side (about first order in h), not asserted here."""
