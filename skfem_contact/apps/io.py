@@ -23,11 +23,12 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-from skfem import Basis, MeshQuad1, MeshTri1
+from skfem import Basis, ElementHex2, ElementTetP2, FacetBasis, MeshQuad1, MeshTri1
 
 from ..model.contact import rotation_matrix
 from ..model.facets import Surface
 from ..model.materials import Material
+from ..model.models import edge_index
 from ..dynamics.result import csv_columns, load, save
 
 __all__ = ["save", "load", "csv_columns", "deformation", "nodal_stress", "tributary_areas",
@@ -324,6 +325,8 @@ def _face_shares(contact):
     by 2 x 2 Gauss points.
     """
     body = contact.a
+    if body.order == 2:
+        return _quadratic_face_shares(body, contact.facets_a)
     f = Surface(body.mesh, contact.facets_a)
     p = body.mesh.p
     if f.quads is None:
@@ -344,6 +347,18 @@ def _face_shares(contact):
     return f.quads, share, normal / np.linalg.norm(normal, axis=0)
 
 
+def _quadratic_face_shares(body, facets):
+    """:func:`_face_shares` of a quadratic body: per facet its element's nodes (r, f), their
+    quadratic shapes' ``int phi dA`` over the facet (zero off it; on a flat face P2's
+    vertices 0 and mid-nodes A/3, Q2's 1/36, 1/9, 4/9 of A) and the outward normal."""
+    # order 6: exact for the quadratic shapes on a flat (affine) face, ample on a curved one
+    fb = FacetBasis(body.mesh, body.mesh.elem(), facets=facets, intorder=6)
+    # the scalar basis's DOF k is node k (see _scalar_basis)
+    share = np.array([np.sum(np.asarray(phi[0]) * fb.dx, axis=1) for phi in fb.basis])
+    normal = fb.normals.mean(axis=2)
+    return fb.element_dofs, share, normal / np.linalg.norm(normal, axis=0)
+
+
 def _tributary_3d(contact, loaded):
     """:func:`tributary_areas` of a 3D contact: the faces' corner shares, and with
     ``loaded`` the same patch rule as in 2D (``_patch_facets``) over faces."""
@@ -352,7 +367,10 @@ def _tributary_3d(contact, loaded):
     if loaded is not None:
         mask = np.zeros(n_nodes, dtype=bool)
         mask[contact.check_vertices[np.asarray(loaded, dtype=bool)]] = True
-        full = mask[nodes].all(axis=0)                 # faces with every corner loaded
+        # faces with every node loaded that a uniform pressure loads (a flat P2 face's
+        # vertices take none of it: they need not be loaded)
+        carries = shares > 1e-9 * shares.sum(axis=0)
+        full = (mask[nodes] | ~carries).all(axis=0)
         patch_n = np.zeros((3, n_nodes))
         for r in range(nodes.shape[0]):
             np.add.at(patch_n, (slice(None), nodes[r, full]), n[:, full])
@@ -378,7 +396,9 @@ def tributary_areas(contact, loaded=None):
     ``2L/3`` at a mid-node of a straight plane facet), so that a uniform
     pressure gives the same value at every node. In 3D the facets are the
     triangles (a third of the area per corner) or quads (the bilinear
-    shapes' integrals) of ``surface_a``.
+    shapes' integrals) of ``surface_a``; on ``MeshTet2`` / ``MeshHex2`` the quadratic
+    shapes' (zero at a flat P2 face's vertices; 1/36, 1/9, 4/9 of a flat Q2 face's area
+    at its corners, mid-nodes and centre).
 
     Parameters
     ----------
@@ -425,6 +445,9 @@ def contact_pressure(result, k, i):
     body ``i``, divided by the vertex's tributary area on the contact patch
     (:func:`tributary_areas` with the loaded vertices); zero at every other
     vertex. ``P`` is the W-weighted force of the step that ends at the snapshot.
+    On a quadratic 3D body the areas are the quadratic shapes' (a uniform pressure
+    comes out uniform), and a ``MeshTet2`` face's vertices, to which a uniform
+    pressure gives no force, show the mean of the loaded mid-nodes beside them.
 
     Returns
     -------
@@ -453,9 +476,43 @@ def contact_pressure(result, k, i):
         np.add.at(force, np.asarray(rows["vertices"], dtype=np.int64), np.asarray(rows["P"]))
         f = force[c.check_vertices]
         area = tributary_areas(c, loaded=f > 0.0)
-        on = f > 0.0
-        pressure[c.check_vertices[on]] += f[on] / area[on]
+        on = (f > 0.0) & (area > 0.0)
+        p = np.zeros(f.size)
+        p[on] = f[on] / area[on]
+        pressure[c.check_vertices] += _zero_share_vertices(c, p, f)
     return pressure
+
+
+def _zero_share_vertices(contact, p, f):
+    """``p`` (per check vertex) with a P2 face's vertices given the mean pressure of the
+    loaded mid-nodes beside them along the surface's edges: a uniform pressure puts no
+    force on them (their ``int phi dA`` is zero on a flat face), so none is theirs to
+    divide. A vertex that carries force ``f`` with no loaded mid-node beside it (a point
+    contact) takes it over its share of the face's four linear triangles (A / 12 a face).
+    Elsewhere ``p`` as it is."""
+    body = contact.a
+    if body.order != 2 or body.mesh.elem is not ElementTetP2:
+        return p
+    cv = contact.check_vertices
+    nodes = body.facet_nodes(contact.facets_a)                  # corners, then side mid-nodes
+    pairs = np.hstack([np.vstack([nodes[i], nodes[3 + i]]) for i in range(3)]
+                      + [np.vstack([nodes[(i + 1) % 3], nodes[3 + i]]) for i in range(3)])
+    at = np.searchsorted(cv, np.unique(pairs, axis=1))          # (vertex, mid-node), once each
+    value = p[at[1]]
+    total, count = np.zeros(p.size), np.zeros(p.size)
+    np.add.at(total, at[0], value)
+    np.add.at(count, at[0], value > 0.0)
+    out = p.copy()
+    vertex = cv < body.mesh.nvertices
+    out[vertex] = np.where(count[vertex] > 0, total[vertex] / np.maximum(count[vertex], 1), 0.0)
+    lone = vertex & (count == 0) & (f > 0.0)
+    if lone.any():
+        area = _quadratic_face_shares(body, contact.facets_a)[1].sum(axis=0)
+        corner = np.zeros(body.mesh.p.shape[1])
+        for i in range(3):
+            np.add.at(corner, nodes[i], area / 12.0)
+        out[lone] = f[lone] / corner[cv[lone]]
+    return out
 
 
 # ------------------------------------------------------------------- export
@@ -490,12 +547,54 @@ def _point_data(result, k, i, basis):
     return data
 
 
+#: VTK's (and meshio's) corner pairs of the mid-nodes of a ``tetra10`` and a
+#: ``hexahedron27`` cell, in its node order after the corners (VTK_QUADRATIC_TETRA,
+#: VTK_TRIQUADRATIC_HEXAHEDRON), and the hexahedron's faces of its nodes 20-25.
+VTK_EDGES = {4: ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)),
+             8: ((0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4),
+                 (0, 4), (1, 5), (2, 6), (3, 7))}
+VTK_HEX_FACES = ((0, 3, 7, 4), (1, 2, 6, 5), (0, 1, 5, 4), (3, 2, 6, 7), (0, 1, 2, 3),
+                 (4, 5, 6, 7))
+
+
+def _facet_of(mesh, corners, face):
+    """Per element, the facet (of ``mesh.t2f``) whose vertices are ``corners[face]``."""
+    want = np.sort(corners[list(face)], axis=0)
+    out = np.full(corners.shape[1], -1)
+    for f in mesh.t2f:
+        hit = (np.sort(mesh.facets[:, f], axis=0) == want).all(axis=0)
+        out[hit] = f[hit]
+    return out
+
+
 def _cells(mesh):
+    """meshio's cells of ``mesh``: in 3D ``tetra``, ``hexahedron`` and the quadratic
+    ``tetra10``, ``hexahedron27`` in VTK's node order (each mid-node found by its
+    edge's corners, each face node by its face's: not by scikit-fem's local order),
+    every tetrahedron positively oriented as VTK defines it."""
     if mesh.p.shape[0] == 3:
-        if mesh.t.shape[0] == 4:
-            return [("tetra", mesh.t.T.astype(np.int64))]
-        from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
-        return [("hexahedron", mesh.t[HEX_MAPPING[:8]].T.astype(np.int64))]
+        hexa = mesh.t.shape[0] == 8
+        if hexa:
+            from skfem.io.meshio import HEX_MAPPING      # scikit-fem's hex corners -> VTK's order
+            corners = mesh.t[HEX_MAPPING[:8]]
+        else:
+            # VTK's tetrahedron has 0-1-2 counter-clockwise seen from 3 (scikit-fem's may turn
+            # either way): swap 1 and 2 of the others, their mid-nodes follow below
+            corners = mesh.t.copy()
+            x = mesh.p[:, corners]
+            turned = np.einsum("in,in->n", np.cross(x[:, 1] - x[:, 0], x[:, 2] - x[:, 0], axis=0),
+                               x[:, 3] - x[:, 0]) < 0.0
+            corners[1:3, turned] = corners[2:0:-1, turned]
+        if mesh.elem not in (ElementTetP2, ElementHex2):
+            return [("hexahedron" if hexa else "tetra", corners.T.astype(np.int64))]
+        nv, ne = mesh.nvertices, mesh.edges.shape[1]
+        mids = [nv + edge_index(mesh, corners[a], corners[b]) for a, b in VTK_EDGES[len(corners)]]
+        if not hexa:
+            return [("tetra10", np.vstack([corners] + mids).T.astype(np.int64))]
+        faces = [nv + ne + _facet_of(mesh, corners, f) for f in VTK_HEX_FACES]
+        centre = nv + ne + mesh.facets.shape[1] + np.arange(mesh.t.shape[1])
+        return [("hexahedron27",
+                 np.vstack([corners] + mids + faces + [centre]).T.astype(np.int64))]
     lin = _linear_mesh(mesh)
     return [("quad" if lin.t.shape[0] == 4 else "triangle", lin.t.T.astype(np.int64))]
 
@@ -524,8 +623,10 @@ def export_vtk(result, folder, basename="run"):
     ``snapshot`` zero-padded) and ``{basename}.pvd``, a collection listing
     every VTU with its time and with the body as its part, so ParaView opens
     the whole run as one time series with a block per body. The points are the
-    deformed vertices (z = 0 in 2D; in 3D ``X + R r0 + R v``). Cells: triangles
-    and quads, in 3D tetrahedra and hexahedra. Point data: ``displacement`` and
+    deformed nodes (z = 0 in 2D; in 3D ``X + R r0 + R v``). Cells: triangles
+    and quads (a quadratic 2D mesh's mid-nodes are points, its cells drawn straight),
+    in 3D tetrahedra and hexahedra, linear or quadratic (``tetra10``,
+    ``hexahedron27``, VTK's node order). Point data: ``displacement`` and
     ``velocity`` (global, rigid motion included, 3 components, m and m/s),
     ``stress_xx``, ``stress_yy``, ``stress_xy``, ``stress_zz`` (in 3D also
     ``stress_yz``, ``stress_xz``) and ``von_mises`` (:func:`nodal_stress`, Pa)
