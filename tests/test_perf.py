@@ -797,3 +797,98 @@ def test_impulse_steps_of_the_bars_answer_warm_as_lemke_does():
     reports = [next(gen)[1] for _ in range(40)]
     assert sum(r.jumped for r in reports) >= 3 and not any(backend)
     assert max(r.crosscheck for r in reports) <= 1e-12
+
+
+# -- the 3D step's cost (issue 15, performance: perf3d) -------------------------------
+def _solid_run(n=3, steps=6, **kw):
+    """The bench cube resting on its plane: (stepper, [(state, report, geom)]) of ``steps``."""
+    stepper, state, geom = sc.prepare(bench.solid_scene(n), bench.block_dt(), **kw)
+    gen = sc.evolve(stepper, state, geom)
+    return stepper, [next(gen) for _ in range(steps)]
+
+
+def test_round_off_row_entries_are_dropped_relative_to_the_row():
+    """drop_round_off zeroes an entry only at or below ``tol`` times its own row's largest:
+    a turned normal's 1e-6 component stays, a 1e-20 one goes, whatever the rows' scale."""
+    from skfem_contact.dynamics.system import drop_round_off
+    I = np.array([0, 0, 0, 1, 1, 1])
+    for scale in (1.0, 1e-6, 1e6):
+        X = scale * np.array([1.0, -1e-6, 1e-20, 1e-20, 2e-20, -1e-35])
+        out = drop_round_off(I, X, 2, tol=1e-14)
+        assert np.array_equal(out, scale * np.array([1.0, -1e-6, 0.0, 1e-20, 2e-20, 0.0]))
+    assert np.array_equal(drop_round_off(I, X, 2, tol=0.0), X)
+
+
+def test_cube_on_plane_rows_touch_one_dof_per_node_and_responses_are_kept():
+    """The cube resting on z = 0: each row touches only its node's z DOF (the round-off
+    components of the turned frame's normal, 1e-25, dropped), so one unit-load response per
+    bottom node is solved; the rows D stay the same object-for-object in value, and the
+    responses and their -Q11 block are built once over the run, while the rigid rows (the
+    levers follow the deformation) change every step. On the original main the rows
+    touched all three DOFs (3 (n + 1)^2 responses) and everything was rebuilt every step."""
+    n = 3
+    stepper, out = _solid_run(n, steps=8)
+    nodes = (n + 1) ** 2
+    D = out[-1][2].D
+    assert D.shape[0] == nodes and np.array_equal(np.diff(D.indptr), np.ones(nodes))
+    z = stepper.system.bodies[0].node_dofs[2]
+    assert np.isin(D.indices, z).all()
+    assert stepper.kmob.solves == nodes
+    assert stepper.kmob.builds == 1
+    assert stepper.operator_builds == 8          # the cheap rigid parts follow the levers
+
+
+def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
+    """Dropping the rows' round-off entries moves the run by round-off only: forces,
+    deformation and velocities against a run that keeps every entry (and solves 3x the
+    responses). Kept responses and the refined warm-start factor (one Cholesky factor
+    over the run instead of one per step) give the answers of responses and factors
+    built afresh every step, to round-off; every step after the first answers warm."""
+    from skfem_contact.dynamics import mobility, step, system
+    steps = 8
+    factors = []
+    cho = step._cho_factor
+    monkeypatch.setattr(step, "_cho_factor", lambda a: factors.append(a.shape) or cho(a))
+    _, ref = _solid_run(steps=steps)
+    assert len(factors) == 1                  # refined from then on
+    assert all("warm" in r.solver.split("+") for _, r, _ in ref[1:])
+    monkeypatch.setattr(system, "ROW_DROP", 0.0)
+    kept_all, off = _solid_run(steps=steps)
+    assert kept_all.kmob.solves == 3 * 16 and off[-1][2].D.nnz == 3 * 16
+    monkeypatch.setattr(system, "ROW_DROP", 1e-14)
+    monkeypatch.setattr(mobility, "_same_rows", lambda kept, D: False)
+    factors.clear()
+    fresh, again = _solid_run(steps=steps)
+    assert fresh.kmob.builds == steps and len(factors) == steps - 1   # none on step 1
+    for (s, r, _), (s0, r0, _), (s1, r1, _) in zip(ref, off, again):
+        assert np.abs(r.P).max() > 0
+        for x, y in ((r.P, r0.P), (s.V, s0.V), (s.Vdot, s0.Vdot), (s.Udot, s0.Udot),
+                     (r.P, r1.P), (s.V, s1.V), (s.Vdot, s1.Vdot), (s.Udot, s1.Udot)):
+            assert np.abs(x - y).max() <= 1e-12 * np.abs(y).max()
+
+
+@pytest.mark.parametrize("mesh", ["hex", "tet"])
+def test_solid_stiffness_vectorised_equals_the_form_loop_and_skfem(mesh):
+    """The 3D stiffness assembled for all pairs at once equals skfem's pair-by-pair loop of the
+    same form (the matrix of the original main) and skfem's own ``linear_elasticity`` to
+    round-off (1e-15 of the largest entry), on a distorted mesh; any other call takes the loop."""
+    import skfem
+    from skfem.models.elasticity import linear_elasticity
+
+    from skfem_contact.model import forms
+    x = np.linspace(0.0, 1.0, 4)
+    m = (skfem.MeshHex if mesh == "hex" else skfem.MeshTet).init_tensor(x, x, 0.5 * x)
+    rng = np.random.default_rng(0)
+    m = m.__class__(m.p + 0.05 * rng.standard_normal(m.p.shape), m.t)     # not affine
+    basis = skfem.Basis(m, skfem.ElementVector(m.elem()))
+    lam, mu = 2.1e9, 0.7e9
+    form = forms.solid_elasticity(lam, mu)
+    assert isinstance(form, forms.SolidStiffness)
+    K = skfem.asm(form, basis)
+    loop = skfem.asm(skfem.BilinearForm(form.form), basis)
+    ref = skfem.asm(linear_elasticity(lam, mu), basis)
+    top = abs(ref).max()
+    assert abs(K - loop).max() <= 1e-15 * top and abs(K - ref).max() <= 1e-15 * top
+    assert abs(K - K.T).max() <= 1e-15 * top
+    w = basis.interpolate(np.ones(basis.N))             # an extra argument: skfem's loop
+    assert abs(skfem.asm(form, basis, extra=w) - loop).max() <= 1e-15 * top

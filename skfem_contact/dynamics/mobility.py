@@ -50,6 +50,7 @@ class Response:
     def __init__(self, mob, slots, T, c):
         self.mob, self.slots, self.T, self.c, self.Z = mob, slots, T, c, mob.Z
         self.shape = (mob.n, T.shape[1])
+        self._gram = None
 
     def __matmul__(self, x):
         """``W x`` for one vector ``x`` of length m."""
@@ -72,13 +73,17 @@ class Response:
         """``D W`` for the rows ``D`` this response was built for, dense (m, m).
 
         ``D R = T^T G`` with ``G`` the kept block of the responses at the touched
-        DOFs: small dense products, nothing over the mesh.
+        DOFs: small dense products, nothing over the mesh. Formed once per response
+        (:meth:`Mobility.apply` returns the same one for the same rows): the caller
+        must not write into it.
         """
-        out = self.T.T @ self.mob.block(self.slots) @ self.T
-        if self.c.shape[0]:
-            Zs = self.Z[self.mob.dof_of(self.slots)]
-            out -= (self.T.T @ (Zs.toarray() if sp.issparse(Zs) else Zs)) @ self.c
-        return out
+        if self._gram is None:
+            out = self.T.T @ self.mob.block(self.slots) @ self.T
+            if self.c.shape[0]:
+                Zs = self.Z[self.mob.dof_of(self.slots)]
+                out -= (self.T.T @ (Zs.toarray() if sp.issparse(Zs) else Zs)) @ self.c
+            self._gram = out
+        return self._gram
 
     def toarray(self):
         R = self.mob.R[:, self.slots] @ self.T
@@ -109,6 +114,9 @@ class Mobility:
         self._G = np.zeros((0, 0))          # R at the touched DOFs' rows, (stored, stored), with room
         self._dofs = np.zeros(0, dtype=np.int64)    # the DOF of each stored response
         self.solves = 0
+        #: Responses built by :meth:`apply` (rows met again, entry for entry, build none).
+        self.builds = 0
+        self._last = None                   # (D's CSR arrays, its Response)
 
     @property
     def k(self):
@@ -128,6 +136,8 @@ class Mobility:
         of a 70 us call, for nothing once the DOFs are stored).
         """
         D = D.tocsr()
+        if self._last is not None and _same_rows(self._last[0], D):
+            return self._last[1]
         m = D.shape[0]
         cols, data = D.indices[:D.indptr[-1]], D.data[:D.indptr[-1]]
         row = np.repeat(np.arange(m), np.diff(D.indptr))
@@ -143,7 +153,11 @@ class Mobility:
         c = np.zeros((0, m))
         if self._M1R.shape[0]:
             c = _cho_solve(self.solver.S, self._M1R[:, slots] @ T)
-        return Response(self, slots, T, c)
+        self.builds += 1
+        W = Response(self, slots, T, c)
+        # copies: a caller may reuse its arrays, and D V = D' V for every V only if equal
+        self._last = ((D.shape, D.indptr.copy(), D.indices.copy(), D.data.copy()), W)
+        return W
 
     # -- the stored responses ------------------------------------------------
     def combine(self, slots, u):
@@ -219,6 +233,15 @@ class Mobility:
         self._G[:k + c, k:k + c] = X[self._dofs]
         if k:
             self._G[k:k + c, :k] = self._rows_of(dofs, np.arange(k))
+
+
+def _same_rows(kept, D):
+    """Whether the CSR matrix ``D`` has exactly the entries ``kept`` (shape, indptr, indices,
+    data) records: then ``A*^{-1} D^T`` is the same, bit for bit. A body resting on a
+    plane keeps its rows ``D`` while its levers (``D_G``) follow the deformation."""
+    shape, indptr, indices, data = kept
+    return (D.shape == shape and np.array_equal(D.indptr, indptr)
+            and np.array_equal(D.indices, indices) and np.array_equal(D.data, data))
 
 
 def _room(a, size, axes):

@@ -26,7 +26,7 @@ from ..lcp.core import make_solution
 from ..lcp.split import least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
-from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
+from .system import ConstrainedSolver, RefinedFactor, _cho_solve, speed_bounds, vstack_csr
 
 
 @dataclass(frozen=True)
@@ -108,6 +108,7 @@ class Operators:
         # found last, and (its key, the Cholesky factor of -Q11 on it)
         self._last_active = None
         self._warm = None
+        self._kept = None          # (key, factor) of the operators these replace, on the same D
         #: Cholesky factorisations of ``-Q11`` on an active set made for warm starts.
         self.warm_factorisations = 0
 
@@ -128,11 +129,14 @@ class Operators:
             return None
         key = A.tobytes()
         if self._warm is None or self._warm[0] != key:
-            factor = _cho_factor(self.force_matrix[np.ix_(A, A)])
+            F = self.force_matrix[np.ix_(A, A)]
+            kept = self._kept          # only D_G moved: refine the kept factor (RefinedFactor)
+            factor = RefinedFactor(kept[1], F) if kept is not None and kept[0] == key \
+                else _cho_factor(F)
             if factor is None:
                 return None
             self._warm = (key, factor)
-            self.warm_factorisations += 1
+            self.warm_factorisations += not isinstance(factor, RefinedFactor)
         return A, self._warm[1]
 
     def jump_block(self, rows):
@@ -272,6 +276,8 @@ class Stepper:
             if old is not None and points is not None and old.points == points \
                     and old._last_active is not None:
                 self._ops.remember_active(old._last_active)
+                if old.W is self._ops.W:            # the same D (Mobility.apply): a near factor
+                    self._ops._kept = old._warm
             self._ops.points = points
         return self._ops
 
@@ -411,7 +417,10 @@ class Stepper:
             return None
         A, factor = guess
         z = np.zeros(q.size)
-        z[A] = _cho_solve(factor, -q[A])
+        x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
+        if x is None:
+            return None
+        z[A] = x
         sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not np.array_equal(sol.active, A):
             return None

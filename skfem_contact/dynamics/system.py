@@ -37,9 +37,53 @@ def _cho_solve(factor, b):
 
 _ZERO = np.zeros(1)
 
+
+class RefinedFactor:
+    """Solves with an SPD matrix ``F`` by a Cholesky factor of a nearby one, refined.
+
+    A body resting on a plane keeps its rows ``D`` while its levers (``D_G``)
+    follow the deformation: the force LCP's matrix ``-Q11`` changes only in its
+    rigid part, by 1e-8 of itself per step, and refactorising its block on the
+    active set (1024 rows: 20 ms) would cost as much as the rest of the contact.
+    Each iterative-refinement pass ``z += F0^{-1} (b - F z)`` shrinks the error
+    by ``|F0^{-1} (F - F0)|``; the answer is taken once a pass changes it by no
+    more than :attr:`ROUND_OFF` of itself, else ``F`` is factorised after all.
+    Either way the answer is then checked as any warm start's is.
+    """
+
+    #: A correction this small relative to the answer is round-off: refinement stops.
+    ROUND_OFF = 1e-15
+    #: Refinement passes before ``F`` is factorised instead.
+    PASSES = 4
+
+    def __init__(self, base, F):
+        self.base = base.base if isinstance(base, RefinedFactor) else base
+        self.F = F
+        self.factorised = False       # F's own factor replaced the base (refinement failed)
+
+    def solve(self, b):
+        """``F^{-1} b`` to round-off; None if ``F`` is not positive definite."""
+        if self.factorised:
+            return _cho_solve(self.base, b)
+        z = _cho_solve(self.base, b)
+        for _ in range(self.PASSES):
+            dz = _cho_solve(self.base, b - self.F @ z)
+            z = z + dz
+            if np.abs(dz).max(initial=0.0) <= self.ROUND_OFF * np.abs(z).max(initial=0.0):
+                return z
+        c, info = sla.lapack.dpotrf(self.F, lower=False, clean=False)
+        if info != 0:
+            return None
+        self.base, self.factorised = (c, False), True
+        return _cho_solve(self.base, b)
+
 #: The columns of :meth:`System.rigid_parts`, by dimension: the frame's translations, then
 #: its rotations (the angle theta in the plane; three rotation-vector components in 3D).
 FRAME_COLUMNS = {2: ("x", "y", "theta"), 3: ("x", "y", "z", "rx", "ry", "rz")}
+
+#: Entries of a gap row of ``D`` at most this fraction of the row's largest are dropped
+#: (:func:`drop_round_off`); 0 keeps every entry.
+ROW_DROP = 1e-14
 
 #: Above this many mean-axis constraints (three per free deformable body) ``M1`` and
 #: ``Z = A^{-1} M1^T``, block-diagonal over the bodies, are kept sparse (a pile of 100
@@ -420,7 +464,8 @@ class System:
                 self._rigid_rows_3d(DG, i, w, rows.normal, lever, theta)
         if not X:
             return sp.csr_matrix((m, self.n_dofs)), DG
-        return _csr(layout["I"], layout["J"], np.concatenate(X), (m, self.n_dofs), layout), DG
+        X = drop_round_off(layout["I"], np.concatenate(X), m)
+        return _csr(layout["I"], layout["J"], X, (m, self.n_dofs), layout), DG
 
     def _layout(self, m, parts):
         """Where the entries of ``parts`` (``(body index, entry)``) go: per entry the rows'
@@ -566,6 +611,31 @@ class Tangent:
     DG: np.ndarray
     rate: np.ndarray
     mu: np.ndarray
+
+
+def drop_round_off(I, X, m, tol=None):
+    """``X`` (the entries of rows ``I`` of an m-row ``D``) with every entry of at most
+    ``tol`` (default :data:`ROW_DROP`) times its row's largest set to 0.
+
+    Why: a body frame turned by round-off (a 3D frame's rotation moves by 1e-24
+    rad under a symmetric load) gives the normal ``R^T n`` components of 1e-25
+    on the axes it does not point along, and each DOF a row touches costs a
+    unit-load response (three per node instead of one) and a larger ``-Q11``.
+    Safe: ``R^T n`` itself is computed to an absolute ``~dim eps |n|`` per
+    component, so such an entry is below the round-off of the row it sits in,
+    and dropping it changes the row's gap ``D V`` by at most ``tol`` times
+    ``(sum over the dropped entries' |V|) max |D_row|``, a relative change
+    below ``tol`` times the number of entries per row: of the order of the
+    round-off of the product itself. Rows with a component above ``tol`` of their
+    largest (a turned normal) keep it; only the rows' free entries are compared.
+    """
+    tol = ROW_DROP if tol is None else tol
+    if not tol or X.size == 0:
+        return X
+    a = np.abs(X)
+    top = np.zeros(m)
+    np.maximum.at(top, I, a)
+    return np.where(a <= tol * top[I], 0.0, X)
 
 
 def _csr(I, J, X, shape, kept=None):

@@ -42,14 +42,87 @@ def solid_elasticity(lam, mu):
     the gradients: ``2 e(u):e(v) = grad u : (grad v + grad v^T)``, so that no
     symmetrised copy is made for each of the element's (24 x 24 on a hex) pairs of
     basis functions. The same matrix to round-off (5e-16), assembled 4x faster.
+    ``asm`` of it takes :class:`SolidStiffness`'s vectorised path.
     """
 
-    @BilinearForm
     def stiffness(u, v, w):
         gu, gv = u.grad, v.grad
         return lam * div(u) * div(v) + mu * (ddot(gu, gv) + ddot(gu, transpose(gv)))
 
-    return stiffness
+    return SolidStiffness(stiffness, lam, mu)
+
+
+#: Elements per block of :meth:`SolidStiffness._assemble`: bounds its scratch (about
+#: 100 MB for hexahedra with 64 quadrature points).
+ELEMENT_BLOCK = 4096
+
+
+class SolidStiffness(BilinearForm):
+    """The 3D isotropic stiffness form, assembled for all pairs of basis functions at once.
+
+    skfem's loop evaluates the form once per pair of the element's basis functions
+    (576 on a hexahedron, 64 quadrature points each): at 1e5 DOFs that took minutes.
+    On a vector basis, function ``j`` is the scalar ``N_a`` on component ``c``, its
+    gradient ``e_c (grad N_a)^T``; with ``H[e, (a,k), (b,l)] = sum_q dx d_k N_a d_l N_b``
+    (one batched product per block of elements) the form's element matrix is
+
+        K[(a,c), (b,d)] = lambda H[(a,c), (b,d)] + mu delta_cd sum_k H[(a,k), (b,k)]
+                          + mu H[(a,d), (b,c)]
+
+    the same integrand as :func:`solid_elasticity`'s, summed in another order: equal
+    to round-off (tests/test_perf.py). Any other use (two bases, extra arguments, a
+    basis whose functions are not of that form) takes skfem's loop.
+    """
+
+    def __init__(self, form, lam, mu):
+        super().__init__(form)
+        self.lam, self.mu = float(lam), float(mu)
+
+    def _assemble(self, ubasis, vbasis=None, **kwargs):
+        # asm passes its product index ``idx`` along: the form reads nothing else
+        if (vbasis is not None and vbasis is not ubasis) or set(kwargs) - {"idx"}:
+            return super()._assemble(ubasis, vbasis, **kwargs)
+        split = _scalar_gradients(ubasis)
+        if split is None:
+            return super()._assemble(ubasis, vbasis, **kwargs)
+        comp, grads = split                # (nb,), nb views (dim, nt, nq): d_k N of function j
+        nb, (dim, nt, _) = comp.size, grads[0].shape
+        data = np.empty((nb, nb, nt))
+        same = comp[:, None] == comp[None, :]
+        j, i = np.arange(nb)[:, None], np.arange(nb)[None, :]
+        cu, cv = comp[:, None], comp[None, :]      # u = function j, v = function i
+        for start in range(0, nt, ELEMENT_BLOCK):
+            e = slice(start, min(nt, start + ELEMENT_BLOCK))
+            G = np.stack([g[:, e] for g in grads], axis=1)        # (dim, nb, ne, nq)
+            G = np.ascontiguousarray(G.transpose(2, 1, 0, 3)).reshape(-1, nb * dim, G.shape[-1])
+            H = np.matmul(G * ubasis.dx[e][:, None, :], G.transpose(0, 2, 1))
+            H = H.reshape(-1, nb, dim, nb, dim)            # [e, j, k, i, l] = int d_k N_j d_l N_i
+            divs = H[:, j, cu, i, cv]                      # div u div v
+            inner = np.trace(H, axis1=2, axis2=4)          # grad N_j . grad N_i
+            cross = H[:, j, cv, i, cu]                     # grad u : grad v^T
+            K = self.lam * divs + self.mu * (np.where(same, inner, 0.0) + cross)
+            data[:, :, e] = K.transpose(1, 2, 0)
+        dofs = ubasis.element_dofs
+        rows = np.broadcast_to(dofs[None, :, :], (nb, nb, nt)).ravel()
+        cols = np.broadcast_to(dofs[:, None, :], (nb, nb, nt)).ravel()
+        return (np.array([rows, cols], dtype=np.int32), data.ravel(),
+                (ubasis.N, ubasis.N), (nb, nb))
+
+
+def _scalar_gradients(basis):
+    """``(comp, grads)`` of a vector basis whose function ``j`` is a scalar on one component
+    ``comp[j]`` (the other rows of its gradient exactly 0), ``grads[j] = d_k N_j``; else None."""
+    comp, grads = [], []
+    for fields in basis.basis:
+        if len(fields) != 1 or fields[0].grad.ndim != 4:
+            return None
+        g = fields[0].grad                   # (dim, dim, nt, nq)
+        rows = [k for k in range(g.shape[0]) if np.any(g[k])]
+        if len(rows) != 1:
+            return None
+        comp.append(rows[0])
+        grads.append(g[rows[0]])             # a view: the basis keeps them already
+    return np.array(comp), grads
 
 
 def _voigt(e, hoop):
