@@ -892,3 +892,11 @@ def test_solid_stiffness_vectorised_equals_the_form_loop_and_skfem(mesh):
     assert abs(K - K.T).max() <= 1e-15 * top
     w = basis.interpolate(np.ones(basis.N))             # an extra argument: skfem's loop
     assert abs(skfem.asm(form, basis, extra=w) - loop).max() <= 1e-15 * top
+
+
+def test_bench_solid_reports_the_kept_responses():
+    """``bench --solid``: one K* response per bottom node, formed into W once over the run,
+    and the table says so."""
+    r = bench.bench_solid_size(200, steps=3, warmup=1)
+    assert r["response_solves"] == r["contact_rows"] and r["response_builds"] == 1
+    assert f"{r['response_solves']}/{r['mass_solves']} (1)" in bench.solid_table([r])

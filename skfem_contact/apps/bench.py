@@ -929,14 +929,24 @@ def bench_solid_size(target, steps=20, warmup=3):
     return dict(target_dofs=int(float(target)), n=n, dofs=int(pc.stepper.Kstar.shape[0]),
                 contact_rows=(n + 1) ** 2, dt=dt, steps=steps, warmup=warmup,
                 kstar_nnz=int(cc.stepper.Kstar.nnz), **_pair_result(cc, pc),
-                **time_solves(cc.stepper))
+                **time_solves(cc.stepper), **_responses(cc.stepper))
+
+
+def _responses(stepper):
+    """The kept unit-load responses of a run: ``response_solves`` (``K*``, one per DOF the
+    rows touch), ``mass_solves`` (``M``, on the first impulse) and ``response_builds`` (the
+    times ``W = M* D^T`` was formed; the operators' rigid parts follow ``D_G`` every step)."""
+    m = stepper.mmob
+    return dict(response_solves=stepper.kmob.solves, mass_solves=m.solves if m else 0,
+                response_builds=stepper.kmob.builds)
 
 
 def solid_table(rows):
     """The 3D block's table: setup, contact and plain ms/step (wall and CPU), the K* solve."""
     heads = [("DOFs", 7), ("rows", 5), ("setup s (contact/plain)", 23), ("contact ms/step (CPU)", 21),
              ("plain ms/step (CPU)", 19), ("ratio (CPU)", 12), ("K* solve ms", 11),
-             ("constr. solve ms", 16), ("LCP steps", 9), ("min active", 10)]
+             ("constr. solve ms", 16), ("LCP steps", 9), ("min active", 10),
+             ("responses K*/M (builds)", 23)]
     lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
     lines.append("-" * len(lines[0]))
     for r in rows:
@@ -946,7 +956,8 @@ def solid_table(rows):
                  f"{1e3 * p['median_step_s']:.2f} ({1e3 * p['median_step_cpu_s']:.2f})",
                  f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})", f"{1e3 * r['kstar_solve_s']:.2f}",
                  f"{1e3 * r['constrained_solve_s']:.2f}", f"{c['lcp_steps']}/{n}",
-                 f"{c['active_rows_min']}"]
+                 f"{c['active_rows_min']}",
+                 f"{r['response_solves']}/{r['mass_solves']} ({r['response_builds']})"]
         lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
     return "\n".join(lines)
 

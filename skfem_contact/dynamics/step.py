@@ -112,10 +112,13 @@ class Operators:
         #: Cholesky factorisations of ``-Q11`` on an active set made for warm starts.
         self.warm_factorisations = 0
 
-    def remember_active(self, active):
+    def remember_active(self, active, kept=None):
         """Keep ``active``, the force LCP's active set a backend just found on these rows:
-        the next step's warm start tries it (:meth:`warm_guess`)."""
+        the next step's warm start tries it (:meth:`warm_guess`). ``kept``: ``(key, factor)``
+        of operators on the same ``D``, refined rather than factorised again."""
         self._last_active = np.array(active, dtype=bool)
+        if kept is not None:
+            self._kept = kept
 
     def warm_guess(self):
         """``(A, factor)``: the remembered active set and the Cholesky factor of ``-Q11``
@@ -129,7 +132,7 @@ class Operators:
             return None
         key = A.tobytes()
         if self._warm is None or self._warm[0] != key:
-            F = self.force_matrix[np.ix_(A, A)]
+            F = self.force_matrix if A.all() else self.force_matrix[np.ix_(A, A)]   # read only
             kept = self._kept          # only D_G moved: refine the kept factor (RefinedFactor)
             factor = RefinedFactor(kept[1], F) if kept is not None and kept[0] == key \
                 else _cho_factor(F)
@@ -275,9 +278,9 @@ class Stepper:
             self.operator_builds += 1
             if old is not None and points is not None and old.points == points \
                     and old._last_active is not None:
-                self._ops.remember_active(old._last_active)
-                if old.W is self._ops.W:            # the same D (Mobility.apply): a near factor
-                    self._ops._kept = old._warm
+                # the same D (Mobility.apply's response): their factor is a near one
+                same_d = old.W is self._ops.W
+                self._ops.remember_active(old._last_active, old._warm if same_d else None)
             self._ops.points = points
         return self._ops
 
@@ -957,4 +960,6 @@ def _cho_factor(a):
 
 
 def _sym(A):
-    return 0.5 * (A + A.T)
+    out = A + A.T              # 0.5 (A + A^T) bit for bit, without a second m x m temporary
+    out *= 0.5
+    return out
