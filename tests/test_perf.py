@@ -822,9 +822,9 @@ def test_round_off_row_entries_are_dropped_relative_to_the_row():
 def test_cube_on_plane_rows_touch_one_dof_per_node_and_responses_are_kept():
     """The cube resting on z = 0: each row touches only its node's z DOF (the round-off
     components of the turned frame's normal, 1e-25, dropped), so one unit-load response per
-    bottom node is solved; the rows D stay the same object-for-object in value, and the
-    responses and their -Q11 block are built once over the run, while the rigid rows (the
-    levers follow the deformation) change every step. On the original main the rows
+    bottom node is solved; the rows D stay the same entry for entry, so the responses
+    W and their -Q11 block are built once over the run, while the rigid rows (the levers
+    follow the deformation) change every step and the operators' rigid parts with them. On the original main the rows
     touched all three DOFs (3 (n + 1)^2 responses) and everything was rebuilt every step."""
     n = 3
     stepper, out = _solid_run(n, steps=8)
@@ -867,7 +867,7 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
             assert np.abs(x - y).max() <= 1e-12 * np.abs(y).max()
 
 
-@pytest.mark.parametrize("mesh", ["hex", "tet"])
+@pytest.mark.parametrize("mesh", ["hex", "tet", "tet2"])
 def test_solid_stiffness_vectorised_equals_the_form_loop_and_skfem(mesh):
     """The 3D stiffness assembled for all pairs at once equals skfem's pair-by-pair loop of the
     same form (the matrix of the original main) and skfem's own ``linear_elasticity`` to
@@ -880,6 +880,8 @@ def test_solid_stiffness_vectorised_equals_the_form_loop_and_skfem(mesh):
     m = (skfem.MeshHex if mesh == "hex" else skfem.MeshTet).init_tensor(x, x, 0.5 * x)
     rng = np.random.default_rng(0)
     m = m.__class__(m.p + 0.05 * rng.standard_normal(m.p.shape), m.t)     # not affine
+    if mesh == "tet2":
+        m = skfem.MeshTet2.from_mesh(m)
     basis = skfem.Basis(m, skfem.ElementVector(m.elem()))
     lam, mu = 2.1e9, 0.7e9
     form = forms.solid_elasticity(lam, mu)
