@@ -27,7 +27,7 @@ from ..lcp.core import make_solution
 from ..lcp.split import least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
-from .system import ConstrainedSolver, _cho_solve, speed_bounds, vstack_csr
+from .system import ConstrainedSolver, RefinedFactor, _cho_solve, speed_bounds, vstack_csr
 
 
 @dataclass(frozen=True)
@@ -109,13 +109,17 @@ class Operators:
         # found last, and (its key, the Cholesky factor of -Q11 on it)
         self._last_active = None
         self._warm = None
+        self._kept = None          # (key, factor) of the operators these replace, on the same D
         #: Cholesky factorisations of ``-Q11`` on an active set made for warm starts.
         self.warm_factorisations = 0
 
-    def remember_active(self, active):
+    def remember_active(self, active, kept=None):
         """Keep ``active``, the force LCP's active set a backend just found on these rows:
-        the next step's warm start tries it (:meth:`warm_guess`)."""
+        the next step's warm start tries it (:meth:`warm_guess`). ``kept``: ``(key, factor)``
+        of operators on the same ``D``, refined rather than factorised again."""
         self._last_active = np.array(active, dtype=bool)
+        if kept is not None:
+            self._kept = kept
 
     def warm_guess(self):
         """``(A, factor)``: the remembered active set and the Cholesky factor of ``-Q11``
@@ -129,11 +133,14 @@ class Operators:
             return None
         key = A.tobytes()
         if self._warm is None or self._warm[0] != key:
-            factor = _cho_factor(self.force_matrix[np.ix_(A, A)])
+            F = self.force_matrix if A.all() else self.force_matrix[np.ix_(A, A)]   # read only
+            kept = self._kept          # only D_G moved: refine the kept factor (RefinedFactor)
+            factor = RefinedFactor(kept[1], F) if kept is not None and kept[0] == key \
+                else _cho_factor(F)
             if factor is None:
                 return None
             self._warm = (key, factor)
-            self.warm_factorisations += 1
+            self.warm_factorisations += not isinstance(factor, RefinedFactor)
         return A, self._warm[1]
 
     def jump_block(self, rows):
@@ -285,7 +292,9 @@ class Stepper:
             self.operator_builds += 1
             if old is not None and points is not None and old.points == points \
                     and old._last_active is not None:
-                self._ops.remember_active(old._last_active)
+                # the same D (Mobility.apply's response): their factor is a near one
+                same_d = old.W is self._ops.W
+                self._ops.remember_active(old._last_active, old._warm if same_d else None)
             self._ops.points = points
         return self._ops
 
@@ -425,7 +434,10 @@ class Stepper:
             return None
         A, factor = guess
         z = np.zeros(q.size)
-        z[A] = _cho_solve(factor, -q[A])
+        x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
+        if x is None:
+            return None
+        z[A] = x
         sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
         if not sol.found or not _equal(sol.active, A):
             return None
@@ -1005,4 +1017,6 @@ def _cho_factor(a):
 
 
 def _sym(A):
-    return 0.5 * (A + A.T)
+    out = A + A.T              # 0.5 (A + A^T) bit for bit, without a second m x m temporary
+    out *= 0.5
+    return out
