@@ -743,28 +743,21 @@ def _balls(offset=0.0, refine=1, v=1.0, R=0.05, pairing="default"):
 
 
 BALL_DT = 1e-3
-#: found by the head-on case (reported, not fixed here): see its docstring
-ONE_SIDED = ("the default two-pass contact drops the second pass's node-on-node row: one row "
-             "faces one triangle of the other pole's fan, and the mirror balls slide apart")
 
 
-@pytest.mark.parametrize("pairing", [
-    "pair", pytest.param("default", marks=pytest.mark.xfail(strict=True, reason=ONE_SIDED))])
+@pytest.mark.parametrize("pairing", ["pair", "default"])
 def test_3d_ball_on_a_ball_head_on_is_symmetric(pairing):
     """Mirror images (through z = 0) meeting head-on, pole node on pole node: the motion is
     the mirror's, so with the momentum kept nothing moves sideways (the mirror keeps x and
     y, the momentum flips them) and neither spins about z; the energy never rises.
 
-    Found here, and left open (a rule of the second pass, ``facets.second_pass_keep``):
-    the default two-pass ``Contact(a, b)`` drops the second pass's pole row as a
-    node-on-node duplicate of the first's. Pressed in, each pole's row faces one triangle
-    of the other pole's fan (``init_ball``'s fans are not symmetric), so the one row left
-    pushes sideways: the balls slide apart at 0.17 of their speed (0.33 at dt / 4) and
-    rebound at 0.52 (-0.02 at dt / 4) instead of 0.97. The explicit pair (both one-pass
-    contacts, each pole's row kept, split evenly) is the mirror's to round-off. Keeping
-    both rows at a bent node fixed the balls but let a 1-element box's corners held
-    node on node on a 2x2x2 box's corners sink 0.01 h (and another pair gain 1.3x its
-    energy) in the 3D property suite, so it is not done here."""
+    Found here: the default two-pass ``Contact(a, b)`` dropped the second pass's pole row
+    as a node-on-node duplicate of the first's, and the one row left faced one triangle
+    of the other pole's fan (``init_ball``'s fans are not symmetric), so it pushed
+    sideways: the balls slid apart at 0.17 of their speed (0.33 at dt / 4) and rebounded
+    at 0.52 instead of 0.97. The row kept is now posed along both passes' normals
+    (``facets.symmetric_node_on_node``), and the default is the mirror's as the
+    explicit pair of one-pass contacts is."""
     scene, a, b = _balls(pairing=pairing)
     h = min(a.h_min, b.h_min)
     res = run(scene, h, None, label=f"3D balls head-on {pairing}", rot=ROT, dt=BALL_DT, t_end=0.06)
@@ -783,6 +776,38 @@ def test_3d_ball_on_a_ball_head_on_is_symmetric(pairing):
     assert np.abs(w[:, 1] - w[:, 0] * [-1.0, -1.0, 1.0]).max() * a.radius <= 1e-9
     assert np.abs(w[:, :, 2]).max() * a.radius <= 1e-9
     assert v[-1, 0, 2] > 0.9                                       # they bounced apart
+
+
+def test_a_node_on_node_row_is_posed_along_both_passes_normals():
+    """The mirror balls placed pole into pole by 1e-11 R (each foot on the other pole to
+    1e-9 in its weights, as a run's steps find them): the second pass's pole row is
+    dropped, and the first's is posed along ``n_1 - n_2``, the axis (each pass's own
+    normal is a fan triangle's, tilted by 30 degrees); its gap is the poles' distance
+    along it, its body-frame normals the global one (frames unturned); every other row
+    is the first pass's own."""
+    from skfem_contact.model import facets
+    from skfem_contact.model.contact import both_passes, elastic_rows
+    scene, a, b = _balls()
+    c, back = scene.contacts[0], scene.second_passes[0]
+    touch = np.array([0.0, 0.0, (1e-4 + 1e-11) * a.radius])     # _balls' gap, closed
+    pa, pb = (a.com - touch, np.eye(3)), (b.com + touch, np.eye(3))
+    first, raw = elastic_rows(c, pa, pb, measures="feet"), elastic_rows(back, pb, pa)
+    i, j = facets.node_on_node_pairs(first, raw)
+    assert i.size == 1
+    tilt = np.hypot(*first.normal[i[0], :2])
+    assert tilt > 1e-3                          # the pass's own normal is off the axis
+    kept, second = both_passes(first, raw)
+    assert second.size < raw.size and not np.isin(raw.check[j], second.check).any()
+    n = kept.normal[i[0]]
+    assert np.abs(n - [0.0, 0.0, 1.0]).max() <= 1e-15
+    P = a.mesh.p[:, c.check_vertices[first.check[i[0]]]] - touch
+    Q = b.mesh.p[:, back.check_vertices[raw.check[j[0]]]] + touch
+    assert abs(kept.G0[i[0]] - (Q - P) @ n) <= 1e-15 * a.radius      # (Q - P) . n = 2e-11 R
+    for body, nodes, w, nb, lever in kept.entries:
+        assert np.abs(nb[i[0]] - n).max() <= 1e-15
+    rest = np.arange(first.size) != i[0]
+    assert np.array_equal(kept.G0[rest], first.G0[rest])
+    assert np.array_equal(kept.normal[rest], first.normal[rest])
 
 
 def test_3d_ball_on_a_ball_off_centre_keeps_angular_momentum_to_first_order():

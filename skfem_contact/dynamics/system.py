@@ -18,7 +18,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..model.contact import (elastic_rows, rotation_matrix, rotation_of, second_pass,
+from ..model.contact import (both_passes, elastic_rows, rotation_matrix, rotation_of,
                               second_pass_void)
 from ..model.obstacles import RigidCylinder, RigidDisk, RigidPlane, RigidSphere
 from .factor import spd_solve
@@ -956,7 +956,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 if V is not None and c.geometry == "deformed":
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
-                second = second_pass(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
+                rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
                 DV.append(D2 @ V if V is not None and vb2 is not None else None)
                 if DV[-1] is not None:

@@ -800,6 +800,17 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     return second if keep.all() else select_rows(second, keep)
 
 
+def both_passes(first, second, tol=1e-9):
+    """``(first, second)``: the first pass's rows and those of the second it does not hold.
+
+    In 3D a node-on-node row the second pass drops is folded into the first's, along
+    both passes' normals (:func:`facets.symmetric_node_on_node`); in 2D the first's
+    rows are kept as they are."""
+    if first.size and second.size and first.normal.shape[1] == 3:
+        first = facets.symmetric_node_on_node(first, second, tol)
+    return first, second_pass(first, second, tol)
+
+
 #: unit round-off of a float
 _U = np.finfo(float).eps / 2
 #: :func:`second_pass_void` asks its round-off bound to be met this many times over

@@ -31,6 +31,8 @@ check point (vertices, edge mid-nodes, ``MeshHex2``'s face centres), and its
 target faces are the linear faces through those nodes: a 6-node triangle is
 four triangles, a 9-node quad four quads, each then split as above.
 """
+from dataclasses import replace
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -372,13 +374,70 @@ def _foot_node(rows, tol):
     return out
 
 
+def node_on_node_pairs(first, second, tol=1e-9):
+    """``(i, j)``: first-pass row ``i`` and second-pass row ``j`` where a node of ``a`` and
+    a node of ``b`` meet (each one's foot on the other node, to ``tol`` in its weight)."""
+    if first.size == 0 or second.size == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    a_nodes = first.entries[0][1]
+    span = int(max(a_nodes.max(), second.entries[0][1].max(),
+                   max(e[1].max() for e in first.entries[1:]),
+                   max(e[1].max() for e in second.entries[1:]))) + 2
+    held = a_nodes * span + (_foot_node(first, tol) + 1)
+    posed = _foot_node(second, tol) * span + (second.entries[0][1] + 1)
+    order = np.argsort(held, kind="stable")
+    at = np.minimum(np.searchsorted(held[order], posed), held.size - 1)
+    j = np.flatnonzero(held[order][at] == posed)
+    return order[at[j]], j
+
+
+def symmetric_node_on_node(first, second, tol=1e-9):
+    """``first`` with each node-on-node row posed along both passes' normals.
+
+    Where a node ``P`` of ``a`` and a node ``Q`` of ``b`` meet, the two passes pose
+    one constraint twice and :func:`second_pass_keep` drops the second's row. The
+    first's alone would hold ``P`` along ``n_1``, the normal of the triangle of ``b``
+    it faces; the second's along ``n_2``, of the triangle of ``a`` that ``Q`` faces
+    (of ``b``'s outward normal ``n_1`` and ``a``'s ``n_2``). On a fan of triangles
+    round a pole neither is the pole's own direction, and one of them alone pushed
+    two mirror-image balls apart sideways at 0.17 of their speed. The row kept is
+    their sum, normalised: the gap ``(Q - P) . n`` along ``n = (n_1 - n_2) / |n_1 -
+    n_2|``, so ``G0 = (G0_1 + G0_2) / |n_1 - n_2|`` and its body-frame normals are
+    the same combination of the two rows' (each pass's rows carry both bodies' ``R^T
+    n``). Mirror images then meet along their axis. Where the two normals do not
+    oppose (``|n_1 - n_2| < 1``: more than 120 degrees from opposing) the first's row
+    is kept as it is.
+    """
+    i, j = node_on_node_pairs(first, second, tol)
+    if i.size == 0:
+        return first
+    n1, n2 = first.normal[i], second.normal[j]
+    c = np.linalg.norm(n1 - n2, axis=1)
+    ok = c >= 1.0
+    i, j, c = i[ok], j[ok], c[ok]
+    if i.size == 0:
+        return first
+    G0, normal = first.G0.copy(), first.normal.copy()
+    G0[i] = (first.G0[i] + second.G0[j]) / c
+    normal[i] = (first.normal[i] - second.normal[j]) / c[:, None]
+    # second's entries: b's check point first (its R_b^T n_2), then a's corners (R_a^T n_2)
+    n_b2, n_a2 = second.entries[0][3], second.entries[1][3]
+    entries = []
+    for e, (body, nodes, w, nb, lever) in enumerate(first.entries):
+        nb = np.array(nb, dtype=float)
+        nb[i] = (nb[i] - (n_a2 if e == 0 else n_b2)[j]) / c[:, None]
+        entries.append((body, nodes, w, nb, lever))
+    return replace(first, G0=G0, normal=normal, entries=entries)
+
+
 def second_pass_keep(first, second, tol=1e-9, flat=FLAT, conform=CONFORM):
     """Which rows of the second pass (``b``'s nodes against ``a``'s triangles) to keep.
 
     The 3D form of :func:`skfem_contact.model.contact.second_pass`; two kinds are dropped:
 
     - where a node of ``a`` and a node of ``b`` meet (each one's foot on the other
-      node), the two passes pose one constraint twice;
+      node), the two passes pose one constraint twice (the first's row is then
+      posed along both passes' normals, :func:`symmetric_node_on_node`);
     - ``b``'s node ``Q`` where the surfaces conform: ``b`` flat at ``Q`` as meshed
       (``bulge``: its adjacent faces' normals within ``flat`` of its own), the
       triangle of ``a`` it faces parallel to ``b`` there as meshed (``skew`` at
@@ -390,12 +449,8 @@ def second_pass_keep(first, second, tol=1e-9, flat=FLAT, conform=CONFORM):
     keep = np.ones(second.size, dtype=bool)
     if first.size == 0 or second.size == 0:
         return keep
+    keep[node_on_node_pairs(first, second, tol)[1]] = False
     a_nodes = first.entries[0][1]
-    span = int(max(a_nodes.max(), second.entries[0][1].max(),
-                   max(e[1].max() for e in first.entries[1:]),
-                   max(e[1].max() for e in second.entries[1:]))) + 2
-    held = a_nodes * span + (_foot_node(first, tol) + 1)
-    keep &= ~np.isin(_foot_node(second, tol) * span + (second.entries[0][1] + 1), held)
     # conforming flat faces
     bent = second.bulge > flat
     parallel = second.skew <= conform
