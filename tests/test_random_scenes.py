@@ -548,7 +548,11 @@ def energy_scale(r):
 @PROFILE
 @given(scenes(kind="any"))
 def test_energy_never_rises(spec):
-    r = run(build(spec))
+    assert_energy_never_rises(run(build(spec)))
+
+
+def assert_energy_never_rises(r):
+    """``E(t) <= E(0) + ENERGY_RISE E_scale`` (shared with the 3D suite)."""
     E = r.res.energy
     scale = energy_scale(r)
     # the library's total counts the obstacles' work (their forces' exactly, an impulse's
@@ -561,8 +565,13 @@ def test_energy_never_rises(spec):
 @given(scenes(kind="any"))
 def test_penetration_is_bounded(spec):
     r = run(build(spec))
+    assert_penetration_is_bounded(r, geometric_penetration(r))
+
+
+def assert_penetration_is_bounded(r, measured):
+    """The ``measured`` depth (m, from the deformed nodes) and the library's own within
+    :func:`pen_bound` (shared with the 3D suite)."""
     bound = pen_bound(r)
-    measured = geometric_penetration(r)
     assert measured <= bound, dict(measured_over_h=measured / r.built.h, bound_over_h=bound / r.built.h)
     reported = r.res.penetration.max()
     assert reported <= bound, dict(reported_over_h=reported / r.built.h, bound_over_h=bound / r.built.h)
@@ -571,7 +580,11 @@ def test_penetration_is_bounded(spec):
 @PROFILE
 @given(scenes(kind="any", harsh=True))
 def test_no_nan(spec):
-    r = run(build(spec))
+    assert_finite(run(build(spec)))
+
+
+def assert_finite(r):
+    """Every history and state finite (shared with the 3D suite)."""
     res = r.res
     arrays = [res.t, res.contact_force, res.impulse, res.com_position, res.com_velocity,
               res.rotation, res.angular_velocity, res.penetration, res.residual,

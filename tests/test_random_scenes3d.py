@@ -41,9 +41,9 @@ from hypothesis import HealthCheck, given, settings
 from skfem_contact.dynamics.system import body_fields
 from skfem_contact.model.facets import Surface
 
-from conftest import ENERGY_RISE
 from scene_strategies3d import BodySpec3, ObstacleSpec3, SceneSpec3, build, scenes3
-from test_random_scenes import (MOMENTUM, NoImpulseSkip, NoLcpSkip, contact_impulses, energy_scale,
+from test_random_scenes import (MOMENTUM, NoImpulseSkip, NoLcpSkip, assert_energy_never_rises,
+                                assert_finite, assert_penetration_is_bounded, contact_impulses,
                                 pen_bound, reference, run, same, skip_differences, v_max)
 
 _PER_TEST = {"ci": 10, "long": 120}
@@ -169,34 +169,20 @@ def test_3d_angular_momentum_drifts_at_most_first_order(spec):
 @PROFILE
 @given(scenes3(kind="any"))
 def test_3d_energy_never_rises(spec):
-    r = run(build(spec))
-    E = r.res.energy
-    scale = energy_scale(r)
-    rise = (E["total"] - E["total"][0]).max()
-    assert rise <= ENERGY_RISE * scale, rise / scale
+    assert_energy_never_rises(run(build(spec)))
 
 
 @PROFILE
 @given(scenes3(kind="any"))
 def test_3d_penetration_is_bounded(spec):
     r = run(build(spec))
-    bound = pen_bound(r)
-    measured = geometric_penetration(r)
-    assert measured <= bound, dict(measured_over_h=measured / r.built.h, bound_over_h=bound / r.built.h)
-    reported = r.res.penetration.max()
-    assert reported <= bound, dict(reported_over_h=reported / r.built.h, bound_over_h=bound / r.built.h)
+    assert_penetration_is_bounded(r, geometric_penetration(r))
 
 
 @PROFILE
 @given(scenes3(kind="any", harsh=True))
 def test_3d_no_nan(spec):
-    r = run(build(spec))
-    res = r.res
-    arrays = [res.t, res.contact_force, res.impulse, res.com_position, res.com_velocity,
-              res.rotation, res.angular_velocity, res.penetration, res.residual,
-              *res.energy.values()]
-    assert all(np.all(np.isfinite(a)) for a in arrays)
-    assert all(np.all(np.isfinite(s.V)) and np.all(np.isfinite(s.Udot)) for s in r.states)
+    assert_finite(run(build(spec)))
 
 
 # ------------------------------------------------------------------ the measure itself
