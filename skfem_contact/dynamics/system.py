@@ -44,33 +44,47 @@ class RefinedFactor:
     A body resting on a plane keeps its rows ``D`` while its levers (``D_G``)
     follow the deformation: the force LCP's matrix ``-Q11`` changes only in its
     rigid part, by 1e-8 of itself per step, and refactorising its block on the
-    active set (1024 rows: 20 ms) would cost as much as the rest of the contact.
-    Each iterative-refinement pass ``z += F0^{-1} (b - F z)`` shrinks the error
-    by ``|F0^{-1} (F - F0)|``; the answer is taken once a pass changes it by no
-    more than :attr:`ROUND_OFF` of itself, else ``F`` is factorised after all.
-    Either way the answer is then checked as any warm start's is.
+    active set (1024 rows: 17 ms) would cost as much as the rest of the contact.
+    An answer ``z`` is taken once its residual is that of a backward-stable solve
+    with ``F``'s own factor, ``|b - F z| <= ROUND_OFF |F| |z|`` (max norms, ``|F|`` the
+    largest row sum, of the first ``F`` refined: ``F`` moves by 1e-8 of itself); until
+    then each pass ``z += F0^{-1} (b - F z)`` shrinks the error by ``|F0^{-1} (F - F0)|``.
+    After :attr:`PASSES` passes ``F`` is factorised instead. Either way the answer is then
+    checked as any warm start's is.
+
+    On the bench block the base's own answer already passes (its residual was 2e-16
+    of ``|F| |z|``, as a fresh factor's): the two to three passes an earlier rule made,
+    stopping only once a correction was below 1e-15 of ``z``, chased round-off.
     """
 
-    #: A correction this small relative to the answer is round-off: refinement stops.
-    ROUND_OFF = 1e-15
+    #: A residual this small relative to ``|F| |z|`` is a backward-stable solve's: a few
+    #: ulps (a fresh Cholesky factor's answer had 2e-16 on the bench block).
+    ROUND_OFF = 16 * np.finfo(float).eps
     #: Refinement passes before ``F`` is factorised instead.
     PASSES = 4
 
     def __init__(self, base, F):
-        self.base = base.base if isinstance(base, RefinedFactor) else base
+        kept = base if isinstance(base, RefinedFactor) else None
+        self.base = kept.base if kept else base
         self.F = F
+        # |F|: the first one's (an O(m^2) pass each step would cost more than the check)
+        self.norm = kept.norm if kept else float(np.abs(F).sum(axis=1).max(initial=0.0))
         self.factorised = False       # F's own factor replaced the base (refinement failed)
+        self.passes = 0               # refinement passes made (each one a triangular solve)
 
     def solve(self, b):
         """``F^{-1} b`` to round-off; None if ``F`` is not positive definite."""
         if self.factorised:
             return _cho_solve(self.base, b)
         z = _cho_solve(self.base, b)
-        for _ in range(self.PASSES):
-            dz = _cho_solve(self.base, b - self.F @ z)
-            z = z + dz
-            if np.abs(dz).max(initial=0.0) <= self.ROUND_OFF * np.abs(z).max(initial=0.0):
+        for done in range(self.PASSES + 1):
+            r = b - self.F @ z
+            if np.abs(r).max(initial=0.0) <= self.ROUND_OFF * self.norm * np.abs(z).max(initial=0.0):
                 return z
+            if done == self.PASSES:
+                break
+            z = z + _cho_solve(self.base, r)
+            self.passes += 1
         c, info = sla.lapack.dpotrf(self.F, lower=False, clean=False)
         if info != 0:
             return None
