@@ -902,3 +902,79 @@ def test_bench_solid_reports_the_kept_responses():
     r = bench.bench_solid_size(200, steps=3, warmup=1)
     assert r["response_solves"] == r["contact_rows"] and r["response_builds"] == 1
     assert f"{r['response_solves']}/{r['mass_solves']} (1)" in bench.solid_table([r])
+
+
+# -- perf3d2: the 3D step's -Q11 and warm start, and the large-size bench -----------------
+def test_sym_blocked_is_the_mean_with_the_transpose_bit_for_bit():
+    """``step._sym`` mirrors large matrices block by block in place: the same sums, so the
+    same bits as ``0.5 (A + A^T)``, on sizes that are and are not multiples of the block."""
+    from skfem_contact.dynamics import step
+    rng = np.random.default_rng(3)
+    for m in (5, step.SYM_BLOCK, step.SYM_BLOCK + 1, 2 * step.SYM_BLOCK + 37):
+        A = rng.standard_normal((m, m)) * 10.0 ** rng.integers(-8, 8, (m, m))
+        ref = 0.5 * (A + A.T)
+        out = step._sym(A.copy())
+        assert np.array_equal(out, ref) and np.array_equal(out, out.T)
+
+
+def test_refined_factor_takes_a_backward_stable_answer_and_refines_a_far_base():
+    """``RefinedFactor``: with the base factor of a matrix 1e-16 away (round-off), the base's own answer
+    has a fresh factor's residual and is taken with no pass; 1e-6 away, passes bring it to
+    a fresh solve's answer (1e-13 relative: a fresh solve's own error is cond * eps); a
+    base too far to converge in ``PASSES`` gives way to ``F``'s own factor. On the original
+    main the first case made two to three passes (a correction stopped only below 1e-15)."""
+    import scipy.linalg as sla
+
+    from skfem_contact.dynamics.system import RefinedFactor
+    rng = np.random.default_rng(4)
+    m = 300
+    B = rng.standard_normal((m, m))
+    F0 = B @ B.T + m * np.eye(m)
+    base = sla.cho_factor(F0)
+    b = rng.standard_normal(m)
+    for delta, passes, factorised in ((1e-16, 0, False), (1e-6, (1, 4), False), (3e-3, 4, True)):
+        E = rng.standard_normal((m, m))
+        F = F0 + delta * np.abs(F0).max() * (E + E.T)
+        fresh = sla.cho_solve(sla.cho_factor(F), b)
+        f = RefinedFactor(base, F)
+        z = f.solve(b)
+        assert np.abs(z - fresh).max() <= 1e-13 * np.abs(fresh).max()
+        assert f.factorised == factorised
+        if isinstance(passes, tuple):
+            assert passes[0] <= f.passes <= passes[1]
+        else:
+            assert f.passes == passes
+        assert np.abs(b - F @ z).max() <= f.ROUND_OFF * f.norm * np.abs(z).max()
+
+
+def test_cube_on_plane_warm_start_takes_the_base_answer_without_passes(monkeypatch):
+    """The resting cube: the kept factor's own answer is a backward-stable solve with each
+    step's ``-Q11`` (the rigid part moves by round-off), so the warm start makes no
+    refinement pass, and its forces are those of a factor made afresh each step to 1e-12."""
+    from skfem_contact.dynamics import system
+    made = []
+    init = system.RefinedFactor.__init__
+    monkeypatch.setattr(system.RefinedFactor, "__init__",
+                        lambda self, base, F: made.append(self) or init(self, base, F))
+    _, out = _solid_run(steps=8)
+    assert len(made) >= 6 and all(f.passes == 0 and not f.factorised for f in made)
+    assert all("warm" in r.solver.split("+") for _, r, _ in out[1:])
+
+
+def test_bench_solid_one_model_after_the_other_with_quadrature_freed(monkeypatch):
+    """Above ``SOLID_ALTERNATE_DOFS`` the bench times the contact model, frees it, then the
+    plain one, each body's quadrature data freed: the same responses and rows as taking
+    turns, the table marks the size, and the freed body refuses a new assembly."""
+    import skfem
+    monkeypatch.setattr(bench, "SOLID_ALTERNATE_DOFS", 0)
+    r = bench.bench_solid_size(200, steps=2, warmup=1)
+    assert r["alternating"] is False and r["dofs"] == 3 * (r["n"] + 1) ** 3
+    assert r["response_solves"] == r["contact_rows"] and r["response_builds"] == 1
+    assert r["contact"]["active_rows_min"] == r["contact_rows"]
+    assert f"{r['dofs']}*" in bench.solid_table([r])
+    body = bench.solid_scene(r["n"]).bodies[0]
+    K = body.K_full
+    body.release_quadrature()
+    assert body.basis.basis is None and body.K_full is K
+    with pytest.raises(TypeError):
+        skfem.asm(body.mass_form, body.basis)

@@ -924,16 +924,48 @@ def solid_scene(n, contact=True, nz=None):
     return sc.Scene([body], contacts=contacts, gravity=(0.0, 0.0, -BLOCK["gravity"]))
 
 
+#: Above this many DOFs ``bench --solid`` times the contact model, frees it, then times the
+#: plain one (each body's quadrature data freed once assembled): both models alive, with
+#: their factors and bases, would not fit 24 GB at 3e5 DOFs. The ratio is then of two runs.
+SOLID_ALTERNATE_DOFS = 2e5
+
+
 def bench_solid_size(target, steps=20, warmup=3):
     """Contact and plain step timings of the 3D block with about ``target`` DOFs, with the
-    bare back-substitution of the same factorised ``K*``."""
+    bare back-substitution of the same factorised ``K*``; ``alternating`` says whether the
+    two models took turns (a same-run ratio) or ran one after the other
+    (:data:`SOLID_ALTERNATE_DOFS`)."""
     n = solid_n(target)
     dt = block_dt()
-    cc, pc = time_pair([solid_scene(n), solid_scene(n, contact=False)], dt, steps, warmup)
-    return dict(target_dofs=int(float(target)), n=n, dofs=int(pc.stepper.Kstar.shape[0]),
-                contact_rows=(n + 1) ** 2, dt=dt, steps=steps, warmup=warmup,
-                kstar_nnz=int(cc.stepper.Kstar.nnz), **_pair_result(cc, pc),
+    head = dict(target_dofs=int(float(target)), n=n, contact_rows=(n + 1) ** 2, dt=dt,
+                steps=steps, warmup=warmup)
+    if 3 * (n + 1) ** 3 <= SOLID_ALTERNATE_DOFS:
+        cc, pc = time_pair([solid_scene(n), solid_scene(n, contact=False)], dt, steps, warmup)
+        return dict(head, dofs=int(pc.stepper.Kstar.shape[0]), alternating=True,
+                    kstar_nnz=int(cc.stepper.Kstar.nnz), **_pair_result(cc, pc),
+                    **time_solves(cc.stepper), **_responses(cc.stepper))
+    import gc
+    cc = _released_clock(solid_scene(n), dt, steps, warmup)
+    kept = dict(dofs=int(cc.stepper.Kstar.shape[0]), kstar_nnz=int(cc.stepper.Kstar.nnz),
                 **time_solves(cc.stepper), **_responses(cc.stepper))
+    contact = cc.summary()
+    del cc                          # the contact model's factors and responses go
+    gc.collect()
+    plain = _released_clock(solid_scene(n, contact=False), dt, steps, warmup).summary()
+    return dict(head, alternating=False, contact=contact, plain=plain,
+                ratio=contact["median_step_s"] / plain["median_step_s"],
+                cpu_ratio=contact["median_step_cpu_s"] / plain["median_step_cpu_s"], **kept)
+
+
+def _released_clock(scene, dt, steps, warmup):
+    """A :class:`StepClock` of ``scene`` run for ``warmup`` then ``steps`` steps, its bodies'
+    quadrature data freed before its first step (``ElasticBody.release_quadrature``)."""
+    for body in scene.bodies:
+        body.release_quadrature()
+    clock = StepClock(scene, dt)
+    clock.run(warmup, timed=False)
+    clock.run(steps)
+    return clock
 
 
 def _responses(stepper):
@@ -955,7 +987,7 @@ def solid_table(rows):
     lines.append("-" * len(lines[0]))
     for r in rows:
         c, p, n = r["contact"], r["plain"], r["steps"]
-        cells = [f"{r['dofs']}", f"{r['contact_rows']}", f"{c['setup_s']:.1f} / {p['setup_s']:.1f}",
+        cells = [f"{r['dofs']}" + ("" if r.get("alternating", True) else "*"), f"{r['contact_rows']}", f"{c['setup_s']:.1f} / {p['setup_s']:.1f}",
                  f"{1e3 * c['median_step_s']:.2f} ({1e3 * c['median_step_cpu_s']:.2f})",
                  f"{1e3 * p['median_step_s']:.2f} ({1e3 * p['median_step_cpu_s']:.2f})",
                  f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})", f"{1e3 * r['kstar_solve_s']:.2f}",
@@ -1121,7 +1153,9 @@ def cmd_solid(args):
     if res["solid"]:
         print(f"\n3D block (unit cube of hexahedra) on a rigid plane under gravity, the bottom "
               f"face in contact; median of {args.steps} steps after {args.warmup} warm-up steps, "
-              f"the two models alternating in blocks of {BLOCK_STEPS}\n" + solid_table(res["solid"]))
+              f"the two models alternating in blocks of {BLOCK_STEPS} (above "
+              f"{SOLID_ALTERNATE_DOFS:g} DOFs, *: one after the other, each freed in turn)\n"
+              + solid_table(res["solid"]))
     if args.factorisations.strip():
         for target in _numbers(args.factorisations, float, "--factorisations", 8, "DOF counts"):
             res["factorisations"] += bench_factorisations(solid_n(target))

@@ -647,6 +647,16 @@ class ElasticBody(Frozen):
         M = self._given.M if self._given is not None else asm(self.mass_form, self.basis).tocsr()
         return M if self.mass_kind == "consistent" else hrz_lumped(M, self.node_dofs)
 
+    def release_quadrature(self):
+        """Free the basis' fields at the quadrature points once ``K``, ``M`` and the loads are
+        assembled: no step reads them, and a 3D body holds GBs there (the hexahedral block
+        of 1e5 DOFs 1.6 GB of its 1.8 GB basis, 64 points per element). Used by ``bench
+        --solid`` at its largest sizes; assembling on the body afterwards raises."""
+        for name in ("K_full", "M_full", "F_full", "time_loads"):
+            getattr(self, name)
+        self.basis.basis = None        # each basis function's value and gradient per point
+        self.basis.dx = None
+
     def _load_bases(self):
         """``(name, value, basis)`` of each load: ``body_force``, then each traction."""
         out = [] if self.body_force is None else [("body_force", self.body_force, self.basis)]
