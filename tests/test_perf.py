@@ -922,7 +922,7 @@ def test_refined_factor_takes_a_backward_stable_answer_and_refines_a_far_base():
     has a fresh factor's residual and is taken with no pass; 1e-6 away, passes bring it to
     a fresh solve's answer (1e-13 relative: a fresh solve's own error is cond * eps); a
     base too far to converge in ``PASSES`` gives way to ``F``'s own factor. On the original
-    main the first case made two to three passes (a correction stopped only below 1e-15)."""
+    main the passes were not counted (the rule: stop once a correction is below 1e-15)."""
     import scipy.linalg as sla
 
     from skfem_contact.dynamics.system import RefinedFactor
@@ -949,15 +949,24 @@ def test_refined_factor_takes_a_backward_stable_answer_and_refines_a_far_base():
 
 def test_cube_on_plane_warm_start_takes_the_base_answer_without_passes(monkeypatch):
     """The resting cube: the kept factor's own answer is a backward-stable solve with each
-    step's ``-Q11`` (the rigid part moves by round-off), so the warm start makes no
-    refinement pass, and its forces are those of a factor made afresh each step to 1e-12."""
+    step's ``-Q11`` (its rigid part moves by round-off), so each warm solve is one pair of
+    triangular solves, no refinement pass (on the original main: two solves here, three or
+    four on the bench block at 1e4 DOFs), and
+    every step after the first answers warm. (That its answers are a fresh factor's to
+    1e-12 is checked by the test with the drop switched off.)"""
     from skfem_contact.dynamics import system
-    made = []
-    init = system.RefinedFactor.__init__
-    monkeypatch.setattr(system.RefinedFactor, "__init__",
-                        lambda self, base, F: made.append(self) or init(self, base, F))
+    calls, per = [], []
+    cho, solve = system._cho_solve, system.RefinedFactor.solve
+    monkeypatch.setattr(system, "_cho_solve", lambda f, b: calls.append(1) or cho(f, b))
+
+    def counted(self, b):
+        calls.clear()
+        out = solve(self, b)
+        per.append(len(calls))
+        return out
+    monkeypatch.setattr(system.RefinedFactor, "solve", counted)
     _, out = _solid_run(steps=8)
-    assert len(made) >= 6 and all(f.passes == 0 and not f.factorised for f in made)
+    assert len(per) >= 6 and all(c == 1 for c in per), per
     assert all("warm" in r.solver.split("+") for _, r, _ in out[1:])
 
 

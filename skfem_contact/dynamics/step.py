@@ -98,7 +98,9 @@ class Operators:
         self.M0iDGt = sysm.M0inv @ DG.T
         self.A0 = DG @ self.M0iDGt
         # -Q11 = dt^2/2 D_G M0^{-1} D_G^T + D M* D^T, the force LCP's matrix
-        self.force_matrix = _sym(0.5 * te.dt**2 * self.A0 + self.W.gram())
+        Q = 0.5 * te.dt**2 * self.A0
+        Q += self.W.gram()         # the same sum as ``c A0 + gram``, one m x m array fewer
+        self.force_matrix = _sym(Q)
         # the size of a round-off change of the rows, for matches()
         self._scale = max(np.abs(D.data).max(initial=0.0), np.abs(DG).max(initial=0.0), 1e-300)
         self._Y = None
