@@ -987,3 +987,28 @@ def test_bench_solid_one_model_after_the_other_with_quadrature_freed(monkeypatch
     assert body.basis.basis is None and body.K_full is K
     with pytest.raises(TypeError):
         skfem.asm(body.mass_form, body.basis)
+
+
+def test_pardiso_factor_is_freed_with_its_solve(monkeypatch):
+    """A PARDISO factor lives outside Python's heap: it is freed once its ``solve`` is
+    dropped. On the original main the finaliser was tied to the solver through its own
+    bound method, so it never ran and every 3D factor stayed until exit."""
+    import gc
+
+    import scipy.sparse as sp
+
+    from skfem_contact.dynamics import factor
+    pypardiso = pytest.importorskip("pypardiso")
+    freed = []
+    free = pypardiso.PyPardisoSolver.free_memory
+    monkeypatch.setattr(pypardiso.PyPardisoSolver, "free_memory",
+                        lambda self, everything=False: freed.append(everything) or free(self, everything))
+    n = factor.PARDISO_MIN_DOFS
+    A = sp.diags([-np.ones(n - 1), 4.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csc")
+    solve = factor.spd_solve(A, dim=3, backends=("pardiso",))
+    b = np.ones(n)
+    assert np.abs(A @ solve(b) - b).max() <= 1e-12
+    assert freed == []
+    del solve
+    gc.collect()
+    assert freed == [True]

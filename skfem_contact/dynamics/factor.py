@@ -48,14 +48,15 @@ def _pardiso_solve(A):
     except pypardiso.pardiso_wrapper.PyPardisoError:
         solver.free_memory(everything=True)
         return None
-    # the solver object keeps MKL's factor outside Python's heap: free it with the solve
-    weakref.finalize(solver, solver.free_memory, True)
-
     def solve(b):
         b = np.asarray(b, dtype=float)
         solver.set_phase(33)                           # back-substitution only
         # (solver.solve would first compare U with the factorised matrix, every call)
         return solver._call_pardiso(U, np.asfortranarray(b))
+    # the solver object keeps MKL's factor outside Python's heap: free it when the solve
+    # goes. (Tied to the solver itself, the finaliser's bound method kept the solver alive,
+    # and every factor stayed until exit: 7 GB of a freed 3e5-DOF model's K* and M.)
+    weakref.finalize(solve, solver.free_memory, True)
     return solve
 
 
