@@ -959,10 +959,15 @@ def bench_solid_size(target, steps=20, warmup=3):
 
 def _released_clock(scene, dt, steps, warmup):
     """A :class:`StepClock` of ``scene`` run for ``warmup`` then ``steps`` steps, its bodies'
-    quadrature data freed before its first step (``ElasticBody.release_quadrature``)."""
+    quadrature data freed before its first step (``ElasticBody.release_quadrature``); the
+    assembly that this forces first counts in the clock's ``prepare_s``, as it does there."""
+    import time
+    t0 = time.perf_counter()
     for body in scene.bodies:
         body.release_quadrature()
+    assembly = time.perf_counter() - t0
     clock = StepClock(scene, dt)
+    clock.prepare_s += assembly
     clock.run(warmup, timed=False)
     clock.run(steps)
     return clock
