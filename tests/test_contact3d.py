@@ -440,6 +440,14 @@ def test_node_to_face_rows_are_the_derivatives_of_the_exact_gap():
     a = sc.ElasticBody(box(0.2, 0.12, 0.06, n=(2, 3, 2), origin=(0.31, 0.04, 0.02)), UNIT,
                        rotation=True, name="a")
     b = sc.ElasticBody(box(n=(2, 2, 2)), UNIT, rotation=True, name="b")
+    check_face_rows_against_the_exact_gap(a, b)
+
+
+def check_face_rows_against_the_exact_gap(a, b):
+    """``a``'s left face over ``b``'s right face (the plane x = 0.3), both turned and moved,
+    ``a`` deformed: the linearised gap, each rigid column and ``a``'s deformation rows
+    against the exact distance ``n_b . (q - P)`` and its central differences. Returns the
+    number of rows (one per check point of ``a``'s face)."""
     scene = sc.Scene([a, b], [sc.Contact(a, b, surface_a="left", surface_b="right")])
     system = System(scene)
     c = scene.contacts[0]
@@ -465,7 +473,7 @@ def test_node_to_face_rows_are_the_derivatives_of_the_exact_gap():
     G_lin = geom.G0 + geom.D @ V
     assert np.abs(G_lin[rows] - gap(np.zeros(12))).max() < 1e-12 * a.size
     h = 1e-6
-    cols = [system.uslice(0).start + k for k in range(6)] + [system.uslice(1).start + k for k in range(6)]
+    cols = [system.uslice(i).start + k for i in range(2) for k in range(6)]
     for k, col in enumerate(cols):
         e = np.zeros(12)
         e[k] = h
@@ -476,6 +484,7 @@ def test_node_to_face_rows_are_the_derivatives_of_the_exact_gap():
     dV[a.node_dofs] = dv
     fd = (gap(np.zeros(12), dv) - gap(np.zeros(12), -dv)) / 2.0
     assert np.abs((geom.D @ dV)[rows] - fd).max() < 1e-7 * h * a.size
+    return geom.size
 
 
 def test_a_plane_moving_up_lifts_a_rigid_cube_at_its_speed():

@@ -26,7 +26,7 @@ import skfem_contact as sc
 from skfem_contact.apps import io
 from skfem_contact.apps.paper import BARS, bar_metrics, bar_reference, cfl_dt, whole_steps
 from skfem_contact.model.meshes import quadratic
-from test_contact3d import _row_check, box
+from test_contact3d import _row_check, box, check_face_rows_against_the_exact_gap
 
 MAT = sc.Material(E=1.0e3, nu=0.3, rho=2.0)
 KINDS = {"Tet2": skfem.MeshTet, "Hex2": skfem.MeshHex}
@@ -183,44 +183,10 @@ def test_node_to_face_rows_between_quadratic_bodies_are_the_derivatives_of_the_e
     check points fall inside them, on their edges and on b's mid-nodes), both bodies turned
     and moved, a deformed: the rows against central differences of ``n_b . (q - P)``, the
     distance of a's check points to b's face plane (test_contact3d's linear test)."""
-    from skfem_contact.dynamics.rotation import expm_so3
-    from skfem_contact.dynamics.system import System, linearize
     a = sc.ElasticBody(qbox(kinds[0], 0.2, 0.12, 0.06, n=(1, 2, 1), origin=(0.31, 0.04, 0.02)),
                        MAT, rotation=True, name="a")
     b = sc.ElasticBody(qbox(kinds[1], n=(1, 2, 1)), MAT, rotation=True, name="b")
-    scene = sc.Scene([a, b], [sc.Contact(a, b, surface_a="left", surface_b="right")])
-    system, c = System(scene), scene.contacts[0]
-    rng = np.random.default_rng(5)
-    X = np.array([a.com, b.com]) + 1e-3 * rng.normal(size=(2, 3))
-    R = np.array([expm_so3(np.array([0.02, -0.01, 0.03])), expm_so3(np.array([0.01, 0.02, -0.02]))])
-    v = 1e-3 * a.size * rng.normal(size=a.r0.shape)
-    V = np.zeros(system.n_dofs)
-    V[a.node_dofs] = v
-    geom = linearize(system, X, R, V=V)
-    assert geom.size == c.check_vertices.size == 15      # a's 3 x 5 face nodes
-    rows = np.argsort(geom.check)
-    corner = np.flatnonzero(np.isclose(b.mesh.p[0], 0.3))[0]
-
-    def gap(u, dv=0.0):
-        Xa, Xb = X[0] + u[:3], X[1] + u[6:9]
-        Ra, Rb = R[0] @ expm_so3(u[3:6]), R[1] @ expm_so3(u[9:12])
-        P = (Xa[:, None] + Ra @ (a.r0 + v + dv))[:, c.check_vertices]
-        q = Xb + Rb @ b.r0[:, corner]
-        return (Rb @ [1.0, 0.0, 0.0]) @ (q[:, None] - P)
-    G_lin = geom.G0 + geom.D @ V
-    assert np.abs(G_lin[rows] - gap(np.zeros(12))).max() < 1e-12 * a.size
-    h = 1e-6
-    cols = [system.uslice(i).start + k for i in range(2) for k in range(6)]
-    for k, col in enumerate(cols):
-        e = np.zeros(12)
-        e[k] = h
-        fd = (gap(e) - gap(-e)) / (2.0 * h)
-        assert np.abs(geom.DG[rows, col] - fd).max() < 1e-7 * max(1.0, np.abs(fd).max())
-    dv = h * a.size * rng.normal(size=v.shape)
-    dV = np.zeros(system.n_dofs)
-    dV[a.node_dofs] = dv
-    fd = (gap(np.zeros(12), dv) - gap(np.zeros(12), -dv)) / 2.0
-    assert np.abs((geom.D @ dV)[rows] - fd).max() < 1e-7 * h * a.size
+    assert check_face_rows_against_the_exact_gap(a, b) == 15      # a's 3 x 5 face nodes
 
 
 def test_an_off_centre_impact_of_two_quadratic_bodies_keeps_momentum():
