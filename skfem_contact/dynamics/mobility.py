@@ -47,8 +47,9 @@ class Response:
     number of mean-axis constraints (0 without a floating frame).
     """
 
-    def __init__(self, mob, slots, T, c):
+    def __init__(self, mob, slots, T, c, pattern=None):
         self.mob, self.slots, self.T, self.c, self.Z = mob, slots, T, c, mob.Z
+        self._pattern = pattern        # where the blocks at the touched DOFs are kept
         self.shape = (mob.n, T.shape[1])
         self._gram = None
 
@@ -78,10 +79,10 @@ class Response:
         must not write into it.
         """
         if self._gram is None:
-            out = self.T.T @ self.mob.block(self.slots) @ self.T
+            p = self._pattern if self._pattern is not None else _Pattern.of_slots(self.mob, self.slots)
+            out = self.T.T @ p.block @ self.T
             if self.c.shape[0]:
-                Zs = self.Z[self.mob.dof_of(self.slots)]
-                out -= (self.T.T @ (Zs.toarray() if sp.issparse(Zs) else Zs)) @ self.c
+                out -= (self.T.T @ p.Zs) @ self.c
             self._gram = out
         return self._gram
 
@@ -117,6 +118,9 @@ class Mobility:
         #: Responses built by :meth:`apply` (rows met again, entry for entry, build none).
         self.builds = 0
         self._last = None                   # (D's CSR arrays, its Response)
+        self._pattern = None                # the last rows' _Pattern (their sparsity's part)
+        #: Sparsity patterns set up by :meth:`apply` (rows whose values alone move build none).
+        self.pattern_builds = 0
 
     @property
     def k(self):
@@ -133,30 +137,27 @@ class Mobility:
 
         A turning body's rows are new every step: the entries are read from the CSR
         arrays as they are (``tocoo`` and ``unique`` over the missing DOFs cost a third
-        of a 70 us call, for nothing once the DOFs are stored).
+        of a 70 us call, for nothing once the DOFs are stored). Rows on a curved
+        obstacle keep their sparsity while their values move: what depends on the
+        sparsity alone (:class:`_Pattern`) is kept while it repeats, entry for entry.
         """
         D = D.tocsr()
         if self._last is not None and _same_rows(self._last[0], D):
             return self._last[1]
-        m = D.shape[0]
-        cols, data = D.indices[:D.indptr[-1]], D.data[:D.indptr[-1]]
-        row = np.repeat(np.arange(m), np.diff(D.indptr))
-        slot = self.slot[cols]
-        if (slot < 0).any():
-            missing = np.unique(cols[slot < 0])
-            for start in range(0, missing.size, CHUNK):
-                self._append(missing[start:start + CHUNK])
-            slot = self.slot[cols]
-        slots, local = np.unique(slot, return_inverse=True)
-        T = np.zeros((slots.size, m))
-        np.add.at(T, (local, row), data)
-        c = np.zeros((0, m))
+        pattern = self._pattern
+        if pattern is None or not pattern.matches(D):
+            pattern = self._pattern = _Pattern(self, D)
+            self.pattern_builds += 1
+        n = D.indptr[-1]
+        data = D.data[:n]
+        T = pattern.T(data)
+        c = np.zeros((0, T.shape[1]))
         if self._M1R.shape[0]:
-            c = _cho_solve(self.solver.S, self._M1R[:, slots] @ T)
+            c = _cho_solve(self.solver.S, pattern.M1R @ T)
         self.builds += 1
-        W = Response(self, slots, T, c)
+        W = Response(self, pattern.slots, T, c, pattern)
         # copies: a caller may reuse its arrays, and D V = D' V for every V only if equal
-        self._last = ((D.shape, D.indptr.copy(), D.indices.copy(), D.data.copy()), W)
+        self._last = ((D.shape, D.indptr.copy(), D.indices[:n].copy(), data.copy()), W)
         return W
 
     # -- the stored responses ------------------------------------------------
@@ -198,7 +199,7 @@ class Mobility:
 
     def block(self, slots):
         """The stored responses ``slots`` at their own DOFs, dense (slots, slots)."""
-        return self._G[np.ix_(slots, slots)]
+        return self._G[slots][:, slots]         # np.ix_'s entries, without its set-up
 
     def dof_of(self, slots):
         """The DOF each stored response ``slots`` answers."""
@@ -235,13 +236,80 @@ class Mobility:
             self._G[k:k + c, :k] = self._rows_of(dofs, np.arange(k))
 
 
+class _Pattern:
+    """What a :class:`Response` of rows ``D`` needs from their sparsity alone: the stored
+    responses they use (``slots``), where each entry of ``D`` goes in ``T`` (slots x m),
+    and the kept blocks at the touched DOFs (the responses, ``Z``, ``M1^T R``).
+
+    A stored response never changes once solved, so these hold while the sparsity
+    (shape, ``indptr``, ``indices``) is the same, entry for entry (:meth:`matches`):
+    a body rolling on a disk then builds only ``T`` and the small products.
+    """
+
+    def __init__(self, mob, D):
+        m = D.shape[0]
+        cols = D.indices[:D.indptr[-1]]
+        slot = mob.slot[cols]
+        if (slot < 0).any():
+            missing = np.unique(cols[slot < 0])
+            for start in range(0, missing.size, CHUNK):
+                mob._append(missing[start:start + CHUNK])
+            slot = mob.slot[cols]
+        # np.unique(slot, return_inverse=True) by a mark over the stored slots: the same
+        # sorted slots and places, without a sort (a third of a turning body's rebuild)
+        used = np.zeros(mob.k, dtype=bool)
+        used[slot] = True
+        self.slots = np.flatnonzero(used)
+        place = np.empty(mob.k, dtype=np.int64)
+        place[self.slots] = np.arange(self.slots.size)
+        local = place[slot]
+        row = np.repeat(np.arange(m), D.indptr[1:] - D.indptr[:-1])
+        self.shape = (self.slots.size, m)
+        self._flat = local * m + row                 # the entry's place in T, raveled
+        self._keep(mob)
+        self._key = (D.shape, D.indptr[:m + 1].copy(), cols.copy())
+
+    @classmethod
+    def of_slots(cls, mob, slots):
+        """The blocks of ``slots`` alone (a :class:`Response` made without a pattern)."""
+        p = cls.__new__(cls)
+        p.slots = slots
+        p._keep(mob)
+        return p
+
+    def _keep(self, mob):
+        self.block = mob.block(self.slots)
+        self.M1R = mob._M1R[:, self.slots]
+        Zs = mob.Z[mob.dof_of(self.slots)] if mob.Z.shape[1] else np.zeros((self.slots.size, 0))
+        self.Zs = Zs.toarray() if sp.issparse(Zs) else np.asarray(Zs)
+
+    def matches(self, D):
+        """Whether the CSR matrix ``D`` has exactly this sparsity."""
+        shape, indptr, indices = self._key
+        n = D.indptr[-1]
+        return (D.shape == shape and _equal(D.indptr, indptr) and n == indices.size
+                and _equal(D.indices[:n], indices))
+
+    def T(self, data):
+        """``T`` (slots x m) of the rows' entries ``data``, in ``D``'s order."""
+        T = np.zeros(self.shape)
+        np.add.at(T.reshape(-1), self._flat, data)    # sums a DOF a row names twice
+        return T
+
+
+def _equal(a, b):
+    """``np.array_equal`` without its conversions (a few us a call)."""
+    return a.shape == b.shape and bool((a == b).all())
+
+
 def _same_rows(kept, D):
     """Whether the CSR matrix ``D`` has exactly the entries ``kept`` (shape, indptr, indices,
     data) records: then ``A*^{-1} D^T`` is the same, bit for bit. A body resting on a
     plane keeps its rows ``D`` while its levers (``D_G``) follow the deformation."""
     shape, indptr, indices, data = kept
-    return (D.shape == shape and np.array_equal(D.indptr, indptr)
-            and np.array_equal(D.indices, indices) and np.array_equal(D.data, data))
+    n = D.indptr[-1]
+    return (D.shape == shape and n == data.size and _equal(D.indptr, indptr)
+            and _equal(D.indices[:n], indices) and _equal(D.data[:n], data))
 
 
 def _room(a, size, axes):
