@@ -37,12 +37,25 @@ def _fresh(mob, D):
     return mob.apply(D)
 
 
+def _held_block():
+    """The bench block held along its top: no floating frame, no mean-axis rows."""
+    scene = bench.block_scene(8)
+    b = scene.bodies[0]
+    body = sc.ElasticBody(b.mesh, b.material, model=b.model, supports={"top": "xy"})
+    return sc.Scene([body], contacts=[sc.Contact(body, scene.contacts[0].b, "bottom")],
+                    gravity=scene.gravity)
+
+
 @pytest.mark.parametrize("which", ["kss", "mss"])
-def test_kept_pattern_equals_a_rebuild_and_the_dense_solve(which):
+@pytest.mark.parametrize("held", [False, True])
+def test_kept_pattern_equals_a_rebuild_and_the_dense_solve(which, held):
     """Values that move on a kept sparsity, then another sparsity, then the first again:
     each response and its ``D W`` equal those set up from nothing, bit for bit, and
-    the dense constrained solve to round-off; only a new sparsity sets one up."""
-    stepper, state, geom = sc.prepare(bench.block_scene(8), bench.block_dt())
+    the dense constrained solve to round-off; only a new sparsity sets one up. A free
+    block (mean-axis correction ``Z c``) and a held one (none)."""
+    scene = _held_block() if held else bench.block_scene(8)
+    stepper, state, geom = sc.prepare(scene, bench.block_dt())
+    assert (stepper.kss.S is None) is held
     solver = getattr(stepper, which)
     mob = Mobility(solver, stepper.system.n_dofs)
     D1, D2 = _rows_pair(stepper, geom, 1), _rows_pair(stepper, geom, 2)

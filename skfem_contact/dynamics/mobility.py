@@ -279,7 +279,8 @@ class _Pattern:
 
     def _keep(self, mob):
         self.block = mob.block(self.slots)
-        self.M1R = mob._M1R[:, self.slots]
+        nc = mob._M1R.shape[0]               # no mean-axis rows: nothing stored for them
+        self.M1R = mob._M1R[:, self.slots] if nc else np.zeros((0, self.slots.size))
         Zs = mob.Z[mob.dof_of(self.slots)] if mob.Z.shape[1] else np.zeros((self.slots.size, 0))
         self.Zs = Zs.toarray() if sp.issparse(Zs) else np.asarray(Zs)
 

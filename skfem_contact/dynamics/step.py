@@ -182,7 +182,7 @@ class Operators:
         last = self._jump
         if last is not None and _equal(last[0], S):
             return last[1], last[2]
-        a, b = self.stepper.jump_coefficients
+        a, b = self.stepper.jump_factors
         YS = self.Y @ S
         disp = self.stepper.te.dt * (a * YS + b * (self.W @ S))
         self._jump = (S.copy(), YS, disp)
@@ -277,6 +277,12 @@ class Stepper:
     def jump_coefficients(self):
         """``(a, b)`` with ``M* B Y S = a Y S + b W S`` (see :func:`jump_coefficients`)."""
         return jump_coefficients(self.system, self.te)
+
+    @cached_property
+    def jump_factors(self):
+        """:attr:`jump_coefficients`, each a scalar where it is the same on every DOF (one
+        body, or bodies alike): the same products, bit for bit, without reading the arrays."""
+        return tuple(c[0] if c.size and (c == c[0]).all() else c for c in self.jump_coefficients)
 
     def operators(self, D, DG, points=None):
         """The :class:`Operators` of the rows ``(D, DG)``, kept while they match.
@@ -489,7 +495,7 @@ class Stepper:
         A = r < 0.0
         if not A.any():
             return None
-        factor = _cho_factor(C[np.ix_(A, A)])
+        factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
         if factor is None:            # dependent rows: the backend and the split decide
             return None
         z = np.zeros(r.size)
@@ -500,7 +506,8 @@ class Stepper:
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
         # a row left at zero may still be a closed twin of one in A: its split is the split's
-        return least_norm_split(C, r, sol, self.tol)
+        # (one row has no twin: the split returns it as it is)
+        return least_norm_split(C, r, sol, self.tol) if r.size > 1 else sol
 
     def _contact(self, geom, V3, U3, G3p, r, G_start, report, slip=None):
         """Solve on the rows that can touch; add any that the answer makes penetrate.
