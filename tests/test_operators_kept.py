@@ -93,3 +93,16 @@ def test_rolling_disk_runs_the_same_with_and_without_kept_patterns(monkeypatch):
     fresh, stepper = run()
     assert stepper.kmob.pattern_builds == stepper.kmob.builds
     assert all(np.array_equal(a, b) for a, b in zip(kept, fresh))
+
+
+def test_bench_shapes_names_a_bad_shape_and_tables_the_patterns():
+    """``bench --shapes`` refuses a shape it does not know, naming the argument; its table
+    shows the bare K* solve and the patterns set up next to the operator builds."""
+    with pytest.raises(ValueError, match="shapes"):
+        bench.bench_shapes(shapes=("flat", "round"), sizes=(300,))
+    with pytest.raises(SystemExit, match="--shape-names"):
+        bench._shape_names("flat,round")
+    r = bench.bench_shape("rolling", 300, steps=2, warmup=1)
+    assert 1 <= r["pattern_builds"] <= r["contact"]["operator_builds"]
+    table = bench.shapes_table([r])
+    assert "bare K* solve" in table and f"({r['pattern_builds']})" in table

@@ -584,12 +584,16 @@ def bench_shape(shape, dofs, steps=20, warmup=3):
     cc, pc = time_pair([contact, plain], dt, steps, warmup)
     rows = cc.summary()["rows_mean"]
     return dict(shape=shape, target_dofs=int(float(dofs)), dofs=int(cc.stepper.system.n_dofs),
-                dt=dt, steps=steps, warmup=warmup, rows_mean=rows, **_pair_result(cc, pc),
+                dt=dt, steps=steps, warmup=warmup, rows_mean=rows,
+                pattern_builds=int(cc.stepper.kmob.pattern_builds), **_pair_result(cc, pc),
                 **time_solves(cc.stepper))
 
 
 def bench_shapes(shapes=SHAPES, sizes=SHAPE_SIZES, steps=20, warmup=3, stream=None):
     """:func:`bench_shape` for every shape and size; one line per run as it ends."""
+    for shape in shapes:
+        if shape not in SHAPES:
+            raise ValueError(f"shapes must name some of {SHAPES}, got {shape!r}")
     out = []
     for shape in shapes:
         for dofs in sizes:
@@ -602,19 +606,27 @@ def bench_shapes(shapes=SHAPES, sizes=SHAPE_SIZES, steps=20, warmup=3, stream=No
 
 
 def shapes_table(rows):
-    """The shapes' table: contact and plain ms/step, their ratio, the bare K* solve."""
+    """The shapes' table: contact and plain ms/step, their ratio, the bare K* solve (one
+    back-substitution with the factorised ``K*``: the plain step's floor), and below it
+    what the columns mean."""
     heads = [("shape", 8), ("DOFs", 7), ("rows", 6), ("contact ms/step", 15), ("plain ms/step", 13),
-             ("ratio (CPU)", 12), ("K* solve ms", 11), ("LCP steps", 9), ("S>0 steps", 9),
-             ("op. builds", 10)]
+             ("ratio (CPU)", 12), ("bare K* solve ms", 16), ("plain/solve", 11), ("LCP steps", 9),
+             ("S>0 steps", 9), ("op. builds (patterns)", 21)]
     lines = [" | ".join(f"{h:>{w}}" for h, w in heads)]
     lines.append("-" * len(lines[0]))
     for r in rows:
         c, p, n = r["contact"], r["plain"], r["steps"]
         cells = [r["shape"], f"{r['dofs']}", f"{r['rows_mean']:.0f}", _ms(c["median_step_s"]).strip(),
                  _ms(p["median_step_s"]).strip(), f"{r['ratio']:.2f} ({r['cpu_ratio']:.2f})",
-                 _ms(r["kstar_solve_s"]).strip(), f"{c['lcp_steps']}/{n}", f"{c['impulse_steps']}/{n}",
-                 f"{c['operator_builds']}"]
+                 _ms(r["kstar_solve_s"]).strip(), f"{p['median_step_s'] / r['kstar_solve_s']:.2f}",
+                 f"{c['lcp_steps']}/{n}", f"{c['impulse_steps']}/{n}",
+                 f"{c['operator_builds']} ({r.get('pattern_builds', '-')})"]
         lines.append(" | ".join(f"{x:>{w}}" for x, (_, w) in zip(cells, heads)))
+    lines.append("bare K* solve: the median of one back-substitution with the contact model's "
+                 "factorised K* (no constraint, no mat-vec), the plain step's floor; plain/solve: "
+                 "the plain step over it. op. builds: contact operators built, with in brackets "
+                 "the row sparsity patterns set up for them (a build on a kept pattern is the "
+                 "small dense products only).")
     return "\n".join(lines)
 
 
@@ -741,6 +753,14 @@ def _sizes(text):
     return _numbers(text, float, "--sizes", 8, "DOF counts")
 
 
+def _shape_names(text):
+    names = tuple(t.strip() for t in text.split(",") if t.strip())
+    bad = [t for t in names if t not in SHAPES]
+    if bad or not names:
+        raise SystemExit(f"bench: --shape-names must list some of {','.join(SHAPES)}, got {text!r}")
+    return names
+
+
 def _counts(text):
     return _numbers(text, int, "--bodies", 1, "body counts")
 
@@ -768,7 +788,8 @@ def cmd_bench(args):
             print(f"\ncProfile of the timed steps at {res['many']['counts'][-1]['bodies']} bodies:\n"
                   + buf.getvalue())
     elif args.shapes:
-        res = {"shapes": bench_shapes(sizes=_sizes(args.shape_sizes), steps=args.steps,
+        res = {"shapes": bench_shapes(shapes=_shape_names(args.shape_names),
+                                      sizes=_sizes(args.shape_sizes), steps=args.steps,
                                       warmup=args.warmup, stream=sys.stdout)}
         print("\nContact shapes (flat: 1.2 x 0.4 block on its long face; patches: a block on "
               f"{ROLLERS} rigid rollers; rolling: a spinning, sliding disk; cfl7: the block at "
@@ -820,7 +841,10 @@ def register(subparsers):
                    help="instead: contact against plain step for each contact shape (flat face, "
                         "separate patches, rolling disk, CFL 7), with the bare K* solve")
     p.add_argument("--shape-sizes", default=",".join(f"{x:g}" for x in SHAPE_SIZES),
-                   help="with --shapes: approximate DOF counts (default 1e3,1e4; add 1e5 for the big runs)")
+                   help="with --shapes: approximate DOF counts (default 1e3,1e4; add 1e5 for the big runs, "
+                        "about 35 s and 2 GB a shape there)")
+    p.add_argument("--shape-names", default=",".join(SHAPES),
+                   help=f"with --shapes: which shapes (default {','.join(SHAPES)})")
     p.add_argument("--effects", action="store_true",
                    help="instead: one line per effect, the time its switch saves")
     p.add_argument("--solid", action="store_true",
