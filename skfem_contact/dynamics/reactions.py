@@ -46,7 +46,7 @@ Momentum
 import numpy as np
 import scipy.sparse as sp
 
-from .step import stacked_blocks
+from .step import matvec, stacked_blocks
 from .system import body_diagnostics
 
 
@@ -168,6 +168,11 @@ class SupportForces:
         return out
 
 
+#: Up to this many bodies :meth:`Momenta.bodies` goes body by body on Python floats
+#: (the same bits as its array expressions, which pay ~20 calls whatever the count).
+FEW_BODIES = 8
+
+
 class Momenta:
     """Each body's linear and angular momentum at a state: two rows per body, built once.
 
@@ -211,6 +216,7 @@ class Momenta:
         self.axisymmetric = np.array([b.model == "axisymmetric" for b in system.bodies], dtype=bool)
         self.polar_array = np.array(self.polar, dtype=float)
         self._any_axisymmetric = bool(self.axisymmetric.any())
+        self._mass_polar = list(zip(self.mass.tolist(), self.polar_array.tolist()))
         # a recorded row's four products (the sums of V and Vdot, M Vdot, K V) in one, on
         # [V, Vdot]: each of its rows is the row of its block, entries in the same order, so
         # every sum is the one of its own product, bit for bit, at one call's cost, not four
@@ -259,10 +265,12 @@ class Momenta:
         if sysm.dim == 3:
             return self._bodies_3d(state)
         u = sysm.rigid_parts(state.Udot)
-        c, s = np.cos(state.theta), np.sin(state.theta)
         if sums is None:
             sums = np.concatenate([self.stacked @ state.V, self.stacked @ state.Vdot])
             sums = sums.reshape(2, 3, -1)
+        if len(sysm.bodies) <= FEW_BODIES:
+            return self._bodies_few(state, sums, u)
+        c, s = np.cos(state.theta), np.sin(state.theta)
         # sum_M v, then sum_M vdot and sum_M r0 x vdot, turned into the global frame: (2, 2,
         # n_bodies) of x and y per body, each run contiguous (the products' own layout)
         x, y = sums[:, 0], sums[:, 1]
@@ -283,6 +291,31 @@ class Momenta:
             L[axi] = 0.0
         return com, vcom, p, L
 
+    def _bodies_few(self, state, sums, u):
+        """:meth:`bodies` in 2D body by body on Python floats: each entry the same IEEE
+        operations in the same order as the array expressions (so the same bits), at a
+        third of their cost for a few bodies (13 us for two, most of a recorded row)."""
+        c, s = np.cos(state.theta).tolist(), np.sin(state.theta).tolist()
+        (xv, yv, _), (xd, yd, rd) = sums.tolist()
+        X, u = state.X.tolist(), u.tolist()
+        com, vcom, p, L = [], [], [], []
+        for i, (m, J) in enumerate(self._mass_polar):
+            ci, si, (X0, X1), (u0, u1, u2) = c[i], s[i], X[i], u[i]
+            # sum_M v and sum_M vdot turned into the global frame
+            tx, ty = ci * xv[i] - si * yv[i], si * xv[i] + ci * yv[i]
+            dx, dy = ci * xd[i] - si * yd[i], si * xd[i] + ci * yd[i]
+            px, py = m * u0 + dx, m * u1 + dy
+            com.append((X0 + tx / m, X1 + ty / m))
+            vcom.append((u0 + dx / m, u1 + dy / m))
+            p.append((px, py))
+            L.append(X0 * py - X1 * px + J * u2 + rd[i])
+        com, vcom, p, L = np.array(com), np.array(vcom), np.array(p), np.array(L)
+        if self._any_axisymmetric:        # see bodies
+            axi = self.axisymmetric
+            com[axi, 0] = vcom[axi, 0] = p[axi, 0] = 0.0
+            L[axi] = 0.0
+        return com, vcom, p, L
+
     def diagnostics(self, state):
         """``(com, vcom, kinetic, strain, p, L)``: :meth:`bodies` and the total kinetic and
         strain energies (J) of all bodies, each a single product over the stacked system."""
@@ -299,7 +332,7 @@ class Momenta:
         if sysm.dim == 3:
             MVd, KV = sysm.M @ Vd, sysm.K @ V
         else:
-            y = self._fused @ np.concatenate([V, Vd])
+            y = matvec(self._fused, np.concatenate([V, Vd]))
             k, n = 6 * len(sysm.bodies), sysm.n_dofs
             com, vcom, p, L = self.bodies(state, y[:k].reshape(2, 3, -1))
             MVd, KV = y[k:k + n], y[k + n:]

@@ -26,6 +26,12 @@ from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, o
 ENERGY_GUARD = 0.5
 
 
+#: A recorded row's entries of a step, for the first row (no step yet).
+_NO_STEP = dict(residual=0.0, solver="", crosscheck=0.0, crosscheck_backend=0.0, lcp=False,
+                jump=False, fell_back=False, dropped=0, late=0, relaxed=0, friction_work=0.0,
+                impact_work=0.0, closing_work=0.0, stick=0, slip=0)
+
+
 class _Recorder:
     """Collects one row of histories per step."""
 
@@ -60,36 +66,37 @@ class _Recorder:
             self.snapshot(state, report, geom)
         # every body's COM, energies and momenta in one pass over the stacked system
         com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
-        reaction = np.zeros((len(sysm.bodies), sysm.dim)) if self.last is None or report is None \
-            else self.reactions(self.last, state, report)
-        self.last = state
-        pen = max(0.0, _largest_gap(geom, state.V))
-        if report is not None and report.P.size:
+        last, self.last = self.last, state
+        row = dict(t=state.t, com=com, vcom=vcom, kinetic=kinetic, strain=strain,
+                   potential=-state.work, theta=state.theta.copy(),
+                   omega=sysm.spins(state.Udot, state.theta),
+                   pen=max(0.0, _largest_gap(geom, state.V)), momentum=momentum, angular=angular)
+        if report is None:              # the first row: no step, nothing of one
+            zeros = np.zeros(n_contacts)
+            row.update(force=zeros, impulse=zeros.copy(), tangential=zeros.copy(),
+                       reaction=np.zeros((len(sysm.bodies), sysm.dim)), **_NO_STEP)
+            self.rows.append(row)
+            return
+        row["reaction"] = np.zeros((len(sysm.bodies), sysm.dim)) if last is None \
+            else self.reactions(last, state, report)
+        if report.P.size:
             # per contact, the rows' sum in row order (as np.add.at, a tenth of its cost)
             k = report.contact_of_row
-            force = np.bincount(k, weights=report.P, minlength=n_contacts)
-            imp = np.bincount(k, weights=report.S, minlength=n_contacts)
-            tangential = np.bincount(k, weights=report.Pt, minlength=n_contacts) \
+            row["force"] = np.bincount(k, weights=report.P, minlength=n_contacts)
+            row["impulse"] = np.bincount(k, weights=report.S, minlength=n_contacts)
+            row["tangential"] = np.bincount(k, weights=report.Pt, minlength=n_contacts) \
                 if report.Pt.size else np.zeros(n_contacts)
         else:
-            force, imp, tangential = np.zeros(n_contacts), np.zeros(n_contacts), np.zeros(n_contacts)
-        self.rows.append(dict(
-            t=state.t, force=force, impulse=imp, com=com, vcom=vcom,
-            kinetic=kinetic, strain=strain, potential=-state.work,
-            theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta), pen=pen,
-            residual=report.residual if report else 0.0, solver=report.solver if report else "",
-            crosscheck=report.crosscheck if report else 0.0,
-            crosscheck_backend=report.crosscheck_backend if report else 0.0,
-            lcp=bool(report and report.lcp_solved), jump=bool(report and report.jumped),
-            fell_back=bool(report and report.fell_back),
-            dropped=report.jumps_dropped if report else 0,
-            late=report.late_rows if report else 0,
-            relaxed=report.relaxed_lcps if report else 0,
-            tangential=tangential, friction_work=report.friction_work if report else 0.0,
-            impact_work=report.impact_work if report else 0.0,
-            closing_work=report.closing_work if report else 0.0,
-            stick=report.stick if report else 0, slip=report.slip if report else 0,
-            reaction=reaction, momentum=momentum, angular=angular))
+            row.update(force=np.zeros(n_contacts), impulse=np.zeros(n_contacts),
+                       tangential=np.zeros(n_contacts))
+        row.update(
+            residual=report.residual, solver=report.solver, crosscheck=report.crosscheck,
+            crosscheck_backend=report.crosscheck_backend, lcp=bool(report.lcp_solved),
+            jump=bool(report.jumped), fell_back=bool(report.fell_back),
+            dropped=report.jumps_dropped, late=report.late_rows, relaxed=report.relaxed_lcps,
+            friction_work=report.friction_work, impact_work=report.impact_work,
+            closing_work=report.closing_work, stick=report.stick, slip=report.slip)
+        self.rows.append(row)
 
     def result(self, info, wall, te):
         r = self.rows

@@ -20,6 +20,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
@@ -268,6 +269,8 @@ class Stepper:
             for F in self._no_loads:
                 F.flags.writeable = False
         self._no_loads_V = None if self._no_loads is None else self._no_loads[0]
+        #: whether a support moves (its load is added every step); asked once, not per step
+        self._moving_supports = any(system.supports_moving)
         n = system.n_dofs
         self._rhs_pair = None if system.C is not None else \
             stacked_blocks([(self.Kstar, 0), (system.K, n)], 2 * n)
@@ -538,7 +541,7 @@ class Stepper:
             U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
             late = np.zeros(cand.size, dtype=bool)
             if not every:                        # rows left out: do they stay open?
-                G3 = geom.DG @ U3c + geom.D @ V3c + geom.G0 + geom.rate * dt
+                G3 = geom.DG @ U3c + matvec(geom.D, V3c) + geom.G0 + geom.rate * dt
                 late = ~cand & (G3 > 0.0)
                 report.late_rows += int(np.count_nonzero(late))
             if not late.any():
@@ -724,7 +727,7 @@ class Stepper:
         if self._rhs_pair is None:          # damped: te.rhs with its C term
             return te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
         dt, V1, Vd1 = te.dt, state.V, state.Vdot
-        y = self._rhs_pair @ np.concatenate([V1 + dt * Vd1, V1 + dt * te.velocity_coef * Vd1])
+        y = matvec(self._rhs_pair, np.concatenate([V1 + dt * Vd1, V1 + dt * te.velocity_coef * Vd1]))
         return FV + y[:V1.size] - y[V1.size:]
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
@@ -746,7 +749,7 @@ class Stepper:
         solved on: where ``end`` has the same ``D`` (rows that held: the same object) and
         ``start`` was built at this ``V`` (linearize keeps its ``D V``), that product is read."""
         known = None if start is None or start.D is not end.D else start.__dict__.get("_DV_at")
-        DV = known[1] if known is not None and known[0] is V else end.D @ V
+        DV = known[1] if known is not None and known[0] is V else matvec(end.D, V)
         return DV + self._shifted_G0(end, report)
 
     def _shifted_G0(self, end, report):
@@ -758,7 +761,7 @@ class Stepper:
         dt = te.dt
         FV, FG = self.step_loads(state)
         moving = None
-        if any(sysm.supports_moving):        # prescribed support motion: a known load on V
+        if self._moving_supports:            # prescribed support motion: a known load on V
             moving = sysm.support_samples(state.t, dt)
             FV_support = sysm.support_loads(moving, te)
             FV = FV + FV_support
@@ -768,19 +771,20 @@ class Stepper:
                             contact_of_row=geom.contact_of_row, check=geom.check)
         Vdot_p, Udot_p = state.Vdot, state.Udot
         if G0.size:
-            G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt
+            G3p = DG @ U3 + matvec(D, V3) + G0 + geom.rate * dt
             # NaN > 0 is False: one NaN row would switch the whole step's contact off
             if not math.isfinite(G3p.sum()):
                 raise NonFiniteStep(_non_finite(sysm, geom, G3p, "the gap without contact "
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
-                Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
+                Gdot_minus = DG @ state.Udot + matvec(D, state.Vdot) + geom.rate
                 G_start = geom.gap(state.V)
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
                 # LCP was infeasible. Rows that can move have it removed by P.
-                touching = np.minimum(np.maximum(G_start, 0.0), self.penetration_tol)  # np.clip's
-                if touching.any():
+                # (an overlap is rare: one reduction asks, where the clip cost three calls)
+                if G_start.max() > 0.0:
+                    touching = np.minimum(np.maximum(G_start, 0.0), self.penetration_tol)  # np.clip's
                     touching[(np.diff(D.indptr) > 0) | DG.any(axis=1)] = 0.0
                     G3p, G_start = G3p - touching, G_start - touching
                 # A round-off penetration at the start is P's to remove: letting the
@@ -875,6 +879,19 @@ def stacked_blocks(blocks, n_cols):
     return sp.csr_matrix((data, indices, indptr), shape=(int(sum(A.shape[0] for A in mats)), n_cols))
 
 
+def matvec(A, x):
+    """``A @ x`` for a sparse ``A`` and a vector ``x``: for a CSR matrix of doubles, scipy's
+    own kernel (``csr_matvec``, the one ``A @ x`` calls: the same sum, bit for bit) without
+    its dispatch, 3-4 us of each of the ~10 small products a contact step makes; any
+    other operand takes ``A @ x``."""
+    if (type(A) is sp.csr_matrix and A.data.dtype == np.float64 and type(x) is np.ndarray
+            and x.dtype == np.float64 and x.shape == (A.shape[1],)):
+        out = np.zeros(A.shape[0])
+        _csr_matvec(A.shape[0], A.shape[1], A.indptr, A.indices, A.data, x, out)
+        return out
+    return A @ x
+
+
 def take_rows(A, rows):
     """``A[rows]`` for a CSR matrix ``A`` and an index array ``rows``: the same matrix as
     scipy's, gathered from its arrays (scipy's row indexing took 36 us, every step of a
@@ -946,7 +963,7 @@ def _jump_work(normal, S, rate_minus, Vdot_p, Udot_p):
     rate)`` of the rows; ``rate_minus`` their gap rates before the jump, m/s.
     """
     D, DG, rate = normal
-    rate_plus = DG @ Udot_p + D @ Vdot_p + rate
+    rate_plus = DG @ Udot_p + matvec(D, Vdot_p) + rate
     return float(S @ (rate_minus + rate_plus)) / 2.0
 
 
@@ -963,7 +980,7 @@ def _closing_work(normal, P, state, V3, U3, dt):
     G(0) <= penetration_tol``), which ``P`` pushes out.
     """
     D, DG, rate = normal
-    return float(P @ (DG @ U3 + D @ (V3 - state.V) + rate * dt))
+    return float(P @ (DG @ U3 + matvec(D, V3 - state.V) + rate * dt))
 
 
 def _equal(a, b):

@@ -11,8 +11,9 @@ bottom of the ``lcp`` package: :mod:`.lemke` and :mod:`.qp` build on it, and
 
 from __future__ import annotations
 
-import time
+import math
 import numbers
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,9 +72,10 @@ class LCPSolution:
     message: str = ""
 
 
-def _diagonal_scale(M):
-    """``d``: the mean of ``diag(M)`` if positive, else ``max |M|`` (1 if ``M`` is zero)."""
-    d = float(M.trace()) / M.shape[0] if M.size else 1.0
+def _diagonal_scale(M, diag=None):
+    """``d``: the mean of ``diag(M)`` if positive, else ``max |M|`` (1 if ``M`` is zero).
+    ``diag``, ``M.diagonal()`` if the caller has it (its sum is ``M.trace()``, bit for bit)."""
+    d = float((M.trace() if diag is None else diag.sum())) / M.shape[0] if M.size else 1.0
     if not d > 0:
         d = float(np.abs(M).max()) if M.size else 0.0
         d = d if d > 0 else 1.0
@@ -97,8 +99,11 @@ def residual_scales(M, q, z):
     open (large ``q_i > 0``) do not enter: with ``ws = max|q|`` a gap of 1 m on
     an open row let a 1e-4 relative error in a 1e-6 force pass as a 1e-10 residual.
     """
-    d = _diagonal_scale(M)
-    ws = max(float(np.max(-q, initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
+    return _scales(q, z, _diagonal_scale(M))
+
+
+def _scales(q, z, d):
+    ws = max(float((-q).max(initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
     return ws, ws / d
 
 
@@ -128,10 +133,9 @@ def lcp_residual(M, q, z):
 def _residual(z, w, ws, zs):
     if z.size == 0:
         return 0.0
-    r = np.minimum(z / zs, w / ws)
-    if not np.isfinite(r).all():
-        return float("inf")
-    return float(np.abs(r).max())
+    # max propagates NaN: a NaN or inf entry makes the largest non-finite
+    r = float(np.abs(np.minimum(z / zs, w / ws)).max())
+    return r if math.isfinite(r) else float("inf")
 
 
 def validate(M, q, tol):
@@ -179,14 +183,16 @@ def make_solution(M, q, z, tol, solver, **extra):
     """Build an :class:`LCPSolution` from ``z`` (original units), checking it."""
     z = np.asarray(z, float)
     w = M @ z + q
-    ws, zs = residual_scales(M, q, z)
+    # the diagonal read once, for the scales and the active set (a step checks 1-3 answers)
+    diag = M.diagonal()
+    ws, zs = _scales(q, z, _diagonal_scale(M, diag))
     res = _residual(z, w, ws, zs)
     return LCPSolution(z=z, w=w, found=bool(res <= tol), residual=res,
                        solver=solver, requested=extra.pop("requested", solver),
-                       active=_active(M, z, w, ws / zs), **extra)
+                       active=_active(M, z, w, ws / zs, diag), **extra)
 
 
-def _active(M, z, w, d):
+def _active(M, z, w, d, diag=None):
     """The closed set the caller treats as in contact: ``z_j M_jj > w_j``.
 
     Each row is judged on its own scale, the gap change its own ``z_j`` makes
@@ -194,7 +200,8 @@ def _active(M, z, w, d):
     all rows, a row with ``z`` and ``w`` both near round-off was closed or open
     depending on which other rows were in the problem.
     """
-    diag = np.diag(M) if M.size else np.zeros(0)
+    if diag is None:
+        diag = M.diagonal()
     return z * np.where(diag > 0.0, diag, d) > w
 
 
