@@ -451,7 +451,7 @@ def _in_front(stepper, rows, start_gap, depth):
     rows left out are counted (``Geometry.behind``) and warned about
     (:class:`~skfem_contact.errors.SurfaceWarning`).
     """
-    if not rows.size:
+    if not rows.size or not stepper.open_targets:
         return rows
     open_rows = stepper.system.open_rows(rows)
     if not open_rows.any():

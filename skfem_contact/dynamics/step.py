@@ -275,6 +275,13 @@ class Stepper:
         self._rhs_pair = None if system.C is not None else \
             stacked_blocks([(self.Kstar, 0), (system.K, n)], 2 * n)
 
+    @cached_property
+    def open_targets(self):
+        """Whether some contact of the scene has an open target surface (a partial
+        boundary): only then can a check point be behind one (``simulate._in_front``)."""
+        _, first, second = self.system._open_targets
+        return bool(first.any() or second.any())
+
     # -- operators ---------------------------------------------------------
     @cached_property
     def jump_coefficients(self):
