@@ -210,19 +210,22 @@ class Operators:
                 and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
 
 
-def _next_closed_set(now, keep, closed, seen, report):
+def _next_closed_set(now, keep, closed, seen, report, now_kept=None):
     """``(closed, keep)`` for the next pass of a closed-set iteration: the rows ``now``
     closed, less those ``keep`` has dropped. A set met before is a cycle: the rows that
     flip between it and ``closed`` lose their impulse (``report.jumps_dropped``), and
-    the record of sets starts again. ``seen`` (a set of keys) is updated in place."""
-    key = (now & keep).tobytes()
+    the record of sets starts again. ``seen`` (a set of keys) is updated in place.
+    ``now_kept``: ``now & keep`` if the caller has it."""
+    now_kept = now & keep if now_kept is None else now_kept
+    key = now_kept.tobytes()
     if key in seen:
-        flip = (now & keep) ^ closed
+        flip = now_kept ^ closed
         keep = keep & ~flip
         report.jumps_dropped += int(np.count_nonzero(flip))
         seen.clear()
+        now_kept = now & keep
     seen.add(key)
-    return now & keep, keep
+    return now_kept, keep
 
 
 @dataclass
@@ -409,10 +412,11 @@ class Stepper:
             # rows (max |q|) made the answer depend on which far-open rows were in the
             # LCP (a touching rigid pair bounced instead of stopping; property suite)
             now = active | (np.abs(w) <= self.penetration_tol)
-            if not self.jumps or _equal(now & keep, closed):
+            now_kept = now & keep
+            if not self.jumps or _equal(now_kept, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
-            closed, keep = _next_closed_set(now, keep, closed, seen, report)
+            closed, keep = _next_closed_set(now, keep, closed, seen, report, now_kept)
             S_before, S = S, self._solve_S(ops, r, closed, P, report, solver)
             if not S.any() and not S_before.any():
                 # no impulse before or now: the P problem would repeat itself exactly
@@ -546,12 +550,12 @@ class Stepper:
             if S.any():
                 V3c -= ops.jump_displacement(S)
             U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
-            late = np.zeros(cand.size, dtype=bool)
+            late = None
             if not every:                        # rows left out: do they stay open?
                 G3 = geom.DG @ U3c + matvec(geom.D, V3c) + geom.G0 + geom.rate * dt
                 late = ~cand & (G3 > 0.0)
                 report.late_rows += int(np.count_nonzero(late))
-            if not late.any():
+            if late is None or not late.any():
                 if self.crosscheck:
                     if slip is None:
                         self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
@@ -627,9 +631,10 @@ class Stepper:
             P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver,
                                           memo=memo if it == 0 else None)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
-            if not self.jumps or _equal(now & keep, closed):
+            now_kept = now & keep
+            if not self.jumps or _equal(now_kept, closed):
                 break
-            closed, keep = _next_closed_set(now, keep, closed, seen, report)
+            closed, keep = _next_closed_set(now, keep, closed, seen, report, now_kept)
             S_before, S = S, self._solve_S_friction(ops, r, rt, closed, P, mu, report, solver)
             if not S.any() and not S_before.any():
                 break
@@ -822,7 +827,8 @@ class Stepper:
                 if geom.rate.any():
                     report.obstacle_work += float((dt * report.P + report.S) @ geom.rate)
                 Sall = S if T is None else np.concatenate([S, report.St[rows]])
-                if Sall.any():
+                jumped = bool(Sall.any())
+                if jumped:
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.jump(Sall)[0]
                     Udot_p = state.Udot - ops.M0iDGt @ Sall
@@ -830,7 +836,7 @@ class Stepper:
                         report.friction_work += _impulse_friction_work(
                             T, rows, report.St[rows], state, Vdot_p, Udot_p)
                 normal = _normal_rows(ops, geom, rows)
-                if S.any():
+                if (jumped if T is None else S.any()):        # Sall is S without friction
                     report.impact_work = _jump_work(normal, S, Gdot_minus[rows], Vdot_p, Udot_p)
                 report.closing_work = _closing_work(normal, P, state, V3, U3, dt)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
