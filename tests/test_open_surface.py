@@ -45,7 +45,8 @@ def rows_with_a_inside(scene, depth):
     if depth is None:
         return geom
     limit = np.array([depth])
-    return _in_front(SimpleNamespace(system=system), geom, lambda: geom.gap(V),
+    stepper = SimpleNamespace(system=system, open_targets=True)      # Stepper's two fields used
+    return _in_front(stepper, geom, lambda: geom.gap(V),
                      _Fixed(limit))
 
 

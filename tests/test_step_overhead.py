@@ -34,8 +34,9 @@ def _three_bodies():
                        model="plane_strain", velocity=(1.0, -0.5), angular_velocity=3.0, name="A")
     b = sc.ElasticBody(MeshTri.init_circle(2).scaled(0.3).translated((1.5, 0.4)), MAT,
                        model="plane_stress", thickness=0.1, angular_velocity=-5.0, name="B")
-    c = sc.ElasticBody(MeshTri.init_sqsymmetric().refined(1).scaled((0.6, 0.2)).translated((-1.5, 0.1)),
-                       MAT, model="plane_strain", velocity=(0.7, 0.2), angular_velocity=1.0, name="C")
+    block = MeshTri.init_sqsymmetric().refined(1).scaled((0.6, 0.2)).translated((-1.5, 0.1))
+    c = sc.ElasticBody(block, MAT, model="plane_strain", velocity=(0.7, 0.2), angular_velocity=1.0,
+                       name="C")
     floor = sc.RigidPlane(point=(0.0, 0.0), normal=(0.0, 1.0))
     return sc.Scene([a, b, c], contacts=[sc.Contact(x, floor) for x in (a, b, c)],
                     gravity=(0.0, -10.0))
@@ -58,9 +59,10 @@ def test_matvec_is_scipys_product_bit_for_bit():
     A = sp.random(40, 60, 0.15, format="csr", random_state=4)
     A = sp.csr_matrix(sp.diags((np.arange(40) % 9 != 3).astype(float)) @ A)    # empty rows
     A.eliminate_zeros()
-    order = np.concatenate([rng.permutation(np.arange(a, b)) for a, b in zip(A.indptr[:-1], A.indptr[1:])])
-    A = sp.csr_matrix((A.data[order] * 10.0 ** rng.integers(-6, 6, A.nnz), A.indices[order], A.indptr),
-                      shape=A.shape)
+    order = np.concatenate([rng.permutation(np.arange(a, b))
+                            for a, b in zip(A.indptr[:-1], A.indptr[1:])])
+    scale = 10.0 ** rng.integers(-6, 6, A.nnz)
+    A = sp.csr_matrix((A.data[order] * scale, A.indices[order], A.indptr), shape=A.shape)
     assert not A.has_sorted_indices and (np.diff(A.indptr) == 0).any()
     for _ in range(20):
         x = rng.standard_normal(60) * 10.0 ** rng.integers(-6, 6, 60)
@@ -102,7 +104,8 @@ def _old_residual_and_active(M, q, z):
     d = float(np.trace(M)) / M.shape[0]
     if not d > 0:
         d = float(np.abs(M).max()) or 1.0
-    ws = max(float(np.max(-q, initial=0.0)), d * float(np.abs(z).max(initial=0.0)), np.finfo(float).tiny)
+    ws = max(float(np.max(-q, initial=0.0)), d * float(np.abs(z).max(initial=0.0)),
+             np.finfo(float).tiny)
     zs = ws / d
     r = np.minimum(z / zs, w / ws)
     res = float("inf") if not np.isfinite(r).all() else float(np.abs(r).max())
