@@ -738,9 +738,16 @@ class Stepper:
         te, sysm = self.te, self.system
         if self._rhs_pair is None:          # damped: te.rhs with its C term
             return te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
-        dt, V1, Vd1 = te.dt, state.V, state.Vdot
-        y = matvec(self._rhs_pair, np.concatenate([V1 + dt * Vd1, V1 + dt * te.velocity_coef * Vd1]))
-        return FV + y[:V1.size] - y[V1.size:]
+        dt, V1, Vd1, n = te.dt, state.V, state.Vdot, state.V.size
+        # [V1 + dt Vd1, V1 + dt c_v Vd1] formed in place (each sum commutes exactly)
+        x = np.empty(2 * n)
+        for part, coef in ((x[:n], dt), (x[n:], dt * te.velocity_coef)):
+            np.multiply(Vd1, coef, out=part)
+            part += V1
+        y = matvec(self._rhs_pair, x)
+        out = FV + y[:n]
+        out -= y[n:]
+        return out
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
     #: :func:`skfem_contact.dynamics.simulate.evolve`).

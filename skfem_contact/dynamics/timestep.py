@@ -143,8 +143,13 @@ class TimeElement:
         return 2.0 * self.theta1 / self.dt
 
     def end_velocity(self, V3, V1, Vdot1):
-        """Slope of the quadratic at ``tau = dt``: ``2 (V3 - V1)/dt - Vdot1``."""
-        return 2.0 * (V3 - V1) / self.dt - Vdot1
+        """Slope of the quadratic at ``tau = dt``: ``2 (V3 - V1)/dt - Vdot1``, m/s (the same
+        operations in place, one temporary instead of four)."""
+        out = np.subtract(V3, V1, dtype=float)
+        out *= 2.0
+        out /= self.dt
+        out -= Vdot1
+        return out
 
     def amplification(self, omega_dt):
         """2x2 amplification matrix of a single mode, state ``(u, dt*v)``."""
