@@ -904,11 +904,12 @@ def matvec(A, x):
     own kernel (``csr_matvec``, the one ``A @ x`` calls: the same sum, bit for bit) without
     its dispatch, 3-4 us of each of the ~10 small products a contact step makes; any
     other operand takes ``A @ x``."""
-    if (type(A) is sp.csr_matrix and A.data.dtype == np.float64 and type(x) is np.ndarray
-            and x.dtype == np.float64 and x.shape == (A.shape[1],)):
-        out = np.zeros(A.shape[0])
-        _csr_matvec(A.shape[0], A.shape[1], A.indptr, A.indices, A.data, x, out)
-        return out
+    if type(A) is sp.csr_matrix and type(x) is np.ndarray and x.dtype == np.float64:
+        m, n = A.shape                  # a property: read once
+        if x.shape == (n,) and A.data.dtype == np.float64:
+            out = np.zeros(m)
+            _csr_matvec(m, n, A.indptr, A.indices, A.data, x, out)
+            return out
     return A @ x
 
 
