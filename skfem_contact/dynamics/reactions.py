@@ -336,6 +336,8 @@ class Momenta:
             k, n = 6 * len(sysm.bodies), sysm.n_dofs
             com, vcom, p, L = self.bodies(state, y[:k].reshape(2, 3, -1))
             MVd, KV = y[k:k + n], y[k + n:]
-        kinetic = 0.5 * (Vd @ MVd) + 0.5 * (Ud @ (sysm.M0 @ Ud))
-        return com, vcom, float(kinetic), float(0.5 * (V @ KV)), p, L
+        # vector . vector: ``dot`` is the very function ``@`` reaches (DOUBLE_dot), without
+        # matmul's generalised-ufunc set-up (1 us a call)
+        kinetic = 0.5 * Vd.dot(MVd) + 0.5 * Ud.dot(sysm.M0 @ Ud)
+        return com, vcom, float(kinetic), float(0.5 * V.dot(KV)), p, L
 

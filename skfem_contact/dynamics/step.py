@@ -549,7 +549,7 @@ class Stepper:
             V3c = V3 - ops.W @ P
             if S.any():
                 V3c -= ops.jump_displacement(S)
-            U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
+            U3c = U3 - ops.M0iDGt.dot(dt * S + 0.5 * dt**2 * P)
             late = None
             if not every:                        # rows left out: do they stay open?
                 G3 = geom.DG @ U3c + matvec(geom.D, V3c) + geom.G0 + geom.rate * dt
@@ -790,13 +790,14 @@ class Stepper:
                             contact_of_row=geom.contact_of_row, check=geom.check)
         Vdot_p, Udot_p = state.Vdot, state.Udot
         if G0.size:
-            G3p = DG @ U3 + matvec(D, V3) + G0 + geom.rate * dt
+            # dense small products by dot: the same BLAS call as @, without matmul's set-up
+            G3p = DG.dot(U3) + matvec(D, V3) + G0 + geom.rate * dt
             # NaN > 0 is False: one NaN row would switch the whole step's contact off
             if not math.isfinite(G3p.sum()):
                 raise NonFiniteStep(_non_finite(sysm, geom, G3p, "the gap without contact "
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
-                Gdot_minus = DG @ state.Udot + matvec(D, state.Vdot) + geom.rate
+                Gdot_minus = DG.dot(state.Udot) + matvec(D, state.Vdot) + geom.rate
                 G_start = geom.gap(state.V)
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
@@ -1001,7 +1002,7 @@ def _closing_work(normal, P, state, V3, U3, dt):
     G(0) <= penetration_tol``), which ``P`` pushes out.
     """
     D, DG, rate = normal
-    return float(P @ (DG @ U3 + matvec(D, V3 - state.V) + rate * dt))
+    return float(P.dot(DG.dot(U3) + matvec(D, V3 - state.V) + rate * dt))    # dot: as @, less set-up
 
 
 def _equal(a, b):

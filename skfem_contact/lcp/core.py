@@ -182,7 +182,7 @@ def check_options_type(options):
 def make_solution(M, q, z, tol, solver, **extra):
     """Build an :class:`LCPSolution` from ``z`` (original units), checking it."""
     z = np.asarray(z, float)
-    w = M @ z + q
+    w = M.dot(z) + q        # as M @ z (the same BLAS call), without matmul's set-up
     # the diagonal read once, for the scales and the active set (a step checks 1-3 answers)
     diag = M.diagonal()
     ws, zs = _scales(q, z, _diagonal_scale(M, diag))
