@@ -20,7 +20,10 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+try:        # scipy's private kernel module: without it (a scipy that moved it) A @ x is used
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:                                         # pragma: no cover
+    _csr_matvec = None
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
@@ -905,7 +908,8 @@ def matvec(A, x):
     own kernel (``csr_matvec``, the one ``A @ x`` calls: the same sum, bit for bit) without
     its dispatch, 3-4 us of each of the ~10 small products a contact step makes; any
     other operand takes ``A @ x``."""
-    if type(A) is sp.csr_matrix and type(x) is np.ndarray and x.dtype == np.float64:
+    if type(A) is sp.csr_matrix and type(x) is np.ndarray and x.dtype == np.float64 \
+            and _csr_matvec is not None:
         m, n = A.shape                  # a property: read once
         if x.shape == (n,) and A.data.dtype == np.float64:
             out = np.zeros(m)
