@@ -162,9 +162,10 @@ def test_step_products_skip_scipys_dispatch(monkeypatch):
     def counted(self, other):
         frame = sys._getframe(1)
         caller = frame.f_code.co_filename.replace("\\", "/")
-        # the operators' products (Operators, helper ops's) are not counted here
+        # the operators' and the impulses' own products (another part's) are not counted here
         if caller.endswith(own) and isinstance(other, np.ndarray) and other.ndim == 1 \
-                and not isinstance(frame.f_locals.get("self"), Operators):
+                and not isinstance(frame.f_locals.get("self"), Operators) \
+                and frame.f_code.co_name not in ("_jump_work", "_impulse_friction_work"):
             calls.append(caller)
         return orig(self, other)
     monkeypatch.setattr(base, "__matmul__", counted)

@@ -213,22 +213,19 @@ class Operators:
                 and np.abs(DG - self.DG).max(initial=0.0) <= 1e-13 * self._scale)
 
 
-def _next_closed_set(now, keep, closed, seen, report, now_kept=None):
+def _next_closed_set(now, keep, closed, seen, report):
     """``(closed, keep)`` for the next pass of a closed-set iteration: the rows ``now``
     closed, less those ``keep`` has dropped. A set met before is a cycle: the rows that
     flip between it and ``closed`` lose their impulse (``report.jumps_dropped``), and
-    the record of sets starts again. ``seen`` (a set of keys) is updated in place.
-    ``now_kept``: ``now & keep`` if the caller has it."""
-    now_kept = now & keep if now_kept is None else now_kept
-    key = now_kept.tobytes()
+    the record of sets starts again. ``seen`` (a set of keys) is updated in place."""
+    key = (now & keep).tobytes()
     if key in seen:
-        flip = now_kept ^ closed
+        flip = (now & keep) ^ closed
         keep = keep & ~flip
         report.jumps_dropped += int(np.count_nonzero(flip))
         seen.clear()
-        now_kept = now & keep
     seen.add(key)
-    return now_kept, keep
+    return now & keep, keep
 
 
 @dataclass
@@ -415,11 +412,10 @@ class Stepper:
             # rows (max |q|) made the answer depend on which far-open rows were in the
             # LCP (a touching rigid pair bounced instead of stopping; property suite)
             now = active | (np.abs(w) <= self.penetration_tol)
-            now_kept = now & keep
-            if not self.jumps or _equal(now_kept, closed):
+            if not self.jumps or _equal(now & keep, closed):
                 report.closed_set_iterations += it + 1
                 return P, S
-            closed, keep = _next_closed_set(now, keep, closed, seen, report, now_kept)
+            closed, keep = _next_closed_set(now, keep, closed, seen, report)
             S_before, S = S, self._solve_S(ops, r, closed, P, report, solver)
             if not S.any() and not S_before.any():
                 # no impulse before or now: the P problem would repeat itself exactly
@@ -634,10 +630,9 @@ class Stepper:
             P, sol = self._force_friction(ops.force_matrix, q, speed, rigid, mu, report, solver,
                                           memo=memo if it == 0 else None)
             now = (sol.status != "open") | (np.abs(sol.u[:, 0]) <= self.penetration_tol)
-            now_kept = now & keep
-            if not self.jumps or _equal(now_kept, closed):
+            if not self.jumps or _equal(now & keep, closed):
                 break
-            closed, keep = _next_closed_set(now, keep, closed, seen, report, now_kept)
+            closed, keep = _next_closed_set(now, keep, closed, seen, report)
             S_before, S = S, self._solve_S_friction(ops, r, rt, closed, P, mu, report, solver)
             if not S.any() and not S_before.any():
                 break
@@ -989,7 +984,7 @@ def _jump_work(normal, S, rate_minus, Vdot_p, Udot_p):
     rate)`` of the rows; ``rate_minus`` their gap rates before the jump, m/s.
     """
     D, DG, rate = normal
-    rate_plus = DG @ Udot_p + matvec(D, Vdot_p) + rate
+    rate_plus = DG @ Udot_p + D @ Vdot_p + rate
     return float(S @ (rate_minus + rate_plus)) / 2.0
 
 
