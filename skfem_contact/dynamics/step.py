@@ -20,6 +20,10 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+try:        # scipy's private kernel module: without it (a scipy that moved it) A @ x is used
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:                                         # pragma: no cover
+    _csr_matvec = None
 
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
@@ -268,9 +272,18 @@ class Stepper:
             for F in self._no_loads:
                 F.flags.writeable = False
         self._no_loads_V = None if self._no_loads is None else self._no_loads[0]
+        #: whether a support moves (its load is added every step); asked once, not per step
+        self._moving_supports = any(system.supports_moving)
         n = system.n_dofs
         self._rhs_pair = None if system.C is not None else \
             stacked_blocks([(self.Kstar, 0), (system.K, n)], 2 * n)
+
+    @cached_property
+    def open_targets(self):
+        """Whether some contact of the scene has an open target surface (a partial
+        boundary): only then can a check point be behind one (``simulate._in_front``)."""
+        _, first, second = self.system._open_targets
+        return bool(first.any() or second.any())
 
     # -- operators ---------------------------------------------------------
     @cached_property
@@ -542,13 +555,13 @@ class Stepper:
             V3c = V3 - ops.W @ P
             if S.any():
                 V3c -= ops.jump_displacement(S)
-            U3c = U3 - ops.M0iDGt @ (dt * S + 0.5 * dt**2 * P)
-            late = np.zeros(cand.size, dtype=bool)
+            U3c = U3 - ops.M0iDGt.dot(dt * S + 0.5 * dt**2 * P)
+            late = None
             if not every:                        # rows left out: do they stay open?
-                G3 = geom.DG @ U3c + geom.D @ V3c + geom.G0 + geom.rate * dt
+                G3 = geom.DG @ U3c + matvec(geom.D, V3c) + geom.G0 + geom.rate * dt
                 late = ~cand & (G3 > 0.0)
                 report.late_rows += int(np.count_nonzero(late))
-            if not late.any():
+            if late is None or not late.any():
                 if self.crosscheck:
                     if slip is None:
                         self._crosscheck(ops, G3p[sub], r[sub], P, S, report)
@@ -730,9 +743,16 @@ class Stepper:
         te, sysm = self.te, self.system
         if self._rhs_pair is None:          # damped: te.rhs with its C term
             return te.rhs(sysm.K, lambda x: self.Kstar @ x, state.V, state.Vdot, FV, sysm.C)
-        dt, V1, Vd1 = te.dt, state.V, state.Vdot
-        y = self._rhs_pair @ np.concatenate([V1 + dt * Vd1, V1 + dt * te.velocity_coef * Vd1])
-        return FV + y[:V1.size] - y[V1.size:]
+        dt, V1, Vd1, n = te.dt, state.V, state.Vdot, state.V.size
+        # [V1 + dt Vd1, V1 + dt c_v Vd1] formed in place (each sum commutes exactly)
+        x = np.empty(2 * n)
+        for part, coef in ((x[:n], dt), (x[n:], dt * te.velocity_coef)):
+            np.multiply(Vd1, coef, out=part)
+            part += V1
+        y = matvec(self._rhs_pair, x)
+        out = FV + y[:n]
+        out -= y[n:]
+        return out
 
     #: How often a step may be solved again on rows rebuilt at its end state (see
     #: :func:`skfem_contact.dynamics.simulate.evolve`).
@@ -753,7 +773,7 @@ class Stepper:
         solved on: where ``end`` has the same ``D`` (rows that held: the same object) and
         ``start`` was built at this ``V`` (linearize keeps its ``D V``), that product is read."""
         known = None if start is None or start.D is not end.D else start.__dict__.get("_DV_at")
-        DV = known[1] if known is not None and known[0] is V else end.D @ V
+        DV = known[1] if known is not None and known[0] is V else matvec(end.D, V)
         return DV + self._shifted_G0(end, report)
 
     def _shifted_G0(self, end, report):
@@ -765,7 +785,7 @@ class Stepper:
         dt = te.dt
         FV, FG = self.step_loads(state)
         moving = None
-        if any(sysm.supports_moving):        # prescribed support motion: a known load on V
+        if self._moving_supports:            # prescribed support motion: a known load on V
             moving = sysm.support_samples(state.t, dt)
             FV_support = sysm.support_loads(moving, te)
             FV = FV + FV_support
@@ -775,19 +795,21 @@ class Stepper:
                             contact_of_row=geom.contact_of_row, check=geom.check)
         Vdot_p, Udot_p = state.Vdot, state.Udot
         if G0.size:
-            G3p = DG @ U3 + D @ V3 + G0 + geom.rate * dt
+            # dense small products by dot: the same BLAS call as @, without matmul's set-up
+            G3p = DG.dot(U3) + matvec(D, V3) + G0 + geom.rate * dt
             # NaN > 0 is False: one NaN row would switch the whole step's contact off
             if not math.isfinite(G3p.sum()):
                 raise NonFiniteStep(_non_finite(sysm, geom, G3p, "the gap without contact "
                                                 "at the end of the step"))
             if G3p.max() > 0.0:
-                Gdot_minus = DG @ state.Udot + D @ state.Vdot + geom.rate
+                Gdot_minus = DG.dot(state.Udot) + matvec(D, state.Vdot) + geom.rate
                 G_start = geom.gap(state.V)
                 # An overlap within round-off (the one accepted at t = 0) on a row that
                 # nothing can move (a clamped face on a plane) is touching: the force
                 # LCP was infeasible. Rows that can move have it removed by P.
-                touching = np.minimum(np.maximum(G_start, 0.0), self.penetration_tol)  # np.clip's
-                if touching.any():
+                # (an overlap is rare: one reduction asks, where the clip cost three calls)
+                if G_start.max() > 0.0:
+                    touching = np.minimum(np.maximum(G_start, 0.0), self.penetration_tol)  # np.clip's
                     touching[(np.diff(D.indptr) > 0) | DG.any(axis=1)] = 0.0
                     G3p, G_start = G3p - touching, G_start - touching
                 # A round-off penetration at the start is P's to remove: letting the
@@ -818,7 +840,8 @@ class Stepper:
                 if geom.rate.any():
                     report.obstacle_work += float((dt * report.P + report.S) @ geom.rate)
                 Sall = S if T is None else np.concatenate([S, report.St[rows]])
-                if Sall.any():
+                jumped = bool(Sall.any())
+                if jumped:
                     report.jumped = True
                     Vdot_p = state.Vdot - ops.jump(Sall)[0]
                     Udot_p = state.Udot - ops.M0iDGt @ Sall
@@ -826,7 +849,7 @@ class Stepper:
                         report.friction_work += _impulse_friction_work(
                             T, rows, report.St[rows], state, Vdot_p, Udot_p)
                 normal = _normal_rows(ops, geom, rows)
-                if S.any():
+                if (jumped if T is None else S.any()):        # Sall is S without friction
                     report.impact_work = _jump_work(normal, S, Gdot_minus[rows], Vdot_p, Udot_p)
                 report.closing_work = _closing_work(normal, P, state, V3, U3, dt)
         # one sum per vector: NaN and inf survive it, and it costs a pass, not a check per entry
@@ -880,6 +903,21 @@ def stacked_blocks(blocks, n_cols):
     indices = np.concatenate([A.indices[:A.indptr[-1]] + off for A, (_, off) in zip(mats, blocks)])
     data = np.concatenate([A.data[:A.indptr[-1]] for A in mats])
     return sp.csr_matrix((data, indices, indptr), shape=(int(sum(A.shape[0] for A in mats)), n_cols))
+
+
+def matvec(A, x):
+    """``A @ x`` for a sparse ``A`` and a vector ``x``: for a CSR matrix of doubles, scipy's
+    own kernel (``csr_matvec``, the one ``A @ x`` calls: the same sum, bit for bit) without
+    its dispatch, 3-4 us of each of the ~10 small products a contact step makes; any
+    other operand takes ``A @ x``."""
+    if type(A) is sp.csr_matrix and type(x) is np.ndarray and x.dtype == np.float64 \
+            and _csr_matvec is not None:
+        m, n = A.shape                  # a property: read once
+        if x.shape == (n,) and A.data.dtype == np.float64:
+            out = np.zeros(m)
+            _csr_matvec(m, n, A.indptr, A.indices, A.data, x, out)
+            return out
+    return A @ x
 
 
 def take_rows(A, rows):
@@ -970,7 +1008,7 @@ def _closing_work(normal, P, state, V3, U3, dt):
     G(0) <= penetration_tol``), which ``P`` pushes out.
     """
     D, DG, rate = normal
-    return float(P @ (DG @ U3 + D @ (V3 - state.V) + rate * dt))
+    return float(P.dot(DG.dot(U3) + matvec(D, V3 - state.V) + rate * dt))    # dot: as @, less set-up
 
 
 def _equal(a, b):
