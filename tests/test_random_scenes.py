@@ -577,10 +577,47 @@ def assert_penetration_is_bounded(r, measured):
     assert reported <= bound, dict(reported_over_h=reported / r.built.h, bound_over_h=bound / r.built.h)
 
 
+#: What the energy guard says when check points came in behind a target's surface
+#: (:func:`test_a_blow_up_from_points_come_in_behind_names_its_cause`).
+BEHIND_CAUSE = "behind a target's surface, come in through facets outside it"
+
+
 @PROFILE
 @given(scenes(kind="any", harsh=True))
 def test_no_nan(spec):
-    assert_finite(run(build(spec)))
+    """Every history finite, or the run stopped by the energy guard for check points that
+    came in behind a partial contact surface, with that cause named: a harsh scene of the
+    10^4 profile (a coarse disk spun by a traction on a partial surface) does that, and a
+    stop with the cause named is the library's answer there, not a NaN."""
+    try:
+        r = run(build(spec))
+    except sc.SimulationError as err:
+        if spec.whole or BEHIND_CAUSE not in str(err):
+            raise
+        return
+    assert_finite(r)
+
+
+def test_a_blow_up_from_points_come_in_behind_names_its_cause():
+    """The harsh scene the 10^4 profile drew: an octagonal disk spun at 70 rad/s by a
+    traction on half its boundary, its check points the half facing a free rigid block.
+    Its check arc turns away, other nodes come in behind the block's face unseen, and a
+    check point 4.7 mm inside is pushed out in one step (3.3 J, more than the run's
+    kinetic energy). The energy guard stops it and names that cause and the remedy;
+    with whole boundaries the same scene runs with its energy bounded."""
+    disk = BodySpec(shape="disk", rigid=False, size=1.0, aspect=1.0, refine=1, E=1e7, nu=0.0,
+                    rho=1000.0, traction=("half", (1.0, 0.0)))
+    block = BodySpec(shape="block", rigid=True, size=1.0, aspect=0.25, refine=1, E=1e7, nu=0.0,
+                     rho=1000.0)
+    spec = SceneSpec(bodies=(disk, block), obstacles=(), model="plane_stress", direction=0.0,
+                     length=0.05, mach=0.03162277660168379, cfl=4.0, steps=15,
+                     gravity=(0.0, 0.0), two_way=False, whole=False, impact="jumps", passes=1)
+    with pytest.warns(sc.SurfaceWarning), pytest.raises(sc.SimulationError) as err:
+        run(build(spec))
+    assert BEHIND_CAUSE in str(err.value) and "surface_a=None" in str(err.value)
+    r = run(build(SceneSpec(**{**spec.__dict__, "whole": True})))
+    assert_finite(r)
+    assert_energy_never_rises(r)
 
 
 def assert_finite(r):

@@ -786,12 +786,15 @@ class _EnergyGuard:
         dt = stepper.te.dt
         still = sum(0.5 * b.mass_total * (1e-8 * b.size / dt) ** 2 for b in stepper.system.bodies)
         self.scale = max(first["kinetic"] + first["strain"], still)
+        self.stepper = stepper
+        self.closing = 0.0      # J, the work of the forces' push-out so far (-closing_work)
 
     def check(self, row, report, state):
         if self.factor is None:
             return
         # the work so far, loads' and obstacles': the largest |potential| reached
         self.scale = max(self.scale, abs(row["potential"]))
+        self.closing -= row.get("closing_work", 0.0)
         E = row["kinetic"] + row["strain"] + row["potential"]
         gain = E - self.E0
         if gain > self.factor * self.scale:
@@ -799,8 +802,20 @@ class _EnergyGuard:
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
                 f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
                 f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
-                f"energy scale {self.scale:.6g} J: the run is blowing up (check the obstacles' g "
-                f"and grad, the loads, dt). simulate(..., energy_guard=None) switches this guard off")
+                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause()}). "
+                f"simulate(..., energy_guard=None) switches this guard off")
+
+    def _cause(self):
+        """What to check, most likely first: check points that came in behind a surface
+        (a row that starts deep inside is pushed out in one step, and its force does work)."""
+        behind = self.stepper.behind_rows
+        if behind and self.closing > 0.0:
+            return (f"the contact forces did {self.closing:.3g} J of work pushing out points "
+                    f"that started inside a target, and {behind} check point(s) were found "
+                    f"behind a target's surface, come in through facets outside it "
+                    f"(SurfaceWarning): give the whole boundaries, surface_a=None and "
+                    f"surface_b=None, where bodies turn")
+        return "check the obstacles' g and grad, the loads, dt"
 
 
 def _check_count(name, value):

@@ -913,7 +913,7 @@ def matvec(A, x):
     if type(A) is sp.csr_matrix and type(x) is np.ndarray and x.dtype == np.float64 \
             and _csr_matvec is not None:
         m, n = A.shape                  # a property: read once
-        if x.shape == (n,) and A.data.dtype == np.float64:
+        if x.shape == (n,) and A.data.dtype == np.float64 and A.indptr.dtype == A.indices.dtype:
             out = np.zeros(m)
             _csr_matvec(m, n, A.indptr, A.indices, A.data, x, out)
             return out
