@@ -612,7 +612,26 @@ def test_3d_falls_back_when_refused():
     for dim in (2, 3):
         x = spd_solve(A, dim)(b)
         assert np.linalg.norm(A @ x - b) <= 1e-13 * np.linalg.norm(b)
-    assert np.array_equal(spd_solve(A, 2)(b), _splu_x(A, b))      # 2D: bitwise SuperLU
+    # 2D: not SPD, so SuperLU with partial pivoting, bit for bit
+    assert np.array_equal(spd_solve(A, 2)(b), _splu_x(A, b))
+
+
+def test_2d_factorisation_is_the_symmetric_elimination_and_agrees_with_pivoting():
+    """The 2D ``K*`` (a spinning disk's, 1090 DOFs) is eliminated on the diagonal: every pivot
+    there and positive (Sylvester: ``K*`` is SPD), and its answers agree with SuperLU's
+    partial pivoting to round-off, with a round-off residual, on several right-hand sides."""
+    import scipy.sparse.linalg as spla
+    from skfem_contact.dynamics.factor import _positive_diagonal_pivots, spd_solve
+    scene, _, dt = bench.shape_scenes("rolling", 1e3)
+    stepper, _, _ = sc.prepare(scene, dt)
+    A = sp.csc_matrix(stepper.Kstar)
+    lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                   options=dict(SymmetricMode=True))
+    assert _positive_diagonal_pivots(lu)
+    b = np.random.default_rng(1).standard_normal((A.shape[0], 3))
+    x, ref = spd_solve(A, 2)(b), _splu_x(A, b)
+    assert np.abs(x - ref).max() <= 1e-13 * np.abs(ref).max()
+    assert np.linalg.norm(A @ x - b) <= 1e-13 * np.linalg.norm(b)
 
 
 def test_spd_solve_refuses_unknown_backend():

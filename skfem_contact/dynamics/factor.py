@@ -1,8 +1,7 @@
 """Which sparse factorisation solves with an SPD matrix (``K*``, ``M``): by dimension.
 
 2D and axisymmetric systems are factorised by SuperLU with the MMD ordering on
-``A^T + A`` and threshold pivoting, as they always were: their answers stay
-bitwise the same. A 3D body's fill-in makes that dear (``bench --solid
+``A^T + A``, eliminated on the diagonal (:func:`splu_solve`). A 3D body's fill-in makes that dear (``bench --solid
 --factorisations``: at 1e4 DOFs 3.9 s and 22 ms a solve, against 0.4 s and 8 ms
 for MKL's PARDISO, and at 1e5 DOFs 9 s against 55 s for CHOLMOD), so a 3D system takes, in this order:
 
@@ -30,8 +29,30 @@ PARDISO_MIN_DOFS = 5000
 
 
 def splu_solve(A):
-    """SuperLU's solve with ``A`` (CSC), MMD ordering on ``A^T + A``: the 2D factorisation."""
+    """SuperLU's solve with ``A`` (CSC), MMD ordering on ``A^T + A``: the 2D factorisation.
+
+    Eliminated symmetrically on the diagonal (``SymmetricMode``, no threshold
+    pivoting): for an SPD ``A`` this is Cholesky's elimination, backward stable
+    without pivoting, and its solve is 1.3x (a 1e4-DOF block) to 3.4x (a
+    1.7e4-DOF disk) faster than with partial pivoting, whose row exchanges spoil
+    the ordering's fill (``bench --factorisations``). Answers move by round-off
+    (1e-16 of ``x``). A matrix that is not SPD (a pivot off the diagonal or not
+    positive: by Sylvester's law its inertia is in the pivots) is factorised
+    again with partial pivoting, which takes anything non-singular.
+    """
+    try:
+        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options=dict(SymmetricMode=True))
+        if _positive_diagonal_pivots(lu):
+            return lu.solve
+    except RuntimeError:            # a zero pivot: not SPD
+        pass
     return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve
+
+
+def _positive_diagonal_pivots(lu):
+    """Whether SuperLU's ``lu`` took every pivot on the diagonal and each is > 0 (``A`` SPD)."""
+    return bool(np.array_equal(lu.perm_r, lu.perm_c) and (lu.U.diagonal() > 0.0).all())
 
 
 def _pardiso_solve(A):
