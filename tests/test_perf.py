@@ -617,21 +617,46 @@ def test_3d_falls_back_when_refused():
 
 
 def test_2d_factorisation_is_the_symmetric_elimination_and_agrees_with_pivoting():
-    """The 2D ``K*`` (a spinning disk's, 1090 DOFs) is eliminated on the diagonal: every pivot
-    there and positive (Sylvester: ``K*`` is SPD), and its answers agree with SuperLU's
-    partial pivoting to round-off, with a round-off residual, on several right-hand sides."""
+    """From SYMMETRIC_MIN_DOFS up the 2D ``K*`` (the 1e4-DOF flat block's) is eliminated on
+    the diagonal: every pivot there and positive (Sylvester: ``K*`` is SPD), and its answers
+    agree with SuperLU's partial pivoting to round-off, with a round-off residual, on
+    several right-hand sides. Below, the solve is partial pivoting's, bit for bit."""
     import scipy.sparse.linalg as spla
-    from skfem_contact.dynamics.factor import _positive_diagonal_pivots, spd_solve
-    scene, _, dt = bench.shape_scenes("rolling", 1e3)
+    from skfem_contact.dynamics import factor
+    scene, _, dt = bench.shape_scenes("flat", 1e4)
     stepper, _, _ = sc.prepare(scene, dt)
     A = sp.csc_matrix(stepper.Kstar)
-    lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                   options=dict(SymmetricMode=True))
-    assert _positive_diagonal_pivots(lu)
+    assert A.shape[0] >= factor.SYMMETRIC_MIN_DOFS
+    solve = factor.spd_solve(A, 2)
+    assert factor._positive_diagonal_pivots(solve.__self__)
     b = np.random.default_rng(1).standard_normal((A.shape[0], 3))
-    x, ref = spd_solve(A, 2)(b), _splu_x(A, b)
-    assert np.abs(x - ref).max() <= 1e-13 * np.abs(ref).max()
+    x, ref = solve(b), _splu_x(A, b)
+    assert not np.array_equal(x, ref)            # the other elimination, not partial pivoting's
+    assert np.abs(x - ref).max() <= 1e-12 * np.abs(ref).max()
     assert np.linalg.norm(A @ x - b) <= 1e-13 * np.linalg.norm(b)
+    small, _, dt = bench.shape_scenes("flat", 1e3)
+    As = sp.csc_matrix(sc.prepare(small, dt)[0].Kstar)
+    assert As.shape[0] < factor.SYMMETRIC_MIN_DOFS
+    assert np.array_equal(factor.spd_solve(As, 2)(b[:As.shape[0]]), _splu_x(As, b[:As.shape[0]]))
+
+
+def test_2d_run_on_the_symmetric_elimination_agrees_with_partial_pivoting(monkeypatch):
+    """The 1e4-DOF flat block, pressed on its plane for 6 steps: its contact force and
+    velocity histories on the symmetric elimination agree with the same run on partial
+    pivoting (the threshold moved above the model) to round-off of their scales."""
+    from skfem_contact.dynamics import factor
+    scene, _, dt = bench.shape_scenes("flat", 1e4)
+
+    def run():
+        return sc.simulate(scene, dt=dt, t_end=6 * dt)
+    fast = run()
+    monkeypatch.setattr(factor, "SYMMETRIC_MIN_DOFS", 10**9)
+    pivoting = run()
+    P, Q = fast.contact_force, pivoting.contact_force
+    assert np.abs(P).max() > 0.0
+    assert np.abs(P - Q).max() <= 1e-10 * np.abs(Q).max()
+    V, W = fast.com_velocity, pivoting.com_velocity
+    assert np.abs(V - W).max() <= 1e-10 * bench.BLOCK["gravity"] * fast.t[-1]
 
 
 def test_spd_solve_refuses_unknown_backend():

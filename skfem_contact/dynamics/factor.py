@@ -1,7 +1,9 @@
 """Which sparse factorisation solves with an SPD matrix (``K*``, ``M``): by dimension.
 
 2D and axisymmetric systems are factorised by SuperLU with the MMD ordering on
-``A^T + A``, eliminated on the diagonal (:func:`splu_solve`). A 3D body's fill-in makes that dear (``bench --solid
+``A^T + A``, eliminated on the diagonal from :data:`SYMMETRIC_MIN_DOFS` up and
+with partial pivoting below (:func:`splu_solve`). A 3D body's fill-in makes that
+dear (``bench --solid
 --factorisations``: at 1e4 DOFs 3.9 s and 22 ms a solve, against 0.4 s and 8 ms
 for MKL's PARDISO, and at 1e5 DOFs 9 s against 55 s for CHOLMOD), so a 3D system takes, in this order:
 
@@ -28,25 +30,35 @@ BACKENDS_3D = ("pardiso", "cholmod", "splu")
 PARDISO_MIN_DOFS = 5000
 
 
+#: From this many DOFs up a 2D system is eliminated on the diagonal (:func:`splu_solve`).
+#: Below, a solve costs less than the step's Python around it (0.15 against 0.12 ms at
+#: 1e3 DOFs), and partial pivoting keeps the small scenes' answers bit for bit the
+#: ones the test suite was built on: a node-on-node pair of twin rows (tests/
+#: test_random_scenes.py, ``test_redundant_rows_take_one_split``) is sensitive to the
+#: factor's round-off beyond its one-ulp twin (see the release notes).
+SYMMETRIC_MIN_DOFS = 5000
+
+
 def splu_solve(A):
     """SuperLU's solve with ``A`` (CSC), MMD ordering on ``A^T + A``: the 2D factorisation.
 
-    Eliminated symmetrically on the diagonal (``SymmetricMode``, no threshold
-    pivoting): for an SPD ``A`` this is Cholesky's elimination, backward stable
-    without pivoting, and its solve is 1.3x (a 1e4-DOF block) to 3.4x (a
-    1.7e4-DOF disk) faster than with partial pivoting, whose row exchanges spoil
-    the ordering's fill (``bench --factorisations``). Answers move by round-off
-    (1e-16 of ``x``). A matrix that is not SPD (a pivot off the diagonal or not
-    positive: by Sylvester's law its inertia is in the pivots) is factorised
-    again with partial pivoting, which takes anything non-singular.
+    From :data:`SYMMETRIC_MIN_DOFS` up, eliminated symmetrically on the diagonal
+    (``SymmetricMode``, no threshold pivoting): for an SPD ``A`` this is
+    Cholesky's elimination, backward stable without pivoting, and its solve is
+    1.3x (a 1e4-DOF block) to 3.4x (a 1.7e4-DOF disk) faster than with partial
+    pivoting, whose row exchanges spoil the ordering's fill. Answers move by
+    round-off (1e-16 of ``x`` a solve). A matrix that is not SPD (a pivot off the
+    diagonal or not positive: by Sylvester's law its inertia is in the pivots) is
+    factorised again with partial pivoting, which takes anything non-singular.
     """
-    try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options=dict(SymmetricMode=True))
-        if _positive_diagonal_pivots(lu):
-            return lu.solve
-    except RuntimeError:            # a zero pivot: not SPD
-        pass
+    if A.shape[0] >= SYMMETRIC_MIN_DOFS:
+        try:
+            lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options=dict(SymmetricMode=True))
+            if _positive_diagonal_pivots(lu):
+                return lu.solve
+        except RuntimeError:            # a zero pivot: not SPD
+            pass
     return spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve
 
 
