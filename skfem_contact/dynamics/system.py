@@ -194,8 +194,10 @@ class System:
         self._gap_cache = {}          # contact index -> (row signature, D, D_G)
         self._layouts = {}            # contact index -> where its rows' values go (_layout)
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
-        self._stack = None            # (the parts, their stacked D and D_G)
+        self._stack = None            # (signature of the parts, their stacked D and D_G)
+        self._merged = None           # the stacked rows' layout (_merged_layout)
         self._empty = None            # the Geometry without rows
+        self._loads_at = None         # (rotations, samples, (F_V, F_G)) of the last loads
         # (n_bodies, 3) positions of x, y, theta in U_G (in 3D (n_bodies, 6): x, y, z and the
         # rotation vector), -1 where a body lacks that DOF
         cols = FRAME_COLUMNS[self.dim]
@@ -406,7 +408,31 @@ class System:
 
         ``samples``, ``[(w, t)]``: the loads given in time enter as ``sum w F(t)``
         (the time element's quadrature over a step); without, only the constant ones.
+
+        Kept for the last call's rotations (compared by value) and, where a load is
+        a function of time, its ``samples``: a constant load on a body that does not
+        turn is the same every step (its rotation into the body frame and the rigid
+        modes' products cost more than the plain step's mat-vecs at 1e4 DOFs). The
+        arrays returned are shared and read-only.
         """
+        key = samples if self.time_varying else None     # constant loads ignore samples
+        last = self._loads_at
+        if last is not None and last[1] == key and np.array_equal(last[0], thetas):
+            return last[2]
+        out = self._loads(thetas, samples)
+        for F in out:
+            F.flags.writeable = False
+        self._loads_at = (np.array(thetas, dtype=float), key, out)
+        return out
+
+    @cached_property
+    def _load_modes(self):
+        """Per body, its rigid modes on all DOFs (:meth:`ElasticBody.rigid_modes`), which
+        the rotations' rigid loads read: constant, built once."""
+        return [b.rigid_modes(lab, free=False) for b, lab in zip(self.bodies, self.labels)]
+
+    def _loads(self, thetas, samples):
+        """:meth:`loads` computed."""
         FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             F = self._body_load(i, samples)
@@ -423,7 +449,7 @@ class System:
             if lab:
                 resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
                     if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
-                modes = b.rigid_modes(lab, free=False)
+                modes = self._load_modes[i]
                 FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
                                       for j, k in enumerate(lab)]
         return FV, FG
@@ -455,38 +481,95 @@ class System:
         weights and normals (the levers where the body spins: they enter only the rotation
         column of ``D_G``) as their shapes and one array of their values (the vertex numbers
         exact as floats), compared at once."""
-        parts = [np.asarray(x) for e in rows.entries
+        return self._entries_signature(rows.entries)
+
+    def _entries_signature(self, entries):
+        """:meth:`_signature` of the rows' ``entries`` (of one or several rows, end to end)."""
+        parts = [np.asarray(x) for e in entries
                  for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
-        return (tuple(e[0] for e in rows.entries), tuple(x.shape for x in parts),
+        return (tuple(e[0] for e in entries), tuple(x.shape for x in parts),
                 np.concatenate(parts, axis=None) if parts else np.zeros(0))   # each flattened
 
     def _gap_matrices(self, rows, key=None, theta=None):
-        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
+        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it."""
+        # one part: its layout's rows are the matrix's, and it keeps the CSR order too
+        return self._matrices([(key, rows)], theta, lambda layouts: layouts[0])
+
+    def stacked_rows(self, parts, theta=None):
+        """``(D, D_G)`` of ``parts`` (``[(key, rows)]``, a key per contact or pass) stacked in
+        their order: the rows of every contact of a step in one matrix.
+
+        One CSR built from the kept layouts of all parts at once: a matrix per contact
+        then stacked cost scipy's constructor and checks (~50 us) per contact, most of
+        the rows of eight separate patches. The same objects are returned again
+        while every part's entries are unchanged (the same keys, bodies, vertices,
+        weights and normals), so the step recognises the operators built on them.
+        """
+        head = tuple((key, rows.size, len(rows.entries)) for key, rows in parts)
+        sig = (head,) + self._entries_signature([e for _, rows in parts for e in rows.entries])
+        last = self._stack
+        if last is not None and last[0][0] == head and _same_signature(last[0][1:], sig[1:]):
+            return last[1], last[2]
+        D, DG = self._matrices(parts, theta, self._merged_layout)
+        self._stack = (sig, D, DG)
+        return D, DG
+
+    def _matrices(self, parts, theta, merge):
+        """``(D, D_G)`` of ``parts`` (``[(key, rows)]``) stacked, each part on the layout kept
+        for its key (None: built afresh); ``merge(layouts)`` gives the stacked matrix's
+        ``I``, ``J`` (and keeps its CSR order, :func:`_csr`).
 
         Which DOFs the rows touch follows from their bodies and vertices alone:
         while those repeat (a body pressed on a curved obstacle, whose normals
-        turn every step) only the values are computed again (:func:`_csr`).
+        turn every step) only the values are computed again.
         """
-        m = rows.size
+        m = sum(rows.size for _, rows in parts)
         DG = np.zeros((m, self.n_rigid))
-        parts = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
-        parts = [(i, e) for i, e in parts if i is not None]     # a rigid obstacle has no DOFs
-        layout = self._layouts.get(key) if key is not None else None
-        if layout is None or not _same_layout(layout, m, parts):
-            layout = self._layout(m, parts)
-            if key is not None:
-                self._layouts[key] = layout
-        X = []
-        for (i, (body, verts, w, nb, lever)), ok in zip(parts, layout["ok"]):
-            X.extend((w * nb[:, c])[ok[c]] for c in range(self.dim))
-            if self.dim == 2:
-                self._rigid_rows(DG, i, w, rows.normal, lever)
-            else:
-                self._rigid_rows_3d(DG, i, w, rows.normal, lever, theta)
+        X, layouts, r0 = [], [], 0
+        for key, rows in parts:
+            ents = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
+            ents = [(i, e) for i, e in ents if i is not None]     # a rigid obstacle has no DOFs
+            layout = self._part_layout(key, rows.size, ents)
+            layouts.append(layout)
+            dg = DG[r0:r0 + rows.size]           # a view: the part's rows of D_G
+            for (i, (body, verts, w, nb, lever)), ok in zip(ents, layout["ok"]):
+                X.extend((w * nb[:, c])[ok[c]] for c in range(self.dim))
+                if self.dim == 2:
+                    self._rigid_rows(dg, i, w, rows.normal, lever)
+                else:
+                    self._rigid_rows_3d(dg, i, w, rows.normal, lever, theta)
+            r0 += rows.size
         if not X:
             return sp.csr_matrix((m, self.n_dofs)), DG
-        X = drop_round_off(layout["I"], np.concatenate(X), m)
-        return _csr(layout["I"], layout["J"], X, (m, self.n_dofs), layout), DG
+        kept = merge(layouts)
+        X = drop_round_off(kept["I"], np.concatenate(X), m)
+        return _csr(kept["I"], kept["J"], X, (m, self.n_dofs), kept), DG
+
+    def _part_layout(self, key, m, ents):
+        """The layout (:meth:`_layout`) of one part's entries ``ents``: the one kept for
+        ``key`` while its bodies and vertices repeat, else built (and kept, with a key)."""
+        layout = self._layouts.get(key) if key is not None else None
+        if layout is None or not _same_layout(layout, m, ents):
+            layout = self._layout(m, ents)
+            if key is not None:
+                self._layouts[key] = layout
+        return layout
+
+    def _merged_layout(self, layouts):
+        """The parts' ``layouts`` as one: their ``I`` shifted by the rows before each, their
+        ``J``. Kept while the parts' layouts are the same objects (a layout is replaced,
+        never changed, when its vertices do), with the CSR order :func:`_csr` keeps on it."""
+        if len(layouts) == 1:
+            return layouts[0]
+        last = self._merged
+        if last is not None and len(last["parts"]) == len(layouts) and \
+                all(a is b for a, b in zip(last["parts"], layouts)):
+            return last
+        starts = np.cumsum([0] + [lay["m"] for lay in layouts[:-1]])
+        merged = dict(parts=layouts, I=np.concatenate([lay["I"] + r for lay, r in zip(layouts, starts)]),
+                      J=np.concatenate([lay["J"] for lay in layouts]))
+        self._merged = merged
+        return merged
 
     def _layout(self, m, parts):
         """Where the entries of ``parts`` (``(body index, entry)``) go: per entry the rows'
@@ -525,21 +608,6 @@ class System:
         out, where, free, has_dofs = kept
         if has_dofs:
             out[:, vertices] = V[where] if free is None else np.where(free, V[where], 0.0)
-        return out
-
-    def stacked(self, Ds, DGs):
-        """The contacts' rows stacked; the same objects again while every part is the same.
-
-        The parts are kept and compared by identity (:meth:`gap_matrices` returns
-        the same objects while a contact's rows hold), so unchanged rows let the
-        step recognise its operators at once.
-        """
-        last = self._stack
-        parts = Ds + DGs
-        if last is not None and len(last[0]) == len(parts) and all(a is b for a, b in zip(last[0], parts)):
-            return last[1]
-        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (vstack_csr(Ds), np.vstack(DGs))
-        self._stack = (parts, out)
         return out
 
     def empty_geometry(self):
@@ -937,8 +1005,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     in a soft spinning bar hitting a wall).
     """
     scene = system.scene
-    G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
-    DV = []         # each part's D V where it is taken: the rows' gap at V, known at once
+    cid, rate, chk = [], [], []
+    # [(key, rows, whether G0 is set from the rows' gap at V: G0 = G(V) - D V)], in the
+    # stacked order; their D is built once for all (System.stacked_rows)
+    parts = []
     friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
     reach = reach_array(reach, len(scene.contacts))
@@ -971,11 +1041,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
-                D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
-                DV.append(D2 @ V if V is not None and vb2 is not None else None)
-                if DV[-1] is not None:
-                    second.G0 = second.G0 - DV[-1]
-                G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
+                parts.append(((k, "r"), second, V is not None and vb2 is not None))
+                rate.append(second.rate)
                 cid.append(np.full(second.size, k))
                 chk.append(second.check + c.check_vertices.size)
                 if friction:
@@ -992,27 +1059,30 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
-        D, DG = system.gap_matrices(rows, key=k, theta=theta)
-        DV.append(D @ V if V is not None and (va is not None or not c.elastic_target) else None)
-        if DV[-1] is not None:
-            rows.G0 = rows.G0 - DV[-1]
-        G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
+        parts.append((k, rows, V is not None and (va is not None or not c.elastic_target)))
+        rate.append(rows.rate)
         cid.append(np.full(rows.size, k))
         chk.append(rows.check)
         if friction:
             Dt, DGt = system.gap_matrices(rows.tangent(), key=(k, "t"))
             Ts.append(Dt); TGs.append(DGt); trate.append(rows.tangent_rate)
             mus.append(np.full(rows.size, c.friction))
-    if not G0:
+    if not parts:
         return system.empty_geometry()
-    D, DG = system.stacked(Ds, DGs)
+    D, DG = system.stacked_rows([p[:2] for p in parts], theta)
+    # D V of the parts whose G0 it sets, in one product (each row's sum is its own part's)
+    at_V = [p[2] for p in parts]
+    DV = D @ V if any(at_V) else None
+    G0, r0 = [], 0
+    for key, rows, at in parts:
+        G0.append(rows.G0 - DV[r0:r0 + rows.size] if at else rows.G0)
+        r0 += rows.size
     tangent = None
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
     geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
-    if all(d is not None for d in DV):      # gap(V) = D V + G0: the same rows' sums, kept
-        DV = _joined(DV)
+    if all(at_V):      # gap(V) = D V + G0: the same rows' sums, kept
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
         geom.__dict__["_DV_at"] = (V, DV)
     return geom
