@@ -20,7 +20,8 @@ from scipy.spatial import cKDTree
 
 from ..model.contact import (both_passes, elastic_rows, rotation_matrix, rotation_of,
                               second_pass_void)
-from ..model.obstacles import RigidCylinder, RigidDisk, RigidPlane, RigidSphere
+from ..model.obstacles import (DISKS, RigidCylinder, RigidDisk, RigidPlane, RigidSphere,
+                               disk_gaps, disk_rows)
 from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
@@ -864,11 +865,21 @@ class BroadPhase:
         for k in self.elastic:
             pairs.setdefault((min(self.a[k], self.b[k]), max(self.a[k], self.b[k])), []).append(int(k))
         self.pairs = {key: np.array(v, dtype=np.int64) for key, v in pairs.items()}
-        groups = {}
+        groups, disks = {}, {}
         for k in np.flatnonzero(self.b < 0):
-            groups.setdefault(id(contacts[k].b), (contacts[k].b, []))[1].append(int(k))
-        #: (obstacle, its contacts, their bodies) per obstacle
+            o = contacts[k].b
+            if type(o) in DISKS:        # of one dimension each: evaluated together
+                disks.setdefault(o.dims, []).append(int(k))
+            else:
+                groups.setdefault(id(o), (o, []))[1].append(int(k))
+        #: (obstacle, its contacts, their bodies) per obstacle, disks and balls aside
         self.obstacles = [(o, np.array(ks, dtype=np.int64), self.a[ks]) for o, ks in groups.values()]
+        #: per contact: is its target a disk or ball (their rows are built together)
+        self.disk_contact = [not c.elastic_target and type(c.b) in DISKS for c in contacts]
+        #: (the obstacle of each contact, the contacts, their bodies) of the disks (balls),
+        #: whose COM gaps :func:`disk_gaps` takes in one pass
+        self.disks = [([contacts[k].b for k in ks], np.array(ks, dtype=np.int64), self.a[ks])
+                      for ks in disks.values()]
 
     def elastic_candidates(self, X, reach, tree=None):
         """Body-body contacts whose bounding circles about the COMs come within ``reach``.
@@ -906,6 +917,9 @@ class BroadPhase:
         nothing, and its contacts are all kept (their rows decide, in linearize).
         """
         out = []
+        for obs, ks, ia in self.disks:
+            G, _ = disk_gaps(obs, X[ia].T, t)
+            out.append(ks[~(G + self.radius[ia] + deform[ia] < -reach[ks])])
         for o, ks, ia in self.obstacles:
             if type(o) not in (RigidPlane, RigidDisk, RigidSphere, RigidCylinder):
                 out.append(ks)
@@ -917,7 +931,7 @@ class BroadPhase:
     def candidates(self, X, t, reach, deform, tree=None):
         """Sorted indices of the contacts that the broad phase cannot leave out."""
         elastic = self.elastic_candidates(X, reach, tree)
-        if not self.obstacles:          # sorted already: nothing to merge
+        if not (self.obstacles or self.disks):          # sorted already: nothing to merge
             return elastic
         return np.sort(np.concatenate([elastic, self.obstacle_candidates(X, t, reach, deform)]))
 
@@ -1017,6 +1031,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     else:
         broad = system.broad
         candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
+    batched = _disk_rows(system, candidates, X, theta, t, V, dt)
     for k in candidates:
         c = scene.contacts[k]
         ia = system.broad.a[k]
@@ -1051,12 +1066,14 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     mus.append(np.full(second.size, c.friction))
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
-            v = None
-            if V is not None:      # one buffer per contact: zero away from its check points
-                v = system.deformation_at(k, ia, V, c.check_vertices)
-            # a user's own obstacle class may not take dt: only a prescribed motion needs it
-            rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
-                getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
+            rows = batched.get(k)
+            if rows is None:
+                v = None
+                if V is not None:      # one buffer per contact: zero away from its check points
+                    v = system.deformation_at(k, ia, V, c.check_vertices)
+                # a user's own obstacle class may not take dt: only a prescribed motion needs it
+                rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
+                    getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
         parts.append((k, rows, V is not None and (va is not None or not c.elastic_target)))
@@ -1086,6 +1103,23 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
         geom.__dict__["_DV_at"] = (V, DV)
     return geom
+
+
+def _disk_rows(system, candidates, X, theta, t, V, dt):
+    """``{k: Rows}`` of the ``candidates`` against disks (balls), built together
+    (:func:`~skfem_contact.model.obstacles.disk_rows`, the same bits as one by one); empty
+    where fewer than two are."""
+    disk = system.broad.disk_contact
+    ks = [k for k in candidates if disk[k]]
+    if len(ks) < 2:
+        return {}
+    items = []
+    for k in ks:
+        c, ia = system.scene.contacts[k], system.broad.a[k]
+        # one buffer per contact: zero away from its check points
+        v = None if V is None else system.deformation_at(k, ia, V, c.check_vertices)
+        items.append((c, (X[ia], theta[ia]), v))
+    return dict(zip(ks, disk_rows(items, t, dt)))
 
 
 def _joined(parts):

@@ -221,12 +221,16 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         check points; ``G0`` is then their gap. ``dt`` (s), the step the rows
         are for, gives a prescribed motion's rate (:meth:`step_velocity`).
         """
-        body = contact.a
-        x, lever = _placed(body, pose_a, contact.check_vertices, v)
+        x, lever = _placed(contact.a, pose_a, contact.check_vertices, v)
         G0, n = self._at(x, t)
+        return self._rows(contact, pose_a, lever, G0, n, t, dt)
+
+    def _rows(self, contact, pose_a, lever, G0, n, t, dt):
+        """:meth:`rows` from the placed check points' ``lever`` arms and their gaps ``G0`` and
+        normals ``n`` (d, m) (:meth:`_at`, or :func:`disk_rows` for several disks at once)."""
         m = G0.size
         n_body = n.T @ rotation_of(pose_a[1])
-        entries = [(body, contact.check_vertices, -np.ones(m), n_body, lever.T)]
+        entries = [(contact.a, contact.check_vertices, -np.ones(m), n_body, lever.T)]
         if self.dim is None:        # at rest
             return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m))
         v_obs = self.step_velocity(t, dt)
@@ -328,16 +332,8 @@ class RigidDisk(ImplicitSurface):
     def _at(self, x, t):
         # g and grad in one pass (the generic path placed the points and took their
         # distance to the centre twice, through the lambdas); the same operations
-        xs = x - self.offset(t)[:, None]
-        d = xs - self.center[:, None]
-        r = _norms(d)
-        g = self._sign * (self.radius - r)
-        d = np.where(r > 0.0, d, self._axis)
-        grad = -self._sign * d / np.where(r > 0.0, r, 1.0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            norm = _norms(grad)
-            norm = np.where(norm > 0.0, norm, np.nan)
-            return g / norm, -(grad / norm)
+        return _disk_at(x - self.offset(t)[:, None], self.center[:, None], self.radius,
+                        self._sign, self._axis)
 
     def __repr__(self):
         return (f"{type(self).__name__}(center={tuple(self.center)}, radius={self.radius}, "
@@ -445,3 +441,61 @@ class RigidCylinder(ImplicitSurface):
     def __repr__(self):
         return (f"RigidCylinder(point={tuple(self.point)}, axis={tuple(self.axis)}, "
                 f"radius={self.radius}, inside={self.inside})")
+
+
+def _disk_at(xs, center, radius, sign, axis):
+    """``(G0, n)`` of disks or balls at points ``xs`` (d, n) in the obstacles' frame (their
+    translation taken off): :meth:`ImplicitSurface._at`'s operations on ``g = sign (radius
+    - |x - center|)``, element by element, so that one disk or several at once (``center``
+    (d, n), ``radius`` and ``sign`` (n,): a disk's per point) give the same bits."""
+    d = xs - center
+    r = _norms(d)
+    g = sign * (radius - r)
+    d = np.where(r > 0.0, d, axis)
+    grad = -sign * d / np.where(r > 0.0, r, 1.0)
+    # |grad| is 1 or NaN here: no division by zero to silence
+    norm = _norms(grad)
+    norm = np.where(norm > 0.0, norm, np.nan)
+    return g / norm, -(grad / norm)
+
+
+#: The obstacle classes whose gaps :func:`disk_rows` evaluates several at once (their own
+#: subclasses may redefine ``_at``: they take the one-by-one path).
+DISKS = (RigidDisk, RigidSphere)
+
+
+def disk_gaps(obstacles, x, t):
+    """``(G0, n)`` of each of ``obstacles`` (all of a :data:`DISKS` type and one dimension) at
+    its own point ``x[:, j]`` (d, n), time ``t``: what ``obstacles[j]._at`` gives, in one pass."""
+    off = np.array([o.offset(t) for o in obstacles]).T
+    center = np.array([o.center for o in obstacles]).T
+    radius = np.array([o.radius for o in obstacles])
+    sign = np.array([o._sign for o in obstacles])
+    return _disk_at(x - off, center, radius, sign, obstacles[0]._axis)
+
+
+def disk_rows(items, t, dt=None):
+    """The rows of several contacts against disks (or balls) at once: ``items`` is a list of
+    ``(contact, pose_a, v)`` whose ``contact.b`` are of a :data:`DISKS` type and one dimension.
+
+    What ``contact.b.rows(contact, pose_a, t, v, dt)`` gives each, to the bit: the check
+    points placed per contact, their gaps and normals in one pass (:func:`_disk_at` element
+    by element), the rows per contact. A block on eight disks spent a third of its step
+    in eight evaluations of a few points each.
+    """
+    placed = [_placed(c.a, pose, c.check_vertices, v) for c, pose, v in items]
+    sizes = [x.shape[1] for x, _ in placed]
+    x = np.concatenate([x for x, _ in placed], axis=1)
+    obs = [c.b for c, _, _ in items]
+    off = np.repeat(np.array([o.offset(t) for o in obs]).T, sizes, axis=1)
+    center = np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1)
+    radius = np.repeat([o.radius for o in obs], sizes)
+    sign = np.repeat([o._sign for o in obs], sizes)
+    G0, n = _disk_at(x - off, center, radius, sign, obs[0]._axis)
+    out, j = [], 0
+    for (c, pose, _), (_, lever), m in zip(items, placed, sizes):
+        # each contact's normals contiguous, as its own _at gives them (the products on them
+        # then take the same path)
+        out.append(c.b._rows(c, pose, lever, G0[j:j + m], np.ascontiguousarray(n[:, j:j + m]), t, dt))
+        j += m
+    return out
