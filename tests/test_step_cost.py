@@ -131,7 +131,7 @@ def test_kept_gap_and_largest_gap_are_fresh_ones():
 @pytest.mark.parametrize("gravity", [None, (0.0, -10.0)])
 def test_loads_kept_only_without_loads(gravity):
     """A scene without loads keeps one pair of zero loads, read-only; with gravity they are
-    assembled as before (the same arrays as ``System.loads``)."""
+    ``System.loads``'s (kept per rotation, also read-only: tests/test_rows_kept.py)."""
     stepper, steps = _states(_disks_on_a_floor(gravity), 2e-3, 2)
     state = steps[-1][0]
     FV, FG = stepper.step_loads(state)
@@ -141,7 +141,7 @@ def test_loads_kept_only_without_loads(gravity):
         assert not FV.any() and not FV.flags.writeable and not FG.flags.writeable
         assert stepper.step_loads(steps[0][0])[0] is FV
     else:
-        assert FV.any() and FV.flags.writeable
+        assert FV.any() and FV is ref[0] and not FV.flags.writeable
 
 
 def test_work_without_loads_is_unchanged_by_a_step():

@@ -10,6 +10,7 @@ inverse of eq. (94),
 is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
 ``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
 """
+import copy
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -526,25 +527,74 @@ class System:
         """
         m = sum(rows.size for _, rows in parts)
         DG = np.zeros((m, self.n_rigid))
-        X, layouts, r0 = [], [], 0
+        layouts, flat, r0 = [], [], 0      # flat: per entry (first row, its rows, body, entry, ok)
         for key, rows in parts:
             ents = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
             ents = [(i, e) for i, e in ents if i is not None]     # a rigid obstacle has no DOFs
             layout = self._part_layout(key, rows.size, ents)
             layouts.append(layout)
-            dg = DG[r0:r0 + rows.size]           # a view: the part's rows of D_G
-            for (i, (body, verts, w, nb, lever)), ok in zip(ents, layout["ok"]):
-                X.extend((w * nb[:, c])[ok[c]] for c in range(self.dim))
-                if self.dim == 2:
-                    self._rigid_rows(dg, i, w, rows.normal, lever)
-                else:
-                    self._rigid_rows_3d(dg, i, w, rows.normal, lever, theta)
+            flat.extend((r0, rows, i, e, ok) for (i, e), ok in zip(ents, layout["ok"]))
             r0 += rows.size
-        if not X:
+        if not flat:
             return sp.csr_matrix((m, self.n_dofs)), DG
         kept = merge(layouts)
-        X = drop_round_off(kept["I"], np.concatenate(X), m)
+        X = self._values_2d(DG, kept, flat) if self.dim == 2 else self._values_3d(DG, flat, theta)
+        X = drop_round_off(kept["I"], X, m)
         return _csr(kept["I"], kept["J"], X, (m, self.n_dofs), kept), DG
+
+    def _values_3d(self, DG, flat, theta):
+        """The values of ``D`` of the entries ``flat`` (:meth:`_matrices`), their rigid rows
+        added to ``DG``: entry by entry."""
+        X = []
+        for r0, rows, i, (body, verts, w, nb, lever), ok in flat:
+            X.extend((w * nb[:, c])[ok[c]] for c in range(3))
+            self._rigid_rows_3d(DG[r0:r0 + rows.size], i, w, rows.normal, lever, theta)
+        return np.concatenate(X)
+
+    def _values_2d(self, DG, kept, flat):
+        """:meth:`_values_3d` in 2D, all entries at once: the same products element by element
+        (``w n_c`` per component, ``w n . alpha(lever)`` per rigid DOF), gathered and added
+        where the plan kept with the layout ``kept`` says (an entry at a time cost a dozen
+        small array operations, eight patches a hundred)."""
+        plan = kept.get("plan")
+        if plan is None:
+            plan = kept["plan"] = self._plan_2d(flat)
+        W = np.concatenate([f[3][2] for f in flat])
+        X = (W[:, None] * np.concatenate([f[3][3] for f in flat])).ravel()[plan["sel"]]
+        if plan["rigid"]:
+            normal = np.concatenate([f[1].normal for f in flat])
+            into = DG.reshape(-1)            # a view: DG is new and contiguous
+            for lab, src, dst in plan["rigid"]:
+                if lab == "x":
+                    v = W * normal[:, 0]
+                elif lab == "y":
+                    v = W * normal[:, 1]
+                else:
+                    lever = np.concatenate([f[3][4] for f in flat])
+                    v = W * (-lever[:, 1] * normal[:, 0] + lever[:, 0] * normal[:, 1])
+                # in entry order where two entries share a row and DOF, as the loop added them
+                np.add.at(into, dst, v[src])
+        return X
+
+    def _plan_2d(self, flat):
+        """Where :meth:`_values_2d` reads and writes for the entries ``flat`` of one layout:
+        ``sel``, each value of ``D`` in the entries' ``w n`` (entry by entry, component by
+        component, free DOFs only: the layout's order); per rigid DOF kind, the entries'
+        rows read (``src``) and the places in ``D_G`` added to (``dst``, flat)."""
+        sel, src, dst = [], {"x": [], "y": [], "theta": []}, {"x": [], "y": [], "theta": []}
+        s = 0
+        for r0, rows, i, e, ok in flat:
+            n = rows.size
+            sel.extend((s + np.flatnonzero(ok[c])) * 2 + c for c in range(2))
+            for j, lab in enumerate(self.labels[i]):
+                lab = lab if lab in ("x", "y") else "theta"
+                src[lab].append(np.arange(s, s + n))
+                dst[lab].append((r0 + np.arange(n)) * self.n_rigid + self.uoff[i] + j)
+            s += n
+        def cat(a):
+            return np.concatenate(a) if a else np.zeros(0, dtype=np.int64)
+        return dict(sel=cat(sel), rigid=[(lab, cat(src[lab]), cat(dst[lab]))
+                                         for lab in ("x", "y", "theta") if src[lab]])
 
     def _part_layout(self, key, m, ents):
         """The layout (:meth:`_layout`) of one part's entries ``ents``: the one kept for
@@ -742,8 +792,12 @@ def _csr(I, J, X, shape, kept=None):
     """
     keep = X != 0.0
     if kept is not None and "keep" in kept and np.array_equal(kept["keep"], keep):
-        # the same entries as last time, the same zeros: the same order and pointers
-        return sp.csr_matrix((X[keep][kept["order"]], kept["indices"], kept["indptr"]), shape=shape)
+        # the same entries as last time, the same zeros: the same order and pointers, so the
+        # first matrix built on them (by scipy's checked constructor) with the new values: its
+        # shallow copy, whose values are replaced
+        D = copy.copy(kept["first"])
+        D.data = X[keep][kept["order"]]
+        return D
     I, J, X = I[keep], J[keep], X[keep]
     order = np.lexsort((J, I))
     I, J, X = I[order], J[order], X[order]
@@ -754,10 +808,12 @@ def _csr(I, J, X, shape, kept=None):
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
     indices = J.astype(np.int32)
+    D = sp.csr_matrix((X, indices, indptr), shape=shape)
     if kept is not None:
-        # shared by the matrices built on this layout: nothing writes a D's index arrays
-        kept.update(keep=keep, order=order, indices=indices, indptr=indptr)
-    return sp.csr_matrix((X, indices, indptr), shape=shape)
+        # shared by the matrices built on this layout: nothing writes a D's index arrays; the
+        # template is a copy of D as built, which no caller holds (or marks) afterwards
+        kept.update(keep=keep, order=order, first=copy.copy(D))
+    return D
 
 
 def _same_layout(layout, m, parts):

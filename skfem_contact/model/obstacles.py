@@ -230,12 +230,17 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         normals ``n`` (d, m) (:meth:`_at`, or :func:`disk_rows` for several disks at once)."""
         m = G0.size
         n_body = n.T @ rotation_of(pose_a[1])
-        entries = [(contact.a, contact.check_vertices, -np.ones(m), n_body, lever.T)]
+        entries = [(contact.a, contact.check_vertices, np.full(m, -1.0), n_body, lever.T)]
         if self.dim is None:        # at rest
             return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m))
         v_obs = self.step_velocity(t, dt)
         # the tangent's rate is the 2D friction's (3D contact is frictionless)
-        slide = np.column_stack([-n[1], n[0]]) @ v_obs if n.shape[0] == 2 else None
+        slide = None
+        if n.shape[0] == 2:
+            # the tangents (-n_y, n_x) as np.column_stack lays them out, without its cost
+            tangents = np.empty((m, 2))
+            tangents[:, 0], tangents[:, 1] = -n[1], n[0]
+            slide = tangents @ v_obs
         return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
                     rate=n.T @ v_obs, tangent_rate=slide)
 
