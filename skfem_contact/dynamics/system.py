@@ -200,6 +200,7 @@ class System:
         self._merged = None           # the stacked rows' layout (_merged_layout)
         self._empty = None            # the Geometry without rows
         self._loads_at = None         # (rotations, samples, (F_V, F_G)) of the last loads
+        self._load_parts_kept = {}    # body -> (its constant load, _load_parts of it)
         # (n_bodies, 3) positions of x, y, theta in U_G (in 3D (n_bodies, 6): x, y, z and the
         # rotation vector), -1 where a body lacks that DOF
         cols = FRAME_COLUMNS[self.dim]
@@ -433,6 +434,21 @@ class System:
         the rotations' rigid loads read: constant, built once."""
         return [b.rigid_modes(lab, free=False) for b, lab in zip(self.bodies, self.labels)]
 
+    def _load_parts(self, i, F):
+        """``(F_xy, resultant)`` of body ``i``'s load ``F`` (global frame, all DOFs): in 2D its
+        components stacked (2, n_nodes) to be turned, and its resultant per axis. Those of
+        the constant load (``F`` is the kept one) are built once; a load in time's afresh."""
+        kept = self._load_parts_kept.get(i)
+        if kept is not None and kept[0] is F:
+            return kept[1]
+        b = self.bodies[i]
+        xy = np.vstack([F[0::2], F[1::2]]) if self.dim == 2 else None
+        resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
+            if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
+        if F is self._global_loads[i]:
+            self._load_parts_kept[i] = (F, (xy, resultant))
+        return xy, resultant
+
     def _loads(self, thetas, samples):
         """:meth:`loads` computed."""
         FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
@@ -446,11 +462,10 @@ class System:
                 Fb[b.node_dofs] = thetas[i].T @ F[b.node_dofs]
             elif thetas[i] != 0.0:
                 Fb = F.copy()
-                Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
+                Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ self._load_parts(i, F)[0]
             FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
-                resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
-                    if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
+                resultant = self._load_parts(i, F)[1]
                 modes = self._load_modes[i]
                 FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
                                       for j, k in enumerate(lab)]
