@@ -110,6 +110,13 @@ def test_ball_rows_together_are_each_balls_rows():
     items = [(c, pose, 1e-3 * rng.standard_normal(body.node_dofs.shape)) for c in scene.contacts]
     for (c, p, v), rows in zip(items, disk_rows(items, 0.2, dt=1e-3)):
         _same_rows(rows, c.b.rows(c, p, 0.2, v, dt=1e-3))
+    # and stacked on kept layouts (3D values entry by entry) as a fresh System stacks them
+    warm = System(scene, dt=1e-3)
+    X, theta = pose[0][None, :], np.array([pose[1]])
+    for V in (np.zeros(warm.n_dofs), 1e-3 * rng.standard_normal(warm.n_dofs)):
+        kept = linearize(warm, X, theta, 0.2, V=V, dt=1e-3)
+        _same_geometry(kept, linearize(System(scene, dt=1e-3), X, theta, 0.2, V=V, dt=1e-3))
+        assert kept.size == 2 * scene.contacts[0].check_vertices.size
 
 
 def _states(scene, dt, steps):

@@ -11,6 +11,7 @@ is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
 ``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
 """
 import copy
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -1090,7 +1091,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     in a soft spinning bar hitting a wall).
     """
     scene = system.scene
-    cid, rate, chk = [], [], []
+    rate, chk = [], []
     # [(key, rows, whether G0 is set from the rows' gap at V: G0 = G(V) - D V)], in the
     # stacked order; their D is built once for all (System.stacked_rows)
     parts = []
@@ -1102,11 +1103,12 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     else:
         broad = system.broad
         candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
+        reach_of = reach.tolist()      # floats, read one per candidate
     batched = _disk_rows(system, candidates, X, theta, t, V, dt)
     for k in candidates:
         c = scene.contacts[k]
         ia = system.broad.a[k]
-        rk = None if reach is None or not np.isfinite(reach[k]) else float(reach[k])
+        rk = None if reach is None or not math.isfinite(reach_of[k]) else reach_of[k]
         va = None
         if c.elastic_target:
             ib = system.broad.b[k]
@@ -1129,7 +1131,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 parts.append(((k, "r"), second, V is not None and vb2 is not None))
                 rate.append(second.rate)
-                cid.append(np.full(second.size, k))
                 chk.append(second.check + c.check_vertices.size)
                 if friction:
                     Dt2, DGt2 = system.gap_matrices(second.tangent(), key=(k, "rt"))
@@ -1149,7 +1150,6 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                 continue
         parts.append((k, rows, V is not None and (va is not None or not c.elastic_target)))
         rate.append(rows.rate)
-        cid.append(np.full(rows.size, k))
         chk.append(rows.check)
         if friction:
             Dt, DGt = system.gap_matrices(rows.tangent(), key=(k, "t"))
@@ -1169,7 +1169,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
+    # each row's contact: the parts' keys (k, or (k, "r") for a second pass) per row
+    cid = np.repeat([key if isinstance(key, int) else key[0] for key, _, _ in parts],
+                    [rows.size for _, rows, _ in parts])
+    geom = Geometry(_joined(G0), D, DG, _joined(rate), cid, _joined(chk), tangent)
     if all(at_V):      # gap(V) = D V + G0: the same rows' sums, kept
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
         geom.__dict__["_DV_at"] = (V, DV)
