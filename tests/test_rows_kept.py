@@ -86,6 +86,17 @@ def test_disk_rows_together_are_each_disks_rows(t):
     together = disk_rows(items, t, dt=1e-3)
     for (c, p, v), rows in zip(items, together):
         _same_rows(rows, c.b.rows(c, p, t, v, dt=1e-3))
+    # with the disks kept between calls: all four, two of them, all four again (the key
+    # changes twice); without the tangents' rate, None and nothing else changes
+    kept = {}
+    for group in (items, items[1:3], items, items[::-1]):
+        for (c, p, v), rows in zip(group, disk_rows(group, t, dt=1e-3, kept=kept)):
+            _same_rows(rows, c.b.rows(c, p, t, v, dt=1e-3))
+        for (c, p, v), rows in zip(group, disk_rows(group, t, 1e-3, tangents=False, kept=kept)):
+            own = c.b.rows(c, p, t, v, dt=1e-3)
+            assert rows.tangent_rate is None
+            rows.tangent_rate = own.tangent_rate
+            _same_rows(rows, own)
     obs = [c.b for c in scene.contacts]
     x = rng.uniform(-0.3, 0.6, (2, len(obs)))
     x[:, 0] = obs[0].center + obs[0].offset(t)

@@ -199,6 +199,7 @@ class System:
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
         self._stack = None            # (signature of the parts, their stacked D and D_G)
         self._merged = None           # the stacked rows' layout (_merged_layout)
+        self._disks_kept = {}         # what disk_rows keeps of the disks per check point
         self._empty = None            # the Geometry without rows
         self._loads_at = None         # (rotations, samples, (F_V, F_G)) of the last loads
         self._load_parts_kept = {}    # body -> (its constant load, _load_parts of it)
@@ -1193,7 +1194,7 @@ def _disk_rows(system, candidates, X, theta, t, V, dt):
         # one buffer per contact: zero away from its check points
         v = None if V is None else system.deformation_at(k, ia, V, c.check_vertices)
         items.append((c, (X[ia], theta[ia]), v))
-    return dict(zip(ks, disk_rows(items, t, dt)))
+    return dict(zip(ks, disk_rows(items, t, dt, tangents=system.friction, kept=system._disks_kept)))
 
 
 def _joined(parts):

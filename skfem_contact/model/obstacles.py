@@ -225,9 +225,10 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         G0, n = self._at(x, t)
         return self._rows(contact, pose_a, lever, G0, n, t, dt)
 
-    def _rows(self, contact, pose_a, lever, G0, n, t, dt):
+    def _rows(self, contact, pose_a, lever, G0, n, t, dt, tangents=True):
         """:meth:`rows` from the placed check points' ``lever`` arms and their gaps ``G0`` and
-        normals ``n`` (d, m) (:meth:`_at`, or :func:`disk_rows` for several disks at once)."""
+        normals ``n`` (d, m) (:meth:`_at`, or :func:`disk_rows` for several disks at once);
+        ``tangents`` False leaves the tangents' rate out (None: only friction reads it)."""
         m = G0.size
         n_body = n.T @ rotation_of(pose_a[1])
         entries = [(contact.a, contact.check_vertices, np.full(m, -1.0), n_body, lever.T)]
@@ -236,13 +237,16 @@ class ImplicitSurface(Frozen, metaclass=_FrozenAfterInit):
         v_obs = self.step_velocity(t, dt)
         # the tangent's rate is the 2D friction's (3D contact is frictionless)
         slide = None
-        if n.shape[0] == 2:
+        if n.shape[0] == 2 and tangents:
             # the tangents (-n_y, n_x) as np.column_stack lays them out, without its cost
-            tangents = np.empty((m, 2))
-            tangents[:, 0], tangents[:, 1] = -n[1], n[0]
-            slide = tangents @ v_obs
-        return Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
+            along = np.empty((m, 2))
+            along[:, 0], along[:, 1] = -n[1], n[0]
+            slide = along @ v_obs
+        rows = Rows(G0=G0, normal=n.T, entries=entries, check=np.arange(m),
                     rate=n.T @ v_obs, tangent_rate=slide)
+        if not tangents:
+            rows.tangent_rate = None        # not computed: a read fails, it does not see zeros
+        return rows
 
     def __repr__(self):
         return f"{type(self).__name__}()"
@@ -479,28 +483,40 @@ def disk_gaps(obstacles, x, t):
     return _disk_at(x - off, center, radius, sign, obstacles[0]._axis)
 
 
-def disk_rows(items, t, dt=None):
+def disk_rows(items, t, dt=None, tangents=True, kept=None):
     """The rows of several contacts against disks (or balls) at once: ``items`` is a list of
     ``(contact, pose_a, v)`` whose ``contact.b`` are of a :data:`DISKS` type and one dimension.
 
     What ``contact.b.rows(contact, pose_a, t, v, dt)`` gives each, to the bit: the check
     points placed per contact, their gaps and normals in one pass (:func:`_disk_at` element
     by element), the rows per contact. A block on eight disks spent a third of its step
-    in eight evaluations of a few points each.
+    in eight evaluations of a few points each. ``tangents`` False leaves the tangents'
+    rate out (``tangent_rate`` None; a scene without friction never reads it). ``kept``, a
+    dict the caller owns, keeps the disks' centres, radii and signs per check point for
+    the next call on the same contacts (obstacles are immutable).
     """
     placed = [_placed(c.a, pose, c.check_vertices, v) for c, pose, v in items]
     sizes = [x.shape[1] for x, _ in placed]
     x = np.concatenate([x for x, _ in placed], axis=1)
     obs = [c.b for c, _, _ in items]
+    key = [(c, c.b, m) for (c, _, _), m in zip(items, sizes)]
+    last = None if kept is None else kept.get("disks")
+    if last is not None and len(last[0]) == len(key) and \
+            all(a[0] is b[0] and a[1] is b[1] and a[2] == b[2] for a, b in zip(last[0], key)):
+        center, radius, sign = last[1]
+    else:
+        center = np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1)
+        radius = np.repeat([o.radius for o in obs], sizes)
+        sign = np.repeat([o._sign for o in obs], sizes)
+        if kept is not None:
+            kept["disks"] = (key, (center, radius, sign))
     off = np.repeat(np.array([o.offset(t) for o in obs]).T, sizes, axis=1)
-    center = np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1)
-    radius = np.repeat([o.radius for o in obs], sizes)
-    sign = np.repeat([o._sign for o in obs], sizes)
     G0, n = _disk_at(x - off, center, radius, sign, obs[0]._axis)
     out, j = [], 0
     for (c, pose, _), (_, lever), m in zip(items, placed, sizes):
         # each contact's normals contiguous, as its own _at gives them (the products on them
         # then take the same path)
-        out.append(c.b._rows(c, pose, lever, G0[j:j + m], np.ascontiguousarray(n[:, j:j + m]), t, dt))
+        out.append(c.b._rows(c, pose, lever, G0[j:j + m], np.ascontiguousarray(n[:, j:j + m]),
+                             t, dt, tangents))
         j += m
     return out
