@@ -23,7 +23,7 @@ from scipy.spatial import cKDTree
 from ..model.contact import (both_passes, elastic_rows, rotation_matrix, rotation_of,
                               second_pass_void)
 from ..model.obstacles import (DISKS, RigidCylinder, RigidDisk, RigidPlane, RigidSphere,
-                               disk_gaps, disk_rows)
+                               disk_gaps, disk_rows, disk_shapes)
 from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
@@ -951,8 +951,8 @@ class BroadPhase:
         self.disk_contact = [not c.elastic_target and type(c.b) in DISKS for c in contacts]
         #: (the obstacle of each contact, the contacts, their bodies) of the disks (balls),
         #: whose COM gaps :func:`disk_gaps` takes in one pass
-        self.disks = [([contacts[k].b for k in ks], np.array(ks, dtype=np.int64), self.a[ks])
-                      for ks in disks.values()]
+        self.disks = [([contacts[k].b for k in ks], np.array(ks, dtype=np.int64), self.a[ks],
+                       disk_shapes([contacts[k].b for k in ks])) for ks in disks.values()]
 
     def elastic_candidates(self, X, reach, tree=None):
         """Body-body contacts whose bounding circles about the COMs come within ``reach``.
@@ -963,6 +963,8 @@ class BroadPhase:
         on every contact. Both give the same sorted indices.
         """
         k = self.elastic
+        if not k.size:                  # obstacles only: nothing to test
+            return k
         if tree is None:
             tree = k.size > TREE_CONTACTS
         if tree and k.size:
@@ -990,8 +992,8 @@ class BroadPhase:
         nothing, and its contacts are all kept (their rows decide, in linearize).
         """
         out = []
-        for obs, ks, ia in self.disks:
-            G, _ = disk_gaps(obs, X[ia].T, t)
+        for obs, ks, ia, shape in self.disks:
+            G, _ = disk_gaps(obs, X[ia].T, t, shape)
             out.append(ks[~(G + self.radius[ia] + deform[ia] < -reach[ks])])
         for o, ks, ia in self.obstacles:
             if type(o) not in (RigidPlane, RigidDisk, RigidSphere, RigidCylinder):

@@ -473,13 +473,19 @@ def _disk_at(xs, center, radius, sign, axis):
 DISKS = (RigidDisk, RigidSphere)
 
 
-def disk_gaps(obstacles, x, t):
+def disk_shapes(obstacles):
+    """``(center (d, n), radius (n,), sign (n,))`` of ``obstacles`` (of :data:`DISKS` types):
+    what :func:`disk_gaps` reads of them, constant (obstacles are immutable)."""
+    return (np.array([o.center for o in obstacles]).T, np.array([o.radius for o in obstacles]),
+            np.array([o._sign for o in obstacles]))
+
+
+def disk_gaps(obstacles, x, t, shapes=None):
     """``(G0, n)`` of each of ``obstacles`` (all of a :data:`DISKS` type and one dimension) at
-    its own point ``x[:, j]`` (d, n), time ``t``: what ``obstacles[j]._at`` gives, in one pass."""
+    its own point ``x[:, j]`` (d, n), time ``t``: what ``obstacles[j]._at`` gives, in one pass.
+    ``shapes``: :func:`disk_shapes` of ``obstacles``, if kept."""
     off = np.array([o.offset(t) for o in obstacles]).T
-    center = np.array([o.center for o in obstacles]).T
-    radius = np.array([o.radius for o in obstacles])
-    sign = np.array([o._sign for o in obstacles])
+    center, radius, sign = disk_shapes(obstacles) if shapes is None else shapes
     return _disk_at(x - off, center, radius, sign, obstacles[0]._axis)
 
 
