@@ -10,6 +10,8 @@ inverse of eq. (94),
 is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
 ``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
 """
+import copy
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -20,7 +22,8 @@ from scipy.spatial import cKDTree
 
 from ..model.contact import (both_passes, elastic_rows, rotation_matrix, rotation_of,
                               second_pass_void)
-from ..model.obstacles import RigidCylinder, RigidDisk, RigidPlane, RigidSphere
+from ..model.obstacles import (DISKS, RigidCylinder, RigidDisk, RigidPlane, RigidSphere,
+                               disk_gaps, disk_rows, disk_shapes)
 from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
@@ -194,8 +197,12 @@ class System:
         self._gap_cache = {}          # contact index -> (row signature, D, D_G)
         self._layouts = {}            # contact index -> where its rows' values go (_layout)
         self._vertex_buffers = {}     # (contact, side) -> deformation at its vertices
-        self._stack = None            # (the parts, their stacked D and D_G)
+        self._stack = None            # (signature of the parts, their stacked D and D_G)
+        self._merged = None           # the stacked rows' layout (_merged_layout)
+        self._disks_kept = {}         # what disk_rows keeps of the disks per check point
         self._empty = None            # the Geometry without rows
+        self._loads_at = None         # (rotations, samples, (F_V, F_G)) of the last loads
+        self._load_parts_kept = {}    # body -> (its constant load, _load_parts of it)
         # (n_bodies, 3) positions of x, y, theta in U_G (in 3D (n_bodies, 6): x, y, z and the
         # rotation vector), -1 where a body lacks that DOF
         cols = FRAME_COLUMNS[self.dim]
@@ -406,7 +413,46 @@ class System:
 
         ``samples``, ``[(w, t)]``: the loads given in time enter as ``sum w F(t)``
         (the time element's quadrature over a step); without, only the constant ones.
+
+        Kept for the last call's rotations (compared by value) and, where a load is
+        a function of time, its ``samples``: a constant load on a body that does not
+        turn is the same every step (its rotation into the body frame and the rigid
+        modes' products cost more than the plain step's mat-vecs at 1e4 DOFs). The
+        arrays returned are shared and read-only.
         """
+        key = samples if self.time_varying else None     # constant loads ignore samples
+        last = self._loads_at
+        if last is not None and last[1] == key and np.array_equal(last[0], thetas):
+            return last[2]
+        out = self._loads(thetas, samples)
+        for F in out:
+            F.flags.writeable = False
+        self._loads_at = (np.array(thetas, dtype=float), key, out)
+        return out
+
+    @cached_property
+    def _load_modes(self):
+        """Per body, its rigid modes on all DOFs (:meth:`ElasticBody.rigid_modes`), which
+        the rotations' rigid loads read: constant, built once."""
+        return [b.rigid_modes(lab, free=False) for b, lab in zip(self.bodies, self.labels)]
+
+    def _load_parts(self, i, F):
+        """``(F_xy, resultant)`` of body ``i``'s load ``F`` (global frame, all DOFs): in 2D its
+        components stacked (2, n_nodes) to be turned, and its resultant per axis. Those of
+        the constant load (``F`` is the kept one) are built once; a load in time's afresh."""
+        kept = self._load_parts_kept.get(i)
+        if kept is not None and kept[0] is F:
+            return kept[1]
+        b = self.bodies[i]
+        xy = np.vstack([F[0::2], F[1::2]]) if self.dim == 2 else None
+        resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
+            if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
+        if F is self._global_loads[i]:
+            self._load_parts_kept[i] = (F, (xy, resultant))
+        return xy, resultant
+
+    def _loads(self, thetas, samples):
+        """:meth:`loads` computed."""
         FV, FG = np.zeros(self.n_dofs), np.zeros(self.n_rigid)
         for i, (b, lab) in enumerate(zip(self.bodies, self.labels)):
             F = self._body_load(i, samples)
@@ -418,12 +464,11 @@ class System:
                 Fb[b.node_dofs] = thetas[i].T @ F[b.node_dofs]
             elif thetas[i] != 0.0:
                 Fb = F.copy()
-                Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ np.vstack([F[0::2], F[1::2]])
+                Fb[0::2], Fb[1::2] = rotation_matrix(-thetas[i]) @ self._load_parts(i, F)[0]
             FV[self.vslice(i)] = Fb[b.free_dofs]
             if lab:
-                resultant = {k: F[b.node_dofs[c]].sum() for c, k in enumerate("xyz")} \
-                    if self.dim == 3 else {"x": F[0::2].sum(), "y": F[1::2].sum()}
-                modes = b.rigid_modes(lab, free=False)
+                resultant = self._load_parts(i, F)[1]
+                modes = self._load_modes[i]
                 FG[self.uslice(i)] = [resultant[k] if k in resultant else modes[:, j] @ Fb
                                       for j, k in enumerate(lab)]
         return FV, FG
@@ -455,38 +500,144 @@ class System:
         weights and normals (the levers where the body spins: they enter only the rotation
         column of ``D_G``) as their shapes and one array of their values (the vertex numbers
         exact as floats), compared at once."""
-        parts = [np.asarray(x) for e in rows.entries
+        return self._entries_signature(rows.entries)
+
+    def _entries_signature(self, entries):
+        """:meth:`_signature` of the rows' ``entries`` (of one or several rows, end to end)."""
+        parts = [np.asarray(x) for e in entries
                  for x in ((e[1], e[2], e[3], e[4]) if self._spins(e[0]) else e[1:4])]
-        return (tuple(e[0] for e in rows.entries), tuple(x.shape for x in parts),
+        return (tuple(e[0] for e in entries), tuple(x.shape for x in parts),
                 np.concatenate(parts, axis=None) if parts else np.zeros(0))   # each flattened
 
     def _gap_matrices(self, rows, key=None, theta=None):
-        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it.
+        """:meth:`gap_matrices` built; with a ``key``, on the index layout kept for it."""
+        # one part: its layout's rows are the matrix's, and it keeps the CSR order too
+        return self._matrices([(key, rows)], theta, lambda layouts: layouts[0])
+
+    def stacked_rows(self, parts, theta=None):
+        """``(D, D_G)`` of ``parts`` (``[(key, rows)]``, a key per contact or pass) stacked in
+        their order: the rows of every contact of a step in one matrix.
+
+        One CSR built from the kept layouts of all parts at once: a matrix per contact
+        then stacked cost scipy's constructor and checks (~50 us) per contact, most of
+        the rows of eight separate patches. The same objects are returned again
+        while every part's entries are unchanged (the same keys, bodies, vertices,
+        weights and normals), so the step recognises the operators built on them.
+        """
+        head = tuple((key, rows.size, len(rows.entries)) for key, rows in parts)
+        sig = (head,) + self._entries_signature([e for _, rows in parts for e in rows.entries])
+        last = self._stack
+        if last is not None and last[0][0] == head and _same_signature(last[0][1:], sig[1:]):
+            return last[1], last[2]
+        D, DG = self._matrices(parts, theta, self._merged_layout)
+        self._stack = (sig, D, DG)
+        return D, DG
+
+    def _matrices(self, parts, theta, merge):
+        """``(D, D_G)`` of ``parts`` (``[(key, rows)]``) stacked, each part on the layout kept
+        for its key (None: built afresh); ``merge(layouts)`` gives the stacked matrix's
+        ``I``, ``J`` (and keeps its CSR order, :func:`_csr`).
 
         Which DOFs the rows touch follows from their bodies and vertices alone:
         while those repeat (a body pressed on a curved obstacle, whose normals
-        turn every step) only the values are computed again (:func:`_csr`).
+        turn every step) only the values are computed again.
         """
-        m = rows.size
+        m = sum(rows.size for _, rows in parts)
         DG = np.zeros((m, self.n_rigid))
-        parts = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
-        parts = [(i, e) for i, e in parts if i is not None]     # a rigid obstacle has no DOFs
+        layouts, flat, r0 = [], [], 0      # flat: per entry (first row, its rows, body, entry, ok)
+        for key, rows in parts:
+            ents = [(self._body_index.get(id(e[0])), e) for e in rows.entries]
+            ents = [(i, e) for i, e in ents if i is not None]     # a rigid obstacle has no DOFs
+            layout = self._part_layout(key, rows.size, ents)
+            layouts.append(layout)
+            flat.extend((r0, rows, i, e, ok) for (i, e), ok in zip(ents, layout["ok"]))
+            r0 += rows.size
+        if not flat:
+            return sp.csr_matrix((m, self.n_dofs)), DG
+        kept = merge(layouts)
+        X = self._values_2d(DG, kept, flat) if self.dim == 2 else self._values_3d(DG, flat, theta)
+        X = drop_round_off(kept["I"], X, m)
+        return _csr(kept["I"], kept["J"], X, (m, self.n_dofs), kept), DG
+
+    def _values_3d(self, DG, flat, theta):
+        """The values of ``D`` of the entries ``flat`` (:meth:`_matrices`), their rigid rows
+        added to ``DG``: entry by entry."""
+        X = []
+        for r0, rows, i, (body, verts, w, nb, lever), ok in flat:
+            X.extend((w * nb[:, c])[ok[c]] for c in range(3))
+            self._rigid_rows_3d(DG[r0:r0 + rows.size], i, w, rows.normal, lever, theta)
+        return np.concatenate(X)
+
+    def _values_2d(self, DG, kept, flat):
+        """:meth:`_values_3d` in 2D, all entries at once: the same products element by element
+        (``w n_c`` per component, ``w n . alpha(lever)`` per rigid DOF), gathered and added
+        where the plan kept with the layout ``kept`` says (an entry at a time cost a dozen
+        small array operations, eight patches a hundred)."""
+        plan = kept.get("plan")
+        if plan is None:
+            plan = kept["plan"] = self._plan_2d(flat)
+        W = np.concatenate([f[3][2] for f in flat])
+        X = (W[:, None] * np.concatenate([f[3][3] for f in flat])).ravel()[plan["sel"]]
+        if plan["rigid"]:
+            normal = np.concatenate([f[1].normal for f in flat])
+            into = DG.reshape(-1)            # a view: DG is new and contiguous
+            for lab, src, dst in plan["rigid"]:
+                if lab == "x":
+                    v = W * normal[:, 0]
+                elif lab == "y":
+                    v = W * normal[:, 1]
+                else:
+                    lever = np.concatenate([f[3][4] for f in flat])
+                    v = W * (-lever[:, 1] * normal[:, 0] + lever[:, 0] * normal[:, 1])
+                # in entry order where two entries share a row and DOF, as the loop added them
+                np.add.at(into, dst, v[src])
+        return X
+
+    def _plan_2d(self, flat):
+        """Where :meth:`_values_2d` reads and writes for the entries ``flat`` of one layout:
+        ``sel``, each value of ``D`` in the entries' ``w n`` (entry by entry, component by
+        component, free DOFs only: the layout's order); per rigid DOF kind, the entries'
+        rows read (``src``) and the places in ``D_G`` added to (``dst``, flat)."""
+        sel, src, dst = [], {"x": [], "y": [], "theta": []}, {"x": [], "y": [], "theta": []}
+        s = 0
+        for r0, rows, i, e, ok in flat:
+            n = rows.size
+            sel.extend((s + np.flatnonzero(ok[c])) * 2 + c for c in range(2))
+            for j, lab in enumerate(self.labels[i]):
+                lab = lab if lab in ("x", "y") else "theta"
+                src[lab].append(np.arange(s, s + n))
+                dst[lab].append((r0 + np.arange(n)) * self.n_rigid + self.uoff[i] + j)
+            s += n
+        def cat(a):
+            return np.concatenate(a) if a else np.zeros(0, dtype=np.int64)
+        return dict(sel=cat(sel), rigid=[(lab, cat(src[lab]), cat(dst[lab]))
+                                         for lab in ("x", "y", "theta") if src[lab]])
+
+    def _part_layout(self, key, m, ents):
+        """The layout (:meth:`_layout`) of one part's entries ``ents``: the one kept for
+        ``key`` while its bodies and vertices repeat, else built (and kept, with a key)."""
         layout = self._layouts.get(key) if key is not None else None
-        if layout is None or not _same_layout(layout, m, parts):
-            layout = self._layout(m, parts)
+        if layout is None or not _same_layout(layout, m, ents):
+            layout = self._layout(m, ents)
             if key is not None:
                 self._layouts[key] = layout
-        X = []
-        for (i, (body, verts, w, nb, lever)), ok in zip(parts, layout["ok"]):
-            X.extend((w * nb[:, c])[ok[c]] for c in range(self.dim))
-            if self.dim == 2:
-                self._rigid_rows(DG, i, w, rows.normal, lever)
-            else:
-                self._rigid_rows_3d(DG, i, w, rows.normal, lever, theta)
-        if not X:
-            return sp.csr_matrix((m, self.n_dofs)), DG
-        X = drop_round_off(layout["I"], np.concatenate(X), m)
-        return _csr(layout["I"], layout["J"], X, (m, self.n_dofs), layout), DG
+        return layout
+
+    def _merged_layout(self, layouts):
+        """The parts' ``layouts`` as one: their ``I`` shifted by the rows before each, their
+        ``J``. Kept while the parts' layouts are the same objects (a layout is replaced,
+        never changed, when its vertices do), with the CSR order :func:`_csr` keeps on it."""
+        if len(layouts) == 1:
+            return layouts[0]
+        last = self._merged
+        if last is not None and len(last["parts"]) == len(layouts) and \
+                all(a is b for a, b in zip(last["parts"], layouts)):
+            return last
+        starts = np.cumsum([0] + [lay["m"] for lay in layouts[:-1]])
+        merged = dict(parts=layouts, I=np.concatenate([lay["I"] + r for lay, r in zip(layouts, starts)]),
+                      J=np.concatenate([lay["J"] for lay in layouts]))
+        self._merged = merged
+        return merged
 
     def _layout(self, m, parts):
         """Where the entries of ``parts`` (``(body index, entry)``) go: per entry the rows'
@@ -525,21 +676,6 @@ class System:
         out, where, free, has_dofs = kept
         if has_dofs:
             out[:, vertices] = V[where] if free is None else np.where(free, V[where], 0.0)
-        return out
-
-    def stacked(self, Ds, DGs):
-        """The contacts' rows stacked; the same objects again while every part is the same.
-
-        The parts are kept and compared by identity (:meth:`gap_matrices` returns
-        the same objects while a contact's rows hold), so unchanged rows let the
-        step recognise its operators at once.
-        """
-        last = self._stack
-        parts = Ds + DGs
-        if last is not None and len(last[0]) == len(parts) and all(a is b for a, b in zip(last[0], parts)):
-            return last[1]
-        out = (Ds[0], DGs[0]) if len(Ds) == 1 else (vstack_csr(Ds), np.vstack(DGs))
-        self._stack = (parts, out)
         return out
 
     def empty_geometry(self):
@@ -673,8 +809,12 @@ def _csr(I, J, X, shape, kept=None):
     """
     keep = X != 0.0
     if kept is not None and "keep" in kept and np.array_equal(kept["keep"], keep):
-        # the same entries as last time, the same zeros: the same order and pointers
-        return sp.csr_matrix((X[keep][kept["order"]], kept["indices"], kept["indptr"]), shape=shape)
+        # the same entries as last time, the same zeros: the same order and pointers, so the
+        # first matrix built on them (by scipy's checked constructor) with the new values: its
+        # shallow copy, whose values are replaced
+        D = copy.copy(kept["first"])
+        D.data = X[keep][kept["order"]]
+        return D
     I, J, X = I[keep], J[keep], X[keep]
     order = np.lexsort((J, I))
     I, J, X = I[order], J[order], X[order]
@@ -685,10 +825,12 @@ def _csr(I, J, X, shape, kept=None):
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(I, minlength=shape[0]), out=indptr[1:])
     indices = J.astype(np.int32)
+    D = sp.csr_matrix((X, indices, indptr), shape=shape)
     if kept is not None:
-        # shared by the matrices built on this layout: nothing writes a D's index arrays
-        kept.update(keep=keep, order=order, indices=indices, indptr=indptr)
-    return sp.csr_matrix((X, indices, indptr), shape=shape)
+        # shared by the matrices built on this layout: nothing writes a D's index arrays; the
+        # template is a copy of D as built, which no caller holds (or marks) afterwards
+        kept.update(keep=keep, order=order, first=copy.copy(D))
+    return D
 
 
 def _same_layout(layout, m, parts):
@@ -796,11 +938,21 @@ class BroadPhase:
         for k in self.elastic:
             pairs.setdefault((min(self.a[k], self.b[k]), max(self.a[k], self.b[k])), []).append(int(k))
         self.pairs = {key: np.array(v, dtype=np.int64) for key, v in pairs.items()}
-        groups = {}
+        groups, disks = {}, {}
         for k in np.flatnonzero(self.b < 0):
-            groups.setdefault(id(contacts[k].b), (contacts[k].b, []))[1].append(int(k))
-        #: (obstacle, its contacts, their bodies) per obstacle
+            o = contacts[k].b
+            if type(o) in DISKS:        # of one dimension each: evaluated together
+                disks.setdefault(o.dims, []).append(int(k))
+            else:
+                groups.setdefault(id(o), (o, []))[1].append(int(k))
+        #: (obstacle, its contacts, their bodies) per obstacle, disks and balls aside
         self.obstacles = [(o, np.array(ks, dtype=np.int64), self.a[ks]) for o, ks in groups.values()]
+        #: per contact: is its target a disk or ball (their rows are built together)
+        self.disk_contact = [not c.elastic_target and type(c.b) in DISKS for c in contacts]
+        #: (the obstacle of each contact, the contacts, their bodies) of the disks (balls),
+        #: whose COM gaps :func:`disk_gaps` takes in one pass
+        self.disks = [([contacts[k].b for k in ks], np.array(ks, dtype=np.int64), self.a[ks],
+                       disk_shapes([contacts[k].b for k in ks])) for ks in disks.values()]
 
     def elastic_candidates(self, X, reach, tree=None):
         """Body-body contacts whose bounding circles about the COMs come within ``reach``.
@@ -811,6 +963,8 @@ class BroadPhase:
         on every contact. Both give the same sorted indices.
         """
         k = self.elastic
+        if not k.size:                  # obstacles only: nothing to test
+            return k
         if tree is None:
             tree = k.size > TREE_CONTACTS
         if tree and k.size:
@@ -838,6 +992,9 @@ class BroadPhase:
         nothing, and its contacts are all kept (their rows decide, in linearize).
         """
         out = []
+        for obs, ks, ia, shape in self.disks:
+            G, _ = disk_gaps(obs, X[ia].T, t, shape)
+            out.append(ks[~(G + self.radius[ia] + deform[ia] < -reach[ks])])
         for o, ks, ia in self.obstacles:
             if type(o) not in (RigidPlane, RigidDisk, RigidSphere, RigidCylinder):
                 out.append(ks)
@@ -849,7 +1006,7 @@ class BroadPhase:
     def candidates(self, X, t, reach, deform, tree=None):
         """Sorted indices of the contacts that the broad phase cannot leave out."""
         elastic = self.elastic_candidates(X, reach, tree)
-        if not self.obstacles:          # sorted already: nothing to merge
+        if not (self.obstacles or self.disks):          # sorted already: nothing to merge
             return elastic
         return np.sort(np.concatenate([elastic, self.obstacle_candidates(X, t, reach, deform)]))
 
@@ -937,8 +1094,10 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     in a soft spinning bar hitting a wall).
     """
     scene = system.scene
-    G0, Ds, DGs, cid, rate, chk = [], [], [], [], [], []
-    DV = []         # each part's D V where it is taken: the rows' gap at V, known at once
+    rate, chk = [], []
+    # [(key, rows, whether G0 is set from the rows' gap at V: G0 = G(V) - D V)], in the
+    # stacked order; their D is built once for all (System.stacked_rows)
+    parts = []
     friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
     reach = reach_array(reach, len(scene.contacts))
@@ -947,10 +1106,12 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     else:
         broad = system.broad
         candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
+        reach_of = reach.tolist()      # floats, read one per candidate
+    batched = _disk_rows(system, candidates, X, theta, t, V, dt)
     for k in candidates:
         c = scene.contacts[k]
         ia = system.broad.a[k]
-        rk = None if reach is None or not np.isfinite(reach[k]) else float(reach[k])
+        rk = None if reach is None or not math.isfinite(reach_of[k]) else reach_of[k]
         va = None
         if c.elastic_target:
             ib = system.broad.b[k]
@@ -971,12 +1132,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
-                D2, DG2 = system.gap_matrices(second, key=(k, "r"), theta=theta)
-                DV.append(D2 @ V if V is not None and vb2 is not None else None)
-                if DV[-1] is not None:
-                    second.G0 = second.G0 - DV[-1]
-                G0.append(second.G0); Ds.append(D2); DGs.append(DG2); rate.append(second.rate)
-                cid.append(np.full(second.size, k))
+                parts.append(((k, "r"), second, V is not None and vb2 is not None))
+                rate.append(second.rate)
                 chk.append(second.check + c.check_vertices.size)
                 if friction:
                     Dt2, DGt2 = system.gap_matrices(second.tangent(), key=(k, "rt"))
@@ -984,38 +1141,62 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     mus.append(np.full(second.size, c.friction))
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
-            v = None
-            if V is not None:      # one buffer per contact: zero away from its check points
-                v = system.deformation_at(k, ia, V, c.check_vertices)
-            # a user's own obstacle class may not take dt: only a prescribed motion needs it
-            rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
-                getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
+            rows = batched.get(k)
+            if rows is None:
+                v = None
+                if V is not None:      # one buffer per contact: zero away from its check points
+                    v = system.deformation_at(k, ia, V, c.check_vertices)
+                # a user's own obstacle class may not take dt: only a prescribed motion needs it
+                rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
+                    getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
-        D, DG = system.gap_matrices(rows, key=k, theta=theta)
-        DV.append(D @ V if V is not None and (va is not None or not c.elastic_target) else None)
-        if DV[-1] is not None:
-            rows.G0 = rows.G0 - DV[-1]
-        G0.append(rows.G0); Ds.append(D); DGs.append(DG); rate.append(rows.rate)
-        cid.append(np.full(rows.size, k))
+        parts.append((k, rows, V is not None and (va is not None or not c.elastic_target)))
+        rate.append(rows.rate)
         chk.append(rows.check)
         if friction:
             Dt, DGt = system.gap_matrices(rows.tangent(), key=(k, "t"))
             Ts.append(Dt); TGs.append(DGt); trate.append(rows.tangent_rate)
             mus.append(np.full(rows.size, c.friction))
-    if not G0:
+    if not parts:
         return system.empty_geometry()
-    D, DG = system.stacked(Ds, DGs)
+    D, DG = system.stacked_rows([p[:2] for p in parts], theta)
+    # D V of the parts whose G0 it sets, in one product (each row's sum is its own part's)
+    at_V = [p[2] for p in parts]
+    DV = D @ V if any(at_V) else None
+    G0, r0 = [], 0
+    for key, rows, at in parts:
+        G0.append(rows.G0 - DV[r0:r0 + rows.size] if at else rows.G0)
+        r0 += rows.size
     tangent = None
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    geom = Geometry(_joined(G0), D, DG, _joined(rate), _joined(cid), _joined(chk), tangent)
-    if all(d is not None for d in DV):      # gap(V) = D V + G0: the same rows' sums, kept
-        DV = _joined(DV)
+    # each row's contact: the parts' keys (k, or (k, "r") for a second pass) per row
+    cid = np.repeat([key if isinstance(key, int) else key[0] for key, _, _ in parts],
+                    [rows.size for _, rows, _ in parts])
+    geom = Geometry(_joined(G0), D, DG, _joined(rate), cid, _joined(chk), tangent)
+    if all(at_V):      # gap(V) = D V + G0: the same rows' sums, kept
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
         geom.__dict__["_DV_at"] = (V, DV)
     return geom
+
+
+def _disk_rows(system, candidates, X, theta, t, V, dt):
+    """``{k: Rows}`` of the ``candidates`` against disks (balls), built together
+    (:func:`~skfem_contact.model.obstacles.disk_rows`, the same bits as one by one); empty
+    where fewer than two are."""
+    disk = system.broad.disk_contact
+    ks = [k for k in candidates if disk[k]]
+    if len(ks) < 2:
+        return {}
+    items = []
+    for k in ks:
+        c, ia = system.scene.contacts[k], system.broad.a[k]
+        # one buffer per contact: zero away from its check points
+        v = None if V is None else system.deformation_at(k, ia, V, c.check_vertices)
+        items.append((c, (X[ia], theta[ia]), v))
+    return dict(zip(ks, disk_rows(items, t, dt, tangents=system.friction, kept=system._disks_kept)))
 
 
 def _joined(parts):
