@@ -741,7 +741,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         for state, report, geom in islice(steps, max(n - state.step, 0)):
             rec.add(state, report, geom, len(scene.contacts))
             bar.update(state, report)
-            guard.check(rec.rows[-1], report, state)
+            guard.check(rec.rows[-1], report, state, stepper.behind_rows)
             if checkpoint is not None and state.step % every == 0:
                 save()
             if callback is not None and callback(state, report) is False:
@@ -786,10 +786,12 @@ class _EnergyGuard:
         dt = stepper.te.dt
         still = sum(0.5 * b.mass_total * (1e-8 * b.size / dt) ** 2 for b in stepper.system.bodies)
         self.scale = max(first["kinetic"] + first["strain"], still)
-        self.stepper = stepper
+        # (kept in checkpoints: plain numbers only, never the stepper)
         self.closing = 0.0      # J, the work of the forces' push-out so far (-closing_work)
 
-    def check(self, row, report, state):
+    def check(self, row, report, state, behind=0):
+        """Raise ``SimulationError`` if the energy ``row`` records grew too much; ``behind``:
+        the check points found behind a target's surface so far (for the message)."""
         if self.factor is None:
             return
         # the work so far, loads' and obstacles': the largest |potential| reached
@@ -802,13 +804,12 @@ class _EnergyGuard:
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
                 f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
                 f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
-                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause()}). "
+                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause(behind)}). "
                 f"simulate(..., energy_guard=None) switches this guard off")
 
-    def _cause(self):
+    def _cause(self, behind):
         """What to check, most likely first: check points that came in behind a surface
         (a row that starts deep inside is pushed out in one step, and its force does work)."""
-        behind = self.stepper.behind_rows
         if behind and self.closing > 0.0:
             return (f"the contact forces did {self.closing:.3g} J of work pushing out points "
                     f"that started inside a target, and {behind} check point(s) were found "
