@@ -159,10 +159,12 @@ def test_a_fresh_run_killed_before_its_first_write_keeps_the_old_checkpoint(tmp_
 
 def test_a_checkpoint_of_the_old_format_is_refused(tmp_path):
     path = tmp_path / "run.ckpt"
-    with open(path, "wb") as fh:
-        pickle.dump(dict(version=2, fingerprint="", state=None, rows=[], fields=[]), fh)
-    with pytest.raises(ValueError, match="checkpoint: .* format version 2, expected 3"):
-        _bars(checkpoint=path, resume=True)
+    from skfem_contact.dynamics.checkpoint import VERSION
+    for old in (2, VERSION - 1):        # the one before: its energy guard lacks the push-out work
+        with open(path, "wb") as fh:
+            pickle.dump(dict(version=old, fingerprint="", state=None, rows=[], fields=[]), fh)
+        with pytest.raises(ValueError, match=f"checkpoint: .* format version {old}, expected {VERSION}"):
+            _bars(checkpoint=path, resume=True)
 
 
 def test_a_damaged_history_is_refused(tmp_path):

@@ -27,7 +27,8 @@ import types
 import numpy as np
 import scipy.sparse as sp
 
-VERSION = 3
+#: 4: the energy guard in the payload keeps the push-out work (older guards lack it)
+VERSION = 4
 
 
 def fingerprint(scene, info, settings=None, geom=None):
