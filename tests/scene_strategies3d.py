@@ -32,7 +32,7 @@ import skfem_contact as sc
 from skfem_contact.dynamics.impact import IMPACT_LAWS
 from skfem_contact.dynamics.rotation import expm_so3
 
-from scene_strategies import Built, _impact_law, _unit
+from scene_strategies import Built, _impact_law, _material, _unit
 
 
 @dataclass(frozen=True)
@@ -233,12 +233,6 @@ def _obstacle(o, spec, allp, gap_unit, velocity):
 # ---------------------------------------------------------------- strategies
 def _vector(draw, lo=-1.0, hi=1.0):
     return tuple(_unit(draw, lo, hi) for _ in range(3))
-
-
-def _material(draw, rigid):
-    E = 1e7 * 10.0 ** _unit(draw, -1.0, 1.0)
-    rho = 1000.0 * 10.0 ** (_unit(draw, -2.0, 1.0) if rigid else _unit(draw, -0.5, 0.5))
-    return dict(E=E, nu=draw(st.sampled_from([0.0, 0.25, 0.3, 0.45])), rho=rho)
 
 
 @st.composite

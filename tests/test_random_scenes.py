@@ -442,7 +442,12 @@ def pen_bound(r):
 @PROFILE
 @given(scenes(kind="any"))
 def test_broad_phase_is_safe(spec):
-    built = build(spec)
+    assert_broad_phase_is_safe(build(spec))
+
+
+def assert_broad_phase_is_safe(built):
+    """The broad phase's run against every contact linearised every step (shared with the
+    3D suite, as are the two checks below)."""
     d, bound = skip_differences(lambda tol, ulp=False: run(built, search="broad", geometry_iterations=0,
                                                            tol=tol, ulp=ulp),
                                 lambda tol: run(built, search="all", geometry_iterations=0, tol=tol))
@@ -452,10 +457,14 @@ def test_broad_phase_is_safe(spec):
 @PROFILE
 @given(st.sampled_from(["collinear", "collinear", "plane"]).flatmap(lambda k: scenes(kind=k)))
 def test_rotation_switch_is_safe(spec):
-    d, bound = skip_differences(lambda tol, ulp=False: run(build(spec), geometry_iterations=0, tol=tol,
+    assert_rotation_switch_is_safe(build(spec), build(spec, rotation=True))
+
+
+def assert_rotation_switch_is_safe(built, rotating):
+    """``built`` (its rotation switches as drawn) against ``rotating`` (every body's on)."""
+    d, bound = skip_differences(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
                                                            ulp=ulp),
-                                lambda tol: run(build(spec, rotation=True), geometry_iterations=0,
-                                                tol=tol))
+                                lambda tol: run(rotating, geometry_iterations=0, tol=tol))
     assert same(d, bound), d
 
 
@@ -463,7 +472,11 @@ def test_rotation_switch_is_safe(spec):
 @PROFILE
 @given(spec=scenes(kind="any"))
 def test_lcp_and_impulse_skips_are_safe(hook, spec):
-    built = build(spec)
+    assert_skip_is_safe(build(spec), hook)
+
+
+def assert_skip_is_safe(built, hook):
+    """The library's run against the one with the skip ``hook`` turns off."""
     d, bound = skip_differences(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol, ulp=ulp),
                                 lambda tol: reference(built, hook, tol=tol))
     assert same(d, bound), d

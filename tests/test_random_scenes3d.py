@@ -42,9 +42,10 @@ from skfem_contact.dynamics.system import body_fields
 from skfem_contact.model.facets import Surface
 
 from scene_strategies3d import BodySpec3, ObstacleSpec3, SceneSpec3, build, scenes3
-from test_random_scenes import (MOMENTUM, NoImpulseSkip, NoLcpSkip, assert_energy_never_rises,
-                                assert_finite, assert_penetration_is_bounded, contact_impulses,
-                                pen_bound, reference, run, same, skip_differences, v_max)
+from test_random_scenes import (MOMENTUM, NoImpulseSkip, NoLcpSkip, assert_broad_phase_is_safe,
+                                assert_energy_never_rises, assert_finite,
+                                assert_penetration_is_bounded, assert_rotation_switch_is_safe,
+                                assert_skip_is_safe, contact_impulses, pen_bound, run, v_max)
 
 _PER_TEST = {"ci": 10, "long": 120}
 _PROFILE = os.environ.get("SKFEM_CONTACT_PROFILE", "ci")
@@ -111,11 +112,7 @@ def _masses(r):
 @PROFILE
 @given(scenes3(kind="any"))
 def test_3d_broad_phase_is_safe(spec):
-    built = build(spec)
-    d, bound = skip_differences(lambda tol, ulp=False: run(built, search="broad", geometry_iterations=0,
-                                                           tol=tol, ulp=ulp),
-                                lambda tol: run(built, search="all", geometry_iterations=0, tol=tol))
-    assert same(d, bound), d
+    assert_broad_phase_is_safe(build(spec))
 
 
 @PROFILE
@@ -124,21 +121,14 @@ def test_3d_rotation_switch_is_safe(spec):
     """In 3D the switch leaves rotation out only of a body that no contact reaches, with
     no spin and no load with a moment (``Scene.rotation_reason``: no 3D mirror argument
     yet), so every scene here has such a body besides the others."""
-    d, bound = skip_differences(lambda tol, ulp=False: run(build(spec), geometry_iterations=0, tol=tol,
-                                                           ulp=ulp),
-                                lambda tol: run(build(spec, rotation=True), geometry_iterations=0,
-                                                tol=tol))
-    assert same(d, bound), d
+    assert_rotation_switch_is_safe(build(spec), build(spec, rotation=True))
 
 
 @pytest.mark.parametrize("hook", [NoLcpSkip, NoImpulseSkip], ids=["lcp", "impulse"])
 @PROFILE
 @given(spec=scenes3(kind="any"))
 def test_3d_lcp_and_impulse_skips_are_safe(hook, spec):
-    built = build(spec)
-    d, bound = skip_differences(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol, ulp=ulp),
-                                lambda tol: reference(built, hook, tol=tol))
-    assert same(d, bound), d
+    assert_skip_is_safe(build(spec), hook)
 
 
 # ------------------------------------------------------------------ invariants
