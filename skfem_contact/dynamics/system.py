@@ -20,10 +20,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..model.contact import (both_passes, elastic_rows, rotation_matrix, rotation_of,
+from ..model.contact import (Rows, both_passes, elastic_rows, rotation_matrix, rotation_of,
                               second_pass_void)
 from ..model.obstacles import (DISKS, RigidCylinder, RigidDisk, RigidPlane, RigidSphere,
-                               disk_gaps, disk_rows, disk_shapes)
+                               disk_gaps, disk_runs, disk_shapes)
 from .factor import spd_solve
 from .impact import body_mass_matrices
 from .rotation import hat, rotation_increment, turned
@@ -1108,8 +1108,30 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
         candidates = broad.candidates(X, t, reach, deformation_bounds(system, V)).tolist()
         reach_of = reach.tolist()      # floats, read one per candidate
     batched = _disk_rows(system, candidates, X, theta, t, V, dt)
+    # per part its contacts and their numbers of rows (each row's contact_of_row)
+    ids, sizes = [], []
     for k in candidates:
         c = scene.contacts[k]
+        if not c.elastic_target and system.broad.disk_contact[k] and batched:
+            run = batched.get(k)
+            if run is None:
+                if c.check_vertices.size:
+                    continue        # in the run of an earlier candidate
+            else:
+                # a run of disks of one body: one part, as if its contacts' parts were stacked
+                part = _run_part(run[1], run[0], run[2], reach)
+                if part is None:
+                    continue
+                rows, ks, ms = part
+                parts.append((("run",) + tuple(ks), rows, V is not None))
+                ids.extend(ks), sizes.extend(ms)
+                rate.append(rows.rate)
+                chk.append(rows.check)
+                if friction:
+                    Dt, DGt = system.gap_matrices(rows.tangent(), key=(parts[-1][0], "t"))
+                    Ts.append(Dt); TGs.append(DGt); trate.append(rows.tangent_rate)
+                    mus.append(np.repeat([scene.contacts[j].friction for j in ks], ms))
+                continue
         ia = system.broad.a[k]
         rk = None if reach is None or not math.isfinite(reach_of[k]) else reach_of[k]
         va = None
@@ -1133,6 +1155,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
                 rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
                 parts.append(((k, "r"), second, V is not None and vb2 is not None))
+                ids.append(k), sizes.append(second.size)
                 rate.append(second.rate)
                 chk.append(second.check + c.check_vertices.size)
                 if friction:
@@ -1141,17 +1164,16 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
                     mus.append(np.full(second.size, c.friction))
         else:
             # an obstacle's rows cost no more than a broad-phase test: their gaps decide
-            rows = batched.get(k)
-            if rows is None:
-                v = None
-                if V is not None:      # one buffer per contact: zero away from its check points
-                    v = system.deformation_at(k, ia, V, c.check_vertices)
-                # a user's own obstacle class may not take dt: only a prescribed motion needs it
-                rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
-                    getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
+            v = None
+            if V is not None:      # one buffer per contact: zero away from its check points
+                v = system.deformation_at(k, ia, V, c.check_vertices)
+            # a user's own obstacle class may not take dt: only a prescribed motion needs it
+            rows = c.b.rows(c, (X[ia], theta[ia]), t, v, dt=dt) if \
+                getattr(c.b, "position", None) is not None else c.b.rows(c, (X[ia], theta[ia]), t, v)
             if rk is not None and rows.G0.max(initial=-np.inf) < -rk:
                 continue
         parts.append((k, rows, V is not None and (va is not None or not c.elastic_target)))
+        ids.append(k), sizes.append(rows.size)
         rate.append(rows.rate)
         chk.append(rows.check)
         if friction:
@@ -1172,9 +1194,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     if friction:
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
-    # each row's contact: the parts' keys (k, or (k, "r") for a second pass) per row
-    cid = np.repeat([key if isinstance(key, int) else key[0] for key, _, _ in parts],
-                    [rows.size for _, rows, _ in parts])
+    cid = np.repeat(ids, sizes)       # each row's contact
     geom = Geometry(_joined(G0), D, DG, _joined(rate), cid, _joined(chk), tangent)
     if all(at_V):      # gap(V) = D V + G0: the same rows' sums, kept
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
@@ -1183,20 +1203,65 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
 
 
 def _disk_rows(system, candidates, X, theta, t, V, dt):
-    """``{k: Rows}`` of the ``candidates`` against disks (balls), built together
-    (:func:`~skfem_contact.model.obstacles.disk_rows`, the same bits as one by one); empty
+    """``{k: (contacts, Rows, sizes)}`` of the ``candidates`` against disks (balls), built
+    together (:func:`~skfem_contact.model.obstacles.disk_runs`, the same bits as one by one):
+    per run of consecutive candidates of one body, keyed by its first contact, one
+    :class:`Rows` of all its contacts' rows end to end and each one's number of rows; empty
     where fewer than two are."""
-    disk = system.broad.disk_contact
-    ks = [k for k in candidates if disk[k]]
-    if len(ks) < 2:
+    disk, a, contacts = system.broad.disk_contact, system.broad.a, system.scene.contacts
+    runs, last = [], None
+    for k in candidates:
+        if disk[k] and contacts[k].check_vertices.size:
+            if last is not None and a[last] == a[k]:
+                runs[-1].append(k)
+            else:
+                runs.append([k])
+            last = k
+        else:
+            last = None     # a run is consecutive in the stacked order
+    if sum(len(run) for run in runs) < 2:
         return {}
     items = []
-    for k in ks:
-        c, ia = system.scene.contacts[k], system.broad.a[k]
-        # one buffer per contact: zero away from its check points
-        v = None if V is None else system.deformation_at(k, ia, V, c.check_vertices)
-        items.append((c, (X[ia], theta[ia]), v))
-    return dict(zip(ks, disk_rows(items, t, dt, tangents=system.friction, kept=system._disks_kept)))
+    for run in runs:
+        ia = a[run[0]]
+        v = None
+        if V is not None:       # one buffer per run: zero away from its check points
+            key = run[0] if len(run) == 1 else ("run",) + tuple(run)
+            verts = contacts[run[0]].check_vertices if len(run) == 1 else \
+                np.concatenate([contacts[k].check_vertices for k in run])
+            v = system.deformation_at(key, ia, V, verts)
+        pose = (X[ia], theta[ia])
+        items.append([(contacts[k], pose, v) for k in run])
+    out = disk_runs(items, t, dt, tangents=system.friction, kept=system._disks_kept)
+    return {run[0]: (run, rows, sizes) for run, (rows, sizes) in zip(runs, out)}
+
+
+def _run_part(rows, ks, sizes, reach):
+    """``(rows, ks, sizes)`` of a run of disk contacts (:func:`_disk_rows`) without those
+    whose rows are all farther than their ``reach`` (None: every one kept); None if none is
+    left. A contact's own test in :func:`linearize`, all at once."""
+    if reach is None:
+        return rows, ks, sizes
+    starts = np.cumsum([0] + sizes[:-1])
+    # inf (never left out) and NaN (a NaN gap or reach) compare False: kept, as one by one
+    far = np.maximum.reduceat(rows.G0, starts) < -reach[ks]
+    if not far.any():
+        return rows, ks, sizes
+    if far.all():
+        return None
+    keep = np.repeat(~far, sizes)
+    return (_take_rows(rows, keep), [k for k, f in zip(ks, far) if not f],
+            [m for m, f in zip(sizes, far) if not f])
+
+
+def _take_rows(rows, keep):
+    """The :class:`Rows` of one entry ``rows`` at the rows where ``keep`` holds."""
+    (body, verts, w, nb, lever), = rows.entries
+    out = Rows(G0=rows.G0[keep], normal=rows.normal[keep],
+               entries=[(body, verts[keep], w[keep], nb[keep], lever[keep])],
+               check=rows.check[keep], rate=rows.rate[keep])
+    out.tangent_rate = None if rows.tangent_rate is None else rows.tangent_rate[keep]
+    return out
 
 
 def _joined(parts):

@@ -501,28 +501,92 @@ def disk_rows(items, t, dt=None, tangents=True, kept=None):
     dict the caller owns, keeps the disks' centres, radii and signs per check point for
     the next call on the same contacts (obstacles are immutable).
     """
-    placed = [_placed(c.a, pose, c.check_vertices, v) for c, pose, v in items]
-    sizes = [x.shape[1] for x, _ in placed]
-    x = np.concatenate([x for x, _ in placed], axis=1)
-    obs = [c.b for c, _, _ in items]
-    key = [(c, c.b, m) for (c, _, _), m in zip(items, sizes)]
+    return [rows for rows, _ in disk_runs([[item] for item in items], t, dt, tangents, kept)]
+
+
+def disk_runs(runs, t, dt=None, tangents=True, kept=None):
+    """:func:`disk_rows` of ``runs``, lists of ``(contact, pose_a, v)`` of one body each (one
+    pose, one ``v``): per run ``(rows, sizes)``, the rows of its contacts end to end as one
+    :class:`Rows` of one entry, and each contact's number of rows.
+
+    Each row is the bits its contact's own ``rows`` gives: the lever arms are turned
+    contact by contact (a product's bits follow its length, through the BLAS kernel that
+    takes it), the rest element by element or row by row. One :class:`Rows` per body, not
+    per disk: the stacked ``D`` then costs one entry's layout and values, not eight.
+    """
+    # the contacts and their obstacles by identity, their sizes and the runs' lengths
+    key = ([(c, c.b, c.check_vertices.size) for run in runs for c, _, _ in run],
+           tuple(len(run) for run in runs))
     last = None if kept is None else kept.get("disks")
-    if last is not None and len(last[0]) == len(key) and \
-            all(a[0] is b[0] and a[1] is b[1] and a[2] == b[2] for a, b in zip(last[0], key)):
-        center, radius, sign = last[1]
+    if last is not None and last[0][1] == key[1] and len(last[0][0]) == len(key[0]) and \
+            all(a[0] is b[0] and a[1] is b[1] and a[2] == b[2] for a, b in zip(last[0][0], key[0])):
+        plan = last[1]
     else:
-        center = np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1)
-        radius = np.repeat([o.radius for o in obs], sizes)
-        sign = np.repeat([o._sign for o in obs], sizes)
+        plan = _disk_plan(runs)
         if kept is not None:
-            kept["disks"] = (key, (center, radius, sign))
-    off = np.repeat(np.array([o.offset(t) for o in obs]).T, sizes, axis=1)
-    G0, n = _disk_at(x - off, center, radius, sign, obs[0]._axis)
+            kept["disks"] = (key, plan)
+    levers, xs = [], []
+    for run, (verts, bounds, _) in zip(runs, plan["runs"]):
+        c, (X, theta), v = run[0]
+        r = c.a.r0[:, verts] if v is None else c.a.r0[:, verts] + v[:, verts]
+        R = rotation_of(theta)
+        lever = R @ r if len(bounds) == 1 else \
+            np.concatenate([R @ r[:, a:b] for a, b in bounds], axis=1)
+        levers.append(lever)
+        xs.append(X[:, None] + lever)
+    obs = plan["obstacles"]
+    off = np.repeat(np.array([o.offset(t) for o in obs]).T, plan["sizes"], axis=1)
+    x = xs[0] if len(xs) == 1 else np.concatenate(xs, axis=1)
+    G0, n = _disk_at(x - off, *plan["shapes"], obs[0]._axis)
     out, j = [], 0
-    for (c, pose, _), (_, lever), m in zip(items, placed, sizes):
-        # each contact's normals contiguous, as its own _at gives them (the products on them
-        # then take the same path)
-        out.append(c.b._rows(c, pose, lever, G0[j:j + m], np.ascontiguousarray(n[:, j:j + m]),
-                             t, dt, tangents))
+    for run, lever, (verts, bounds, check) in zip(runs, levers, plan["runs"]):
+        m = lever.shape[1]
+        out.append((_run_rows(run, verts, bounds, lever, G0[j:j + m],
+                              np.ascontiguousarray(n[:, j:j + m]), check, t, dt, tangents),
+                    [b - a for a, b in bounds]))
         j += m
     return out
+
+
+def _disk_plan(runs):
+    """What :func:`disk_runs` reads of its contacts, constant while they repeat: per run its
+    check vertices end to end, each contact's ``(start, end)`` in them and the rows'
+    ``check``; the obstacles, their rows per contact, and per row the disk's centre, radius
+    and sign (obstacles are immutable)."""
+    out, obs, sizes = [], [], []
+    for run in runs:
+        verts = [c.check_vertices for c, _, _ in run]
+        ends = np.cumsum([0] + [v.size for v in verts])
+        out.append((np.concatenate(verts), list(zip(ends[:-1].tolist(), ends[1:].tolist())),
+                    np.concatenate([np.arange(v.size) for v in verts])))
+        obs.extend(c.b for c, _, _ in run)
+        sizes.extend(v.size for v in verts)
+    shapes = (np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1),
+              np.repeat([o.radius for o in obs], sizes), np.repeat([o._sign for o in obs], sizes))
+    return dict(runs=out, obstacles=obs, sizes=sizes, shapes=shapes)
+
+
+def _run_rows(run, verts, bounds, lever, G0, n, check, t, dt, tangents):
+    """The :class:`Rows` of one run of :func:`disk_runs` from its lever arms, gaps and normals
+    (d, m): :meth:`ImplicitSurface._rows` of its contacts end to end, one entry."""
+    c0, (_, theta), _ = run[0]
+    m = G0.size
+    entries = [(c0.a, verts, np.full(m, -1.0), n.T @ rotation_of(theta), lever.T)]
+    rate, slide = np.empty(m), None
+    along = None
+    if n.shape[0] == 2 and tangents:
+        along = np.empty((m, 2))
+        along[:, 0], along[:, 1] = -n[1], n[0]
+        slide = np.empty(m)
+    for (c, _, _), (a, b) in zip(run, bounds):
+        # each contact's products on its own rows: a matrix-vector product's bits follow
+        # its length, and a moving disk's rate is its own
+        v_obs = c.b.step_velocity(t, dt)
+        rate[a:b] = n.T[a:b] @ v_obs if len(bounds) > 1 else n.T @ v_obs
+        if along is not None:
+            slide[a:b] = along[a:b] @ v_obs
+    rows = Rows(G0=G0, normal=n.T, entries=entries, check=check.copy(), rate=rate,
+                tangent_rate=slide)
+    if not tangents:
+        rows.tangent_rate = None        # not computed: a read fails, it does not see zeros
+    return rows
