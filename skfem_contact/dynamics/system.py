@@ -1232,7 +1232,9 @@ def _disk_rows(system, candidates, X, theta, t, V, dt):
             v = system.deformation_at(key, ia, V, verts)
         pose = (X[ia], theta[ia])
         items.append([(contacts[k], pose, v) for k in run])
-    out = disk_runs(items, t, dt, tangents=system.friction, kept=system._disks_kept)
+    # the runs by the contacts' numbers: a scene's contacts and their disks do not change
+    out = disk_runs(items, t, dt, tangents=system.friction, kept=system._disks_kept,
+                    key=tuple(map(tuple, runs)))
     return {run[0]: (run, rows, sizes) for run, (rows, sizes) in zip(runs, out)}
 
 

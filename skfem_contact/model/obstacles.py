@@ -474,19 +474,30 @@ DISKS = (RigidDisk, RigidSphere)
 
 
 def disk_shapes(obstacles):
-    """``(center (d, n), radius (n,), sign (n,))`` of ``obstacles`` (of :data:`DISKS` types):
-    what :func:`disk_gaps` reads of them, constant (obstacles are immutable)."""
+    """``(center (d, n), radius (n,), sign (n,), velocity)`` of ``obstacles`` (of :data:`DISKS`
+    types): what :func:`disk_gaps` reads of them, constant (obstacles are immutable);
+    ``velocity`` (d, n) their constant velocities, None where one has a prescribed motion."""
+    moving = all(o.position is None for o in obstacles)
     return (np.array([o.center for o in obstacles]).T, np.array([o.radius for o in obstacles]),
-            np.array([o._sign for o in obstacles]))
+            np.array([o._sign for o in obstacles]),
+            np.array([o.velocity for o in obstacles]).T if moving else None)
+
+
+def _offsets(obstacles, velocity, t):
+    """(d, n) the translations of ``obstacles`` at ``t``: each one's ``offset(t)``, from their
+    constant velocities (d, n) at once where given (the same product, element by element)."""
+    if velocity is not None:
+        return velocity * t
+    return np.array([o.offset(t) for o in obstacles]).T
 
 
 def disk_gaps(obstacles, x, t, shapes=None):
     """``(G0, n)`` of each of ``obstacles`` (all of a :data:`DISKS` type and one dimension) at
     its own point ``x[:, j]`` (d, n), time ``t``: what ``obstacles[j]._at`` gives, in one pass.
     ``shapes``: :func:`disk_shapes` of ``obstacles``, if kept."""
-    off = np.array([o.offset(t) for o in obstacles]).T
-    center, radius, sign = disk_shapes(obstacles) if shapes is None else shapes
-    return _disk_at(x - off, center, radius, sign, obstacles[0]._axis)
+    center, radius, sign, velocity = disk_shapes(obstacles) if shapes is None else shapes
+    return _disk_at(x - _offsets(obstacles, velocity, t), center, radius, sign,
+                    obstacles[0]._axis)
 
 
 def disk_rows(items, t, dt=None, tangents=True, kept=None):
@@ -504,7 +515,7 @@ def disk_rows(items, t, dt=None, tangents=True, kept=None):
     return [rows for rows, _ in disk_runs([[item] for item in items], t, dt, tangents, kept)]
 
 
-def disk_runs(runs, t, dt=None, tangents=True, kept=None):
+def disk_runs(runs, t, dt=None, tangents=True, kept=None, key=None):
     """:func:`disk_rows` of ``runs``, lists of ``(contact, pose_a, v)`` of one body each (one
     pose, one ``v``): per run ``(rows, sizes)``, the rows of its contacts end to end as one
     :class:`Rows` of one entry, and each contact's number of rows.
@@ -513,13 +524,14 @@ def disk_runs(runs, t, dt=None, tangents=True, kept=None):
     contact by contact (a product's bits follow its length, through the BLAS kernel that
     takes it), the rest element by element or row by row. One :class:`Rows` per body, not
     per disk: the stacked ``D`` then costs one entry's layout and values, not eight.
+    ``key``, with ``kept``: a value equal between two calls only on the same contacts in the
+    same runs (their numbers in the scene, say); without, the contacts themselves name them.
     """
-    # the contacts and their obstacles by identity, their sizes and the runs' lengths
-    key = ([(c, c.b, c.check_vertices.size) for run in runs for c, _, _ in run],
-           tuple(len(run) for run in runs))
+    if kept is not None and key is None:
+        # the contacts and their disks (equal only to themselves) and the runs' lengths
+        key = (tuple((c, c.b) for run in runs for c, _, _ in run), tuple(len(run) for run in runs))
     last = None if kept is None else kept.get("disks")
-    if last is not None and last[0][1] == key[1] and len(last[0][0]) == len(key[0]) and \
-            all(a[0] is b[0] and a[1] is b[1] and a[2] == b[2] for a, b in zip(last[0][0], key[0])):
+    if last is not None and last[0] == key:
         plan = last[1]
     else:
         plan = _disk_plan(runs)
@@ -535,16 +547,19 @@ def disk_runs(runs, t, dt=None, tangents=True, kept=None):
         levers.append(lever)
         xs.append(X[:, None] + lever)
     obs = plan["obstacles"]
-    off = np.repeat(np.array([o.offset(t) for o in obs]).T, plan["sizes"], axis=1)
+    center, radius, sign, velocity = plan["shapes"]
+    off = velocity * t if velocity is not None else \
+        np.repeat(np.array([o.offset(t) for o in obs]).T, plan["sizes"], axis=1)
     x = xs[0] if len(xs) == 1 else np.concatenate(xs, axis=1)
-    G0, n = _disk_at(x - off, *plan["shapes"], obs[0]._axis)
-    out, j = [], 0
+    G0, n = _disk_at(x - off, center, radius, sign, obs[0]._axis)
+    out, j, c0 = [], 0, 0
     for run, lever, (verts, bounds, check) in zip(runs, levers, plan["runs"]):
         m = lever.shape[1]
         out.append((_run_rows(run, verts, bounds, lever, G0[j:j + m],
-                              np.ascontiguousarray(n[:, j:j + m]), check, t, dt, tangents),
-                    [b - a for a, b in bounds]))
+                              np.ascontiguousarray(n[:, j:j + m]), check, t, dt, tangents,
+                              plan["still"][c0:c0 + len(run)]), [b - a for a, b in bounds]))
         j += m
+        c0 += len(run)
     return out
 
 
@@ -561,24 +576,30 @@ def _disk_plan(runs):
                     np.concatenate([np.arange(v.size) for v in verts])))
         obs.extend(c.b for c, _, _ in run)
         sizes.extend(v.size for v in verts)
-    shapes = (np.repeat(np.array([o.center for o in obs]).T, sizes, axis=1),
-              np.repeat([o.radius for o in obs], sizes), np.repeat([o._sign for o in obs], sizes))
-    return dict(runs=out, obstacles=obs, sizes=sizes, shapes=shapes)
+    center, radius, sign, velocity = disk_shapes(obs)
+    # per row its disk's: the translations at t then come from one product, not a call per disk
+    shapes = (np.repeat(center, sizes, axis=1), np.repeat(radius, sizes), np.repeat(sign, sizes),
+              None if velocity is None else np.repeat(velocity, sizes, axis=1))
+    still = [not o.velocity.any() and o.position is None for o in obs]
+    return dict(runs=out, obstacles=obs, sizes=sizes, shapes=shapes, still=still)
 
 
-def _run_rows(run, verts, bounds, lever, G0, n, check, t, dt, tangents):
+def _run_rows(run, verts, bounds, lever, G0, n, check, t, dt, tangents, still):
     """The :class:`Rows` of one run of :func:`disk_runs` from its lever arms, gaps and normals
     (d, m): :meth:`ImplicitSurface._rows` of its contacts end to end, one entry."""
     c0, (_, theta), _ = run[0]
     m = G0.size
     entries = [(c0.a, verts, np.full(m, -1.0), n.T @ rotation_of(theta), lever.T)]
-    rate, slide = np.empty(m), None
+    rate, slide = np.zeros(m), None
     along = None
     if n.shape[0] == 2 and tangents:
         along = np.empty((m, 2))
         along[:, 0], along[:, 1] = -n[1], n[0]
-        slide = np.empty(m)
-    for (c, _, _), (a, b) in zip(run, bounds):
+        slide = np.zeros(m)
+    finite = not np.isnan(n).any()      # NaN . 0 is NaN: such rows take the products
+    for (c, _, _), (a, b), at_rest in zip(run, bounds, still):
+        if at_rest and finite:      # n . 0: +0.0, as the product gives it
+            continue
         # each contact's products on its own rows: a matrix-vector product's bits follow
         # its length, and a moving disk's rate is its own
         v_obs = c.b.step_velocity(t, dt)
