@@ -175,3 +175,28 @@ def test_linearize_stacks_a_run_as_its_contacts_one_by_one(friction):
                 assert np.array_equal(getattr(g.tangent.D, f), getattr(TD, f))
             assert np.array_equal(g.tangent.mu, np.full(g.size, friction))
     assert 0 in counts and len(counts) >= 3          # the set of contacts did change
+
+
+@pytest.mark.parametrize("passes", [1, 2])
+def test_unturned_elastic_rows_are_the_turned_products(passes):
+    """Two bodies that do not turn (theta 0.0: their reference arrays taken as placed) give
+    the rows that the products with the identity rotation give (theta a 0-d array, which
+    takes them), bit for bit: a block on a longer one, its corners pressed 1 um into it;
+    and one of them turned, the products as before."""
+    from skfem_contact.model.contact import elastic_rows
+    low = sc.ElasticBody(bar(0.4, 0.1, 8, 2), MAT)
+    top = sc.ElasticBody(bar(0.3, 0.1, 5, 2, origin=(0.05, 0.1)), MAT)
+    c = sc.Contact(top, low, surface_a="bottom", surface_b="top", passes=passes)
+    contacts = [c] + ([c.reverse] if passes == 2 else [])
+    for k, cc in enumerate(contacts):
+        pa = np.array(cc.a.com, dtype=float) - (0.0, 1e-6 * (1 - 2 * k))
+        pb = np.array(cc.b.com, dtype=float)
+        for measures, ta, tb in ((False, 0.0, 0.0), ("feet", 0.0, 0.0), (True, 0.0, 0.0),
+                                 (True, 0.0, 2e-3), (True, -1e-3, 0.0)):
+            rows = elastic_rows(cc, (pa, ta), (pb, tb), measures=measures)
+            ref = elastic_rows(cc, (pa, np.array(ta)), (pb, np.array(tb)), measures=measures)
+            assert rows.size == ref.size > 0
+            for f in ("G0", "normal", "check", "rate", "bulge", "foot_ref", "check_ref", "skew"):
+                assert _eq(getattr(rows, f), getattr(ref, f)), f
+            for ea, eb in zip(rows.entries, ref.entries):
+                assert ea[0] is eb[0] and all(_eq(x, y) for x, y in zip(ea[1:], eb[1:]))
