@@ -1208,6 +1208,8 @@ def _disk_rows(system, candidates, X, theta, t, V, dt):
     per run of consecutive candidates of one body, keyed by its first contact, one
     :class:`Rows` of all its contacts' rows end to end and each one's number of rows; empty
     where fewer than two are."""
+    if len(candidates) < 2:         # (a plane's, an elastic pair's: nothing to batch)
+        return {}
     disk, a, contacts = system.broad.disk_contact, system.broad.a, system.scene.contacts
     runs, last = [], None
     for k in candidates:
