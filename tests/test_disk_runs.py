@@ -92,6 +92,28 @@ def test_disk_runs_are_each_contacts_rows_and_the_plan_follows_the_runs(t):
     assert np.isnan(rows.G0).any()
 
 
+def test_ball_runs_are_each_contacts_rows():
+    """The same in 3D: a box turned about a skew axis against three balls (one moving, one
+    holding it from inside) as one run, and as a run of two and one."""
+    import skfem
+    from skfem_contact.dynamics.rotation import expm_so3
+    mesh = skfem.MeshHex.init_tensor(*(np.linspace(0.0, s, 3) for s in (0.3, 0.2, 0.1)))
+    mesh = mesh.with_boundaries({"bottom": lambda x: x[2] < 1e-9})
+    body = sc.ElasticBody(mesh, MAT, rotation=True)
+    balls = [sc.RigidSphere(center=(0.1, 0.1, -0.5), radius=0.5, velocity=(0.0, 0.1, 0.0)),
+             sc.RigidSphere(center=(0.2, 0.1, -0.5), radius=0.5),
+             sc.RigidSphere(center=(0.15, 0.1, 0.05), radius=1.0, inside=True)]
+    cs = [sc.Contact(body, b, surface_a="bottom") for b in balls]
+    rng = np.random.default_rng(5)
+    pose = (np.array([0.15, 0.1, 0.05]), expm_so3(np.array([0.3, -0.5, 0.8])))
+    v = 1e-3 * rng.standard_normal(body.node_dofs.shape)
+    kept = {}
+    for groups in ([cs], [cs[:2], cs[2:]]):
+        out = disk_runs([[(c, pose, v) for c in g] for g in groups], 0.2, dt=1e-3, kept=kept)
+        for g, (rows, sizes) in zip(groups, out):
+            _assert_run_is_its_contacts(rows, sizes, [_own(c, pose, 0.2, v, 1e-3) for c in g])
+
+
 def test_disk_gaps_from_kept_velocities_are_each_disks():
     """``disk_gaps`` on kept shapes (constant velocities at once) and on disks with a
     prescribed motion (translations one by one) is each disk's ``_at`` at ``t``."""
