@@ -10,7 +10,6 @@ inverse of eq. (94),
 is applied with ``A = K*`` (``M*``) or ``A = M`` (the restricted mass inverse
 ``Mc^{-1}`` of the velocity jump, the paper's ``M2^{-1}``).
 """
-import copy
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -812,7 +811,7 @@ def _csr(I, J, X, shape, kept=None):
         # the same entries as last time, the same zeros: the same order and pointers, so the
         # first matrix built on them (by scipy's checked constructor) with the new values: its
         # shallow copy, whose values are replaced
-        D = copy.copy(kept["first"])
+        D = _shallow_copy(kept["first"])
         D.data = X[keep][kept["order"]]
         return D
     I, J, X = I[keep], J[keep], X[keep]
@@ -829,8 +828,16 @@ def _csr(I, J, X, shape, kept=None):
     if kept is not None:
         # shared by the matrices built on this layout: nothing writes a D's index arrays; the
         # template is a copy of D as built, which no caller holds (or marks) afterwards
-        kept.update(keep=keep, order=order, first=copy.copy(D))
+        kept.update(keep=keep, order=order, first=_shallow_copy(D))
     return D
+
+
+def _shallow_copy(D):
+    """``copy.copy(D)`` of a scipy matrix: a new object on the same attributes (what the copy
+    protocol does for a class without ``__copy__``), without the protocol's 3 us."""
+    out = type(D).__new__(type(D))
+    out.__dict__.update(D.__dict__)
+    return out
 
 
 def _same_layout(layout, m, parts):
