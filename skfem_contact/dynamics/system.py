@@ -1015,7 +1015,10 @@ class BroadPhase:
         elastic = self.elastic_candidates(X, reach, tree)
         if not (self.obstacles or self.disks):          # sorted already: nothing to merge
             return elastic
-        return np.sort(np.concatenate([elastic, self.obstacle_candidates(X, t, reach, deform)]))
+        obstacle = self.obstacle_candidates(X, t, reach, deform)
+        if not elastic.size and len(self.obstacles) + len(self.disks) == 1:
+            return obstacle         # one group's contacts, listed in order: sorted already
+        return np.sort(np.concatenate([elastic, obstacle]))
 
 
 def _far_apart(c, ia, ib, X, theta, reach):
