@@ -403,15 +403,6 @@ def _placed(body, pose, vertices, v=None):
     return X[:, None] + lever, lever
 
 
-def _turn(R, theta, x):
-    """``R x`` for a contact's constant reference array ``x`` (finite): ``x`` itself where
-    ``theta`` is 0.0, a body that does not turn (``I x`` adds to each component 0 times the
-    other: the same numbers, up to the sign of a zero)."""
-    if isinstance(theta, float) and theta == 0.0:
-        return x
-    return R @ x
-
-
 def _norms(x):
     """Column norms of ``x`` (2, n): np.linalg.norm's sum, without its per-call checks
     (a fifth of a small contact's rows went into them)."""
@@ -637,15 +628,20 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     Ra, Rb = rotation_of(theta_a), rotation_of(theta_b)
     # as _placed, with the reference positions kept and both segment ends in one product
     r_a, r_b = contact._check_r0, contact._segment_r0
-    lever_a = _turn(Ra, theta_a, r_a) if v_a is None else \
-        Ra @ (r_a + v_a[:, contact.check_vertices])
+    # a body that does not turn (theta 0.0) takes the contact's constant reference arrays
+    # as placed: I x adds to each (finite) component 0 times the other, the same numbers
+    still_a = isinstance(theta_a, float) and theta_a == 0.0
+    still_b = isinstance(theta_b, float) and theta_b == 0.0
+    lever_a = Ra @ (r_a + v_a[:, contact.check_vertices]) if v_a is not None else \
+        r_a if still_a else Ra @ r_a
     P = Xa[:, None] + lever_a
-    AB = Xb[:, None] + (_turn(Rb, theta_b, r_b) if v_b is None else
-                        Rb @ (r_b + v_b[:, contact.segments.ravel()]))
+    AB = Xb[:, None] + (Rb @ (r_b + v_b[:, contact.segments.ravel()]) if v_b is not None else
+                        r_b if still_b else Rb @ r_b)
     s = contact.segments.shape[1]
     A, B = AB[:, :s], AB[:, s:]
-    seg_n = _segment_normals(A, B, _turn(Rb, theta_b, contact.segment_normals))
-    chk_n = _turn(Ra, theta_a, contact.check_normals)
+    seg_n = _segment_normals(A, B, contact.segment_normals if still_b else
+                             Rb @ contact.segment_normals)
+    chk_n = contact.check_normals if still_a else Ra @ contact.check_normals
     # the radius only matters where the pairs are not all taken (see _candidate_pairs)
     radius = None if reach is None or P.shape[1] * s <= DENSE_PAIRS else \
         reach + 2.0 * np.sqrt(((B - A) ** 2).sum(axis=0)).max()
