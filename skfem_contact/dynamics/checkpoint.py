@@ -27,8 +27,10 @@ import types
 import numpy as np
 import scipy.sparse as sp
 
-#: 4: the energy guard in the payload keeps the push-out work (older guards lack it)
-VERSION = 4
+#: 4: the energy guard in the payload keeps the push-out work (older guards lack it);
+#: 5: a 2D row keeps its state's momentum sums, COM and rigid velocities, from which the
+#: run's result gives its COM and momenta (older rows hold those themselves)
+VERSION = 5
 
 
 def fingerprint(scene, info, settings=None, geom=None):

@@ -270,25 +270,34 @@ class Momenta:
             sums = sums.reshape(2, 3, -1)
         if len(sysm.bodies) <= FEW_BODIES:
             return self._bodies_few(state, sums, u)
-        c, s = np.cos(state.theta), np.sin(state.theta)
-        # sum_M v, then sum_M vdot and sum_M r0 x vdot, turned into the global frame: (2, 2,
-        # n_bodies) of x and y per body, each run contiguous (the products' own layout)
-        x, y = sums[:, 0], sums[:, 1]
-        turned = np.empty((2, 2, c.size))
-        np.subtract(c * x, s * y, out=turned[:, 0])
-        np.add(s * x, c * y, out=turned[:, 1])
+        com, vcom, p, L = self.many(state.X[None], state.theta[None], u[None], sums[None])
+        return com[0], vcom[0], p[0], L[0]
+
+    def many(self, X, theta, u, sums):
+        """:meth:`bodies` of ``n`` states at once, 2D: ``X`` (n, n_bodies, 2) m, ``theta``
+        (n, n_bodies) rad, ``u`` (n, n_bodies, 3) their rigid velocities
+        (``System.rigid_parts``), ``sums`` (n, 2, 3, n_bodies) (see :meth:`bodies`). Each
+        entry is the same operations as one state's (elementwise: the same bits); the
+        recorder takes a run's rows so, in one pass at its end."""
+        c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        # sum_M v, then sum_M vdot and sum_M r0 x vdot, turned into the global frame: (n, 2,
+        # 2, n_bodies) of x and y per body, each run contiguous (the products' own layout)
+        x, y = sums[:, :, 0], sums[:, :, 1]
+        turned = np.empty((x.shape[0], 2, 2, x.shape[2]))
+        np.subtract(c * x, s * y, out=turned[:, :, 0])
+        np.add(s * x, c * y, out=turned[:, :, 1])
         shifts = turned / self.mass
-        com = state.X + shifts[0].T
-        vcom = u[:, :2] + shifts[1].T
-        pT = self.mass * u[:, :2].T + turned[1]          # (2, n_bodies)
-        p = pT.T
-        X = state.X
-        L = X[:, 0] * pT[1] - X[:, 1] * pT[0] + self.polar_array * u[:, 2] + sums[1, 2]
+        com = X + shifts[:, 0].swapaxes(1, 2)
+        vcom = u[:, :, :2] + shifts[:, 1].swapaxes(1, 2)
+        pT = self.mass * u[:, :, :2].swapaxes(1, 2) + turned[:, 1]          # (n, 2, n_bodies)
+        p = pT.swapaxes(1, 2)
+        L = X[:, :, 0] * pT[:, 1] - X[:, :, 1] * pT[:, 0] + self.polar_array * u[:, :, 2] \
+            + sums[:, 1, 2]
         # the r "translation" of a body of revolution is a uniform radial expansion
         axi = self.axisymmetric
         if self._any_axisymmetric:
-            com[axi, 0] = vcom[axi, 0] = p[axi, 0] = 0.0
-            L[axi] = 0.0
+            com[:, axi, 0] = vcom[:, axi, 0] = p[:, axi, 0] = 0.0
+            L[:, axi] = 0.0
         return com, vcom, p, L
 
     def _bodies_few(self, state, sums, u):
@@ -298,18 +307,17 @@ class Momenta:
         c, s = np.cos(state.theta).tolist(), np.sin(state.theta).tolist()
         (xv, yv, _), (xd, yd, rd) = sums.tolist()
         X, u = state.X.tolist(), u.tolist()
-        com, vcom, p, L = [], [], [], []
+        out = []            # per body: com x, y, vcom x, y, p x, y, L (one array, four views)
         for i, (m, J) in enumerate(self._mass_polar):
             ci, si, (X0, X1), (u0, u1, u2) = c[i], s[i], X[i], u[i]
             # sum_M v and sum_M vdot turned into the global frame
             tx, ty = ci * xv[i] - si * yv[i], si * xv[i] + ci * yv[i]
             dx, dy = ci * xd[i] - si * yd[i], si * xd[i] + ci * yd[i]
             px, py = m * u0 + dx, m * u1 + dy
-            com.append((X0 + tx / m, X1 + ty / m))
-            vcom.append((u0 + dx / m, u1 + dy / m))
-            p.append((px, py))
-            L.append(X0 * py - X1 * px + J * u2 + rd[i])
-        com, vcom, p, L = np.array(com), np.array(vcom), np.array(p), np.array(L)
+            out.append((X0 + tx / m, X1 + ty / m, u0 + dx / m, u1 + dy / m, px, py,
+                        X0 * py - X1 * px + J * u2 + rd[i]))
+        out = np.array(out)
+        com, vcom, p, L = out[:, 0:2], out[:, 2:4], out[:, 4:6], out[:, 6]
         if self._any_axisymmetric:        # see bodies
             axi = self.axisymmetric
             com[axi, 0] = vcom[axi, 0] = p[axi, 0] = 0.0
@@ -319,25 +327,39 @@ class Momenta:
     def diagnostics(self, state):
         """``(com, vcom, kinetic, strain, p, L)``: :meth:`bodies` and the total kinetic and
         strain energies (J) of all bodies, each a single product over the stacked system."""
+        kinetic, strain, kept = self.record(state)
+        if "sums" in kept:
+            sums = kept["sums"].reshape(2, 3, -1)
+            com, vcom, p, L = self.bodies(state, sums)
+        else:
+            com, vcom, p, L = kept["com"], kept["vcom"], kept["momentum"], kept["angular"]
+        return com, vcom, kinetic, strain, p, L
+
+    def record(self, state):
+        """``(kinetic, strain, kept)`` for a recorded row: the total kinetic and strain
+        energies (J), and ``kept``, either :meth:`bodies` as ``com``, ``vcom``,
+        ``momentum``, ``angular``, or (2D without moving supports) what :meth:`many`
+        takes of this state to give them at the run's end: ``sums`` (the (2, 3, n_bodies)
+        sums of :meth:`bodies`, flat), ``X`` and ``u`` (the rigid velocities), copies."""
         sysm = self.system
         moving = self.moving
         if moving or sysm.dim == 3:
             com, vcom, p, L = self.bodies(state)
+            kept = dict(com=com, vcom=vcom, momentum=p, angular=L)
         if moving:          # energies on all DOFs, the prescribed ones included: body by body
             diag = [body_diagnostics(sysm, i, state) for i in range(len(sysm.bodies))]
             for i in moving:
                 com[i], vcom[i] = diag[i][0], diag[i][1]
-            return com, vcom, sum(d[2] for d in diag), sum(d[3] for d in diag), p, L
+            return sum(d[2] for d in diag), sum(d[3] for d in diag), kept
         Ud, Vd, V = state.Udot, state.Vdot, state.V
         if sysm.dim == 3:
             MVd, KV = sysm.M @ Vd, sysm.K @ V
         else:
             y = matvec(self._fused, np.concatenate([V, Vd]))
             k, n = 6 * len(sysm.bodies), sysm.n_dofs
-            com, vcom, p, L = self.bodies(state, y[:k].reshape(2, 3, -1))
+            kept = dict(sums=y[:k].copy(), X=state.X.copy(), u=sysm.rigid_parts(Ud).copy())
             MVd, KV = y[k:k + n], y[k + n:]
         # vector . vector: ``dot`` is the very function ``@`` reaches (DOUBLE_dot), without
         # matmul's generalised-ufunc set-up (1 us a call)
         kinetic = 0.5 * Vd.dot(MVd) + 0.5 * Ud.dot(sysm.M0 @ Ud)
-        return com, vcom, float(kinetic), float(0.5 * V.dot(KV)), p, L
-
+        return float(kinetic), float(0.5 * V.dot(KV)), kept

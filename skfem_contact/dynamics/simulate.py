@@ -4,6 +4,8 @@ import os
 import sys
 import time
 import warnings
+import weakref
+from functools import cached_property
 from itertools import islice
 
 import numpy as np
@@ -64,13 +66,13 @@ class _Recorder:
         sysm = self.system
         if self.fields_every and state.step % self.fields_every == 0:
             self.snapshot(state, report, geom)
-        # every body's COM, energies and momenta in one pass over the stacked system
-        com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
+        # the energies in one pass over the stacked system; every body's COM and momenta
+        # now, or (2D) from what the pass kept, for all rows at once in result
+        kinetic, strain, kept = self.momenta.record(state)
         last, self.last = self.last, state
-        row = dict(t=state.t, com=com, vcom=vcom, kinetic=kinetic, strain=strain,
-                   potential=-state.work, theta=state.theta.copy(),
-                   omega=sysm.spins(state.Udot, state.theta),
-                   pen=max(0.0, _largest_gap(geom, state.V)), momentum=momentum, angular=angular)
+        row = dict(t=state.t, kinetic=kinetic, strain=strain, potential=-state.work,
+                   theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta),
+                   pen=max(0.0, _largest_gap(geom, state.V)), **kept)
         if report is None:              # the first row: no step, nothing of one
             zeros = np.zeros(n_contacts)
             row.update(force=zeros, impulse=zeros.copy(), tangential=zeros.copy(),
@@ -98,7 +100,22 @@ class _Recorder:
             closing_work=report.closing_work, stick=report.stick, slip=report.slip)
         self.rows.append(row)
 
+    def _bodies(self):
+        """Give the rows that :meth:`Momenta.record` kept for later their ``com``, ``vcom``,
+        ``momentum`` and ``angular``: one :meth:`Momenta.many` over them (in place)."""
+        later = [x for x in self.rows if "com" not in x]
+        if not later:
+            return
+        nb = len(self.system.bodies)
+        com, vcom, p, L = self.momenta.many(
+            np.array([x["X"] for x in later]), np.array([x["theta"] for x in later]),
+            np.array([x["u"] for x in later]),
+            np.array([x["sums"] for x in later]).reshape(-1, 2, 3, nb))
+        for x, c, v, m, a in zip(later, com, vcom, p, L):
+            x.update(com=c, vcom=v, momentum=m, angular=a)
+
     def result(self, info, wall, te):
+        self._bodies()
         r = self.rows
         t = np.array([x["t"] for x in r])
         force_time = np.maximum(t - (1.0 - te.theta1) * te.dt, 0.0)
@@ -408,16 +425,24 @@ class _Depth:
     5 cm along its support let a point 2.2 h behind its face keep its row, pushed out
     with 1731 J in one step (10^4 profile).
 
-    ``floor`` is a lower bound at no cost (the overlap and the reach's own floor); the
+    ``floor`` is a lower bound at little cost (the overlap and the reach's own floor); the
     reach itself is computed on the first call, only where a row is deeper than that.
+    Both are computed only when asked: a scene without an open target never asks.
     """
 
     def __init__(self, stepper, before, rows):
-        self.stepper, self.before = stepper, before
-        left = _largest_gap(rows, before.V) if rows.size else 0.0
-        self.left = max(left, 0.0)
-        self.floor = self.left + stepper.system.broad.floor_a
+        self.stepper, self.before, self.rows = stepper, before, rows
         self._full = None
+
+    @cached_property
+    def left(self):
+        """The overlap ``before``'s rows left, m (0 if none)."""
+        rows = self.rows
+        return max(_largest_gap(rows, self.before.V) if rows.size else 0.0, 0.0)
+
+    @cached_property
+    def floor(self):
+        return self.left + self.stepper.system.broad.floor_a
 
     def __call__(self):
         if self._full is None:
@@ -553,11 +578,8 @@ def reach_of(sysm, dt, state):
     Computed body by body and gathered per contact: a scene paired
     automatically has n (n - 1) / 2 contacts between bodies.
     """
-    broad = sysm.broad
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = deformation_bounds(sysm, state.V)
-    d = deform[broad.a] + np.where(broad.elastic_mask, deform[broad.other], 0.0)
-    return travel_of(sysm, dt, state) + d
+    return _table(sysm).reach(sysm, dt, state, deformation_bounds(sysm, state.V))
 
 
 def travel_of(sysm, dt, state):
@@ -565,15 +587,87 @@ def travel_of(sysm, dt, state):
     in a step from ``state`` (its speed bounds, gravity, a moving obstacle's speed), plus
     a floor of 1e-9 of the check body's size, m: the part of :func:`reach_of` that does
     not place undeformed surfaces."""
-    broad = sysm.broad
-    speed = speed_bounds(sysm, state)
-    g = sysm.gravity_norm
-    v = speed[broad.a] + np.where(broad.elastic_mask, speed[broad.other], 0.0)
-    for obstacle, ks, _ in broad.obstacles:
-        # a prescribed motion: its speed over the step
-        v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
-            else np.linalg.norm(obstacle.velocity)
-    return 3.0 * (v * dt + g * dt**2) + broad.floor_a
+    return _table(sysm).reach(sysm, dt, state, None)
+
+
+#: Up to this many contacts the reach goes contact by contact on Python floats: the same
+#: IEEE operations in the same order as its array expressions (so the same bits), without
+#: their ~15 calls of about 0.5 us each (most of the reach of a scene with a few contacts).
+FEW_CONTACTS = 8
+
+_TABLES = weakref.WeakKeyDictionary()
+
+
+def _table(sysm):
+    """The :class:`_ReachTable` of ``sysm``, built on its first reach (its scene is immutable)."""
+    table = _TABLES.get(sysm)
+    if table is None:
+        table = _TABLES[sysm] = _ReachTable(sysm.broad)
+    return table
+
+
+def _obstacle_speed(obstacle, t, dt):
+    """``obstacle.speed_bound(t, dt)``, m/s; 0 at once for a library obstacle at rest (its
+    bound is the norm of a zero velocity), read from its velocity at every call."""
+    if not hasattr(obstacle, "speed_bound"):
+        return np.linalg.norm(obstacle.velocity)
+    if type(obstacle).speed_bound is ImplicitSurface.speed_bound and obstacle.position is None \
+            and not obstacle.velocity.any():
+        return 0.0
+    return obstacle.speed_bound(t, dt)
+
+
+class _ReachTable:
+    """A scene's contacts as :func:`reach_of` reads them: per contact its check body, its
+    target body (elastic) or obstacle, and its floor.
+
+    Every obstacle's speed counts, the disks' and balls' too (the broad phase evaluates
+    their rows apart, in ``BroadPhase.disks``): without it a disk that moved at 100 m/s
+    had the reach of one at rest, 3e-10 m.
+    """
+
+    def __init__(self, broad):
+        self.a, self.other, self.mask, self.floor = broad.a, broad.other, broad.elastic_mask, broad.floor_a
+        #: (obstacle, its contacts) of every obstacle, disks and balls included
+        self.obstacles = [(o, ks) for o, ks, _ in broad.obstacles] + \
+            [(o, ks[j:j + 1]) for obs, ks, _, _ in broad.disks for j, o in enumerate(obs)]
+        of = np.full(broad.a.size, -1, dtype=np.int64)
+        for m, (_, ks) in enumerate(self.obstacles):
+            of[ks] = m
+        #: per contact (few of them): check body, target body or -1, floor, obstacle or -1
+        self.rows = list(zip(broad.a.tolist(), broad.b.tolist(), broad.floor_a.tolist(), of.tolist())) \
+            if broad.a.size <= FEW_CONTACTS else None
+
+    def reach(self, sysm, dt, state, deform):
+        """``travel_of`` (``deform`` None) or ``reach_of`` (``deform`` per body), m."""
+        speed = speed_bounds(sysm, state)
+        moved = [_obstacle_speed(o, state.t, dt) for o, _ in self.obstacles]
+        lift = sysm.gravity_norm * dt**2
+        if self.rows is not None:
+            return self._few(speed.tolist(), None if deform is None else deform.tolist(), moved,
+                             dt, lift)
+        v = speed[self.a] + np.where(self.mask, speed[self.other], 0.0)
+        for w, (_, ks) in zip(moved, self.obstacles):
+            if w:                               # (v + 0 is v: speeds are never -0)
+                v[ks] += w
+        out = 3.0 * (v * dt + lift) + self.floor
+        if deform is not None:
+            out += deform[self.a] + np.where(self.mask, deform[self.other], 0.0)
+        return out
+
+    def _few(self, speed, deform, moved, dt, lift):
+        """:meth:`reach` contact by contact on floats, each entry the array expressions' own
+        operations in their order (an obstacle contact's ``+ 0`` target term is exact)."""
+        out = []
+        for a, b, floor, m in self.rows:
+            v = speed[a] + speed[b] if b >= 0 else speed[a]
+            if m >= 0 and moved[m]:
+                v += moved[m]
+            r = 3.0 * (v * dt + lift) + floor
+            if deform is not None:
+                r += deform[a] + deform[b] if b >= 0 else deform[a]
+            out.append(r)
+        return np.array(out, dtype=float)
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,

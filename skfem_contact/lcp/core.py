@@ -103,7 +103,8 @@ def residual_scales(M, q, z):
 
 
 def _scales(q, z, d):
-    ws = max(float((-q).max(initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
+    # max(-q, initial=0) is -min(q, initial=0) (negation is exact; a -0 loses to tiny)
+    ws = max(-float(q.min(initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
     return ws, ws / d
 
 

@@ -76,11 +76,12 @@ def least_norm_split(M, q, sol, tol):
     closed = np.flatnonzero(sol.active | (sol.w <= tol * ws))
     if closed.size < 2:
         return sol
-    block = M[np.ix_(closed, closed)]
-    d = np.sqrt(np.diag(block))
+    # every row closed (an impact's, a patch in full contact): the block is M itself, read only
+    block = M if closed.size == q.size else M[np.ix_(closed, closed)]
+    d = np.sqrt(block.diagonal())
     if not (d > 0.0).all():
         return sol
-    unit = block / np.outer(d, d)
+    unit = block / (d[:, None] * d)             # np.outer's own products
     try:
         if np.diag(np.linalg.cholesky(unit)).min() ** 2 > DEPENDENT:
             return sol
