@@ -21,6 +21,9 @@ import numpy as np
 from ..errors import LCPError, SolverNotFound
 
 _TINY = np.finfo(float).tiny
+# the reductions that ``ndarray.sum``, ``.min`` and ``.max`` call, without their Python-level
+# wrappers (about 1 us each; a warm step checks 1-3 answers, each with four of them)
+_ADD, _MIN, _MAX = np.add.reduce, np.minimum.reduce, np.maximum.reduce
 
 
 @dataclass
@@ -75,7 +78,7 @@ class LCPSolution:
 def _diagonal_scale(M, diag=None):
     """``d``: the mean of ``diag(M)`` if positive, else ``max |M|`` (1 if ``M`` is zero).
     ``diag``, ``M.diagonal()`` if the caller has it (its sum is ``M.trace()``, bit for bit)."""
-    d = float((M.trace() if diag is None else diag.sum())) / M.shape[0] if M.size else 1.0
+    d = float((M.trace() if diag is None else _ADD(diag))) / M.shape[0] if M.size else 1.0
     if not d > 0:
         d = float(np.abs(M).max()) if M.size else 0.0
         d = d if d > 0 else 1.0
@@ -104,7 +107,8 @@ def residual_scales(M, q, z):
 
 def _scales(q, z, d):
     # max(-q, initial=0) is -min(q, initial=0) (negation is exact; a -0 loses to tiny)
-    ws = max(-float(q.min(initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
+    ws = max(-float(_MIN(q, axis=None, initial=0.0)),
+             d * float(_MAX(np.abs(z), axis=None, initial=0.0)), _TINY)
     return ws, ws / d
 
 
@@ -135,7 +139,9 @@ def _residual(z, w, ws, zs):
     if z.size == 0:
         return 0.0
     # max propagates NaN: a NaN or inf entry makes the largest non-finite
-    r = float(np.abs(np.minimum(z / zs, w / ws)).max())
+    r = np.divide(z, zs)
+    np.minimum(r, w / ws, out=r)
+    r = float(_MAX(np.abs(r, out=r), axis=None))
     return r if math.isfinite(r) else float("inf")
 
 
