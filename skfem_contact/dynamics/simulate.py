@@ -24,6 +24,9 @@ from .step import State, Stepper, check_rows_finite
 from .system import System, body_fields, deformation_bounds, linearize, speed_bounds
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, omega_max
 
+# the reductions of ndarray's sum, max and any, without their Python wrappers (~1 us a call)
+_ADD, _MAX, _ANY = np.add.reduce, np.maximum.reduce, np.logical_or.reduce
+
 #: The default of ``simulate(energy_guard=...)``: a gain of half the energy scale stops a run.
 ENERGY_GUARD = 0.5
 
@@ -386,7 +389,7 @@ def _safe_step(stepper, before, geom, reach, search):
                         dt=stepper.te.dt)
         nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V, geom), depth)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
-        if not math.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
+        if not math.isfinite(_ADD(nxt.G0) + _ADD(nxt.D.data)):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
         gap = nxt.gap(state.V)
         if _largest_gap(nxt, state.V) <= stepper.penetration_tol:
@@ -456,7 +459,7 @@ def _largest_gap(rows, V):
     last = rows.__dict__.get("_largest_at")
     if last is not None and last[0] is V:
         return last[1]
-    out = float(rows.gap(V).max(initial=0.0))
+    out = float(_MAX(rows.gap(V), axis=None, initial=0.0))
     rows.__dict__["_largest_at"] = (V, out)
     return out
 
@@ -478,12 +481,15 @@ def _in_front(stepper, rows, start_gap, depth):
     """
     if not rows.size or not stepper.open_targets:
         return rows
-    open_rows = stepper.system.open_rows(rows)
-    if not open_rows.any():
+    everywhere = _table(stepper.system).all_open       # every row's target is open
+    open_rows = None if everywhere else stepper.system.open_rows(rows)
+    if not everywhere and not open_rows.any():
         return rows
     g, k = start_gap(), rows.contact_of_row
-    behind = open_rows & (g > depth.floor[k])
-    if not behind.any():
+    behind = g > depth.floor[k]
+    if not everywhere:
+        behind &= open_rows
+    if not _ANY(behind):
         return rows
     behind &= g > depth()[k]
     if not behind.any():
@@ -599,10 +605,10 @@ _TABLES = weakref.WeakKeyDictionary()
 
 
 def _table(sysm):
-    """The :class:`_ReachTable` of ``sysm``, built on its first reach (its scene is immutable)."""
+    """The :class:`_ReachTable` of ``sysm``, built on its first use (its scene is immutable)."""
     table = _TABLES.get(sysm)
     if table is None:
-        table = _TABLES[sysm] = _ReachTable(sysm.broad)
+        table = _TABLES[sysm] = _ReachTable(sysm)
     return table
 
 
@@ -612,21 +618,28 @@ def _obstacle_speed(obstacle, t, dt):
     if not hasattr(obstacle, "speed_bound"):
         return np.linalg.norm(obstacle.velocity)
     if type(obstacle).speed_bound is ImplicitSurface.speed_bound and obstacle.position is None \
-            and not obstacle.velocity.any():
+            and not _ANY(obstacle.velocity):
         return 0.0
     return obstacle.speed_bound(t, dt)
 
 
 class _ReachTable:
-    """A scene's contacts as :func:`reach_of` reads them: per contact its check body, its
-    target body (elastic) or obstacle, and its floor.
+    """A scene's contacts as :func:`reach_of` and :func:`_in_front` read them: per contact
+    its check body, its target body (elastic) or obstacle, and its floor; whether every
+    target is open.
 
     Every obstacle's speed counts, the disks' and balls' too (the broad phase evaluates
     their rows apart, in ``BroadPhase.disks``): without it a disk that moved at 100 m/s
     had the reach of one at rest, 3e-10 m.
     """
 
-    def __init__(self, broad):
+    def __init__(self, system):
+        broad = system.broad
+        n_a, open_a, open_b = system._open_targets
+        #: whether every row has an open target (both passes of every contact open, or the
+        #: contact has no second pass): ``_in_front`` then needs no per-row test
+        self.all_open = bool(all(a and (b or back is None) for a, b, back in
+                                 zip(open_a.tolist(), open_b.tolist(), system.scene.second_passes)))
         self.a, self.other, self.mask, self.floor = broad.a, broad.other, broad.elastic_mask, broad.floor_a
         #: (obstacle, its contacts) of every obstacle, disks and balls included
         self.obstacles = [(o, ks) for o, ks, _ in broad.obstacles] + \
