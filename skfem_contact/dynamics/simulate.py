@@ -7,6 +7,7 @@ import warnings
 import weakref
 from functools import cached_property
 from itertools import islice
+from operator import itemgetter
 
 import numpy as np
 
@@ -104,60 +105,56 @@ class _Recorder:
         self.rows.append(row)
 
     def _bodies(self):
-        """Give the rows that :meth:`Momenta.record` kept for later their ``com``, ``vcom``,
-        ``momentum`` and ``angular``: one :meth:`Momenta.many` over them (in place)."""
-        later = [x for x in self.rows if "com" not in x]
-        if not later:
-            return
-        nb = len(self.system.bodies)
-        com, vcom, p, L = self.momenta.many(
-            np.array([x["X"] for x in later]), np.array([x["theta"] for x in later]),
-            np.array([x["u"] for x in later]),
-            np.array([x["sums"] for x in later]).reshape(-1, 2, 3, nb))
-        for x, c, v, m, a in zip(later, com, vcom, p, L):
-            x.update(com=c, vcom=v, momentum=m, angular=a)
+        """``(com, vcom, momentum, angular)`` of every row, stacked: one :meth:`Momenta.many`
+        over the rows where :meth:`Momenta.record` kept them for later (the same for every
+        row of a run, a resumed one's included: it depends on the scene alone), else the rows'."""
+        r = self.rows
+        if "com" in r[0]:
+            return [np.array([x[k] for x in r]) for k in _BODY_KEYS]
+        return self.momenta.many(np.array([x["X"] for x in r]), np.array([x["theta"] for x in r]),
+                                 np.array([x["u"] for x in r]),
+                                 np.array([x["sums"] for x in r]).reshape(len(r), 2, 3, -1))
 
     def result(self, info, wall, te):
-        self._bodies()
         r = self.rows
-        t = np.array([x["t"] for x in r])
+        com, vcom, momentum, angular = self._bodies()
+        # every entry of every row, one column per key, in one pass over the rows
+        col = dict(zip(_ROW_KEYS, zip(*map(itemgetter(*_ROW_KEYS), r))))
+        t = np.array(col["t"])
         force_time = np.maximum(t - (1.0 - te.theta1) * te.dt, 0.0)
-        energy = {k: np.array([x[k] for x in r]) for k in ("kinetic", "strain", "potential")}
+        energy = {k: np.array(col[k]) for k in ("kinetic", "strain", "potential")}
         energy["total"] = energy["kinetic"] + energy["strain"] + energy["potential"]
-        stats = dict(steps=len(r) - 1, lcp_solves=sum(x["lcp"] for x in r),
-                     impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
-                     jumps_dropped=sum(x["dropped"] for x in r),
-                     late_rows=sum(x.get("late", 0) for x in r),
-                     relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
-                     max_residual=max(x["residual"] for x in r), wall_time=wall)
-        energy["impact"] = np.cumsum([x.get("impact_work", 0.0) for x in r])
-        energy["closing"] = np.cumsum([x.get("closing_work", 0.0) for x in r])
+        stats = dict(steps=len(r) - 1, lcp_solves=sum(col["lcp"]), impulses=sum(col["jump"]),
+                     fallbacks=sum(col["fell_back"]), jumps_dropped=sum(col["dropped"]),
+                     late_rows=sum(col["late"]), relaxed_lcps=sum(col["relaxed"]),
+                     max_residual=max(col["residual"]), wall_time=wall)
+        energy["impact"] = np.cumsum(col["impact_work"])
+        energy["closing"] = np.cumsum(col["closing_work"])
         # always there (zeros without friction): a script's ledger runs at mu = 0 too
-        energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
+        energy["friction"] = np.cumsum(col["friction_work"])
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
-            stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
-        nan2 = np.full((len(self.system.bodies), self.system.dim), np.nan)
-        result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
-                        impulse=np.array([x["impulse"] for x in r]), energy=energy,
-                        com_position=np.array([x["com"] for x in r]),
-                        com_velocity=np.array([x["vcom"] for x in r]),
-                        rotation=np.array([x["theta"] for x in r]),
-                        angular_velocity=np.array([x["omega"] for x in r]),
-                        penetration=np.array([x["pen"] for x in r]),
-                        residual=np.array([x["residual"] for x in r]),
-                        crosscheck=np.array([x["crosscheck"] for x in r]),
-                        crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
-                        solver=[x["solver"] for x in r], stats=stats, info=info,
+            stats.update(stick=sum(col["stick"]), slip=sum(col["slip"]))
+        result = Result(t=t, force_time=force_time, contact_force=np.array(col["force"]),
+                        impulse=np.array(col["impulse"]), energy=energy,
+                        com_position=com, com_velocity=vcom, rotation=np.array(col["theta"]),
+                        angular_velocity=np.array(col["omega"]), penetration=np.array(col["pen"]),
+                        residual=np.array(col["residual"]), crosscheck=np.array(col["crosscheck"]),
+                        crosscheck_backend=np.array(col["crosscheck_backend"]),
+                        solver=list(col["solver"]), stats=stats, info=info,
                         fields=self.fields, scene=self.system.scene,
-                        friction_force=np.array([x["tangential"] for x in r]) if friction else None,
-                        # rows of a checkpoint written before these histories lack them: NaN
-                        reactions=np.array([x.get("reaction", nan2) for x in r]),
-                        momentum=np.array([x.get("momentum", nan2) for x in r]),
-                        angular_momentum=np.array([x.get("angular", nan2[:, 0] if self.system.dim == 2
-                                                                  else nan2) for x in r]))
+                        friction_force=np.array(col["tangential"]) if friction else None,
+                        reactions=np.array(col["reaction"]), momentum=momentum,
+                        angular_momentum=angular)
         result.final_state = self.last
         return result
+
+
+#: What :meth:`Momenta.bodies` gives a recorded row (``_Recorder._bodies``)
+_BODY_KEYS = ("com", "vcom", "momentum", "angular")
+#: The entries every recorded row has (the first row's from ``_NO_STEP``), read by ``result``
+_ROW_KEYS = ("t", "kinetic", "strain", "potential", "theta", "omega", "pen", "reaction", "force",
+             "impulse", "tangential") + tuple(_NO_STEP)
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
