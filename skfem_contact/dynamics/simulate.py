@@ -609,13 +609,16 @@ def _table(sysm):
     return table
 
 
+_SPEED_BOUND = ImplicitSurface.speed_bound
+
+
 def _obstacle_speed(obstacle, t, dt):
     """``obstacle.speed_bound(t, dt)``, m/s; 0 at once for a library obstacle at rest (its
     bound is the norm of a zero velocity), read from its velocity at every call."""
     if not hasattr(obstacle, "speed_bound"):
         return np.linalg.norm(obstacle.velocity)
-    if type(obstacle).speed_bound is ImplicitSurface.speed_bound and obstacle.position is None \
-            and not _ANY(obstacle.velocity):
+    if type(obstacle).speed_bound is _SPEED_BOUND and obstacle.position is None \
+            and not any(obstacle.velocity.tolist()):       # (2 or 3 floats: NaN counts as moving)
         return 0.0
     return obstacle.speed_bound(t, dt)
 
