@@ -149,3 +149,37 @@ def _take(gen, n):
         out.append(x)
         if len(out) == n:
             return out
+
+
+def test_make_solution_on_floats_is_the_array_path(monkeypatch):
+    """The residual, slack and active set of ``make_solution`` on floats (up to ``FEW_ROWS``
+    rows) are the array path's exactly: scales from 1e-150 to 1e150 (products that overflow,
+    underflow), zero and negative diagonals, NaN and inf entries."""
+    from skfem_contact.lcp import core
+    rng = np.random.default_rng(11)
+    cases = []
+    for k in range(400):
+        n = int(rng.integers(1, core.FEW_ROWS + 1))
+        B = rng.standard_normal((n, n))
+        M = B @ B.T * 10.0 ** rng.integers(-150, 150)
+        if k % 5 == 0:
+            M[0, :] = M[:, 0] = 0.0
+        if k % 13 == 0:
+            M[-1, -1] = -abs(M[-1, -1]) - 1.0
+        q = rng.standard_normal(n) * 10.0 ** rng.integers(-150, 150)
+        z = np.maximum(rng.standard_normal(n), 0.0) * 10.0 ** rng.integers(-150, 150)
+        if k % 7 == 0:
+            z[0] = -z[0] - 1.0
+        if k % 11 == 0:
+            z[-1] = (np.nan, np.inf, -np.inf)[k % 3]
+        if k % 17 == 0:
+            q[0] = np.inf
+        cases.append((M, q, z))
+    with np.errstate(all="ignore"):
+        few = [core.make_solution(M, q, z, 1e-8, "x") for M, q, z in cases]
+        monkeypatch.setattr(core, "FEW_ROWS", 0)
+        arrays = [core.make_solution(M, q, z, 1e-8, "x") for M, q, z in cases]
+    for a, b in zip(few, arrays):
+        assert np.array_equal(a.w, b.w, equal_nan=True) and a.residual == b.residual
+        assert a.active.dtype == b.active.dtype and np.array_equal(a.active, b.active)
+        assert a.found == b.found

@@ -192,11 +192,39 @@ def make_solution(M, q, z, tol, solver, **extra):
     w = M.dot(z) + q        # as M @ z (the same BLAS call), without matmul's set-up
     # the diagonal read once, for the scales and the active set (a step checks 1-3 answers)
     diag = M.diagonal()
-    ws, zs = _scales(q, z, _diagonal_scale(M, diag))
-    res = _residual(z, w, ws, zs)
+    d = _diagonal_scale(M, diag)
+    checked = _few_checks(z, w, q, diag, d) if 0 < q.size <= FEW_ROWS else None
+    if checked is None:
+        ws, zs = _scales(q, z, d)
+        res, active = _residual(z, w, ws, zs), _active(M, z, w, ws / zs, diag)
+    else:
+        res, active = checked
     return LCPSolution(z=z, w=w, found=bool(res <= tol), residual=res,
                        solver=solver, requested=extra.pop("requested", solver),
-                       active=_active(M, z, w, ws / zs, diag), **extra)
+                       active=active, **extra)
+
+
+#: Up to this many rows :func:`make_solution` takes the scales, the residual and the active
+#: set on Python floats: each the same IEEE operations as the array expressions (min, max
+#: and abs exact, each quotient and product once), so the same values, without their ~12
+#: calls of about 0.5 us (a persistent contact's warm start checks one answer a step).
+FEW_ROWS = 8
+
+
+def _few_checks(z, w, q, diag, d):
+    """``(residual, active)`` of :func:`make_solution` on floats, or None where the arrays
+    hold NaN or inf, or a scale is 0 (the array path's NaN and division rules decide)."""
+    zl, wl, ql, dl = z.tolist(), w.tolist(), q.tolist(), diag.tolist()
+    if not math.isfinite(sum(zl) + sum(wl) + sum(ql)):
+        return None
+    ws = max(-min(min(ql), 0.0), d * max(map(abs, zl)), _TINY)
+    zs = ws / d
+    if not zs > 0.0:
+        return None
+    r = max(abs(min(a / zs, b / ws)) for a, b in zip(zl, wl))
+    dd = ws / zs
+    active = np.array([a * (g if g > 0.0 else dd) > b for a, b, g in zip(zl, wl, dl)], dtype=bool)
+    return (r if math.isfinite(r) else float("inf")), active
 
 
 def _active(M, z, w, d, diag=None):
