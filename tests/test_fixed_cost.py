@@ -52,7 +52,8 @@ def _states(scene, dt, n):
             return stepper, out
 
 
-@pytest.mark.parametrize("scene, dt", [(_mixed, 2e-3), (lambda: paper.bar_scene(10), paper.cfl_dt(10))])
+@pytest.mark.parametrize("scene, dt", [(_mixed, 2e-3),
+                                       (lambda: paper.bar_scene(10), paper.cfl_dt(10))])
 def test_reach_of_a_few_contacts_is_the_array_expressions(monkeypatch, scene, dt):
     """``reach_of`` and ``travel_of`` on floats (up to ``FEW_CONTACTS`` contacts) give the
     array path's values bit for bit, on every state of a run (speeds, deformation, a moving
@@ -126,7 +127,8 @@ def test_the_results_com_and_momenta_are_each_states_own(scene, dt):
     mom = Momenta(stepper.system)
     for k, state in enumerate([first] + states):
         com, vcom, p, L = mom.bodies(state)
-        assert np.array_equal(res.com_position[k], com) and np.array_equal(res.com_velocity[k], vcom)
+        assert np.array_equal(res.com_position[k], com)
+        assert np.array_equal(res.com_velocity[k], vcom)
         assert np.array_equal(res.momentum[k], p) and np.array_equal(res.angular_momentum[k], L)
     assert res.final_state is states[-1]
 
@@ -134,7 +136,8 @@ def test_the_results_com_and_momenta_are_each_states_own(scene, dt):
 def test_every_row_open_needs_no_mask():
     """The paper's bars: every target open (both passes), so ``_in_front`` reads no per-row
     mask; the table says so only where ``System.open_rows`` is True on every row."""
-    for scene, dt, everywhere in ((paper.bar_scene(10), paper.cfl_dt(10), True), (_mixed(), 2e-3, False)):
+    for scene, dt, everywhere in ((paper.bar_scene(10), paper.cfl_dt(10), True),
+                                  (_mixed(), 2e-3, False)):
         stepper, state, geom = prepare(scene, dt=dt)
         assert driver._table(stepper.system).all_open == everywhere
         rows = [g for _, _, g in _take(evolve(stepper, state, geom), 30) if g.size]

@@ -640,7 +640,8 @@ class _ReachTable:
         #: contact has no second pass): ``_in_front`` then needs no per-row test
         self.all_open = bool(all(a and (b or back is None) for a, b, back in
                                  zip(open_a.tolist(), open_b.tolist(), system.scene.second_passes)))
-        self.a, self.other, self.mask, self.floor = broad.a, broad.other, broad.elastic_mask, broad.floor_a
+        self.a, self.other, self.mask = broad.a, broad.other, broad.elastic_mask
+        self.floor = broad.floor_a
         #: (obstacle, its contacts) of every obstacle, disks and balls included
         self.obstacles = [(o, ks) for o, ks, _ in broad.obstacles] + \
             [(o, ks[j:j + 1]) for obs, ks, _, _ in broad.disks for j, o in enumerate(obs)]
@@ -648,8 +649,8 @@ class _ReachTable:
         for m, (_, ks) in enumerate(self.obstacles):
             of[ks] = m
         #: per contact (few of them): check body, target body or -1, floor, obstacle or -1
-        self.rows = list(zip(broad.a.tolist(), broad.b.tolist(), broad.floor_a.tolist(), of.tolist())) \
-            if broad.a.size <= FEW_CONTACTS else None
+        self.rows = list(zip(broad.a.tolist(), broad.b.tolist(), broad.floor_a.tolist(),
+                             of.tolist())) if broad.a.size <= FEW_CONTACTS else None
 
     def reach(self, sysm, dt, state, deform):
         """``travel_of`` (``deform`` None) or ``reach_of`` (``deform`` per body), m."""
