@@ -4,7 +4,10 @@ import os
 import sys
 import time
 import warnings
+import weakref
+from functools import cached_property
 from itertools import islice
+from operator import itemgetter
 
 import numpy as np
 
@@ -21,6 +24,9 @@ from ..model.scene import Scene
 from .step import State, Stepper, check_rows_finite
 from .system import System, body_fields, deformation_bounds, linearize, speed_bounds
 from .timestep import DEFAULT_BETA, DEFAULT_GAMMA, TimeElement, element_bound, omega_max
+
+# the reductions of ndarray's sum, max and any, without their Python wrappers (~1 us a call)
+_ADD, _MAX, _ANY = np.add.reduce, np.maximum.reduce, np.logical_or.reduce
 
 #: The default of ``simulate(energy_guard=...)``: a gain of half the energy scale stops a run.
 ENERGY_GUARD = 0.5
@@ -64,13 +70,13 @@ class _Recorder:
         sysm = self.system
         if self.fields_every and state.step % self.fields_every == 0:
             self.snapshot(state, report, geom)
-        # every body's COM, energies and momenta in one pass over the stacked system
-        com, vcom, kinetic, strain, momentum, angular = self.momenta.diagnostics(state)
+        # the energies in one pass over the stacked system; every body's COM and momenta
+        # now, or (2D) from what the pass kept, for all rows at once in result
+        kinetic, strain, kept = self.momenta.record(state)
         last, self.last = self.last, state
-        row = dict(t=state.t, com=com, vcom=vcom, kinetic=kinetic, strain=strain,
-                   potential=-state.work, theta=state.theta.copy(),
-                   omega=sysm.spins(state.Udot, state.theta),
-                   pen=max(0.0, _largest_gap(geom, state.V)), momentum=momentum, angular=angular)
+        row = dict(t=state.t, kinetic=kinetic, strain=strain, potential=-state.work,
+                   theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta),
+                   pen=max(0.0, _largest_gap(geom, state.V)), **kept)
         if report is None:              # the first row: no step, nothing of one
             zeros = np.zeros(n_contacts)
             row.update(force=zeros, impulse=zeros.copy(), tangential=zeros.copy(),
@@ -98,46 +104,57 @@ class _Recorder:
             closing_work=report.closing_work, stick=report.stick, slip=report.slip)
         self.rows.append(row)
 
+    def _bodies(self):
+        """``(com, vcom, momentum, angular)`` of every row, stacked: one :meth:`Momenta.many`
+        over the rows where :meth:`Momenta.record` kept them for later (the same for every
+        row of a run, a resumed one's included: it depends on the scene alone), else the rows'."""
+        r = self.rows
+        if "com" in r[0]:
+            return [np.array([x[k] for x in r]) for k in _BODY_KEYS]
+        return self.momenta.many(np.array([x["X"] for x in r]), np.array([x["theta"] for x in r]),
+                                 np.array([x["u"] for x in r]),
+                                 np.array([x["sums"] for x in r]).reshape(len(r), 2, 3, -1))
+
     def result(self, info, wall, te):
         r = self.rows
-        t = np.array([x["t"] for x in r])
+        com, vcom, momentum, angular = self._bodies()
+        # every entry of every row, one column per key, in one pass over the rows
+        col = dict(zip(_ROW_KEYS, zip(*map(itemgetter(*_ROW_KEYS), r))))
+        t = np.array(col["t"])
         force_time = np.maximum(t - (1.0 - te.theta1) * te.dt, 0.0)
-        energy = {k: np.array([x[k] for x in r]) for k in ("kinetic", "strain", "potential")}
+        energy = {k: np.array(col[k]) for k in ("kinetic", "strain", "potential")}
         energy["total"] = energy["kinetic"] + energy["strain"] + energy["potential"]
-        stats = dict(steps=len(r) - 1, lcp_solves=sum(x["lcp"] for x in r),
-                     impulses=sum(x["jump"] for x in r), fallbacks=sum(x["fell_back"] for x in r),
-                     jumps_dropped=sum(x["dropped"] for x in r),
-                     late_rows=sum(x.get("late", 0) for x in r),
-                     relaxed_lcps=sum(x.get("relaxed", 0) for x in r),
-                     max_residual=max(x["residual"] for x in r), wall_time=wall)
-        energy["impact"] = np.cumsum([x.get("impact_work", 0.0) for x in r])
-        energy["closing"] = np.cumsum([x.get("closing_work", 0.0) for x in r])
+        stats = dict(steps=len(r) - 1, lcp_solves=sum(col["lcp"]), impulses=sum(col["jump"]),
+                     fallbacks=sum(col["fell_back"]), jumps_dropped=sum(col["dropped"]),
+                     late_rows=sum(col["late"]), relaxed_lcps=sum(col["relaxed"]),
+                     max_residual=max(col["residual"]), wall_time=wall)
+        energy["impact"] = np.cumsum(col["impact_work"])
+        energy["closing"] = np.cumsum(col["closing_work"])
         # always there (zeros without friction): a script's ledger runs at mu = 0 too
-        energy["friction"] = np.cumsum([x.get("friction_work", 0.0) for x in r])
+        energy["friction"] = np.cumsum(col["friction_work"])
         friction = any(c.friction > 0.0 for c in self.system.scene.contacts)
         if friction:
-            stats.update(stick=sum(x.get("stick", 0) for x in r), slip=sum(x.get("slip", 0) for x in r))
-        nan2 = np.full((len(self.system.bodies), self.system.dim), np.nan)
-        result = Result(t=t, force_time=force_time, contact_force=np.array([x["force"] for x in r]),
-                        impulse=np.array([x["impulse"] for x in r]), energy=energy,
-                        com_position=np.array([x["com"] for x in r]),
-                        com_velocity=np.array([x["vcom"] for x in r]),
-                        rotation=np.array([x["theta"] for x in r]),
-                        angular_velocity=np.array([x["omega"] for x in r]),
-                        penetration=np.array([x["pen"] for x in r]),
-                        residual=np.array([x["residual"] for x in r]),
-                        crosscheck=np.array([x["crosscheck"] for x in r]),
-                        crosscheck_backend=np.array([x.get("crosscheck_backend", 0.0) for x in r]),
-                        solver=[x["solver"] for x in r], stats=stats, info=info,
+            stats.update(stick=sum(col["stick"]), slip=sum(col["slip"]))
+        result = Result(t=t, force_time=force_time, contact_force=np.array(col["force"]),
+                        impulse=np.array(col["impulse"]), energy=energy,
+                        com_position=com, com_velocity=vcom, rotation=np.array(col["theta"]),
+                        angular_velocity=np.array(col["omega"]), penetration=np.array(col["pen"]),
+                        residual=np.array(col["residual"]), crosscheck=np.array(col["crosscheck"]),
+                        crosscheck_backend=np.array(col["crosscheck_backend"]),
+                        solver=list(col["solver"]), stats=stats, info=info,
                         fields=self.fields, scene=self.system.scene,
-                        friction_force=np.array([x["tangential"] for x in r]) if friction else None,
-                        # rows of a checkpoint written before these histories lack them: NaN
-                        reactions=np.array([x.get("reaction", nan2) for x in r]),
-                        momentum=np.array([x.get("momentum", nan2) for x in r]),
-                        angular_momentum=np.array([x.get("angular", nan2[:, 0] if self.system.dim == 2
-                                                                  else nan2) for x in r]))
+                        friction_force=np.array(col["tangential"]) if friction else None,
+                        reactions=np.array(col["reaction"]), momentum=momentum,
+                        angular_momentum=angular)
         result.final_state = self.last
         return result
+
+
+#: What :meth:`Momenta.bodies` gives a recorded row (``_Recorder._bodies``)
+_BODY_KEYS = ("com", "vcom", "momentum", "angular")
+#: The entries every recorded row has (the first row's from ``_NO_STEP``), read by ``result``
+_ROW_KEYS = ("t", "kinetic", "strain", "potential", "theta", "omega", "pen", "reaction", "force",
+             "impulse", "tangential") + tuple(_NO_STEP)
 
 
 def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER, tol=1e-8,
@@ -369,7 +386,7 @@ def _safe_step(stepper, before, geom, reach, search):
                         dt=stepper.te.dt)
         nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V, geom), depth)
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
-        if not math.isfinite(nxt.G0.sum() + nxt.D.data.sum()):
+        if not math.isfinite(_ADD(nxt.G0) + _ADD(nxt.D.data)):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
         gap = nxt.gap(state.V)
         if _largest_gap(nxt, state.V) <= stepper.penetration_tol:
@@ -408,16 +425,24 @@ class _Depth:
     5 cm along its support let a point 2.2 h behind its face keep its row, pushed out
     with 1731 J in one step (10^4 profile).
 
-    ``floor`` is a lower bound at no cost (the overlap and the reach's own floor); the
+    ``floor`` is a lower bound at little cost (the overlap and the reach's own floor); the
     reach itself is computed on the first call, only where a row is deeper than that.
+    Both are computed only when asked: a scene without an open target never asks.
     """
 
     def __init__(self, stepper, before, rows):
-        self.stepper, self.before = stepper, before
-        left = _largest_gap(rows, before.V) if rows.size else 0.0
-        self.left = max(left, 0.0)
-        self.floor = self.left + stepper.system.broad.floor_a
+        self.stepper, self.before, self.rows = stepper, before, rows
         self._full = None
+
+    @cached_property
+    def left(self):
+        """The overlap ``before``'s rows left, m (0 if none)."""
+        rows = self.rows
+        return max(_largest_gap(rows, self.before.V) if rows.size else 0.0, 0.0)
+
+    @cached_property
+    def floor(self):
+        return self.left + self.stepper.system.broad.floor_a
 
     def __call__(self):
         if self._full is None:
@@ -431,7 +456,7 @@ def _largest_gap(rows, V):
     last = rows.__dict__.get("_largest_at")
     if last is not None and last[0] is V:
         return last[1]
-    out = float(rows.gap(V).max(initial=0.0))
+    out = float(_MAX(rows.gap(V), axis=None, initial=0.0))
     rows.__dict__["_largest_at"] = (V, out)
     return out
 
@@ -453,12 +478,15 @@ def _in_front(stepper, rows, start_gap, depth):
     """
     if not rows.size or not stepper.open_targets:
         return rows
-    open_rows = stepper.system.open_rows(rows)
-    if not open_rows.any():
+    everywhere = _table(stepper.system).all_open       # every row's target is open
+    open_rows = None if everywhere else stepper.system.open_rows(rows)
+    if not everywhere and not open_rows.any():
         return rows
     g, k = start_gap(), rows.contact_of_row
-    behind = open_rows & (g > depth.floor[k])
-    if not behind.any():
+    behind = g > depth.floor[k]
+    if not everywhere:
+        behind &= open_rows
+    if not _ANY(behind):
         return rows
     behind &= g > depth()[k]
     if not behind.any():
@@ -553,11 +581,8 @@ def reach_of(sysm, dt, state):
     Computed body by body and gathered per contact: a scene paired
     automatically has n (n - 1) / 2 contacts between bodies.
     """
-    broad = sysm.broad
     # the broad phase places the undeformed surfaces, so the deformation counts too
-    deform = deformation_bounds(sysm, state.V)
-    d = deform[broad.a] + np.where(broad.elastic_mask, deform[broad.other], 0.0)
-    return travel_of(sysm, dt, state) + d
+    return _table(sysm).reach(sysm, dt, state, deformation_bounds(sysm, state.V))
 
 
 def travel_of(sysm, dt, state):
@@ -565,15 +590,98 @@ def travel_of(sysm, dt, state):
     in a step from ``state`` (its speed bounds, gravity, a moving obstacle's speed), plus
     a floor of 1e-9 of the check body's size, m: the part of :func:`reach_of` that does
     not place undeformed surfaces."""
-    broad = sysm.broad
-    speed = speed_bounds(sysm, state)
-    g = sysm.gravity_norm
-    v = speed[broad.a] + np.where(broad.elastic_mask, speed[broad.other], 0.0)
-    for obstacle, ks, _ in broad.obstacles:
-        # a prescribed motion: its speed over the step
-        v[ks] += obstacle.speed_bound(state.t, dt) if hasattr(obstacle, "speed_bound") \
-            else np.linalg.norm(obstacle.velocity)
-    return 3.0 * (v * dt + g * dt**2) + broad.floor_a
+    return _table(sysm).reach(sysm, dt, state, None)
+
+
+#: Up to this many contacts the reach goes contact by contact on Python floats: the same
+#: IEEE operations in the same order as its array expressions (so the same bits), without
+#: their ~15 calls of about 0.5 us each (most of the reach of a scene with a few contacts).
+FEW_CONTACTS = 8
+
+_TABLES = weakref.WeakKeyDictionary()
+
+
+def _table(sysm):
+    """The :class:`_ReachTable` of ``sysm``, built on its first use (its scene is immutable)."""
+    table = _TABLES.get(sysm)
+    if table is None:
+        table = _TABLES[sysm] = _ReachTable(sysm)
+    return table
+
+
+_SPEED_BOUND = ImplicitSurface.speed_bound
+
+
+def _obstacle_speed(obstacle, t, dt):
+    """``obstacle.speed_bound(t, dt)``, m/s; 0 at once for a library obstacle at rest (its
+    bound is the norm of a zero velocity), read from its velocity at every call."""
+    if not hasattr(obstacle, "speed_bound"):
+        return np.linalg.norm(obstacle.velocity)
+    if type(obstacle).speed_bound is _SPEED_BOUND and obstacle.position is None \
+            and not any(obstacle.velocity.tolist()):       # (2 or 3 floats: NaN counts as moving)
+        return 0.0
+    return obstacle.speed_bound(t, dt)
+
+
+class _ReachTable:
+    """A scene's contacts as :func:`reach_of` and :func:`_in_front` read them: per contact
+    its check body, its target body (elastic) or obstacle, and its floor; whether every
+    target is open.
+
+    Every obstacle's speed counts, the disks' and balls' too (the broad phase evaluates
+    their rows apart, in ``BroadPhase.disks``): without it a disk that moved at 100 m/s
+    had the reach of one at rest, 3e-10 m.
+    """
+
+    def __init__(self, system):
+        broad = system.broad
+        n_a, open_a, open_b = system._open_targets
+        #: whether every row has an open target (both passes of every contact open, or the
+        #: contact has no second pass): ``_in_front`` then needs no per-row test
+        self.all_open = bool(all(a and (b or back is None) for a, b, back in
+                                 zip(open_a.tolist(), open_b.tolist(), system.scene.second_passes)))
+        self.a, self.other, self.mask = broad.a, broad.other, broad.elastic_mask
+        self.floor = broad.floor_a
+        #: (obstacle, its contacts) of every obstacle, disks and balls included
+        self.obstacles = [(o, ks) for o, ks, _ in broad.obstacles] + \
+            [(o, ks[j:j + 1]) for obs, ks, _, _ in broad.disks for j, o in enumerate(obs)]
+        of = np.full(broad.a.size, -1, dtype=np.int64)
+        for m, (_, ks) in enumerate(self.obstacles):
+            of[ks] = m
+        #: per contact (few of them): check body, target body or -1, floor, obstacle or -1
+        self.rows = list(zip(broad.a.tolist(), broad.b.tolist(), broad.floor_a.tolist(),
+                             of.tolist())) if broad.a.size <= FEW_CONTACTS else None
+
+    def reach(self, sysm, dt, state, deform):
+        """``travel_of`` (``deform`` None) or ``reach_of`` (``deform`` per body), m."""
+        speed = speed_bounds(sysm, state)
+        moved = [_obstacle_speed(o, state.t, dt) for o, _ in self.obstacles]
+        lift = sysm.gravity_norm * dt**2
+        if self.rows is not None:
+            return self._few(speed.tolist(), None if deform is None else deform.tolist(), moved,
+                             dt, lift)
+        v = speed[self.a] + np.where(self.mask, speed[self.other], 0.0)
+        for w, (_, ks) in zip(moved, self.obstacles):
+            if w:                               # (v + 0 is v: speeds are never -0)
+                v[ks] += w
+        out = 3.0 * (v * dt + lift) + self.floor
+        if deform is not None:
+            out += deform[self.a] + np.where(self.mask, deform[self.other], 0.0)
+        return out
+
+    def _few(self, speed, deform, moved, dt, lift):
+        """:meth:`reach` contact by contact on floats, each entry the array expressions' own
+        operations in their order (an obstacle contact's ``+ 0`` target term is exact)."""
+        out = []
+        for a, b, floor, m in self.rows:
+            v = speed[a] + speed[b] if b >= 0 else speed[a]
+            if m >= 0 and moved[m]:
+                v += moved[m]
+            r = 3.0 * (v * dt + lift) + floor
+            if deform is not None:
+                r += deform[a] + deform[b] if b >= 0 else deform[a]
+            out.append(r)
+        return np.array(out, dtype=float)
 
 
 def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SOLVER,

@@ -21,6 +21,9 @@ import numpy as np
 from ..errors import LCPError, SolverNotFound
 
 _TINY = np.finfo(float).tiny
+# the reductions that ``ndarray.sum``, ``.min`` and ``.max`` call, without their Python-level
+# wrappers (about 1 us each; a warm step checks 1-3 answers, each with four of them)
+_ADD, _MIN, _MAX = np.add.reduce, np.minimum.reduce, np.maximum.reduce
 
 
 @dataclass
@@ -75,7 +78,7 @@ class LCPSolution:
 def _diagonal_scale(M, diag=None):
     """``d``: the mean of ``diag(M)`` if positive, else ``max |M|`` (1 if ``M`` is zero).
     ``diag``, ``M.diagonal()`` if the caller has it (its sum is ``M.trace()``, bit for bit)."""
-    d = float((M.trace() if diag is None else diag.sum())) / M.shape[0] if M.size else 1.0
+    d = float((M.trace() if diag is None else _ADD(diag))) / M.shape[0] if M.size else 1.0
     if not d > 0:
         d = float(np.abs(M).max()) if M.size else 0.0
         d = d if d > 0 else 1.0
@@ -103,7 +106,9 @@ def residual_scales(M, q, z):
 
 
 def _scales(q, z, d):
-    ws = max(float((-q).max(initial=0.0)), d * float(np.abs(z).max(initial=0.0)), _TINY)
+    # max(-q, initial=0) is -min(q, initial=0) (negation is exact; a -0 loses to tiny)
+    ws = max(-float(_MIN(q, axis=None, initial=0.0)),
+             d * float(_MAX(np.abs(z), axis=None, initial=0.0)), _TINY)
     return ws, ws / d
 
 
@@ -134,7 +139,9 @@ def _residual(z, w, ws, zs):
     if z.size == 0:
         return 0.0
     # max propagates NaN: a NaN or inf entry makes the largest non-finite
-    r = float(np.abs(np.minimum(z / zs, w / ws)).max())
+    r = np.divide(z, zs)
+    np.minimum(r, w / ws, out=r)
+    r = float(_MAX(np.abs(r, out=r), axis=None))
     return r if math.isfinite(r) else float("inf")
 
 
@@ -185,11 +192,39 @@ def make_solution(M, q, z, tol, solver, **extra):
     w = M.dot(z) + q        # as M @ z (the same BLAS call), without matmul's set-up
     # the diagonal read once, for the scales and the active set (a step checks 1-3 answers)
     diag = M.diagonal()
-    ws, zs = _scales(q, z, _diagonal_scale(M, diag))
-    res = _residual(z, w, ws, zs)
+    d = _diagonal_scale(M, diag)
+    checked = _few_checks(z, w, q, diag, d) if 0 < q.size <= FEW_ROWS else None
+    if checked is None:
+        ws, zs = _scales(q, z, d)
+        res, active = _residual(z, w, ws, zs), _active(M, z, w, ws / zs, diag)
+    else:
+        res, active = checked
     return LCPSolution(z=z, w=w, found=bool(res <= tol), residual=res,
                        solver=solver, requested=extra.pop("requested", solver),
-                       active=_active(M, z, w, ws / zs, diag), **extra)
+                       active=active, **extra)
+
+
+#: Up to this many rows :func:`make_solution` takes the scales, the residual and the active
+#: set on Python floats: each the same IEEE operations as the array expressions (min, max
+#: and abs exact, each quotient and product once), so the same values, without their ~12
+#: calls of about 0.5 us (a persistent contact's warm start checks one answer a step).
+FEW_ROWS = 8
+
+
+def _few_checks(z, w, q, diag, d):
+    """``(residual, active)`` of :func:`make_solution` on floats, or None where the arrays
+    hold NaN or inf, or a scale is 0 (the array path's NaN and division rules decide)."""
+    zl, wl, ql, dl = z.tolist(), w.tolist(), q.tolist(), diag.tolist()
+    if not math.isfinite(sum(zl) + sum(wl) + sum(ql)):
+        return None
+    ws = max(-min(min(ql), 0.0), d * max(map(abs, zl)), _TINY)
+    zs = ws / d
+    if not zs > 0.0:
+        return None
+    r = max(abs(min(a / zs, b / ws)) for a, b in zip(zl, wl))
+    dd = ws / zs
+    active = np.array([a * (g if g > 0.0 else dd) > b for a, b, g in zip(zl, wl, dl)], dtype=bool)
+    return (r if math.isfinite(r) else float("inf")), active
 
 
 def _active(M, z, w, d, diag=None):
