@@ -86,7 +86,8 @@ def test_penetration_and_residual_are_recorded_every_step(coarse_paper):
     n = res.t.size
     assert res.penetration.shape == (n,) and res.residual.shape == (n,) and len(res.solver) == n
     assert res.penetration.max() <= 1e-9 * 0.01
-    # "warm": last step's active set, solved exactly and checked, no backend call
+    # "warm": a guessed active set, solved exactly and checked, no backend call; every
+    # step with a contact force names who answered it
     names = [set(s.split("+")) for s in res.solver if s]
     assert set().union(*names) <= {sc.lcp.DEFAULT_SOLVER, "warm"}
-    assert any(sc.lcp.DEFAULT_SOLVER in n for n in names)
+    assert all(s for s, f in zip(res.solver, res.contact_force) if np.any(f != 0.0))

@@ -887,7 +887,7 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     deformation and velocities against a run that keeps every entry (and solves 3x the
     responses). Kept responses and the refined warm-start factor (one Cholesky factor
     over the run instead of one per step) give the answers of responses and factors
-    built afresh every step, to round-off; every step after the first answers warm."""
+    built afresh every step, to round-off; every step answers warm."""
     from skfem_contact.dynamics import mobility, step, system
     steps = 8
     factors = []
@@ -895,7 +895,7 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     monkeypatch.setattr(step, "_cho_factor", lambda a: factors.append(a.shape) or cho(a))
     _, ref = _solid_run(steps=steps)
     assert len(factors) == 1                  # refined from then on
-    assert all("warm" in r.solver.split("+") for _, r, _ in ref[1:])
+    assert all("warm" in r.solver.split("+") for _, r, _ in ref)
     monkeypatch.setattr(system, "ROW_DROP", 0.0)
     kept_all, off = _solid_run(steps=steps)
     assert kept_all.kmob.solves == 3 * 16 and off[-1][2].D.nnz == 3 * 16
@@ -903,7 +903,8 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     monkeypatch.setattr(mobility, "_same_rows", lambda kept, D: False)
     factors.clear()
     fresh, again = _solid_run(steps=steps)
-    assert fresh.kmob.builds == steps and len(factors) == steps - 1   # none on step 1
+    # one a step: the first step's guess too (its penetrating rows), no backend
+    assert fresh.kmob.builds == steps and len(factors) == steps
     for (s, r, _), (s0, r0, _), (s1, r1, _) in zip(ref, off, again):
         assert np.abs(r.P).max() > 0
         for x, y in ((r.P, r0.P), (s.V, s0.V), (s.Vdot, s0.Vdot), (s.Udot, s0.Udot),

@@ -223,8 +223,9 @@ def test_effects_report_a_rigid_body_as_rigid():
 def test_report_solver_names_every_solver_that_answered(monkeypatch, shortcut):
     """Spy on the solvers: each step's record holds exactly those that returned an answer.
 
-    With the impulse LCP's shortcut the bars' impulse steps set up no QP, so only the
-    first step mixes solvers; without it each impulse step is "warm+daqp"."""
+    With the impulse LCP's shortcut the bars' steps set up no QP at all (the first
+    force problem too is answered by a guess, its penetrating rows); without it each
+    impulse step is "warm+daqp"."""
     answered = []
     solve_lcp, warm = step_module.solve_lcp, step_module.Stepper._warm_start
 
@@ -255,7 +256,7 @@ def test_report_solver_names_every_solver_that_answered(monkeypatch, shortcut):
         answered.clear()
         if state.step == 40:
             break
-    assert several >= (1 if shortcut else 3)    # "warm+daqp" steps: main recorded "warm"
+    assert several >= (0 if shortcut else 3)    # "warm+daqp" steps: main recorded "warm"
 
 
 def test_residual_scale_exposes_a_small_force_error_behind_far_open_rows():
@@ -280,10 +281,12 @@ def test_warm_start_answers_pass_the_same_check(monkeypatch):
     q = np.array([-2e-6, 1.0])
     A = np.array([True, False])
     off = sla.cho_factor(M[:1, :1] * (1 + 1e-4))
-    ops = types.SimpleNamespace(force_matrix=M, warm_guess=lambda: (A, off))
+    # the remembered set's factor, and no second guess (the check refused the first)
+    ops = types.SimpleNamespace(force_matrix=M, _last_active=A,
+                                warm_guess=lambda B=None: (A, off) if B is None else None)
     assert stepper._warm_start(ops, q, step_module.StepReport()) is None
     right = sla.cho_factor(M[:1, :1])                          # the right factor is accepted
-    ops.warm_guess = lambda: (A, right)
+    ops.warm_guess = lambda B=None: (A, right) if B is None else None
     report = step_module.StepReport()
     sol = stepper._warm_start(ops, q, report)
     assert sol is not None and report.solver == "warm" and sol.z[0] == pytest.approx(1e-6, rel=1e-14)

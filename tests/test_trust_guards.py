@@ -131,6 +131,7 @@ def test_a_backend_bug_is_raised_not_absorbed_by_the_fallback(monkeypatch):
         raise TypeError("backend bug")
 
     monkeypatch.setattr(qpsolvers, "solve_problem", broken)
+    stepper.warm_tries = 0              # no guessed active set: the backend answers every LCP
     with pytest.raises(TypeError, match="backend bug"):
         next(sc.evolve(stepper, state, geom))
 

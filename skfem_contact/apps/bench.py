@@ -413,7 +413,9 @@ def many_table(res):
 def capture_lcps(m):
     """The LCPs ``(M, q)`` that one contact step of a block with ``m`` bottom nodes solves.
 
-    ``solve_lcp`` as seen by the stepper is wrapped for one step; the first
+    ``solve_lcp`` as seen by the stepper is wrapped for one step, with the stepper's
+    guessed active sets off (``warm_tries = 0``: they answer most problems without
+    calling it); the first
     captured problem of size ``m`` is the force LCP ``(-Q11, -G3p)``. Falls
     back to a random PSD matrix (and says so) if nothing of size ``m`` came by.
     """
@@ -434,6 +436,7 @@ def _capture(scene, m):
     import skfem_contact as sc
     from ..dynamics import step as step_mod
     stepper, state, geom = sc.prepare(scene, block_dt())
+    stepper.warm_tries = 0
     seen = []
     orig = step_mod.solve_lcp
 

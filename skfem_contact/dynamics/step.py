@@ -127,14 +127,15 @@ class Operators:
         if kept is not None:
             self._kept = kept
 
-    def warm_guess(self):
-        """``(A, factor)``: the remembered active set and the Cholesky factor of ``-Q11``
-        on it, or None (none remembered, an empty one, or a block that is not SPD).
+    def warm_guess(self, A=None):
+        """``(A, factor)``: the active set ``A`` (by default the remembered one) and the
+        Cholesky factor of ``-Q11`` on it, or None (none remembered, an empty one, or a
+        block that is not SPD).
 
         The factor is kept while the active set repeats: in persistent contact
         a step then costs two triangular solves instead of a QP.
         """
-        A = self._last_active
+        A = self._last_active if A is None else A
         if A is None or not A.any():
             return None
         key = A.tobytes()
@@ -438,33 +439,49 @@ class Stepper:
                 ops.remember_active(sol.active)
         return sol.z, sol.w, q, sol.active
 
-    def _warm_start(self, ops, q, report):
-        """Persistent contact: try last step's active set with a kept factor.
+    #: Active sets a warm start tries before the backend runs (see :meth:`_warm_start`).
+    warm_tries = 2
 
-        An exact active-set solve, accepted only if it passes the check every
-        backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`:
-        the residual relative to the step's force scale, not to far-open gaps,
-        at most ``tol``) and keeps the active set; "warm" then joins the step's
-        ``solver``. Otherwise the backend runs. While ``-Q11`` and the active set
-        hold, no QP is set up at all. The guess and its factor are the operators'
-        (:meth:`Operators.warm_guess`): new rows start without one, unless they are on
-        the same check points (:meth:`Stepper.operators`).
+    def _warm_start(self, ops, q, report):
+        """Try active sets with an exact solve on each before the backend runs.
+
+        The first guess is last step's active set (persistent contact), or, on rows
+        without one, the rows the step would make penetrate (``q < 0``). Each answer
+        is accepted only if it passes the check every backend's answer passes
+        (:func:`~skfem_contact.lcp.core.make_solution`: the residual relative to the
+        step's force scale, not to far-open gaps, at most ``tol``) and keeps its
+        active set; "warm" then joins the step's ``solver``. Otherwise the next
+        guess is the set that check found active (rows pulled, ``z < 0``, leave;
+        rows left penetrating join: one step of a primal-dual active-set method),
+        up to :attr:`warm_tries` guesses, and then the backend runs. A rolling body's
+        active set gains or loses a row every few steps: one more guess then
+        costs a 5 x 5 factorisation where the backend's QP cost 0.2 ms. While
+        ``-Q11`` and the active set hold, no QP is set up at all.
         """
-        guess = ops.warm_guess()
-        if guess is None:
+        if not self.warm_tries:
             return None
-        A, factor = guess
-        z = np.zeros(q.size)
-        x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
-        if x is None:
-            return None
-        z[A] = x
-        sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not _equal(sol.active, A):
-            return None
-        _answered(report, sol.solver)
-        report.residual = max(report.residual, sol.residual)
-        return sol
+        guess, fresh = ops.warm_guess(), False
+        if guess is None and ops._last_active is None:
+            guess, fresh = ops.warm_guess(q < 0.0), True
+        for k in range(self.warm_tries):
+            if guess is None:
+                return None
+            A, factor = guess
+            z = np.zeros(q.size)
+            x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
+            if x is None:
+                return None
+            z[A] = x
+            sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
+            if sol.found and _equal(sol.active, A):
+                if fresh:
+                    ops.remember_active(A)
+                _answered(report, sol.solver)
+                report.residual = max(report.residual, sol.residual)
+                return sol
+            if k + 1 < self.warm_tries:
+                guess, fresh = ops.warm_guess(sol.active), True
+        return None
 
     def _solve_S(self, ops, r, closed, P, report, solver):
         """Impulses on the closed rows; round-off impulses are zero.
