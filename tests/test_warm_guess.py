@@ -41,7 +41,7 @@ def test_guessed_active_sets_move_the_bodies_as_the_backend_does(monkeypatch, na
         scene, dt, steps = bench.disk_scene(3), 2e-3, 60
     else:                               # an elastic-elastic impact and release
         scene, dt, steps = paper.bar_scene(8), paper.cfl_dt(8), 60
-    guessed, n_guessed = _run(scene, dt, steps, 2, monkeypatch)
+    guessed, n_guessed = _run(scene, dt, steps, 3, monkeypatch)
     backend, n_backend = _run(scene, dt, steps, 0, monkeypatch)
     forces = [r for _, r in backend if r.lcp_solved]
     assert len(forces) >= 10 and n_backend >= len(forces)

@@ -440,7 +440,7 @@ class Stepper:
         return sol.z, sol.w, q, sol.active
 
     #: Active sets a warm start tries before the backend runs (see :meth:`_warm_start`).
-    warm_tries = 2
+    warm_tries = 3
 
     def _warm_start(self, ops, q, report):
         """Try active sets with an exact solve on each before the backend runs.
@@ -514,24 +514,30 @@ class Stepper:
         return S
 
     def _approaching_impulses(self, C, r, report):
-        """The impulse LCP's answer if every approaching row takes an impulse, else None.
+        """The impulse LCP's answer from guessed active sets, else None.
 
         An impact is mostly that: the rows that approach (``r < 0``) are stopped, the
         others left alone. One Cholesky solve on them, accepted only if it passes the
         check every backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`)
-        with that active set; "warm" then joins the step's ``solver``. A backend's QP
-        cost 0.2 ms on every impulse step of a turning disk.
+        with that active set; "warm" then joins the step's ``solver``. Where a row's
+        impulse comes out pulling (a neighbour's impulse stopped it), the set the check
+        found active is tried next, up to :attr:`warm_tries` sets in all. A backend's
+        QP cost 0.2 ms on every impulse step of a turning disk.
         """
         A = r < 0.0
-        if not A.any():
-            return None
-        factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
-        if factor is None:            # dependent rows: the backend and the split decide
-            return None
-        z = np.zeros(r.size)
-        z[A] = _cho_solve(factor, -r[A])
-        sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not _equal(sol.active, A):
+        for k in range(self.warm_tries):
+            if not A.any():
+                return None
+            factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
+            if factor is None:            # dependent rows: the backend and the split decide
+                return None
+            z = np.zeros(r.size)
+            z[A] = _cho_solve(factor, -r[A])
+            sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
+            if sol.found and _equal(sol.active, A):
+                break
+            A = sol.active
+        else:
             return None
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
