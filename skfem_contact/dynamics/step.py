@@ -28,7 +28,7 @@ except ImportError:                                         # pragma: no cover
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
-from ..lcp.split import least_norm_split
+from ..lcp.split import DEPENDENT, least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
 from .system import ConstrainedSolver, RefinedFactor, _cho_solve, speed_bounds, vstack_csr
@@ -467,6 +467,8 @@ class Stepper:
             if guess is None:
                 return None
             A, factor = guess
+            if fresh and not _independent(factor, ops.force_matrix, A):
+                return None           # twin rows: their split is the backend's and the split's
             z = np.zeros(q.size)
             x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
             if x is None:
@@ -1077,6 +1079,17 @@ def describe_row(system, geom, row):
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
             f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
+
+
+def _independent(factor, M, A):
+    """Whether the rows ``A`` of ``M`` are independent by their Cholesky ``factor``: every
+    squared pivot of the unit-diagonal block at least :data:`~skfem_contact.lcp.split.DEPENDENT`.
+    Dependent rows (a node meeting a node, checked both ways) leave the split of their
+    force free: a guessed active set must not pick one (:func:`least_norm_split` does)."""
+    if isinstance(factor, RefinedFactor):       # a kept factor, accepted when it was made
+        return True
+    d = np.diag(M)[A] if not A.all() else np.diag(M)
+    return bool((np.diag(factor[0]) ** 2 >= DEPENDENT * d).all())
 
 
 def _cho_factor(a):
