@@ -476,12 +476,13 @@ def test_kept_skew_table_is_skew_on_every_pairing():
     back = scene.contacts[0].reverse
     m, s = back.check_vertices.size, back.segments.shape[1]
     j, k = np.divmod(np.arange(m * s), s)
-    assert np.array_equal(back._skew_table[j, k], C._skew(back, j, back.segments[:, k]))
-    assert np.isfinite(back._skew_table).all() and (back._skew_table > C.CONFORM).any()
+    table = np.abs(np.sin(back._angle_table))
+    assert np.array_equal(table[j, k], C._skew(back, j, back.segments[:, k]))
+    assert np.isfinite(table).all() and (table > C.CONFORM).any()
     big = sc.Contact(*(sc.ElasticBody(bar(1.0, 1.0, 40, 2, origin=(x, 0.0)), MAT) for x in (0.0, 1.0)))
     assert big.check_vertices.size * big.segments.shape[1] > C.DENSE_PAIRS
     rows, seg = np.array([0, 5, 7]), np.array([3, 0, 60])
-    assert big._skew_table is None
+    assert big._angle_table is None
     assert np.array_equal(big._skew_of(rows, seg), C._skew(big, rows, big.segments[:, seg]))
 
 

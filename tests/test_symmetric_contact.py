@@ -153,3 +153,46 @@ def test_a_beam_bent_under_a_disk():
     res = run(scene, h, 1.0, 0.004)
     assert res.penetration.max() <= PEN * h                              # observed 2e-10 h
     assert energy_rise(res) <= ENERGY_RISE
+
+
+def _spinning_disks(swap, dt=5e-4):
+    """Two disks whose boundaries run straight through every other node (P1, each facet of
+    a 32-gon split at its midpoint), from the same mesh: as meshed, the facets that face
+    each other are parallel. A spins at 0.5 rad/s and hits B obliquely (the new user's
+    trial, finding 1)."""
+    def disk(r, c):
+        return MeshTri.init_circle(3).refined().scaled(r).translated(c)
+    A = sc.ElasticBody(disk(0.5, (0.0, 0.0)), sc.Material(E=1e3, nu=0.3, rho=1.0),
+                       velocity=(1.0, 0.2), angular_velocity=0.5, name="A")
+    B = sc.ElasticBody(disk(0.3, (1.0, 0.45)), sc.Material(E=3e3, nu=0.2, rho=2.0),
+                       velocity=(-0.3, 0.0), name="B")
+    c = sc.Contact(B, A) if swap else sc.Contact(A, B)
+    return sc.simulate(sc.Scene([A, B], contacts=[c]), dt=dt, t_end=0.6)
+
+
+def test_conforming_is_judged_with_the_bodies_turned_apart():
+    """Conforming (the second pass's drop) holds only where ``a``'s segment is parallel to
+    ``b`` both as meshed and as the bodies stand turned: judged as meshed alone, the spun
+    disk's nodes lost their rows while facing B at 0.15 rad, B's nodes entered it, and the
+    energy rose 0.79 % (closing work -5.7e-3 J) with ``Contact(A, B)`` while
+    ``Contact(B, A)`` stayed below E(0); the two orders' velocities were 4.5e-3 apart."""
+    ab, ba = _spinning_disks(False), _spinning_disks(True)
+    h = 2 * np.pi * 0.3 / 64                                   # B's node spacing
+    for res in (ab, ba):
+        E = res.energy["total"]
+        assert E.max() <= E[0] * (1.0 + 1e-6)                 # observed 1.000000
+        assert res.penetration.max() <= 1e-5 * h               # main: 6.5e-6 h here, 9e-3 h in P2
+        assert res.energy["closing"][-1] >= 0.0                # main: -5.7e-3 J with (A, B)
+    v = np.abs(ba.com_velocity).max()
+    assert np.abs(ab.com_velocity - ba.com_velocity).max() <= 1e-4 * v   # observed 2e-5
+
+
+def test_flat_faces_conform_whatever_their_turn():
+    """The other side of the rule: two flat faces conform at every pairing as meshed, and
+    their turn does not enter it. Judged with the turn, the block offset by a quarter
+    face switched rows on mid-contact as it turned (2e-3 rad), each 4e-10 m inside, and
+    their push-out gained 3.5 % (closing work -1.8e-6 J)."""
+    res = sc.simulate(_blocks(0.25, None), dt=0.02, t_end=8.0, impact="redistribution")
+    E = res.energy["total"]
+    assert E.max() <= E[0] * (1.0 + 1e-9)                      # observed: never above
+    assert res.energy["closing"].min() >= -1e-9 * E[0]

@@ -302,19 +302,48 @@ class Contact:
         return delta, aligned, diameter, chord, float(np.abs(r).max()), ends
 
     @cached_property
-    def _skew_table(self):
-        """:func:`_skew` of every (check point, segment) pairing, (m, s), where there are at
+    def _angle_table(self):
+        """:func:`_angle` of every (check point, segment) pairing, (m, s), where there are at
         most ``DENSE_PAIRS`` of them (as meshed: it never changes); None above."""
         m, s = self.check_vertices.size, self.segments.shape[1] if self.elastic_target else 0
         if not s or m * s > DENSE_PAIRS:
             return None
         j, k = _all_pairs(m, s)
-        return _skew(self, j, self.segments[:, k]).reshape(m, s)
+        return _angle(self, j, self.segments[:, k]).reshape(m, s)
 
-    def _skew_of(self, rows, seg):
-        """:func:`_skew` of check points ``rows`` against segments ``seg``: the kept table's."""
-        table = self._skew_table
-        return _skew(self, rows, self.segments[:, seg]) if table is None else table[rows, seg]
+    @cached_property
+    def _all_conform(self):
+        """Whether every check point's surface conforms, as meshed, with every target segment
+        (flat faces pressed together): then the bodies' turn does not enter :meth:`_skew_of`."""
+        table = self._angle_table
+        if table is not None:
+            return bool((np.abs(np.sin(table)) <= CONFORM).all())
+        nq, nk = self.check_vertices.size, self.segments.shape[1] if self.elastic_target else 0
+        if not nk:
+            return False
+        for piece in np.array_split(np.arange(nq), min(nq, max(1, nq * nk // 65536))):
+            if not (_skew(self, np.repeat(piece, nk), np.tile(self.segments, piece.size))
+                    <= CONFORM).all():
+                return False
+        return True
+
+    def _skew_of(self, rows, seg, turn=0.0):
+        """:func:`_skew` of check points ``rows`` against segments ``seg`` (the kept table's),
+        as meshed; with the bodies turned apart by ``turn`` (rad), the larger of that and
+        the turned sine, unless every pairing conforms as meshed (:attr:`_all_conform`).
+
+        Two flat faces conform whatever their turn: judged turned, an off-centre block's
+        turn of 2e-3 rad switched rows on mid-contact, each 4e-10 m inside, and their
+        push-out gained 3.5 %. Two curved surfaces that conform here and there as meshed
+        (two disks from one mesh, whose facing facets are parallel) do not once one has
+        turned: judged as meshed, a spun disk's nodes lost their rows while facing the
+        other turned 0.15 rad away, entered it by 9e-3 h and gained 1 %."""
+        table = self._angle_table
+        phi = _angle(self, rows, self.segments[:, seg]) if table is None else table[rows, seg]
+        skew = np.abs(np.sin(phi))
+        if turn == 0.0 or self._all_conform:
+            return skew
+        return np.maximum(skew, np.abs(np.sin(phi + turn)))
 
     def mirrors(self, other):
         """Whether ``other`` is this contact turned round: ``Contact(b, a)`` on the same surfaces."""
@@ -672,28 +701,34 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     P0 = P if reference is None else Xa[:, None] + Ra @ r_a
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
-    rows.skew = contact._skew_of(keep, seg)
+    rows.skew = contact._skew_of(keep, seg, float(theta_b) - float(theta_a))
     return rows
 
 
-def _skew(contact, rows, ends):
-    """Per row: the sine of the angle between its target segment and the check point's
-    surface there (the chord of its two neighbours, or its one segment at an open end),
-    each in its own body's mesh coordinates: as meshed, so that neither the strain nor
-    a rigid turn changes it; +inf without a neighbour."""
+def _angle(contact, rows, ends):
+    """Per row: the angle (rad) from the check point's surface there (the chord of its two
+    neighbours, or its one segment at an open end) to its target segment, each in its
+    own body's mesh coordinates (as meshed: neither the strain nor a turn changes it);
+    nan without a neighbour. ``|sin|`` of it is the skew (:func:`_skew`)."""
     prev, nxt = contact.check_neighbours[:, rows]
     cv = contact.check_vertices
-    here = np.arange(rows.size)
     first = np.where(nxt >= 0, prev, -1)              # open end: from the point itself
     lo = np.where(first >= 0, cv[np.maximum(first, 0)], cv[rows])
     hi = cv[np.maximum(np.where(nxt >= 0, nxt, prev), 0)]
-    out = np.full(here.size, np.inf)
+    out = np.full(rows.size, np.nan)
     ok = (prev >= 0) | (nxt >= 0)
     pa, pb = contact.a.mesh.p, contact.b.mesh.p
     c = pa[:, hi[ok]] - pa[:, lo[ok]]
     d = pb[:, ends[1, ok]] - pb[:, ends[0, ok]]
-    out[ok] = np.abs(c[0] * d[1] - c[1] * d[0]) / (np.linalg.norm(c, axis=0) * np.linalg.norm(d, axis=0))
+    out[ok] = np.arctan2(c[0] * d[1] - c[1] * d[0], c[0] * d[0] + c[1] * d[1])
     return out
+
+
+def _skew(contact, rows, ends):
+    """Per row: the sine of the angle between its target segment and the check point's
+    surface there, as meshed (:func:`_angle`); +inf without a neighbour."""
+    phi = _angle(contact, rows, ends)
+    return np.where(np.isnan(phi), np.inf, np.abs(np.sin(phi)))
 
 
 def _bulge(P, neighbours, rows, n):
@@ -759,7 +794,9 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
       two ends of the segment of ``a`` that ``Q`` faces (``Q`` out of the line
       ``F1 F2`` by at most ``flat`` of ``|F1 F2|``, see :func:`_sink`; a foot
       on ``Q`` puts any ``Q`` on that line, hence both), and that segment is
-      parallel to ``b`` there as meshed (to ``CONFORM``, see :func:`_skew`).
+      parallel to ``b`` there as meshed (to ``CONFORM``, see :func:`_skew`) and,
+      between surfaces that do not conform at every pairing as meshed, also as
+      the bodies stand turned apart (:meth:`Contact._skew_of`).
       The first pass keeps the segment's ends out of ``b``'s line, so the
       segment stays out of it. Posed anyway, such a row is nearly a
       combination of the first pass's rows where the strain slides the nodes
