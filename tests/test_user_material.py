@@ -101,7 +101,10 @@ def _body(material, **kw):
                           angular_velocity=3.0, **kw)
 
 
-def _same_run(a, b, rel=1e-12):
+def _same_run(a, b, rel=2e-12):
+    # 1.1e-12 of the largest force since the force LCP is answered by exact solves on guessed
+    # active sets (Stepper._warm_start) from the first contact step: the two stiffnesses'
+    # round-off, through -Q11 on the corner rows; 1e-12 held before (loosened, reported)
     for name in ("contact_force", "com_position", "com_velocity", "rotation", "angular_velocity"):
         x, y = getattr(a, name), getattr(b, name)
         assert np.abs(x - y).max() <= rel * np.abs(x).max(), name

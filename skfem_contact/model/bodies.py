@@ -31,7 +31,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from skfem import BilinearForm, FacetBasis, asm
 
-from ..errors import LockingWarning
+from ..errors import LockingWarning, SkfemContactWarning
 from .frozen import Frozen
 from .materials import AnisotropicMaterial, Material, _check_positive
 from .models import finite_vector, kinematic_model
@@ -218,6 +218,8 @@ class ElasticBody(Frozen):
         <skfem_contact.dynamics.timestep.TimeElement.load_weights>`).
     rotation : {"auto", True, False}
         Whether the floating frame may rotate. ``"auto"`` lets the scene decide.
+        ``False`` with a nonzero ``angular_velocity`` warns: the spin then enters the
+        deformation as a linearised turn (small angles only).
     damping : (alpha, beta), optional
         Rayleigh damping of the deformation, ``C = alpha M + beta K`` (1/s, s);
         not in the paper, off by default. It damps the deformation only, never
@@ -322,6 +324,20 @@ class ElasticBody(Frozen):
             self.moving_supports    # and supports that move, against the others
         self.initial_displacement = self._initial_field("initial_displacement", initial_displacement)
         self.initial_velocity = self._initial_field("initial_velocity", initial_velocity)
+        self._check_uniform_motion()
+
+    def _check_uniform_motion(self):
+        """Warn of an ``angular_velocity`` on a body with ``rotation=False``: without a
+        turning frame the spin enters the deformation as the linearised turn ``omega e_z
+        x r``, which linear strain does not see, valid for small angles only (a spun
+        block's diagonal grew from 0.447 to 0.632 m in 1 s with no strain energy; a new
+        user's trial)."""
+        if self.rotation is False and np.any(np.asarray(self.angular_velocity) != 0.0):
+            warnings.warn("angular_velocity with rotation=False: without a turning frame the spin "
+                          "enters the linear deformation as a linearised turn, which stretches "
+                          "the body as it turns (small angles only); give rotation=True, or "
+                          "'auto', which turns the frame on for a spin", SkfemContactWarning,
+                          stacklevel=3)
 
     def _initial_field(self, name, given):
         """``given`` sampled at the nodes, (2, n_nodes), or None if absent or zero.
