@@ -476,12 +476,13 @@ def test_kept_skew_table_is_skew_on_every_pairing():
     back = scene.contacts[0].reverse
     m, s = back.check_vertices.size, back.segments.shape[1]
     j, k = np.divmod(np.arange(m * s), s)
-    assert np.array_equal(back._skew_table[j, k], C._skew(back, j, back.segments[:, k]))
-    assert np.isfinite(back._skew_table).all() and (back._skew_table > C.CONFORM).any()
+    table = np.abs(np.sin(back._angle_table))
+    assert np.array_equal(table[j, k], C._skew(back, j, back.segments[:, k]))
+    assert np.isfinite(table).all() and (table > C.CONFORM).any()
     big = sc.Contact(*(sc.ElasticBody(bar(1.0, 1.0, 40, 2, origin=(x, 0.0)), MAT) for x in (0.0, 1.0)))
     assert big.check_vertices.size * big.segments.shape[1] > C.DENSE_PAIRS
     rows, seg = np.array([0, 5, 7]), np.array([3, 0, 60])
-    assert big._skew_table is None
+    assert big._angle_table is None
     assert np.array_equal(big._skew_of(rows, seg), C._skew(big, rows, big.segments[:, seg]))
 
 
@@ -887,7 +888,7 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     deformation and velocities against a run that keeps every entry (and solves 3x the
     responses). Kept responses and the refined warm-start factor (one Cholesky factor
     over the run instead of one per step) give the answers of responses and factors
-    built afresh every step, to round-off; every step after the first answers warm."""
+    built afresh every step, to round-off; every step answers warm."""
     from skfem_contact.dynamics import mobility, step, system
     steps = 8
     factors = []
@@ -895,7 +896,7 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     monkeypatch.setattr(step, "_cho_factor", lambda a: factors.append(a.shape) or cho(a))
     _, ref = _solid_run(steps=steps)
     assert len(factors) == 1                  # refined from then on
-    assert all("warm" in r.solver.split("+") for _, r, _ in ref[1:])
+    assert all("warm" in r.solver.split("+") for _, r, _ in ref)
     monkeypatch.setattr(system, "ROW_DROP", 0.0)
     kept_all, off = _solid_run(steps=steps)
     assert kept_all.kmob.solves == 3 * 16 and off[-1][2].D.nnz == 3 * 16
@@ -903,7 +904,8 @@ def test_cube_on_plane_same_answers_with_the_drop_switched_off(monkeypatch):
     monkeypatch.setattr(mobility, "_same_rows", lambda kept, D: False)
     factors.clear()
     fresh, again = _solid_run(steps=steps)
-    assert fresh.kmob.builds == steps and len(factors) == steps - 1   # none on step 1
+    # one a step: the first step's guess too (its penetrating rows), no backend
+    assert fresh.kmob.builds == steps and len(factors) == steps
     for (s, r, _), (s0, r0, _), (s1, r1, _) in zip(ref, off, again):
         assert np.abs(r.P).max() > 0
         for x, y in ((r.P, r0.P), (s.V, s0.V), (s.Vdot, s0.Vdot), (s.Udot, s0.Udot),

@@ -28,7 +28,7 @@ except ImportError:                                         # pragma: no cover
 from ..errors import LCPError, NonFiniteStep
 from ..lcp import DEFAULT_SOLVER, available_solvers, solve_lcp
 from ..lcp.core import make_solution
-from ..lcp.split import least_norm_split
+from ..lcp.split import DEPENDENT, least_norm_split
 from ..lcp.friction import solve_friction, warm_start
 from .mobility import Mobility
 from .system import ConstrainedSolver, RefinedFactor, _cho_solve, speed_bounds, vstack_csr
@@ -127,14 +127,15 @@ class Operators:
         if kept is not None:
             self._kept = kept
 
-    def warm_guess(self):
-        """``(A, factor)``: the remembered active set and the Cholesky factor of ``-Q11``
-        on it, or None (none remembered, an empty one, or a block that is not SPD).
+    def warm_guess(self, A=None):
+        """``(A, factor)``: the active set ``A`` (by default the remembered one) and the
+        Cholesky factor of ``-Q11`` on it, or None (none remembered, an empty one, or a
+        block that is not SPD).
 
         The factor is kept while the active set repeats: in persistent contact
         a step then costs two triangular solves instead of a QP.
         """
-        A = self._last_active
+        A = self._last_active if A is None else A
         if A is None or not A.any():
             return None
         key = A.tobytes()
@@ -438,33 +439,51 @@ class Stepper:
                 ops.remember_active(sol.active)
         return sol.z, sol.w, q, sol.active
 
-    def _warm_start(self, ops, q, report):
-        """Persistent contact: try last step's active set with a kept factor.
+    #: Active sets a warm start tries before the backend runs (see :meth:`_warm_start`).
+    warm_tries = 3
 
-        An exact active-set solve, accepted only if it passes the check every
-        backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`:
-        the residual relative to the step's force scale, not to far-open gaps,
-        at most ``tol``) and keeps the active set; "warm" then joins the step's
-        ``solver``. Otherwise the backend runs. While ``-Q11`` and the active set
-        hold, no QP is set up at all. The guess and its factor are the operators'
-        (:meth:`Operators.warm_guess`): new rows start without one, unless they are on
-        the same check points (:meth:`Stepper.operators`).
+    def _warm_start(self, ops, q, report):
+        """Try active sets with an exact solve on each before the backend runs.
+
+        The first guess is last step's active set (persistent contact), or, on rows
+        without one, the rows the step would make penetrate (``q < 0``). Each answer
+        is accepted only if it passes the check every backend's answer passes
+        (:func:`~skfem_contact.lcp.core.make_solution`: the residual relative to the
+        step's force scale, not to far-open gaps, at most ``tol``) and keeps its
+        active set; "warm" then joins the step's ``solver``. Otherwise the next
+        guess is the set that check found active (rows pulled, ``z < 0``, leave;
+        rows left penetrating join: one step of a primal-dual active-set method),
+        up to :attr:`warm_tries` guesses, and then the backend runs. A rolling body's
+        active set gains or loses a row every few steps: one more guess then
+        costs a 5 x 5 factorisation where the backend's QP cost 0.2 ms. While
+        ``-Q11`` and the active set hold, no QP is set up at all.
         """
-        guess = ops.warm_guess()
-        if guess is None:
+        if not self.warm_tries:
             return None
-        A, factor = guess
-        z = np.zeros(q.size)
-        x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
-        if x is None:
-            return None
-        z[A] = x
-        sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not _equal(sol.active, A):
-            return None
-        _answered(report, sol.solver)
-        report.residual = max(report.residual, sol.residual)
-        return sol
+        guess, fresh = ops.warm_guess(), False
+        if guess is None and ops._last_active is None:
+            guess, fresh = ops.warm_guess(q < 0.0), True
+        for k in range(self.warm_tries):
+            if guess is None:
+                return None
+            A, factor = guess
+            if fresh and not _independent(factor, ops.force_matrix, A):
+                return None           # twin rows: their split is the backend's and the split's
+            z = np.zeros(q.size)
+            x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
+            if x is None:
+                return None
+            z[A] = x
+            sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
+            if sol.found and _equal(sol.active, A):
+                if fresh:
+                    ops.remember_active(A)
+                _answered(report, sol.solver)
+                report.residual = max(report.residual, sol.residual)
+                return sol
+            if k + 1 < self.warm_tries:
+                guess, fresh = ops.warm_guess(sol.active), True
+        return None
 
     def _solve_S(self, ops, r, closed, P, report, solver):
         """Impulses on the closed rows; round-off impulses are zero.
@@ -497,24 +516,30 @@ class Stepper:
         return S
 
     def _approaching_impulses(self, C, r, report):
-        """The impulse LCP's answer if every approaching row takes an impulse, else None.
+        """The impulse LCP's answer from guessed active sets, else None.
 
         An impact is mostly that: the rows that approach (``r < 0``) are stopped, the
         others left alone. One Cholesky solve on them, accepted only if it passes the
         check every backend's answer passes (:func:`~skfem_contact.lcp.core.make_solution`)
-        with that active set; "warm" then joins the step's ``solver``. A backend's QP
-        cost 0.2 ms on every impulse step of a turning disk.
+        with that active set; "warm" then joins the step's ``solver``. Where a row's
+        impulse comes out pulling (a neighbour's impulse stopped it), the set the check
+        found active is tried next, up to :attr:`warm_tries` sets in all. A backend's
+        QP cost 0.2 ms on every impulse step of a turning disk.
         """
         A = r < 0.0
-        if not A.any():
-            return None
-        factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
-        if factor is None:            # dependent rows: the backend and the split decide
-            return None
-        z = np.zeros(r.size)
-        z[A] = _cho_solve(factor, -r[A])
-        sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
-        if not sol.found or not _equal(sol.active, A):
+        for k in range(self.warm_tries):
+            if not A.any():
+                return None
+            factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
+            if factor is None:            # dependent rows: the backend and the split decide
+                return None
+            z = np.zeros(r.size)
+            z[A] = _cho_solve(factor, -r[A])
+            sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
+            if sol.found and _equal(sol.active, A):
+                break
+            A = sol.active
+        else:
             return None
         _answered(report, sol.solver)
         report.residual = max(report.residual, sol.residual)
@@ -1054,6 +1079,17 @@ def describe_row(system, geom, row):
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
             f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
+
+
+def _independent(factor, M, A):
+    """Whether the rows ``A`` of ``M`` are independent by their Cholesky ``factor``: every
+    squared pivot of the unit-diagonal block at least :data:`~skfem_contact.lcp.split.DEPENDENT`.
+    Dependent rows (a node meeting a node, checked both ways) leave the split of their
+    force free: a guessed active set must not pick one (:func:`least_norm_split` does)."""
+    if isinstance(factor, RefinedFactor):       # a kept factor, accepted when it was made
+        return True
+    d = np.diag(M)[A] if not A.all() else np.diag(M)
+    return bool((np.diag(factor[0]) ** 2 >= DEPENDENT * d).all())
 
 
 def _cho_factor(a):
