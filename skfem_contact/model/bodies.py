@@ -186,11 +186,15 @@ class ElasticBody(Frozen):
         Out-of-plane thickness, m, default 1 (plane models named by ``model``
         only; refused for ``model="axisymmetric"``, where it would be ignored).
     velocity : (2,) or (3,) float
-        Initial translational velocity, m/s, global frame; default 0.
+        Initial translational velocity, m/s, global frame; default 0. On a
+        supported body (no floating frame) it is deformation velocity of the free
+        DOFs only: the supports hold theirs at zero, so a clamped body starts with
+        the kinetic energy of its free nodes (less than ``m v^2 / 2``), and its
+        velocity jumps at the clamp. Give ``initial_velocity`` for another field.
     angular_velocity : float or (3,) float
         Initial spin about the centre of mass, rad/s: a number for plane
         models, the spin vector ``(wx, wy, wz)`` in the global frame for a 3D
-        body; default 0.
+        body; default 0. With ``rotation=False`` it warns (see ``rotation``).
     mass : {"consistent", "lumped"} or skfem.BilinearForm
         Consistent mass, or HRZ-lumped (diagonal) mass; or, with a stiffness
         form as ``material``, the user's own (consistent) mass form, assembled
