@@ -172,7 +172,7 @@ class NoLcpSkip(VerifiedLcp):
             return super().step(state, geom)
         te, sysm = self.te, self.system
         dt = te.dt
-        FV, FG = self.step_loads(state)          # the library's own loads, turned as its step turns them
+        FV, FG = sysm.loads(state.theta)
         V3, U3 = self.predictor(state, FV, FG)
         report = StepReport(P=np.zeros(geom.size), S=np.zeros(geom.size),
                             contact_of_row=geom.contact_of_row, check=geom.check)
@@ -659,15 +659,9 @@ def test_impulse_floor_follows_the_lcp_tolerance():
     spec = _three_disks(BodySpec(shape="disk", nu=0.0, velocity=(1.0, 0.0),
                                  traction=("half", (1e-6, 0.0))), cfl=0.5, mach=1e-3)
     built = build(spec)
-    lib = run(built, geometry_iterations=0, tol=TIGHT)
-    d = differences(lib, reference(built, NoImpulseSkip, tol=TIGHT))
-    # since a load fixed in space is turned at the step's mid rotation (its spin enters the
-    # loads), this scene's own round-off spread is 2.8e-9 of the velocity (5.5e-12 before),
-    # and the skip moves it by that much: the bound is the larger of SAME and twice the spread
-    # (loosened, reported); the fixed floor's 1e-8 stays beyond it
-    spread = roundoff_spread(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
-                                                        ulp=ulp), lib, TIGHT)
-    assert same(d, max(SAME, 2.0 * spread)), (d, spread)
+    d = differences(run(built, geometry_iterations=0, tol=TIGHT),
+                    reference(built, NoImpulseSkip, tol=TIGHT))
+    assert same(d), d
 
 
 def test_redundant_rows_take_one_split():
