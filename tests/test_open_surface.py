@@ -168,7 +168,7 @@ def test_the_rule_changes_nothing_where_no_point_is_behind(scene_of, monkeypatch
     runs = []
     for rule in (True, False):
         if not rule:
-            monkeypatch.setattr(driver, "_in_front", lambda stepper, rows, gap, depth: rows)
+            monkeypatch.setattr(driver, "_in_front", lambda stepper, rows, gap, depth, **kw: rows)
         runs.append(sc.simulate(scene, dt=dt, t_end=t_end))
     on, off = runs
     assert on.info["behind_rows"] == 0 and on.contact_force.max() > 0.0

@@ -592,7 +592,7 @@ def assert_penetration_is_bounded(r, measured):
 
 #: What the energy guard says when check points came in behind a target's surface
 #: (:func:`test_a_blow_up_from_points_come_in_behind_names_its_cause`).
-BEHIND_CAUSE = "behind a target's surface, come in through facets outside it"
+BEHIND_CAUSE = "come in behind it through facets outside it"
 
 
 @PROFILE
@@ -625,7 +625,9 @@ def test_a_blow_up_from_points_come_in_behind_names_its_cause():
     spec = SceneSpec(bodies=(disk, block), obstacles=(), model="plane_stress", direction=0.0,
                      length=0.05, mach=0.03162277660168379, cfl=4.0, steps=15,
                      gravity=(0.0, 0.0), two_way=False, whole=False, impact="jumps", passes=1)
-    with pytest.warns(sc.SurfaceWarning), pytest.raises(sc.SimulationError) as err:
+    # judged on the step's start pose, no point is deep behind the face there (no
+    # SurfaceWarning since then); the push-out stops the run all the same, named
+    with pytest.raises(sc.SimulationError) as err:
         run(build(spec))
     assert BEHIND_CAUSE in str(err.value) and "surface_a=None" in str(err.value)
     r = run(build(SceneSpec(**{**spec.__dict__, "whole": True})))
@@ -682,3 +684,25 @@ def test_redundant_rows_take_one_split():
     spread = roundoff_spread(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
                                                         ulp=ulp), lib, TIGHT)
     assert spread <= SAME
+
+
+def test_a_point_behind_is_judged_on_the_start_pose():
+    """The 10^4 profile's pentagon and disk on partial surfaces (drawn after the material
+    strategy changed): judged on the end state's rows moved back, a point that the step
+    took across the end of the disk's surface looked deep behind it and lost its row under
+    ``search="all"``, 1.5e-4 m inside (6e-3 h) and 2.6 % of the motion from the broad
+    phase's run, whose redone step judged it on the start pose's rows and kept it. Now both
+    judge on the start pose: the two searches agree, and nothing penetrates."""
+    pentagon = BodySpec(shape="polygon", rigid=False, size=1.0, aspect=1.0, refine=1,
+                        corners=tuple(0.4 * np.pi * np.arange(5)), E=1e7, nu=0.0, rho=1000.0,
+                        traction=("surface", (0.0, -1.0)))
+    disk = BodySpec(shape="disk", rigid=False, size=1.0, aspect=1.0, refine=1, E=1e7, nu=0.0,
+                    rho=1000.0, traction=("half", (-1.0, 0.0)))
+    spec = SceneSpec(bodies=(pentagon, disk), obstacles=(), model="plane_stress", direction=0.0,
+                     length=0.05, mach=0.01, cfl=0.25, steps=15, gravity=None, two_way=False,
+                     whole=False, impact="redistribution", passes=1)
+    built = build(spec)
+    assert_broad_phase_is_safe(built)
+    r = run(built, search="all")
+    assert r.res.contact_force.max() > 0.0
+    assert_penetration_is_bounded(r, geometric_penetration(r))       # main: 6e-3 h inside

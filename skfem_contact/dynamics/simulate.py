@@ -384,7 +384,8 @@ def _safe_step(stepper, before, geom, reach, search):
         # a user's g or grad that goes bad mid-run is a failed step too
         nxt = linearize(sysm, state.X, state.theta, state.t, reach=nxt_reach, V=state.V,
                         dt=stepper.te.dt)
-        nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V, geom), depth)
+        nxt = _in_front(stepper, nxt, lambda: stepper.shifted_gap(nxt, report, before.V, geom), depth,
+                        at_start=lambda: _start_gaps(sysm, before, stepper.te.dt))
         # NaN in G0 or D is never yielded (nor recorded); one in D_G stops the next step
         if not math.isfinite(_ADD(nxt.G0) + _ADD(nxt.D.data)):
             check_rows_finite(sysm, nxt, "the contact rows at the end of the step")
@@ -461,7 +462,14 @@ def _largest_gap(rows, V):
     return out
 
 
-def _in_front(stepper, rows, start_gap, depth):
+def _start_gaps(system, before, dt):
+    """``(rows, gaps)``: every contact's rows at the step's start pose ``before`` and their
+    gaps there, m (what :func:`_in_front` confirms a point behind a surface on)."""
+    rows = linearize(system, before.X, before.theta, before.t, V=before.V, dt=dt)
+    return rows, rows.gap(before.V)
+
+
+def _in_front(stepper, rows, start_gap, depth, at_start=None):
     """``rows`` less the check points that were behind an open target surface at the
     step's start, deeper than ``depth`` (a :class:`_Depth`); ``start_gap()`` gives each
     row's gap at the start (m), called only where an open surface has rows.
@@ -489,6 +497,8 @@ def _in_front(stepper, rows, start_gap, depth):
     if not _ANY(behind):
         return rows
     behind &= g > depth()[k]
+    if behind.any() and at_start is not None:
+        behind &= ~_in_front_at_start(rows, behind, at_start, depth)
     if not behind.any():
         return rows
     names = sorted({stepper.system.scene.contact_names[k] for k in rows.contact_of_row[behind]})
@@ -500,6 +510,39 @@ def _in_front(stepper, rows, start_gap, depth):
     kept = rows.take(~behind)
     kept.behind = rows.behind + int(behind.sum())
     return kept
+
+
+def _in_front_at_start(rows, behind, at_start, depth):
+    """Per row of ``rows``: True where a point ``behind`` flags has, among the rows built at
+    the step's start pose (``at_start()``, called once), a row no deeper than ``depth``.
+
+    ``behind`` judges the end state's rows moved back to the start: where the step took a
+    point across the end of a partial surface, its end row follows another segment, and
+    moved back it looked deeper than it was. The rows of the start pose are the start's own:
+    a redone step judges on them, and on the end rows alone ``search="all"`` left a point
+    without a row that the broad phase's redone step kept (10^4 profile: 2.6 % of the motion
+    apart, the point 1.5e-4 m inside)."""
+    start, gaps = at_start()
+    out = np.zeros(rows.size, dtype=bool)
+    if not start.size:
+        return out
+    span = int(max(rows.check.max(initial=0), start.check.max(initial=0))) + 1
+    key = start.contact_of_row * span + start.check
+    order = np.argsort(key, kind="stable")
+    skey = key[order]
+    idx = np.flatnonzero(behind)
+    want = rows.contact_of_row[idx] * span + rows.check[idx]
+    pos = np.searchsorted(skey, want)
+    found = (pos < skey.size) & (skey[np.minimum(pos, skey.size - 1)] == want)
+    # a point with several start rows (two segments): its deepest decides
+    deep = np.full(idx.size, -np.inf)
+    limit = depth()
+    for j in np.flatnonzero(found):
+        hits = order[pos[j]:np.searchsorted(skey, want[j], side="right")]
+        deep[j] = gaps[hits].max()
+    ok = found & (deep <= limit[rows.contact_of_row[idx]])
+    out[idx[ok]] = True
+    return out
 
 
 def _phantom(rows, report, start, V, overlap, tol):
@@ -849,7 +892,7 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         for state, report, geom in islice(steps, max(n - state.step, 0)):
             rec.add(state, report, geom, len(scene.contacts))
             bar.update(state, report)
-            guard.check(rec.rows[-1], report, state, stepper.behind_rows)
+            guard.check(rec.rows[-1], report, state, stepper.behind_rows, stepper.open_targets)
             if checkpoint is not None and state.step % every == 0:
                 save()
             if callback is not None and callback(state, report) is False:
@@ -897,9 +940,10 @@ class _EnergyGuard:
         # (kept in checkpoints: plain numbers only, never the stepper)
         self.closing = 0.0      # J, the work of the forces' push-out so far (-closing_work)
 
-    def check(self, row, report, state, behind=0):
+    def check(self, row, report, state, behind=0, partial=False):
         """Raise ``SimulationError`` if the energy ``row`` records grew too much; ``behind``:
-        the check points found behind a target's surface so far (for the message)."""
+        the check points found behind a target's surface so far, ``partial``: whether some
+        target surface is partial (both for the message)."""
         if self.factor is None:
             return
         # the work so far, loads' and obstacles': the largest |potential| reached
@@ -912,18 +956,21 @@ class _EnergyGuard:
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
                 f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
                 f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
-                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause(behind)}). "
+                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause(behind, partial)}). "
                 f"simulate(..., energy_guard=None) switches this guard off")
 
-    def _cause(self, behind):
-        """What to check, most likely first: check points that came in behind a surface
-        (a row that starts deep inside is pushed out in one step, and its force does work)."""
-        if behind and self.closing > 0.0:
+    def _cause(self, behind, partial=False):
+        """What to check, most likely first: check points that came in behind a partial
+        surface (a row that starts deep inside is pushed out in one step, and its force
+        does work). Judged on the step's start pose, such a point may not look deep there
+        and keep its row: the push-out on a partial surface is named either way."""
+        if self.closing > 0.0 and (behind or partial):
+            found = (f", and {behind} check point(s) were found behind a target's surface "
+                     f"(SurfaceWarning)") if behind else ""
             return (f"the contact forces did {self.closing:.3g} J of work pushing out points "
-                    f"that started inside a target, and {behind} check point(s) were found "
-                    f"behind a target's surface, come in through facets outside it "
-                    f"(SurfaceWarning): give the whole boundaries, surface_a=None and "
-                    f"surface_b=None, where bodies turn")
+                    f"that started inside a target{found}; on a partial surface points come in "
+                    f"behind it through facets outside it: give the whole boundaries, "
+                    f"surface_a=None and surface_b=None, where bodies turn")
         return "check the obstacles' g and grad, the loads, dt"
 
 
