@@ -8,16 +8,15 @@
   and check points (and slip rows) are those of the contacts' own rows built and stacked
   one by one, along a run in which contacts come and go (the broad phase drops some).
 """
-import warnings
-
 import numpy as np
 import pytest
 
 import skfem_contact as sc
-from skfem_contact.dynamics.simulate import _reach
 from skfem_contact.dynamics.system import System, linearize, vstack_csr
 from skfem_contact.model.meshes import bar
 from skfem_contact.model.obstacles import disk_gaps, disk_runs
+
+from test_rows_kept import _states
 
 MAT = sc.Material(E=1e7, nu=0.3, rho=1000.0)
 
@@ -168,14 +167,7 @@ def test_linearize_stacks_a_run_as_its_contacts_one_by_one(friction):
     block as one part on kept layouts, are the contacts' own rows stacked one by one."""
     scene = _scene(gap=2e-3, friction=friction)
     dt = 2e-4
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        stepper, state, geom = sc.prepare(scene, dt)
-        run = []
-        for state, _, _ in sc.evolve(stepper, state, geom):
-            run.append((state, _reach(stepper, state)))
-            if len(run) == 60:
-                break
+    stepper, run = _states(scene, dt, 60)
     warm = stepper.system
     counts = set()
     for state, reach in run[::3] + run[:2]:

@@ -88,3 +88,12 @@ def test_a_second_guess_follows_the_check_and_a_refused_one_falls_back(monkeypat
     ops = Ops()
     assert stepper._warm_start(ops, q, step_module.StepReport()) is None
     assert np.allclose(sc.lcp.solve_lcp(M, q).z, exact, rtol=1e-8)   # what the backend says
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, True, "3", None])
+def test_warm_tries_refuses_what_is_not_a_count(bad):
+    stepper, _, _ = sc.prepare(paper.bar_scene(4), dt=2e-6)
+    with pytest.raises(ValueError, match="warm_tries"):
+        stepper.warm_tries = bad
+    stepper.warm_tries = 0
+    assert stepper.warm_tries == 0

@@ -15,6 +15,7 @@ taking it from the solver's answer rather than from a gap tolerance.
 """
 from dataclasses import dataclass, field, replace
 import math
+import numbers
 from functools import cached_property
 
 import numpy as np
@@ -439,8 +440,19 @@ class Stepper:
                 ops.remember_active(sol.active)
         return sol.z, sol.w, q, sol.active
 
-    #: Active sets a warm start tries before the backend runs (see :meth:`_warm_start`).
-    warm_tries = 3
+    _warm_tries = 3
+
+    @property
+    def warm_tries(self):
+        """Active sets a warm start tries before the backend runs (:meth:`_warm_start`,
+        :meth:`_approaching_impulses`); 3 by default, 0 gives the backend every problem."""
+        return self._warm_tries
+
+    @warm_tries.setter
+    def warm_tries(self, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+            raise ValueError(f"warm_tries must be a whole number >= 0, got {value!r}")
+        self._warm_tries = int(value)
 
     def _warm_start(self, ops, q, report):
         """Try active sets with an exact solve on each before the backend runs.
@@ -469,18 +481,13 @@ class Stepper:
             A, factor = guess
             if fresh and not _independent(factor, ops.force_matrix, A):
                 return None           # twin rows: their split is the backend's and the split's
-            z = np.zeros(q.size)
-            x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
-            if x is None:
+            sol = _solved_on(ops.force_matrix, q, A, factor, self.tol)
+            if sol is None:
                 return None
-            z[A] = x
-            sol = make_solution(ops.force_matrix, q, np.maximum(z, 0.0), self.tol, "warm")
             if sol.found and _equal(sol.active, A):
                 if fresh:
                     ops.remember_active(A)
-                _answered(report, sol.solver)
-                report.residual = max(report.residual, sol.residual)
-                return sol
+                return _accepted(report, sol)
             if k + 1 < self.warm_tries:
                 guess, fresh = ops.warm_guess(sol.active), True
         return None
@@ -533,16 +540,13 @@ class Stepper:
             factor = _cho_factor(C if A.all() else C[np.ix_(A, A)])      # read only
             if factor is None:            # dependent rows: the backend and the split decide
                 return None
-            z = np.zeros(r.size)
-            z[A] = _cho_solve(factor, -r[A])
-            sol = make_solution(C, r, np.maximum(z, 0.0), self.tol, "warm")
+            sol = _solved_on(C, r, A, factor, self.tol)
             if sol.found and _equal(sol.active, A):
                 break
             A = sol.active
         else:
             return None
-        _answered(report, sol.solver)
-        report.residual = max(report.residual, sol.residual)
+        _accepted(report, sol)
         # a row left at zero may still be a closed twin of one in A: its split is the split's
         # (one row has no twin: the split returns it as it is)
         return least_norm_split(C, r, sol, self.tol) if r.size > 1 else sol
@@ -1079,6 +1083,25 @@ def describe_row(system, geom, row):
     return (f"contact {k} ({name}), check point {j} (vertex {v} of body "
             f"{system.scene.index(body)}, reference position ({x[0]:.6g}, {x[1]:.6g}) m): "
             f"{', '.join(parts)}; {hint}")
+
+
+def _solved_on(M, q, A, factor, tol):
+    """The answer of ``(M, q)`` with the rows ``A`` closed, solved exactly with ``factor`` (a
+    :class:`RefinedFactor`, or a Cholesky factor of ``M[A, A]``), and checked as every
+    backend answer is (:func:`make_solution`); None where a refined factor fails."""
+    x = factor.solve(-q[A]) if isinstance(factor, RefinedFactor) else _cho_solve(factor, -q[A])
+    if x is None:
+        return None
+    z = np.zeros(q.size)
+    z[A] = x
+    return make_solution(M, q, np.maximum(z, 0.0), tol, "warm")
+
+
+def _accepted(report, sol):
+    """``sol``, a guessed active set's answer, recorded in the step's ``report``."""
+    _answered(report, sol.solver)
+    report.residual = max(report.residual, sol.residual)
+    return sol
 
 
 def _independent(factor, M, A):

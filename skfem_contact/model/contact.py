@@ -277,14 +277,8 @@ class Contact:
         as positions in ``check_vertices``.
         """
         back = self.reverse
-        if back is None:
+        if back is None or not back._all_conform:
             return None
-        nq, nk = back.check_vertices.size, back.segments.shape[1]
-        # in pieces of about 2^16 pairings: a large curved pair fails on its first piece
-        for piece in np.array_split(np.arange(nq), min(nq, max(1, nq * nk // 65536))):
-            if not (_skew(back, np.repeat(piece, nk), np.tile(back.segments, piece.size))
-                    <= CONFORM).all():
-                return None
         r = self.b.r0[:, back.check_vertices]
         diameter = float(np.sqrt(((r.max(axis=1) - r.min(axis=1)) ** 2).sum()))
         aligned = bool((r[0] == r[0, 0]).all() or (r[1] == r[1, 0]).all())
@@ -321,6 +315,7 @@ class Contact:
         nq, nk = self.check_vertices.size, self.segments.shape[1] if self.elastic_target else 0
         if not nk:
             return False
+        # in pieces of about 2^16 pairings: a large curved pair fails on its first piece
         for piece in np.array_split(np.arange(nq), min(nq, max(1, nq * nk // 65536))):
             if not (_skew(self, np.repeat(piece, nk), np.tile(self.segments, piece.size))
                     <= CONFORM).all():
