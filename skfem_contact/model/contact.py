@@ -827,16 +827,43 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     if first.normal.shape[1] == 3:          # node-to-face: the 3D rules
         keep = facets.second_pass_keep(first, second, tol)
         return second if keep.all() else select_rows(second, keep)
-    # (a's vertex, b's vertex) of each row as one integer: the passes' pairs compared at once
-    span = int(max(first.entries[1][1].max(initial=0), second.entries[0][1].max(initial=0),
-                   first.entries[2][1].max(initial=0))) + 2
-    held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
-    keep = ~np.isin(_foot_vertex(second, tol) * span + (second.entries[0][1] + 1), held)
+    keep = np.ones(second.size, dtype=bool)
+    keep[_node_on_node_twice(first, second, tol)] = False
     # straight at Q itself and through the feet: a foot on Q makes any Q look straight
     straight = (np.abs(_sink(first, second)) <= flat) & (np.abs(second.bulge) <= flat)
     conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
     keep &= ~(straight & conforming)
     return second if keep.all() else select_rows(second, keep)
+
+
+def _node_on_node_twice(first, second, tol=1e-9):
+    """Rows of the second pass where a node of ``a`` and a node of ``b`` meet (each one's
+    foot on the other node, to ``tol`` in its weight) and the first pass's row of the
+    pair poses the same constraint: its normal opposes the second's, to :data:`CONFORM`
+    in sine (flat faces meshed node to node, or two nodes apart on the line between them).
+
+    Where the normals differ the two rows are two constraints: a convex corner of ``b``
+    pressed into a hollow of ``a`` (a soft disk wrapped round a stiffer one, their facets
+    laid on each other) is held by ``a``'s two facets, and the first pass's row of the
+    pair follows one line alone (of ``b``'s facet on ``a``'s). Dropped, ``b``'s node slid
+    along that line across ``a``'s other facet (spun P2 disks: 1.1e-4 m, 6e-3 h, in one
+    step). Conforming flat faces are dropped by the rule that follows (a foot on ``Q``)."""
+    # (a's vertex, b's vertex) of each row as one integer: the passes' pairs compared at once
+    span = int(max(first.entries[1][1].max(initial=0), second.entries[0][1].max(initial=0),
+                   first.entries[2][1].max(initial=0))) + 2
+    held = first.entries[0][1] * span + (_foot_vertex(first, tol) + 1)
+    posed = _foot_vertex(second, tol) * span + (second.entries[0][1] + 1)
+    order = np.argsort(held, kind="stable")
+    at = order[np.minimum(np.searchsorted(held[order], posed), held.size - 1)]
+    j = np.flatnonzero(held[at] == posed)
+    n1, n2 = first.normal[at[j]], second.normal[j]
+    opposed = (_cross(n1, n2) <= CONFORM) & ((n1 * n2).sum(axis=1) < 0.0)
+    return j[opposed]
+
+
+def _cross(n1, n2):
+    """Per row: ``|n1 x n2|`` of rows of 2D unit vectors (m, 2), the sine of their angle."""
+    return np.abs(n1[:, 0] * n2[:, 1] - n1[:, 1] * n2[:, 0])
 
 
 def both_passes(first, second, tol=1e-9):
