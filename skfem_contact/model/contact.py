@@ -787,9 +787,11 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
 
     - where a node of ``a`` and a node of ``b`` meet (each's closest point on
       the other surface within ``tol`` of a segment's length of the other
-      node), the two passes pose one constraint twice: the LCP's rows are then
-      equal to round-off (condition numbers of 1e16 were seen), and the split
-      between them is set by round-off;
+      node) along opposed normals (:func:`_node_on_node_twice`), the two passes
+      pose one constraint twice: the LCP's rows are then equal to round-off
+      (condition numbers of 1e16 were seen), and the split between them is set
+      by round-off. Along normals a corner's angle apart (a corner of ``b`` in a
+      hollow of ``a``) they are two constraints, and both are kept;
     - ``b``'s node ``Q`` where the surfaces conform: ``b`` runs straight through
       ``Q`` (out of its neighbours' chord by at most ``flat`` of it, see
       :func:`_bulge`) and through the first pass's feet ``F1``, ``F2`` of the
