@@ -317,11 +317,14 @@ def test_a_rigid_block_slides_on_a_free_elastic_slab_until_they_move_together():
     assert E["friction"][-1] == pytest.approx(E["total"][0] - E["total"][-1], rel=1e-5)
 
 
-def test_a_problem_below_its_round_off_floor_is_accepted_there_and_only_there():
+def test_a_problem_below_its_round_off_floor_is_solved_exactly_on_its_slip_directions():
     """The frictional problem of that scene's fifth step (stored): no method meets
-    tol = 1e-8 alone; the answer accepted at the round-off floor moves the contacts
-    as the problem with the dependent mid-segment points left out does (which every
-    method solves to 1e-11), and an answer above the floor still fails."""
+    tol = 1e-8 alone (its round-off floor, 6e-7, is far above it). The block slides, and
+    with its slip directions held the problem is the sliding LCP of the normals, solved
+    to round-off ("sliding"; before it, the Tresca answer was accepted relaxed at 2.4e-8).
+    That answer moves the contacts as the problem with the dependent mid-segment points
+    left out does (which every method solves to 1e-11). A method alone (no fallback) is
+    still accepted at the floor, and an answer above the floor still fails."""
     from skfem_contact.lcp import friction as fr
     from skfem_contact.errors import LCPError
     d = np.load(pathlib.Path(__file__).parent / "data" / "friction_rigid_on_slab.npz")
@@ -329,7 +332,10 @@ def test_a_problem_below_its_round_off_floor_is_accepted_there_and_only_there():
     floor = fr.round_off_floor(W)
     assert 1e-8 < floor < 1e-6
     sol = fr.solve_friction(W, q, mu, tol=1e-8)
-    assert sol.relaxed and sol.residual <= floor
+    assert sol.solver == "sliding" and not sol.relaxed
+    assert fr.coulomb_residual(W, q, mu, sol.r) <= 1e-14          # measured 5.7e-17
+    alone = fr.solve_friction(W, q, mu, tol=1e-8, solver="tresca", fallback=False)
+    assert alone.relaxed and 1e-8 < alone.residual <= floor        # measured 2.4e-8
     with pytest.raises(LCPError, match="round-off floor"):     # an answer above the floor
         fr.solve_friction(W, q, mu, tol=1e-8, solver="nsgs", fallback=False,
                           options={"max_sweeps": 3})
@@ -339,8 +345,10 @@ def test_a_problem_below_its_round_off_floor_is_accepted_there_and_only_there():
     assert not ref.relaxed
     r = np.zeros((mu.size, 2))
     r[keep] = ref.r
-    u_ref, u = W @ r.ravel() + q, W @ sol.r.ravel() + q
-    assert np.abs(u - u_ref).max() <= 1e-6 * np.abs(q).max()
+    u_ref = W @ r.ravel() + q
+    for ans in (sol, alone):
+        u = W @ ans.r.ravel() + q
+        assert np.abs(u - u_ref).max() <= 1e-6 * np.abs(q).max()
 
 
 def test_a_degenerate_problem_is_solved_without_its_dependent_contacts():
@@ -348,7 +356,8 @@ def test_a_degenerate_problem_is_solved_without_its_dependent_contacts():
     round-off, combinations of the others). Lemke ends on a
     secondary ray and NSGS creeps on the whole problem; without the dependent point
     it is well posed, and its answer, with zero force on it, meets tol on the
-    whole problem, exactly and not at a relaxed floor."""
+    whole problem, exactly and not at a relaxed floor (the path of a method alone:
+    with the fallbacks, the sliding LCP answers first, with the same motion)."""
     from skfem_contact.errors import LCPError
     from skfem_contact.lcp import friction as fr
     d = np.load(pathlib.Path(__file__).parent / "data" / "friction_rigid_on_slab_degenerate.npz")
@@ -363,9 +372,15 @@ def test_a_degenerate_problem_is_solved_without_its_dependent_contacts():
         for k in (2 * c, 2 * c + 1):
             x = np.linalg.lstsq(W[:, rows], W[:, k], rcond=None)[0]
             assert np.abs(W[:, rows] @ x - W[:, k]).max() <= 1e-9 * np.abs(W).max()
-    sol = fr.solve_friction(W, q, mu, tol=1e-8)
+    # Lemke alone: on the whole problem a secondary ray, without the dependent point an answer
+    sol = fr.solve_friction(W, q, mu, tol=1e-8, solver="lemke", fallback=False)
     assert sol.found and not sol.relaxed and sol.residual <= 1e-8
     assert np.all(sol.r[dropped] == 0.0)
+    # with the fallbacks, the sliding LCP answers first: the same motion
+    slid = fr.solve_friction(W, q, mu, tol=1e-8)
+    assert slid.solver == "sliding" and fr.coulomb_residual(W, q, mu, slid.r) <= 1e-14
+    u, u_slid = W @ sol.r.ravel() + q, W @ slid.r.ravel() + q
+    assert np.abs(u - u_slid).max() <= 1e-8 * np.abs(q).max()
 
 
 def test_auto_pairing_takes_one_friction_for_every_contact():

@@ -905,9 +905,36 @@ class Stepper:
         sysm, te = self.system, self.te
         if self._no_loads is not None:
             return self._no_loads
+        theta = self._load_rotation(state)
         if not sysm.time_varying:
-            return sysm.loads(state.theta)
-        return sysm.loads(state.theta, [(w, state.t + c * te.dt) for w, c in te.load_weights])
+            return sysm.loads(theta)
+        return sysm.loads(theta, [(w, state.t + c * te.dt) for w, c in te.load_weights])
+
+    @cached_property
+    def _load_time(self):
+        """The weights' centroid ``sum w c / sum w`` of :attr:`TimeElement.load_weights`
+        (1/2 for the trapezoidal pair and the paper's element)."""
+        w = self.te.load_weights
+        return sum(wk * c for wk, c in w) / sum(wk for wk, _ in w)
+
+    def _load_rotation(self, state):
+        """The frames' rotations at which a step's loads are turned into the body frames:
+        turned on from ``t_i`` by the spin over the load weights' centroid, ``c dt Udot``.
+
+        A load fixed in space on a turning body is ``R(t)^T F`` in its frame; turned at
+        the rotation of ``t_i``, its torque lagged by half a step, and an off-centre
+        traction spun a block to first order (errors 4.0e-4, 2.0e-4, 1.0e-4 rad at dt =
+        4, 2, 1 ms; a new user's trial). Where no frame spins this is ``state.theta``
+        itself, the same array, so that a body that does not turn keeps its loads."""
+        if not self._turning_frames or not state.Udot.any():
+            return state.theta
+        return self.system.advance_poses(state, (self._load_time * self.te.dt) * state.Udot)[1]
+
+    @cached_property
+    def _turning_frames(self):
+        """Whether some frame of the scene carries a rotation."""
+        return any(k in b.kinematics.rotations
+                   for b, lab in zip(self.system.bodies, self.system.labels) for k in lab)
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system

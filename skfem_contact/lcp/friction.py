@@ -379,6 +379,94 @@ def _tresca(W, q, mu, tol, options):
     return r, max_qps
 
 
+# --------------------------------------------------------------------- known slip directions
+#: A contact counts as sliding, for :func:`fixed_slip`, where its slip is this many times
+#: the answer's residual of the gap scale: a direction that far from zero is not turned
+#: by the answer's error (and a wrong one is caught by the check, never accepted).
+SLIDING = 100.0
+
+
+def fixed_slip(W, q, mu, r, dim=2, tol=1e-8, passes=4):
+    """Re-solve with the slip directions of an approximate answer ``r`` held fixed.
+
+    Where a contact slides clearly (``|u_t|`` above :data:`SLIDING` times the
+    answer's residual of the gap scale), friction is ``r_t = -mu r_n t``, ``t`` the
+    slip's direction, and only ``r_n`` is unknown: the problem becomes, on those
+    contacts, the normal LCP ``u_n = (W_nn - mu W_nt t) r_n + ...`` (the sliding
+    LCP of Baraff and of Siconos' 2D reformulations), the other contacts keeping
+    their Stewart-Trinkle rows (2D; in 3D every pressed contact must slide). Lemke
+    solves it. Why: many points of a rigid face on a stiff body make ``W``
+    singular (a mid-facet point's force can move to the facet's nodes) and nearly
+    so (the facets' normals differ by the body's strain, 1e-6): the Stewart-Trinkle
+    tableau then degenerates (a secondary ray), NSGS creeps, the Tresca fixed point
+    cycles, while the sliding LCP, of the normals alone, stays solvable to
+    round-off. In 3D the directions are updated from the answer for ``passes``
+    passes. Returns the forces (n, dim) of the first answer :func:`coulomb_residual`
+    accepts at ``tol``, or None.
+    """
+    W, q, mu, n = _check(W, q, mu, dim)
+    r = np.asarray(r, dtype=float)
+    if r.size != n * dim or not np.all(np.isfinite(r)):
+        raise ValueError(f"r must hold {n} x {dim} finite forces, got shape {r.shape}")
+    r = r.reshape(n, dim)
+    for _ in range(int(passes)):
+        u = (W @ r.ravel() + q).reshape(n, dim)
+        gap_scale = max(np.linalg.norm(r, axis=1).max(initial=0.0) * _mean_diagonal(W),
+                        float(np.abs(q).max(initial=0.0)), _TINY)
+        ut = u[:, 1:]
+        nut = np.linalg.norm(ut, axis=1)
+        res = coulomb_residual(W, q, mu, r, dim)
+        sliding = nut > SLIDING * max(res, tol) * gap_scale
+        if not sliding.any() or (dim == 3 and not sliding.all()):
+            return None
+        t = np.where(sliding[:, None], ut / np.maximum(nut, _TINY)[:, None], 0.0)
+        M, b, unpack = _sliding_lcp(W, q, mu, t, sliding, dim)
+        try:
+            z = lemke(M, b, tol=min(tol, 1e-10)).z
+        except LCPError:
+            return None
+        new = unpack(z)
+        if coulomb_residual(W, q, mu, new, dim) <= tol:
+            return new
+        if dim == 2:                    # 2D directions are signs: the next pass is the same
+            return None
+        r = new
+    return None
+
+
+def _sliding_lcp(W, q, mu, t, sliding, dim):
+    """The LCP ``(M, b)`` of :func:`fixed_slip` and the map from its ``z`` to ``r`` (n, dim).
+
+    ``z = (r_n, a, b, beta)``: every contact's normal force, and for the contacts
+    that are not sliding (2D only) the Stewart-Trinkle variables of
+    :func:`stewart_trinkle`. ``r = E r_n + T (a - b)``, ``E`` the normals with the
+    sliding contacts' friction ``-mu r_n t`` attached, ``T`` the free tangents.
+    """
+    n = q.size // dim
+    E = np.zeros((n * dim, n))
+    E[np.arange(n) * dim, np.arange(n)] = 1.0
+    for k in range(1, dim):
+        E[np.arange(n) * dim + k, np.arange(n)] = -mu * t[:, k - 1]
+    free = np.flatnonzero(~sliding)
+    m = free.size
+    T = np.zeros((n * dim, m))
+    T[free * dim + 1, np.arange(m)] = 1.0
+    Nrows, Trows = np.arange(n) * dim, free * dim + 1
+    WE, WT = W @ E, W @ T
+    Im, Z = np.eye(m), np.zeros((m, m))
+    sel = np.zeros((m, n))
+    sel[np.arange(m), free] = mu[free]
+    M = np.block([[WE[Nrows], WT[Nrows], -WT[Nrows], np.zeros((n, m))],
+                  [WE[Trows], WT[Trows], -WT[Trows], Im],
+                  [-WE[Trows], -WT[Trows], WT[Trows], Im],
+                  [sel, -Im, -Im, Z]])
+    b = np.concatenate([q[Nrows], q[Trows], -q[Trows], np.zeros(m)])
+
+    def unpack(z):
+        return (E @ z[:n] + T @ (z[n:n + m] - z[n + m:n + 2 * m])).reshape(n, dim)
+    return M, b, unpack
+
+
 def polish(W, q, mu, r, dim):
     """Re-solve the equations of ``r``'s contact states exactly (least squares).
 
@@ -528,7 +616,19 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
             return sol
         best = sol if best is None or sol.residual < best.residual else best
         failures.append(f"{name}: residual {sol.residual:.3g} > tol={tol:g}")
-    # no method met tol. Rows in W's null space (a rigid face's mid-segment point is the
+    # no method met tol. Where the best answer slides clearly, its slip directions are
+    # right though its forces are not: the sliding LCP, of the normals alone, is solved
+    # exactly where the methods' own problems degenerate (a rigid face on a stiff body)
+    if fallback and best is not None:
+        r = fixed_slip(Wu, qu, mu, best.r * (d / ws), dim, tol)
+        if r is not None:
+            sol = _solution(W, q, mu, r * (ws / d), dim, tol, "sliding", best.iterations, t0)
+            if sol.found:
+                return sol
+            best = sol if sol.residual < best.residual else best
+        failures.append("sliding: " + ("no answer at tol" if r is None else
+                                       f"residual {sol.residual:.3g} > tol={tol:g}"))
+    # Rows in W's null space (a rigid face's mid-segment point is the
     # mean of its neighbours) make the problem degenerate, which Lemke's pivots and
     # NSGS's sweeps suffer from; their forces can be zero: the rest decide the motion
     keep = independent_contacts(Wu, dim)
