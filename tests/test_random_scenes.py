@@ -172,7 +172,7 @@ class NoLcpSkip(VerifiedLcp):
             return super().step(state, geom)
         te, sysm = self.te, self.system
         dt = te.dt
-        FV, FG = sysm.loads(state.theta)
+        FV, FG = self.step_loads(state)        # the library's loads (turned at mid-step)
         V3, U3 = self.predictor(state, FV, FG)
         report = StepReport(P=np.zeros(geom.size), S=np.zeros(geom.size),
                             contact_of_row=geom.contact_of_row, check=geom.check)
@@ -657,13 +657,24 @@ def _three_disks(middle, cfl, mach):
 def test_impulse_floor_follows_the_lcp_tolerance():
     """An approach of 3e-12 of the speed scale, left by LCPs solved to 1e-12, was
     skipped by a fixed floor of 1e-10 and resolved by the skip-off reference: 1e-8 of
-    the velocity apart (10^4 profile). The floor is now ``min(1e-10, tol / 100)``."""
+    the velocity apart (10^4 profile). The floor is now ``min(1e-10, tol / 100)``.
+
+    The mirror pair's split is set by round-off (1.7e-8 of its force between 1-ulp twins).
+    Since the middle disk's traction is turned at mid-step (a change of 8.5e-12 of the
+    motion) that split feeds into the motion from step 13, and the scene's own 1-ulp
+    spread rose from 5.5e-12 to 2.8e-9; the skip-off reference differs by just that
+    (2.797e-9). A coin flip of these very numbers: the traction 1e-9 larger gives a spread
+    of 9e-12 again. So the bound is twice the spread, which is pinned; the fixed floor of
+    1e-10 still fails it (1.19e-8, spread 1.9e-9)."""
     spec = _three_disks(BodySpec(shape="disk", nu=0.0, velocity=(1.0, 0.0),
                                  traction=("half", (1e-6, 0.0))), cfl=0.5, mach=1e-3)
     built = build(spec)
-    d = differences(run(built, geometry_iterations=0, tol=TIGHT),
-                    reference(built, NoImpulseSkip, tol=TIGHT))
-    assert same(d), d
+    lib = run(built, geometry_iterations=0, tol=TIGHT)
+    d = differences(lib, reference(built, NoImpulseSkip, tol=TIGHT))
+    spread = roundoff_spread(lambda tol, ulp=False: run(built, geometry_iterations=0, tol=tol,
+                                                        ulp=ulp), lib, TIGHT)
+    assert spread <= 4e-9                                  # measured 2.8e-9
+    assert same(d, max(SAME, 2.0 * spread)), (d, spread)
 
 
 def test_redundant_rows_take_one_split():

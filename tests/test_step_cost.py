@@ -131,12 +131,22 @@ def test_kept_gap_and_largest_gap_are_fresh_ones():
 @pytest.mark.parametrize("gravity", [None, (0.0, -10.0)])
 def test_loads_kept_only_without_loads(gravity):
     """A scene without loads keeps one pair of zero loads, read-only; with gravity they are
-    ``System.loads``'s (kept per rotation, also read-only: tests/test_rows_kept.py)."""
+    ``System.loads``'s (kept per rotation, also read-only: tests/test_rows_kept.py) at the
+    mid-step rotation ``theta + dt/2 omega`` (tests/test_turning_loads.py). Gravity's torque
+    about the COM is zero, so its rigid loads are those of the start rotation, but disk B
+    turns, and the deformation's share of gravity in B's frame turns with it (2e-3 of it)."""
     stepper, steps = _states(_disks_on_a_floor(gravity), 2e-3, 2)
     state = steps[-1][0]
+    system = stepper.system
+    omega = system.rigid_parts(state.Udot)[:, 2]
+    start = [F.copy() for F in system.loads(state.theta)]
     FV, FG = stepper.step_loads(state)
-    ref = stepper.system.loads(state.theta)
+    ref = system.loads(state.theta + 0.5 * stepper.te.dt * omega)
     assert np.array_equal(FV, ref[0]) and np.array_equal(FG, ref[1])
+    if gravity is not None:
+        assert np.abs(FG - start[1]).max() <= 1e-15 * np.abs(FG).max()        # measured 3.6e-18
+        moved = np.abs(FV - start[0]).max() / np.abs(FV).max()
+        assert moved == pytest.approx(0.5 * stepper.te.dt * omega.max(), rel=1e-3)   # 2.0e-3
     if gravity is None:
         assert not FV.any() and not FV.flags.writeable and not FG.flags.writeable
         assert stepper.step_loads(steps[0][0])[0] is FV
