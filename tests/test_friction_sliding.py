@@ -144,3 +144,17 @@ def test_fixed_slip_refuses_what_it_cannot_read():
     # one that slides: its answer, the exact one
     assert np.allclose(fr.fixed_slip(W, q, 0.2, np.array([1.0 + 1e-6, -0.2])), [[1.0, -0.2]],
                        rtol=1e-15, atol=1e-15)
+
+
+def test_fixed_slip_in_3d_turns_the_directions_until_they_hold():
+    """3D: the slip direction is a unit vector, updated pass by pass from an answer
+    1e-4 off; the fixed point meets tol against NSGS's own answer."""
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((6, 6))
+    W, q = A @ A.T + 0.1 * np.eye(6), np.array([-1.0, 5.0, 2.0, -0.5, -3.0, 4.0])
+    ref = fr.solve_friction(W, q, 0.3, dim=3, tol=1e-10)
+    assert list(ref.status) == ["slip", "slip"]
+    r = fr.fixed_slip(W, q, 0.3, ref.r * (1 + 1e-4), dim=3)
+    assert fr.coulomb_residual(W, q, 0.3, r, dim=3) <= 1e-8
+    assert np.abs(r - ref.r).max() <= 1e-6 * np.abs(ref.r).max()
+    assert fr.fixed_slip(W, q, 0.3, ref.r * (1 + 1e-4), dim=3, passes=2) is None

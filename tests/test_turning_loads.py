@@ -39,7 +39,8 @@ def _angle_3d(dt):
     mesh = MeshHex.init_tensor(np.linspace(-0.2, 0.2, 5), np.linspace(-0.05, 0.05, 2),
                                np.linspace(-0.1, 0.1, 3))
     body = sc.ElasticBody(mesh.with_boundaries({"right": lambda x: np.isclose(x[0], 0.2)}),
-                          sc.Material(E=1e9, nu=0.3, rho=RHO), tractions={"right": (0.0, 0.0, 100.0)})
+                          sc.Material(E=1e9, nu=0.3, rho=RHO),
+                          tractions={"right": (0.0, 0.0, 100.0)})
     res = sc.simulate(sc.Scene([body]), dt=dt, t_end=T_END)
     R = res.rotation[-1, 0]
     m = RHO * 0.4 * 0.1 * 0.2

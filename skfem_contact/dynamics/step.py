@@ -900,7 +900,8 @@ class Stepper:
         Constant loads are themselves; loads in time enter through the time
         element's quadrature (:attr:`TimeElement.load_weights`), whose work
         ``F* . (V3 - V1)`` over the step is the trapezoidal rule's exact
-        energy balance for ``beta = gamma = 1/2``.
+        energy balance for ``beta = gamma = 1/2``. A load fixed in space is turned into
+        a turning body's frame at mid-step (:meth:`_load_rotation`).
         """
         sysm, te = self.system, self.te
         if self._no_loads is not None:

@@ -35,6 +35,11 @@ Three methods, each checked by the same residual:
     last pass, the box-constrained convex QP ``min 1/2 r^T W r + q^T r``,
     ``r_n >= 0``, ``|r_t| <= mu s``, through a qpsolvers backend; ``s <- r_n``
     until the residual meets ``tol``.
+
+Where none meets ``tol`` (a rigid face on a stiff body: ``W`` singular and nearly
+so), the best answer's slip directions are held and the normals' LCP is solved
+(:func:`fixed_slip`, solver ``"sliding"``); then the problem without its dependent
+contacts; then the round-off floor. Every answer passes the same residual.
 """
 from __future__ import annotations
 
@@ -386,7 +391,7 @@ def _tresca(W, q, mu, tol, options):
 SLIDING = 100.0
 
 
-def fixed_slip(W, q, mu, r, dim=2, tol=1e-8, passes=4):
+def fixed_slip(W, q, mu, r, dim=2, tol=1e-8, passes=20):
     """Re-solve with the slip directions of an approximate answer ``r`` held fixed.
 
     Where a contact slides clearly (``|u_t|`` above :data:`SLIDING` times the
@@ -394,15 +399,17 @@ def fixed_slip(W, q, mu, r, dim=2, tol=1e-8, passes=4):
     slip's direction, and only ``r_n`` is unknown: the problem becomes, on those
     contacts, the normal LCP ``u_n = (W_nn - mu W_nt t) r_n + ...`` (the sliding
     LCP of Baraff and of Siconos' 2D reformulations), the other contacts keeping
-    their Stewart-Trinkle rows (2D; in 3D every pressed contact must slide). Lemke
+    their Stewart-Trinkle rows (2D; in 3D every contact must slide). Lemke
     solves it. Why: many points of a rigid face on a stiff body make ``W``
     singular (a mid-facet point's force can move to the facet's nodes) and nearly
     so (the facets' normals differ by the body's strain, 1e-6): the Stewart-Trinkle
     tableau then degenerates (a secondary ray), NSGS creeps, the Tresca fixed point
     cycles, while the sliding LCP, of the normals alone, stays solvable to
-    round-off. In 3D the directions are updated from the answer for ``passes``
-    passes. Returns the forces (n, dim) of the first answer :func:`coulomb_residual`
-    accepts at ``tol``, or None.
+    round-off. In 2D a direction is a sign, exact once known: one pass. In 3D it is
+    a unit vector, updated from each pass's answer for up to ``passes`` passes (a
+    fixed point: from an answer 1e-4 off, 16 passes to 5e-9 on a two-contact problem).
+    Returns the forces (n, dim) of the first answer :func:`coulomb_residual` accepts
+    at ``tol``, or None.
     """
     W, q, mu, n = _check(W, q, mu, dim)
     r = np.asarray(r, dtype=float)
@@ -560,7 +567,8 @@ def solve_friction(W, q, mu, dim=2, solver=None, tol=1e-8, options=None, fallbac
     options : dict, optional
         ``max_sweeps`` (NSGS), ``max_qps`` and ``backend`` (Tresca), ``max_pivots`` (Lemke).
     fallback : bool
-        Where the method fails or misses ``tol``, try the others of ``dim``.
+        Where the method fails or misses ``tol``, try the others of ``dim``, then the
+        sliding LCP on the best answer's slip directions (:func:`fixed_slip`).
 
     Returns
     -------
