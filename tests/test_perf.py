@@ -416,6 +416,13 @@ def test_the_shortcut_run_is_the_built_run_bitwise(name, monkeypatch):
     monkeypatch.setattr(S, "second_pass_void", lambda *a, **k: False)
     built = sc.simulate(scene, dt=dt, t_end=t_end, fields_every=5)
     a, b = _run_arrays(fast), _run_arrays(built)
+    # a void pass whose nodes of b face a's is not measured: they stand on held nodes of
+    # a, in by the faces' bend over their offset at most (built, measured 1.5e-9 of the
+    # blocks' size offset by a face, 3e-17 of the bars'; the measure is not the run)
+    size = np.ptp(np.concatenate([x.r0 for x in (scene.contacts[0].a, scene.contacts[0].b)],
+                                 axis=1), axis=1).max()
+    for x in (a, b):
+        assert x.pop("unseen_penetration").max() <= 1e-8 * size
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
     for f, g in zip(fast.fields, built.fields):
         assert all(np.array_equal(x, y) for x, y in zip(f["displacement"] + f["velocity"],

@@ -54,6 +54,11 @@ class Result:
     angular_velocity : (n+1, n_bodies) rad/s, spin of each floating frame; in 3D
         (n+1, n_bodies, 3), the spin vectors in the global frame
     penetration : (n+1,) m, the largest gap ``G > 0`` over the check points
+    unseen_penetration : (n+1,) m, how far the nodes of ``b`` that the second pass leaves
+        to the first (where the surfaces conform as meshed) stand inside ``a``'s deformed
+        surface: rows do not hold them, and the strain can bend them in between ``a``'s
+        check points (:func:`~skfem_contact.dynamics.system.unseen_penetration`); None in
+        results saved before it was recorded
     residual : (n+1,) relative complementarity residual of each step (0 without LCP)
     crosscheck : (n+1,) with ``crosscheck=True``: the relative difference between the
         answer used (the warm start's or the backend's) and the reference solver's,
@@ -116,6 +121,7 @@ class Result:
     crosscheck: np.ndarray
     solver: list
     crosscheck_backend: np.ndarray = None
+    unseen_penetration: np.ndarray = None
     #: (n+1, n_contacts) N: the tangential force ``sum P_t`` of each contact, along
     #: ``t = (-n_y, n_x)`` on body ``a``'s check points; None without friction
     friction_force: np.ndarray = None
@@ -188,7 +194,8 @@ class Result:
 FORMAT = 1
 _ARRAYS = ("t", "force_time", "contact_force", "impulse", "com_position", "com_velocity",
            "rotation", "angular_velocity", "penetration", "residual", "crosscheck",
-           "crosscheck_backend", "reactions", "momentum", "angular_momentum", "friction_force")
+           "crosscheck_backend", "reactions", "momentum", "angular_momentum", "friction_force",
+           "unseen_penetration")
 
 
 def _npz_path(path, must_exist=False):

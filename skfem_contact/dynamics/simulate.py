@@ -33,6 +33,9 @@ ENERGY_GUARD = 0.5
 
 
 #: A recorded row's entries of a step, for the first row (no step yet).
+#: :meth:`_Recorder.result` warns where the unseen penetration went deeper than this share
+#: of its surface's shortest edge.
+UNSEEN_WARN = 1e-3
 _NO_STEP = dict(residual=0.0, solver="", crosscheck=0.0, crosscheck_backend=0.0, lcp=False,
                 jump=False, fell_back=False, dropped=0, late=0, relaxed=0, friction_work=0.0,
                 impact_work=0.0, closing_work=0.0, stick=0, slip=0)
@@ -49,6 +52,8 @@ class _Recorder:
         self.reactions = SupportForces(system, te)
         self.momenta = Momenta(system)
         self.last = None            # the state of the last row: a step's start for its reactions
+        # (relative depth, contact, t, depth) of the deepest unseen penetration so far
+        self.unseen_worst, self._edges = (0.0, None, None, 0.0), {}
 
     def snapshot(self, state, report, geom):
         sysm = self.system
@@ -66,6 +71,27 @@ class _Recorder:
         self.fields.append(dict(t=state.t, step=state.step, displacement=list(disp),
                                 velocity=list(vel), contact=contact))
 
+    def _unseen(self, state, geom):
+        """The step's largest unseen depth (m, :attr:`Geometry.unseen` of its end state's
+        rows); the worst over the run relative to its contact's shortest edge of ``a`` is
+        kept for :meth:`result`."""
+        if not geom.unseen:
+            return 0.0
+        for k, g in geom.unseen.items():
+            rel = g / self._edge(k)
+            if rel > self.unseen_worst[0]:
+                self.unseen_worst = (rel, k, state.t, g)
+        return max(geom.unseen.values())
+
+    def _edge(self, k):
+        """The shortest edge (m) of ``a``'s surface in contact ``k`` as meshed (the first
+        two nodes of each segment or facet): the scale of its unseen penetration."""
+        if k not in self._edges:
+            back = self.system.scene.second_passes[k]
+            r = back.b.r0[:, back.segments[:2]]
+            self._edges[k] = float(np.sqrt(((r[:, 1] - r[:, 0]) ** 2).sum(axis=0)).min())
+        return self._edges[k]
+
     def add(self, state, report, geom, n_contacts):
         sysm = self.system
         if self.fields_every and state.step % self.fields_every == 0:
@@ -77,6 +103,7 @@ class _Recorder:
         row = dict(t=state.t, kinetic=kinetic, strain=strain, potential=-state.work,
                    theta=state.theta.copy(), omega=sysm.spins(state.Udot, state.theta),
                    pen=max(0.0, _largest_gap(geom, state.V)), **kept)
+        row["unseen"] = self._unseen(state, geom)
         if report is None:              # the first row: no step, nothing of one
             zeros = np.zeros(n_contacts)
             row.update(force=zeros, impulse=zeros.copy(), tangential=zeros.copy(),
@@ -139,6 +166,7 @@ class _Recorder:
                         impulse=np.array(col["impulse"]), energy=energy,
                         com_position=com, com_velocity=vcom, rotation=np.array(col["theta"]),
                         angular_velocity=np.array(col["omega"]), penetration=np.array(col["pen"]),
+                        unseen_penetration=np.array(col["unseen"]),
                         residual=np.array(col["residual"]), crosscheck=np.array(col["crosscheck"]),
                         crosscheck_backend=np.array(col["crosscheck_backend"]),
                         solver=list(col["solver"]), stats=stats, info=info,
@@ -147,13 +175,29 @@ class _Recorder:
                         reactions=np.array(col["reaction"]), momentum=momentum,
                         angular_momentum=angular)
         result.final_state = self.last
+        self._warn_unseen(result)
         return result
+
+    def _warn_unseen(self, result):
+        """A :class:`SurfaceWarning` where the nodes the second pass leaves to the first
+        went deeper into ``a`` than :data:`UNSEEN_WARN` of its shortest edge."""
+        rel, k, t, depth = self.unseen_worst
+        if rel <= UNSEEN_WARN:
+            return
+        warnings.warn(f"contact {result.contact_names[k]!r}: nodes of b that the second pass leaves "
+                      f"to the first (the surfaces conform as meshed) went {depth:.3g} m into a's "
+                      f"surface ({rel:.2g} of its shortest edge) at t = {t:.6g} s, unseen by the "
+                      f"rows and by Result.penetration (Result.unseen_penetration has it per "
+                      f"step): the strain bends b between a's check points; a finer mesh of a "
+                      f"against b, or matching meshes, keep it smaller", SurfaceWarning,
+                      stacklevel=3)
 
 
 #: What :meth:`Momenta.bodies` gives a recorded row (``_Recorder._bodies``)
 _BODY_KEYS = ("com", "vcom", "momentum", "angular")
 #: The entries every recorded row has (the first row's from ``_NO_STEP``), read by ``result``
-_ROW_KEYS = ("t", "kinetic", "strain", "potential", "theta", "omega", "pen", "reaction", "force",
+_ROW_KEYS = ("t", "kinetic", "strain", "potential", "theta", "omega", "pen", "unseen", "reaction",
+             "force",
              "impulse", "tangential") + tuple(_NO_STEP)
 
 
@@ -892,7 +936,8 @@ def simulate(scene, dt, t_end, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DE
         for state, report, geom in islice(steps, max(n - state.step, 0)):
             rec.add(state, report, geom, len(scene.contacts))
             bar.update(state, report)
-            guard.check(rec.rows[-1], report, state, stepper.behind_rows, stepper.open_targets)
+            guard.check(rec.rows[-1], report, state, stepper.behind_rows, stepper.open_targets,
+                        rec.unseen_worst)
             if checkpoint is not None and state.step % every == 0:
                 save()
             if callback is not None and callback(state, report) is False:
@@ -940,10 +985,11 @@ class _EnergyGuard:
         # (kept in checkpoints: plain numbers only, never the stepper)
         self.closing = 0.0      # J, the work of the forces' push-out so far (-closing_work)
 
-    def check(self, row, report, state, behind=0, partial=False):
+    def check(self, row, report, state, behind=0, partial=False, unseen=None):
         """Raise ``SimulationError`` if the energy ``row`` records grew too much; ``behind``:
         the check points found behind a target's surface so far, ``partial``: whether some
-        target surface is partial (both for the message)."""
+        target surface is partial, ``unseen``: the recorder's deepest unseen penetration
+        ``(relative depth, contact, t, depth)`` (all for the message)."""
         if self.factor is None:
             return
         # the work so far, loads' and obstacles': the largest |potential| reached
@@ -956,14 +1002,22 @@ class _EnergyGuard:
                 f"step {state.step} (t = {state.t:.6g} s): the total energy {E:.6g} J exceeds the "
                 f"initial {self.E0:.6g} J (the work of the loads and of moving obstacles "
                 f"included) by {gain:.6g} J, more than energy_guard = {self.factor:g} times the "
-                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause(behind, partial)}). "
+                f"energy scale {self.scale:.6g} J: the run is blowing up ({self._cause(behind, partial, unseen)}). "
                 f"simulate(..., energy_guard=None) switches this guard off")
 
-    def _cause(self, behind, partial=False):
-        """What to check, most likely first: check points that came in behind a partial
-        surface (a row that starts deep inside is pushed out in one step, and its force
-        does work). Judged on the step's start pose, such a point may not look deep there
-        and keep its row: the push-out on a partial surface is named either way."""
+    def _cause(self, behind, partial=False, unseen=None):
+        """What to check, most likely first: nodes of ``b`` the second pass left to the
+        first, gone in unseen (their rows, once posed, push them out); check points that
+        came in behind a partial surface (a row that starts deep inside is pushed out in
+        one step, and its force does work). Judged on the step's start pose, such a point
+        may not look deep there and keep its row: the push-out on a partial surface is
+        named either way."""
+        if unseen is not None and unseen[0] > UNSEEN_WARN:
+            return (f"nodes of b that the second pass of contact {unseen[1]} leaves to the first "
+                    f"went {unseen[3]:.3g} m into a's surface unseen by t = {unseen[2]:.6g} s "
+                    f"(Result.unseen_penetration): the strain bends b between a's check points "
+                    f"and pushes them out once posed; a finer mesh of a against b, matching "
+                    f"meshes or a smaller strain keep it smaller")
         if self.closing > 0.0 and (behind or partial):
             found = (f", and {behind} check point(s) were found behind a target's surface "
                      f"(SurfaceWarning)") if behind else ""

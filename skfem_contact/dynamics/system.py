@@ -19,8 +19,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from ..model.contact import (Rows, both_passes, elastic_rows, rotation_matrix, rotation_of,
-                              second_pass_void)
+from ..model.contact import (Rows, both_passes, elastic_rows, on_nodes, rotation_matrix,
+                              rotation_of, second_pass_void)
 from ..model.obstacles import (DISKS, RigidCylinder, RigidDisk, RigidPlane, RigidSphere,
                                disk_gaps, disk_runs, disk_shapes)
 from .factor import spd_solve
@@ -731,6 +731,9 @@ class Geometry:
     tangent: "Tangent" = None
     #: check points left out behind an open target surface (``simulate``'s driver)
     behind: int = 0
+    #: per contact (its index), how far the nodes of ``b`` that the second pass left to the
+    #: first stand inside ``a``'s deformed surface, m (:func:`_unseen_depth`)
+    unseen: dict = None
 
     @property
     def size(self):
@@ -742,7 +745,7 @@ class Geometry:
         if T is not None:
             T = Tangent(T.D[keep], T.DG[keep], T.rate[keep], T.mu[keep])
         return Geometry(self.G0[keep], self.D[keep], self.DG[keep], self.rate[keep],
-                        self.contact_of_row[keep], self.check[keep], T, self.behind)
+                        self.contact_of_row[keep], self.check[keep], T, self.behind, self.unseen)
 
     def gap(self, V):
         """``D V + G0``, m: the rows' gap at the deformation ``V`` (without the rigid part).
@@ -1110,6 +1113,7 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
     parts = []
     friction = system.friction
     Ts, TGs, trate, mus = [], [], [], []
+    unseen = {}
     reach = reach_array(reach, len(scene.contacts))
     if reach is None:
         candidates = range(len(scene.contacts))
@@ -1158,12 +1162,19 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
             rows = elastic_rows(c, pa, pb, va, vb, reach=rk, measures=back is not None and "feet")
             # b's nodes on a's surface, less those pass one holds: none on flat faces pressed
             # together, which are then never built
-            if back is not None and not second_pass_void(c, rows, pb):
+            void = back is not None and second_pass_void(c, rows, pb)
+            if void and V is not None and not on_nodes(c, pa, pb):
+                # void by the rule, but b's nodes between a's: measured, not posed
+                unseen[k] = _unseen_depth(system, k, None, None, pa, pb, V, rk)
+            if back is not None and not void:
                 vb2 = va2 = None
                 if V is not None and c.geometry == "deformed":
                     vb2 = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
                     va2 = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
-                rows, second = both_passes(rows, elastic_rows(back, pb, pa, vb2, va2, reach=rk))
+                posed = elastic_rows(back, pb, pa, vb2, va2, reach=rk)
+                rows, second = both_passes(rows, posed)
+                if V is not None and second.size < posed.size:
+                    unseen[k] = _unseen_depth(system, k, posed, second, pa, pb, V, rk)
                 parts.append(((k, "r"), second, V is not None and vb2 is not None))
                 ids.append(k), sizes.append(second.size)
                 rate.append(second.rate)
@@ -1205,7 +1216,8 @@ def linearize(system, X, theta, t=0.0, reach=None, V=None, dt=None):
         tangent = Tangent(vstack_csr(Ts), np.vstack(TGs), np.concatenate(trate),
                           np.concatenate(mus))
     cid = np.repeat(ids, sizes)       # each row's contact
-    geom = Geometry(_joined(G0), D, DG, _joined(rate), cid, _joined(chk), tangent)
+    geom = Geometry(_joined(G0), D, DG, _joined(rate), cid, _joined(chk), tangent,
+                    unseen=unseen or None)
     if all(at_V):      # gap(V) = D V + G0: the same rows' sums, kept
         geom.__dict__["_gap_at"] = (V, DV + geom.G0)
         geom.__dict__["_DV_at"] = (V, DV)
@@ -1404,3 +1416,37 @@ def body_fields(system, i, state):
     vel = (np.array([ud.get("x", 0.0), ud.get("y", 0.0)])[:, None]
            + omega * np.array([-rel[1], rel[0]]) + R @ vd)
     return state.X[i][:, None] + rel - b.mesh.p, vel
+
+
+def _unseen_depth(system, k, posed, kept, pose_a, pose_b, V, reach):
+    """How far (m) the nodes of ``b`` whose second-pass rows (``posed``) the rule dropped
+    (``kept`` are the rest) stand inside ``a``'s deformed surface; 0 where none is inside.
+
+    :func:`~skfem_contact.model.contact.second_pass` drops ``b``'s nodes where the
+    surfaces conform as meshed: the first pass holds ``a``'s nodes, but the strain can
+    bend a node of ``b`` between them into ``a``, which no row sees (flat Q2 blocks of
+    unequal meshes: 2 % of an edge at 3 % strain). With
+    ``geometry="deformed"`` the posed rows' ``G0`` are the deformed surfaces' gaps;
+    otherwise they are placed undeformed, and the dropped nodes are posed again on the
+    deformed surfaces for the measure. A void second pass (never built for its rows:
+    :func:`~skfem_contact.model.contact.second_pass_void`; ``posed`` None) is posed for
+    the measure alone, unless every node of ``b`` faces a node of ``a`` as placed
+    (:func:`~skfem_contact.model.contact.on_nodes`), where it stands in by the faces'
+    bend over their offset at most (the paper's bars: 3e-17 m).
+    """
+    c = system.scene.contacts[k]
+    if posed is None:                   # a void pass: every node of b, posed for the measure
+        back, ia, ib = system.scene.second_passes[k], system.broad.a[k], system.broad.b[k]
+        vb = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+        va = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+        deformed = elastic_rows(back, pose_b, pose_a, vb, va, reach=reach, measures=False)
+        return max(0.0, float(deformed.G0.max(initial=0.0)))
+    dropped = ~np.isin(posed.check, kept.check)
+    if c.geometry != "deformed":
+        back, ia, ib = system.scene.second_passes[k], system.broad.a[k], system.broad.b[k]
+        vb = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+        va = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+        deformed = elastic_rows(back, pose_b, pose_a, vb, va, reach=reach, measures=False)
+        return max(0.0, float(deformed.G0[np.isin(deformed.check, posed.check[dropped])]
+                              .max(initial=0.0)))
+    return max(0.0, float(posed.G0[dropped].max(initial=0.0)))

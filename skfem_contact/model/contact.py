@@ -249,6 +249,14 @@ class Contact:
         return tuple((r.min(axis=1), r.max(axis=1)) for r in (self._check_r0, self._target_r0))
 
     @cached_property
+    def _shortest_segment(self):
+        """The shortest of ``a``'s segments as meshed, m (the scale of :func:`on_nodes`)."""
+        r = self.a.r0[:, self.reverse.segments] if self.reverse is not None else None
+        if r is None or self.dim == 3:
+            return 0.0
+        return float(np.sqrt(((r[:, 1] - r[:, 0]) ** 2).sum(axis=0)).min())
+
+    @cached_property
     def _topology(self):
         """The segments' ends numbered 0.. (see :func:`_end_topology`)."""
         return _end_topology(self.segments)
@@ -926,6 +934,25 @@ def second_pass_void(contact, first, pose_b, flat=FLAT):
         delta + 8.0 * _U * (float(np.abs(x_b).max()) + 2.0 * rmax)
     return SPARE * (eta * (3.0 * L + 2.0 * diameter) + 8.0 * _U * diameter * L) <= flat * L * L
 
+
+def on_nodes(contact, pose_a, pose_b, tol=1e-9):
+    """Whether every node of ``b``'s surface faces a check point of ``a`` along their line,
+    to ``tol`` of ``a``'s shortest segment, both undeformed and placed rigidly at
+    ``pose_a``, ``pose_b``: flat faces meshed node to node. Asked of a void second pass
+    (:func:`second_pass_void`: every node of ``a`` held, the faces straight and
+    parallel), whose nodes of ``b`` then stand on held nodes of ``a``; between them, the
+    strain can bend ``b`` into ``a`` unseen (measured by the caller)."""
+    (x_a, theta_a), (x_b, theta_b) = pose_a, pose_b
+    r = contact._segment_r0                       # b's line: along any of its segments
+    t = rotation_of(theta_b) @ (r[:, contact.segments.shape[1]] - r[:, 0])
+    t = t / max(float(np.sqrt(t @ t)), 1e-300)
+    s_p = np.sort(x_a @ t + (rotation_of(theta_a) @ contact._check_r0).T @ t)
+    s_q = x_b @ t + (rotation_of(theta_b) @ contact.b.r0[:, contact.reverse.check_vertices]).T @ t
+    if s_p.size < 2:
+        return False
+    i = np.clip(np.searchsorted(s_p, s_q), 1, s_p.size - 1)
+    near = np.minimum(np.abs(s_q - s_p[i - 1]), np.abs(s_q - s_p[i]))
+    return bool((near <= tol * contact._shortest_segment).all())
 
 def _sink(first, second):
     """Per row of the second pass: how far its check point ``Q`` (a node of ``b``) stands
