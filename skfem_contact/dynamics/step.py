@@ -927,15 +927,18 @@ class Stepper:
         traction spun a block to first order (errors 4.0e-4, 2.0e-4, 1.0e-4 rad at dt =
         4, 2, 1 ms; a new user's trial). Where no frame spins this is ``state.theta``
         itself, the same array, so that a body that does not turn keeps its loads."""
-        if not self._turning_frames or not state.Udot.any():
+        spin = self._spin_dofs
+        if not spin.size or not state.Udot[spin].any():     # no frame spins: none turns
             return state.theta
         return self.system.advance_poses(state, (self._load_time * self.te.dt) * state.Udot)[1]
 
     @cached_property
-    def _turning_frames(self):
-        """Whether some frame of the scene carries a rotation."""
-        return any(k in b.kinematics.rotations
-                   for b, lab in zip(self.system.bodies, self.system.labels) for k in lab)
+    def _spin_dofs(self):
+        """The entries of ``Udot`` that are frame rotations (none: no frame turns)."""
+        sysm = self.system
+        return np.array([sysm.uslice(i).start + j for i, (b, lab) in
+                         enumerate(zip(sysm.bodies, sysm.labels)) for j, k in enumerate(lab)
+                         if k in b.kinematics.rotations], dtype=np.int64)
 
     def _advance(self, state, V3, U3, Vdot_p, Udot_p, FV, FG):
         te, sysm = self.te, self.system

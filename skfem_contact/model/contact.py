@@ -249,6 +249,16 @@ class Contact:
         return tuple((r.min(axis=1), r.max(axis=1)) for r in (self._check_r0, self._target_r0))
 
     @cached_property
+    def _meshed_line(self):
+        """``(t, r_a, r_b)``: the unit direction of ``b``'s first segment as meshed, and the
+        offsets along it of ``a``'s check points (sorted) and of ``b``'s surface nodes from
+        their bodies' centres, m (:func:`on_nodes`)."""
+        r = self._segment_r0
+        t = r[:, self.segments.shape[1]] - r[:, 0]
+        t = t / max(float(np.sqrt(t @ t)), 1e-300)
+        return t, np.sort(t @ self._check_r0), t @ self.b.r0[:, self.reverse.check_vertices]
+
+    @cached_property
     def _shortest_segment(self):
         """The shortest of ``a``'s segments as meshed, m (the scale of :func:`on_nodes`)."""
         r = self.a.r0[:, self.reverse.segments] if self.reverse is not None else None
@@ -943,13 +953,16 @@ def on_nodes(contact, pose_a, pose_b, tol=1e-9):
     parallel), whose nodes of ``b`` then stand on held nodes of ``a``; between them, the
     strain can bend ``b`` into ``a`` unseen (measured by the caller)."""
     (x_a, theta_a), (x_b, theta_b) = pose_a, pose_b
-    r = contact._segment_r0                       # b's line: along any of its segments
-    t = rotation_of(theta_b) @ (r[:, contact.segments.shape[1]] - r[:, 0])
-    t = t / max(float(np.sqrt(t @ t)), 1e-300)
-    s_p = np.sort(x_a @ t + (rotation_of(theta_a) @ contact._check_r0).T @ t)
-    s_q = x_b @ t + (rotation_of(theta_b) @ contact.b.r0[:, contact.reverse.check_vertices]).T @ t
-    if s_p.size < 2:
+    t, r_p, r_q = contact._meshed_line
+    if r_p.size < 2:
         return False
+    if isinstance(theta_a, float) and theta_a == 0.0 and isinstance(theta_b, float) and \
+            theta_b == 0.0:         # neither turns: the offsets along the line as meshed
+        s_p, s_q = float(x_a @ t) + r_p, float(x_b @ t) + r_q
+    else:
+        t = rotation_of(theta_b) @ t
+        s_p = np.sort(x_a @ t + (rotation_of(theta_a) @ contact._check_r0).T @ t)
+        s_q = x_b @ t + (rotation_of(theta_b) @ contact.b.r0[:, contact.reverse.check_vertices]).T @ t
     i = np.clip(np.searchsorted(s_p, s_q), 1, s_p.size - 1)
     near = np.minimum(np.abs(s_q - s_p[i - 1]), np.abs(s_q - s_p[i]))
     return bool((near <= tol * contact._shortest_segment).all())
