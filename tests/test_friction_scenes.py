@@ -308,6 +308,10 @@ def test_a_rigid_block_slides_on_a_free_elastic_slab_until_they_move_together():
     cross-check)."""
     v0, mb, ms, T, dt, res = slide_on_slab(True)
     assert res.crosscheck.max() <= 1e-4 and res.stats["max_residual"] <= 1e-8
+    # the steps another method than Lemke answered are the fallbacks the stats count
+    # (they counted none of the frictional ones)
+    other = sum(any(n not in ("warm", "lemke") for n in s.split("+")) for s in res.solver if s)
+    assert other > 0 and res.stats["fallbacks"] == other
     vb, vs = res.com_velocity[:, 0, 0], res.com_velocity[:, 1, 0]
     assert first(res.t, vb - vs <= 1e-6 * v0) == pytest.approx(T, abs=1e-6 * dt)
     p = res.momentum[:, :, 0].sum(axis=1)

@@ -637,6 +637,9 @@ class Stepper:
             report.residual = max(report.residual, sol.residual)
             report.iterations += max(sol.iterations, 0)
             report.relaxed_lcps += int(sol.relaxed)
+            # another method than the one asked for answered (as the frictionless dispatch
+            # counts it): Result.stats["fallbacks"] counts frictional steps too
+            report.fell_back |= sol.solver not in ("warm", self.friction_solver)
         out = np.empty(2 * m)
         out[:m], out[m:] = sol.r[:, 0], sol.r[:, 1]
         return out, sol
