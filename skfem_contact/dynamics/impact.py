@@ -85,6 +85,11 @@ def check_impact(impact, scene=None, te=None):
         raise ValueError(f"impact='redistribution' needs an unconditionally stable time element "
                          f"(massless nodes have infinite frequencies); (beta, gamma) = "
                          f"({te.beta}, {te.gamma}) is only conditionally stable")
+    if scene is not None and scene.dim == 3:
+        # its donor patches and rigid modes are plane ones: a 3D node graph read memory
+        # never written (a new user's trial: a different error every run)
+        raise ValueError("impact='redistribution' is plane and axisymmetric only; a 3D "
+                         "scene takes impact='jumps'")
     for c in (scene.contacts if scene is not None else ()):
         if not c.a.deformable and not (c.elastic_target and c.b.deformable):
             raise ValueError(f"impact='redistribution' needs a deformable side in every contact; "

@@ -188,8 +188,9 @@ class _Recorder:
                       f"to the first (the surfaces conform as meshed) went {depth:.3g} m into a's "
                       f"surface ({rel:.2g} of its shortest edge) at t = {t:.6g} s, unseen by the "
                       f"rows and by Result.penetration (Result.unseen_penetration has it per "
-                      f"step): the strain bends b between a's check points; a finer mesh of a "
-                      f"against b, or matching meshes, keep it smaller", SurfaceWarning,
+                      f"step): the strain bends b between a's check points; Contact(b, a) in the "
+                      f"other order, matching meshes or a smaller strain may keep it smaller "
+                      f"(compare the two orders)", SurfaceWarning,
                       stacklevel=3)
 
 
@@ -228,7 +229,7 @@ def prepare(scene, dt, beta=DEFAULT_BETA, gamma=DEFAULT_GAMMA, solver=DEFAULT_SO
     state = _initial_state(system)      # the initial fields split by the mean-axis conditions
     geom = linearize(system, state.X, state.theta, state.t, V=state.V, dt=te.dt,
                      reach=_first_reach(system, te.dt, state))
-    _check_overlap(system, geom)
+    _check_overlap(system, geom, state.V)
     # massless contact nodes need no jump: the one step with its jumps switched off
     stepper = Stepper(system, te, solver=solver, tol=tol, crosscheck=crosscheck,
                       jumps=jumps and impact == "jumps",
@@ -316,15 +317,19 @@ def _check_grads(scene):
                 raise ValueError(f"{err} (contact {k}, {name})") from None
 
 
-def _check_overlap(system, geom):
-    scene, G0 = system.scene, geom.G0
+def _check_overlap(system, geom, V):
+    """Refuse bodies that overlap at t = 0: the rows' gap at the initial deformation ``V``
+    (``G0`` alone is the surfaces' gap less ``D V``: an initial displacement pressed into
+    a wall it just touches read as 5e-6 m inside, and one 2e-6 m inside read as apart)."""
+    scene = system.scene
     try:
         check_rows_finite(system, geom, "the contact rows at t = 0")
     except NonFiniteStep as err:
         raise ValueError(f"scene: {err}") from None
     h = min(b.h_min for b in scene.bodies)
-    if G0.size and G0.max() > 1e-9 * h:
-        raise ValueError(f"scene: bodies overlap at t = 0 by {G0.max():.3g} m "
+    gap = geom.gap(V)
+    if gap.size and gap.max() > 1e-9 * h:
+        raise ValueError(f"scene: bodies overlap at t = 0 by {gap.max():.3g} m "
                          f"(more than round-off, 1e-9 of the smallest element {h:.3g} m)")
 
 
@@ -1016,8 +1021,8 @@ class _EnergyGuard:
             return (f"nodes of b that the second pass of contact {unseen[1]} leaves to the first "
                     f"went {unseen[3]:.3g} m into a's surface unseen by t = {unseen[2]:.6g} s "
                     f"(Result.unseen_penetration): the strain bends b between a's check points "
-                    f"and pushes them out once posed; a finer mesh of a against b, matching "
-                    f"meshes or a smaller strain keep it smaller")
+                    f"and pushes them out once posed; Contact(b, a) in the other order, matching "
+                    f"meshes or a smaller strain may keep it smaller")
         if self.closing > 0.0 and (behind or partial):
             found = (f", and {behind} check point(s) were found behind a target's surface "
                      f"(SurfaceWarning)") if behind else ""
