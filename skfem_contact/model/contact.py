@@ -719,6 +719,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     if measures == "feet":
         return rows
     P0 = P if reference is None else Xa[:, None] + Ra @ r_a
+    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
     rows.skew = contact._skew_of(keep, seg, float(theta_b) - float(theta_a))
@@ -793,6 +794,9 @@ def _foot_vertex(rows, tol):
 #: A node of ``b`` standing out of the line through the first pass's feet by at most this
 #: fraction of their distance, on the undeformed surfaces, is on a straight stretch.
 FLAT = 1e-9
+#: A second-pass row whose normal is within this cosine of tangent to ``b``'s surface
+#: at its node is a corner of ``a`` passing over ``b`` (:func:`second_pass`).
+GRAZE = 0.2
 #: ``b``'s surface at a node and the segment of ``a`` it faces conform where, as meshed,
 #: the sine of the angle between them is at most this.
 CONFORM = 1e-3
@@ -853,6 +857,11 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     straight = (np.abs(_sink(first, second)) <= flat) & (np.abs(second.bulge) <= flat)
     conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
     keep &= ~(straight & conforming)
+    # a node of a straight b whose row is tangent to b there: a's corner passing over b's
+    # surface, which the first pass holds; posed, its force turns along b (a snag)
+    facing = getattr(second, "facing", None)
+    if facing is not None:
+        keep &= ~((np.abs(facing) <= GRAZE) & (np.abs(second.bulge) <= flat))
     return second if keep.all() else select_rows(second, keep)
 
 
