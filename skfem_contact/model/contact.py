@@ -719,7 +719,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     if measures == "feet":
         return rows
     P0 = P if reference is None else Xa[:, None] + Ra @ r_a
-    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)
+    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)     # the check point's normal . the row's
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
     rows.skew = contact._skew_of(keep, seg, float(theta_b) - float(theta_a))
@@ -828,6 +828,12 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
       combination of the first pass's rows where the strain slides the nodes
       apart, and the LCP answers it less exactly (flat blocks at a 1e6
       stiffness contrast: QP and Lemke 1.07e-6 apart, +0.2 % energy).
+
+    A third kind: ``b``'s node on a straight stretch (``bulge`` within ``flat``) whose row
+    is tangent to ``b`` there (its normal within :data:`GRAZE` in cosine of ``b``'s
+    surface): ``a``'s corner passing over ``b``'s surface, which the first pass holds.
+    Posed, a slab node just ahead of a sliding block's corner faced the block's front
+    face, and its force, turned along the slab, snagged the block (a new user's trial).
 
     Both are decided on the undeformed surfaces, placed rigidly at ``t_i`` or
     as meshed: properties of the meshes and poses. Decided on the deformed
