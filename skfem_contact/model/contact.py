@@ -396,6 +396,7 @@ class Rows:
     bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
     check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
     foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
+    facing: np.ndarray = None     # (m,) the check point's surface normal . the row's normal
     skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
                                   # the check point's neighbours' chord (+inf at an open end);
                                   # in 3D 1 + cos of the angle between the check point's and the
@@ -719,7 +720,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     if measures == "feet":
         return rows
     P0 = P if reference is None else Xa[:, None] + Ra @ r_a
-    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)     # the check point's normal . the row's
+    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
     rows.skew = contact._skew_of(keep, seg, float(theta_b) - float(theta_a))
@@ -779,7 +780,8 @@ def select_rows(rows, keep):
                 rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep],
                 check_ref=None if rows.check_ref is None else rows.check_ref[keep],
                 foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep],
-                skew=None if rows.skew is None else rows.skew[keep])
+                skew=None if rows.skew is None else rows.skew[keep],
+                facing=None if rows.facing is None else rows.facing[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -865,9 +867,8 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     keep &= ~(straight & conforming)
     # a node of a straight b whose row is tangent to b there: a's corner passing over b's
     # surface, which the first pass holds; posed, its force turns along b (a snag)
-    facing = getattr(second, "facing", None)
-    if facing is not None:
-        keep &= ~((np.abs(facing) <= GRAZE) & (np.abs(second.bulge) <= flat))
+    if second.facing is not None:
+        keep &= ~((np.abs(second.facing) <= GRAZE) & (np.abs(second.bulge) <= flat))
     return second if keep.all() else select_rows(second, keep)
 
 
