@@ -396,6 +396,7 @@ class Rows:
     bulge: np.ndarray = None  # (m,) how far the undeformed check point stands out toward the target, x chord
     check_ref: np.ndarray = None  # (m, 2) the check point on the undeformed surface placed rigidly, m
     foot_ref: np.ndarray = None   # (m, 2) the foot's material point, placed the same way, m
+    facing: np.ndarray = None     # (m,) the check point's surface normal . the row's normal
     skew: np.ndarray = None       # (m,) sine of the angle, as meshed, between the target segment and
                                   # the check point's neighbours' chord (+inf at an open end);
                                   # in 3D 1 + cos of the angle between the check point's and the
@@ -719,6 +720,7 @@ def elastic_rows(contact, pose_a, pose_b, v_a=None, v_b=None, tol=1e-9, reach=No
     if measures == "feet":
         return rows
     P0 = P if reference is None else Xa[:, None] + Ra @ r_a
+    rows.facing = (chk_n[:, keep].T * n).sum(axis=1)
     rows.bulge = _bulge(P0, contact.check_neighbours, keep, n)
     rows.check_ref = P0[:, keep].T
     rows.skew = contact._skew_of(keep, seg, float(theta_b) - float(theta_a))
@@ -778,7 +780,8 @@ def select_rows(rows, keep):
                 rate=rows.rate[keep], tangent_rate=rows.tangent_rate[keep], bulge=rows.bulge[keep],
                 check_ref=None if rows.check_ref is None else rows.check_ref[keep],
                 foot_ref=None if rows.foot_ref is None else rows.foot_ref[keep],
-                skew=None if rows.skew is None else rows.skew[keep])
+                skew=None if rows.skew is None else rows.skew[keep],
+                facing=None if rows.facing is None else rows.facing[keep])
 
 
 def _foot_vertex(rows, tol):
@@ -793,6 +796,9 @@ def _foot_vertex(rows, tol):
 #: A node of ``b`` standing out of the line through the first pass's feet by at most this
 #: fraction of their distance, on the undeformed surfaces, is on a straight stretch.
 FLAT = 1e-9
+#: A second-pass row whose normal is within this cosine of tangent to ``b``'s surface
+#: at its node is a corner of ``a`` passing over ``b`` (:func:`second_pass`).
+GRAZE = 0.2
 #: ``b``'s surface at a node and the segment of ``a`` it faces conform where, as meshed,
 #: the sine of the angle between them is at most this.
 CONFORM = 1e-3
@@ -825,6 +831,12 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
       apart, and the LCP answers it less exactly (flat blocks at a 1e6
       stiffness contrast: QP and Lemke 1.07e-6 apart, +0.2 % energy).
 
+    A third kind: ``b``'s node on a straight stretch (``bulge`` within ``flat``) whose row
+    is tangent to ``b`` there (its normal within :data:`GRAZE` in cosine of ``b``'s
+    surface): ``a``'s corner passing over ``b``'s surface, which the first pass holds.
+    Posed, a slab node just ahead of a sliding block's corner faced the block's front
+    face, and its force, turned along the slab, snagged the block (a new user's trial).
+
     Both are decided on the undeformed surfaces, placed rigidly at ``t_i`` or
     as meshed: properties of the meshes and poses. Decided on the deformed
     surfaces, the strain switched rows on and off from step to step, and a row
@@ -853,6 +865,10 @@ def second_pass(first, second, tol=1e-9, flat=FLAT):
     straight = (np.abs(_sink(first, second)) <= flat) & (np.abs(second.bulge) <= flat)
     conforming = np.full(second.size, False) if second.skew is None else second.skew <= CONFORM
     keep &= ~(straight & conforming)
+    # a node of a straight b whose row is tangent to b there: a's corner passing over b's
+    # surface, which the first pass holds; posed, its force turns along b (a snag)
+    if second.facing is not None:
+        keep &= ~((np.abs(second.facing) <= GRAZE) & (np.abs(second.bulge) <= flat))
     return second if keep.all() else select_rows(second, keep)
 
 
