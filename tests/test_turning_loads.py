@@ -58,3 +58,28 @@ def test_an_off_centre_load_spins_a_body_to_second_order(angle):
     assert errors[0] <= 1e-4 * ref                     # main: 4.0e-4 rad of 0.59 (2D)
     assert errors[0] / errors[1] >= 3.5                # second order (main: 1.97)
 
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_frame_that_does_not_spin_keeps_its_loads_as_turned_by_zero(dim):
+    """The shortcut: where no frame's spin entry of ``Udot`` is non-zero, the loads are
+    turned at ``state.theta`` itself; against the skip off (turned by the step's zero
+    spin through ``advance_poses``) the rotations and the loads are the same, bit for bit,
+    for a body that translates under an off-centre load (its frame can turn)."""
+    if dim == 2:
+        mesh = MeshQuad.init_tensor(np.linspace(-0.2, 0.2, 5), np.linspace(-0.1, 0.1, 3))
+        v, f = (1.0, -0.5), (0.0, 100.0)
+    else:
+        mesh = MeshHex.init_tensor(np.linspace(-0.2, 0.2, 3), np.linspace(-0.05, 0.05, 2),
+                                   np.linspace(-0.1, 0.1, 2))
+        v, f = (1.0, -0.5, 0.25), (0.0, 0.0, 100.0)
+    body = sc.ElasticBody(mesh.with_boundaries({"right": lambda x: np.isclose(x[0], 0.2)}),
+                          sc.Material(E=1e9, nu=0.3, rho=RHO), velocity=v, tractions={"right": f})
+    stepper, state, _ = sc.prepare(sc.Scene([body]), 1e-3)
+    assert stepper._spin_dofs.size and state.Udot.any() and not state.Udot[stepper._spin_dofs].any()
+    short = stepper._load_rotation(state)
+    assert short is state.theta
+    off = stepper.system.advance_poses(state, (stepper._load_time * stepper.te.dt) * state.Udot)[1]
+    assert np.array_equal(np.asarray(off), np.asarray(short))
+    for a, b in zip(stepper.system.loads(short), stepper.system.loads(off)):
+        assert np.array_equal(a, b)

@@ -53,7 +53,7 @@ class _Recorder:
         self.momenta = Momenta(system)
         self.last = None            # the state of the last row: a step's start for its reactions
         # (relative depth, contact, t, depth) of the deepest unseen penetration so far
-        self.unseen_worst, self._edges = (0.0, None, None, 0.0), {}
+        self.unseen_worst = (0.0, None, None, 0.0)
 
     def snapshot(self, state, report, geom):
         sysm = self.system
@@ -78,19 +78,10 @@ class _Recorder:
         if not geom.unseen:
             return 0.0
         for k, g in geom.unseen.items():
-            rel = g / self._edge(k)
+            rel = g / self.system.scene.contacts[k].shortest_edge
             if rel > self.unseen_worst[0]:
                 self.unseen_worst = (rel, k, state.t, g)
         return max(geom.unseen.values())
-
-    def _edge(self, k):
-        """The shortest edge (m) of ``a``'s surface in contact ``k`` as meshed (the first
-        two nodes of each segment or facet): the scale of its unseen penetration."""
-        if k not in self._edges:
-            back = self.system.scene.second_passes[k]
-            r = back.b.r0[:, back.segments[:2]]
-            self._edges[k] = float(np.sqrt(((r[:, 1] - r[:, 0]) ** 2).sum(axis=0)).min())
-        return self._edges[k]
 
     def add(self, state, report, geom, n_contacts):
         sysm = self.system

@@ -1434,19 +1434,24 @@ def _unseen_depth(system, k, posed, kept, pose_a, pose_b, V, reach):
     (:func:`~skfem_contact.model.contact.on_nodes`), where it stands in by the faces'
     bend over their offset at most (the paper's bars: 3e-17 m).
     """
-    c = system.scene.contacts[k]
     if posed is None:                   # a void pass: every node of b, posed for the measure
-        back, ia, ib = system.scene.second_passes[k], system.broad.a[k], system.broad.b[k]
-        vb = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
-        va = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
-        deformed = elastic_rows(back, pose_b, pose_a, vb, va, reach=reach, measures=False)
-        return max(0.0, float(deformed.G0.max(initial=0.0)))
-    dropped = ~np.isin(posed.check, kept.check)
-    if c.geometry != "deformed":
-        back, ia, ib = system.scene.second_passes[k], system.broad.a[k], system.broad.b[k]
-        vb = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
-        va = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
-        deformed = elastic_rows(back, pose_b, pose_a, vb, va, reach=reach, measures=False)
-        return max(0.0, float(deformed.G0[np.isin(deformed.check, posed.check[dropped])]
-                              .max(initial=0.0)))
-    return max(0.0, float(posed.G0[dropped].max(initial=0.0)))
+        return _deepest(_posed_deformed(system, k, pose_a, pose_b, V, reach).G0)
+    dropped = posed.check[~np.isin(posed.check, kept.check)]
+    if system.scene.contacts[k].geometry != "deformed":   # posed undeformed: again, deformed
+        again = _posed_deformed(system, k, pose_a, pose_b, V, reach)
+        return _deepest(again.G0[np.isin(again.check, dropped)])
+    return _deepest(posed.G0[np.isin(posed.check, dropped)])
+
+
+def _posed_deformed(system, k, pose_a, pose_b, V, reach):
+    """The second pass of contact ``k`` (``b``'s nodes against ``a``), posed on the deformed
+    surfaces at ``V``, for a measure (no row of it is kept)."""
+    back, ia, ib = system.scene.second_passes[k], system.broad.a[k], system.broad.b[k]
+    vb = system.deformation_at((k, "rb"), ib, V, back.check_vertices)
+    va = system.deformation_at((k, "ra"), ia, V, back.segment_vertices)
+    return elastic_rows(back, pose_b, pose_a, vb, va, reach=reach, measures=False)
+
+
+def _deepest(gap):
+    """The largest gap ``G > 0`` (m), 0 where none is positive."""
+    return max(0.0, float(gap.max(initial=0.0)))

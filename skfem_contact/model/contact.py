@@ -259,11 +259,13 @@ class Contact:
         return t, np.sort(t @ self._check_r0), t @ self.b.r0[:, self.reverse.check_vertices]
 
     @cached_property
-    def _shortest_segment(self):
-        """The shortest of ``a``'s segments as meshed, m (the scale of :func:`on_nodes`)."""
-        r = self.a.r0[:, self.reverse.segments] if self.reverse is not None else None
-        if r is None or self.dim == 3:
+    def shortest_edge(self):
+        """The shortest edge of ``a``'s surface as meshed (the first two nodes of each
+        segment or facet), m: the scale of :func:`on_nodes` and of the unseen penetration
+        of the second pass (``b``'s nodes against it); 0.0 without a second pass."""
+        if self.reverse is None:
             return 0.0
+        r = self.a.r0[:, self.reverse.segments[:2]]
         return float(np.sqrt(((r[:, 1] - r[:, 0]) ** 2).sum(axis=0)).min())
 
     @cached_property
@@ -981,7 +983,7 @@ def on_nodes(contact, pose_a, pose_b, tol=1e-9):
         s_q = x_b @ t + (rotation_of(theta_b) @ contact.b.r0[:, contact.reverse.check_vertices]).T @ t
     i = np.clip(np.searchsorted(s_p, s_q), 1, s_p.size - 1)
     near = np.minimum(np.abs(s_q - s_p[i - 1]), np.abs(s_q - s_p[i]))
-    return bool((near <= tol * contact._shortest_segment).all())
+    return bool((near <= tol * contact.shortest_edge).all())
 
 def _sink(first, second):
     """Per row of the second pass: how far its check point ``Q`` (a node of ``b``) stands
